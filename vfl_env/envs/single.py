@@ -1,0 +1,137 @@
+"""The single-follower Gymnasium env ``vfl_env/FollowTheLeader-v0``."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from vfl_env.envs.spaces import action_space, observation_space
+from vfl_env.sim.actions import action_to_velocity, check_action
+from vfl_env.sim.config import make_config
+from vfl_env.sim.world import World, info_arrays, observation_names, sample_start
+
+
+class FollowTheLeaderEnv(gym.Env):
+    r"""One unicycle follower keeps a formation slot behind a scripted leader, seeing it only
+    through an omnidirectional (central panoramic) camera.
+
+    ## Description
+
+    The leader drives a maneuver (``maneuver``); the follower's camera, ``delta`` ahead of its
+    axle at height ``zeta``, sees the leader's two ground markers (its axle, and one
+    ``marker_baseline`` ahead).  The raw panoramic image (eq. 1 of Cowan et al., IROS 2003) gets
+    Gaussian pixel noise (``noise_std``) and dropout, and is unwarped to the ground image plane,
+    where the leader's position ``p`` and orientation ``phi`` follow the corrected eq. 19 (see
+    ``shared/paper/ERRATA.md``).  The task: keep ``p`` at the desired slot ``p* = desired``.
+
+    ## Action Space
+
+    ``Box(-1, 1, (2,), float32)``: ``a = (a_v, a_w)`` commands ``v = a_v v_max`` (m/s) and
+    ``w = a_w w_max`` (rad/s), held over ``dt`` (:func:`vfl_env.action_to_velocity`, and its inverse
+    :func:`vfl_env.velocity_to_action` for controllers in physical units).  Actions outside the
+    box are clipped to it (the actuators saturate); NaN, inf or a wrong shape raise ``ValueError``.
+
+    ## Observation Space
+
+    ``Box(float32)``; the entries depend on ``sensing`` and ``leader_velocity``
+    (``env.unwrapped.observation_names`` lists them):
+
+    | entries               | when                         | meaning                                   | bound      |
+    |-----------------------|------------------------------|-------------------------------------------|------------|
+    | ``p1, p2``            | ``sensing`` pose / position  | leader's axle in the unwarped image plane | +-inf      |
+    | ``phi``               | ``sensing="pose"``           | image orientation of the marker pair (rad)| +-pi       |
+    | ``u_axle .. v_front`` | ``sensing="panoramic"``      | raw image of both markers (calibrated)    | +-1/xi     |
+    | ``v_leader, w_leader``| ``leader_velocity="known"``  | the leader's commanded (v, w)             | +-inf      |
+    | ``p1_star, p2_star``  | always                       | the desired slot                          | +-r_max    |
+
+    Image-plane units are ground metres divided by ``zeta`` (metres for the default ``zeta = 1``).
+    A marker that drops out keeps its last measurement.
+
+    ## Rewards
+
+    ``exp(-e / error_scale) - effort_weight * |a|^2`` with ``e = |p - p*|``, the exact image-plane
+    formation error (not the noisy measurement), so each step earns at most 1.
+
+    ## Starting State
+
+    The leader at the origin heading along +x; the follower at its slot plus a uniform offset of
+    half-width ``start_spread`` in (x1, x2, x3).  ``reset(options=...)`` accepts
+    ``{"relative_state": (x1, x2, x3)}`` (exact start, metres and radians) and
+    ``{"leader_pose": (x, y, theta)}``.
+
+    ## Episode End
+
+    Terminates on collision (``|p| < r_min``) or loss of sight (``|p| > r_max``); truncates after
+    ``max_steps`` steps (default 30 s of simulated time).  ``info["end_reason"]`` says which.
+
+    ## Info
+
+    Ground truth every step, for metrics and tests, never for policies: ``leader_pose``,
+    ``follower_pose`` (world x, y, theta of the axles), ``leader_velocity`` and ``follower_velocity``
+    (the (v, w) held over the step just taken), ``relative_state`` (exact x1, x2, x3 of eq. 19, in
+    metres), ``formation_error`` (``e``), ``visible`` (both markers seen this step), ``end_reason``.
+
+    ## Arguments
+
+    Every field of :class:`vfl_env.sim.WorldConfig` (defaults there), e.g.
+    ``gym.make("vfl_env/FollowTheLeader-v0", maneuver="weave", noise_std=1.0)``.  The validated
+    config is ``env.unwrapped.config``.
+
+    >>> import gymnasium as gym, vfl_env
+    >>> env = gym.make("vfl_env/FollowTheLeader-v0", maneuver="paper", dt=0.05)
+    >>> obs, info = env.reset(seed=0)
+    >>> obs.shape, env.unwrapped.observation_names
+    ((5,), ('p1', 'p2', 'phi', 'p1_star', 'p2_star'))
+    >>> obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+    >>> sorted(info)[:3]
+    ['end_reason', 'follower_pose', 'follower_velocity']
+
+    ## Version History
+
+    * v0: initial release.
+    """
+
+    metadata: dict[str, Any] = {"render_modes": [], "render_fps": 20}
+
+    def __init__(self, **config: Any):
+        if config.get("n_followers", 1) != 1:
+            raise ValueError(
+                f"n_followers must be 1 for FollowTheLeader-v0, got {config['n_followers']!r}; "
+                "use vfl_env.formation_v0.parallel_env for several followers"
+            )
+        self.config = make_config(**config)
+        self.render_mode = self.config.render_mode
+        self.observation_space = observation_space(self.config)
+        self.action_space = action_space()
+        self.observation_names = observation_names(self.config)
+        self.world = World(self.config, batch=1)
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        start = sample_start(self.config, self.np_random, options)
+        self.world.reset(np.array([0]), [start])
+        return self.world.observe()[0, 0], _single(info_arrays(self.world))
+
+    def step(self, action):
+        a = check_action(action, (2,))
+        u = action_to_velocity(a, self.config.v_max, self.config.w_max)
+        result = self.world.step(u[None, None])
+        info = _single(info_arrays(self.world, result))
+        return (
+            self.world.observe()[0, 0],
+            float(result.reward[0, 0]),
+            bool(result.terminated[0, 0]),
+            bool(result.truncated[0, 0]),
+            info,
+        )
+
+
+def _single(arrays: dict[str, np.ndarray]) -> dict[str, Any]:
+    """Env 0, follower 0 of batched info arrays, as plain Python / numpy values."""
+    out = {k: v[0, 0] for k, v in arrays.items()}
+    out["formation_error"] = float(out["formation_error"])
+    out["visible"] = bool(out["visible"])
+    out["end_reason"] = str(out["end_reason"])
+    return out

@@ -1,0 +1,166 @@
+"""``FollowTheLeaderVectorEnv``: B single-follower envs stepped as one numpy batch."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from vfl_env.envs.spaces import action_space, observation_space
+from vfl_env.sim.actions import action_to_velocity, check_action
+from vfl_env.sim.config import make_config
+from vfl_env.sim.world import World, info_arrays, observation_names, sample_start
+
+
+class FollowTheLeaderVectorEnv(VectorEnv):
+    """The numpy-batched vector version of :class:`~vfl_env.envs.single.FollowTheLeaderEnv`.
+
+    Made by ``gym.make_vec("vfl_env/FollowTheLeader-v0", num_envs=B,
+    vectorization_mode="vector_entry_point", **config)``, or directly.  Every step is one batched
+    call into :class:`vfl_env.sim.World` (no Python loop over envs); only resets loop over the
+    envs being reset, each with its own ``np_random`` (seeded ``seed + i`` by ``reset(seed=seed)``,
+    as Gymnasium's ``SyncVectorEnv`` does), so the trajectories equal B single envs seeded alike.
+
+    ``autoreset_mode``: ``AutoresetMode.NEXT_STEP`` (default; the step after an episode ends
+    resets that env and ignores its action, with reward 0) or ``AutoresetMode.SAME_STEP`` (the
+    ending step already returns the new episode's first observation; the last one is in
+    ``info["final_obs"]``, its info in ``info["final_info"]``, with ``_final_obs`` masks).
+    ``reset(options={"reset_mask": mask})`` resets only the envs in ``mask``; other option keys
+    are those of the single env and apply to every env reset.
+
+    ``info`` holds one array per key (leading axis B) and a ``_key`` mask, as Gymnasium's vector
+    envs do.
+    """
+
+    metadata: dict[str, Any] = {"render_modes": [], "render_fps": 20,
+                                "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+        max_episode_steps: int | None = None,
+        **config: Any,
+    ):
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        if config.get("n_followers", 1) != 1:
+            raise ValueError(f"n_followers must be 1 for FollowTheLeader-v0, got {config['n_followers']!r}")
+        try:
+            mode = AutoresetMode(autoreset_mode)
+        except ValueError as exc:
+            raise ValueError(
+                f"autoreset_mode must be AutoresetMode.NEXT_STEP or SAME_STEP, got {autoreset_mode!r}"
+            ) from exc
+        if mode == AutoresetMode.DISABLED:
+            raise ValueError("autoreset_mode must be NEXT_STEP or SAME_STEP, got DISABLED")
+        if max_episode_steps is not None and config.get("max_steps") is None:
+            config["max_steps"] = max_episode_steps
+        self.config = make_config(**config)
+        self.num_envs = int(num_envs)
+        self.autoreset_mode = mode
+        self.metadata = {**self.metadata, "autoreset_mode": mode}
+        self.render_mode = self.config.render_mode
+        self.single_observation_space = observation_space(self.config)
+        self.single_action_space = action_space()
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.observation_names = observation_names(self.config)
+        self.world = World(self.config, batch=self.num_envs)
+        self._rngs: list[np.random.Generator] = [seeding.np_random()[0] for _ in range(self.num_envs)]
+        self._needs_reset = np.zeros(self.num_envs, dtype=bool)
+
+    @property
+    def unwrapped(self):
+        return self
+
+    def _reset_rows(self, rows: np.ndarray, options: dict | None) -> None:
+        starts = [sample_start(self.config, self._rngs[i], options) for i in rows]
+        self.world.reset(rows, starts)
+
+    def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed if isinstance(seed, int) else None)
+        options = dict(options or {})
+        mask = options.pop("reset_mask", None)
+        if seed is None:
+            seeds = [None] * self.num_envs
+        elif isinstance(seed, (int, np.integer)):
+            seeds = [int(seed) + i for i in range(self.num_envs)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"seed list must have num_envs={self.num_envs} entries, got {len(seeds)}")
+        if mask is None:
+            mask = np.ones(self.num_envs, dtype=bool)
+        else:
+            mask = np.asarray(mask)
+            if mask.shape != (self.num_envs,) or mask.dtype != np.bool_ or not mask.any():
+                raise ValueError(
+                    f"options['reset_mask'] must be a bool array of shape ({self.num_envs},) with a "
+                    f"True entry, got {mask!r}"
+                )
+        rows = np.flatnonzero(mask)
+        for i in rows:  # like gymnasium envs, a None seed keeps each env's generator going
+            if seeds[i] is not None:
+                self._rngs[i] = seeding.np_random(seeds[i])[0]
+        self._reset_rows(rows, options or None)
+        self._needs_reset[rows] = False
+        infos = _vector_info(info_arrays(self.world))
+        return self.world.observe()[:, 0], infos
+
+    def step(self, actions):
+        a = check_action(actions, (self.num_envs, 2), name="actions")
+        u = action_to_velocity(a, self.config.v_max, self.config.w_max)
+        resetting = self._needs_reset.copy()
+        result = self.world.step(u[:, None])
+        reward = result.reward[:, 0].astype(np.float64)
+        terminated = result.terminated[:, 0].copy()
+        truncated = result.truncated[:, 0].copy()
+        arrays = info_arrays(self.world, result)
+        if resetting.any():  # NEXT_STEP: these envs restart now; their action is ignored
+            rows = np.flatnonzero(resetting)
+            self._reset_rows(rows, None)
+            fresh = info_arrays(self.world)
+            for k in arrays:
+                arrays[k][rows] = fresh[k][rows]
+            reward[rows], terminated[rows], truncated[rows] = 0.0, False, False
+        obs = self.world.observe()[:, 0]
+        infos = _vector_info(arrays)
+        done = terminated | truncated
+        if self.autoreset_mode == AutoresetMode.SAME_STEP:
+            if done.any():
+                rows = np.flatnonzero(done)
+                final_obs = np.full(self.num_envs, None, dtype=object)
+                for i in rows:
+                    final_obs[i] = obs[i].copy()
+                final_info = {}
+                for k, v in infos.items():
+                    if not k.startswith("_"):
+                        final_info[k], final_info["_" + k] = v.copy(), done.copy()
+                self._reset_rows(rows, None)
+                fresh = _vector_info(info_arrays(self.world))
+                for k in infos:
+                    if not k.startswith("_"):
+                        infos[k][rows] = fresh[k][rows]
+                infos.update(final_obs=final_obs, _final_obs=done.copy(),
+                             final_info=final_info, _final_info=done.copy())
+                obs = self.world.observe()[:, 0]
+        else:
+            self._needs_reset = done
+        return obs, reward, terminated, truncated, infos
+
+    def close_extras(self, **kwargs: Any) -> None:
+        pass
+
+
+def _vector_info(arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Follower 0 of batched info arrays, with Gymnasium's ``_key`` masks (all True)."""
+    out: dict[str, np.ndarray] = {}
+    for k, v in arrays.items():
+        out[k] = v[:, 0].copy()
+        out["_" + k] = np.ones(v.shape[0], dtype=bool)
+    out["end_reason"] = out["end_reason"].astype(str)
+    return out

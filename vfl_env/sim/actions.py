@@ -1,0 +1,40 @@
+"""The normalised action mapping shared by every env kind and by the scripted controllers.
+
+An action ``a = (a_v, a_w)`` in ``[-1, 1]^2`` commands ``v = a_v * v_max`` (m/s) and
+``w = a_w * w_max`` (rad/s).  Actions outside the box are clipped to it (the actuators saturate);
+NaN, infinite or wrongly shaped actions are refused.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["action_to_velocity", "velocity_to_action", "check_action"]
+
+
+def action_to_velocity(action: np.ndarray, v_max: float, w_max: float) -> np.ndarray:
+    """Normalised action ``(..., 2)`` to physical ``(v, w)``, clipping ``a`` to ``[-1, 1]``."""
+    a = np.clip(np.asarray(action, dtype=float), -1.0, 1.0)
+    return a * np.array([v_max, w_max])
+
+
+def velocity_to_action(velocity: np.ndarray, v_max: float, w_max: float) -> np.ndarray:
+    """Physical ``(v, w)`` ``(..., 2)`` to the normalised action, saturated to ``[-1, 1]``."""
+    u = np.asarray(velocity, dtype=float)
+    return np.clip(u / np.array([v_max, w_max]), -1.0, 1.0).astype(np.float32)
+
+
+def check_action(action: object, shape: tuple[int, ...], name: str = "action") -> np.ndarray:
+    """Return ``action`` as a float array of ``shape`` or raise ``ValueError`` saying what is wrong."""
+    try:
+        a = np.asarray(action, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be numeric of shape {shape}, got {action!r}") from exc
+    if a.shape != shape:
+        if a.size == int(np.prod(shape)) and a.squeeze().shape == tuple(s for s in shape if s != 1):
+            a = a.reshape(shape)
+        else:
+            raise ValueError(f"{name} must have shape {shape}, got shape {a.shape}: {action!r}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be finite (no NaN or inf), got {action!r}")
+    return a

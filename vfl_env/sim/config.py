@@ -1,0 +1,194 @@
+"""The one frozen configuration of a follow-the-leader world, validated once at construction.
+
+Units: lengths in metres, angles in radians, time in seconds.  ``desired``, ``r_min`` and
+``r_max`` are in the unwarped image plane (ground coordinates divided by the camera height
+``zeta``; with the default ``zeta = 1`` image-plane units are metres).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from vfl_env.sim.formation import default_slots, resolve_parents, topological_order
+from vfl_env.sim.maneuvers import Maneuver, make_maneuver
+
+__all__ = ["WorldConfig", "make_config", "SENSING_MODES", "LEADER_VELOCITY_MODES"]
+
+SENSING_MODES = ("pose", "position", "panoramic")
+LEADER_VELOCITY_MODES = ("hidden", "known")
+RENDER_MODES = ("rgb_array", "human")
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    """Every parameter of a follow-the-leader world (single, vector and multi-agent envs alike)."""
+
+    maneuver: str | Maneuver | Callable = "paper"
+    """Leader maneuver: a name (see :mod:`vfl_env.sim.maneuvers`), a Maneuver or ``t -> (v, w)``.
+    Stored resolved, as a :class:`Maneuver`."""
+    n_followers: int = 1
+    """Number of followers N (1 for the single-agent env)."""
+    formation: str | tuple[int, ...] = "chain"
+    """``"chain"``, ``"wedge"`` or a parent list (``-1`` = the leader); see ``parents``."""
+    desired: tuple[float, float] | tuple[tuple[float, float], ...] | None = None
+    """Desired image-plane slot (x1*, x2*) of the parent in each follower's frame: one pair for all,
+    N pairs, or None for the formation's default (1.5, 1.0) echelon / V.  See ``slots``."""
+    sensing: str = "pose"
+    """``pose``: (p1, p2, phi); ``position``: (p1, p2); ``panoramic``: raw image of both markers."""
+    leader_velocity: str = "hidden"
+    """``known`` appends the parent's (v, w) to the observation (a communication channel)."""
+    xi: float = 1.0
+    """Central panoramic camera parameter in [0, 1] (0 perspective, 1 parabolic mirror)."""
+    zeta: float = 1.0
+    """Camera height above the ground (m), > 0."""
+    delta: float = 0.2
+    """Camera offset ahead of the follower's axle (m); the feedback-linearising controller needs != 0."""
+    marker_baseline: float = 0.3
+    """Distance (m) of the leader's second marker ahead of its axle, > 0."""
+    focal_px: float = 200.0
+    """Pixels per unit of calibrated raw image coordinate (sets the scale of ``noise_std``), > 0."""
+    noise_std: float = 0.0
+    """Std of Gaussian noise (pixels) added to each marker in the raw panoramic image, >= 0."""
+    dropout: float = 0.0
+    """Probability in [0, 1) that a marker is not seen in a step (its last measurement is held)."""
+    dt: float = 0.05
+    """Control period (s) over which all velocities are held, > 0."""
+    max_steps: int | None = None
+    """Episode length in steps before truncation; None means 30 s of simulated time."""
+    r_min: float = 0.5
+    """Collision separation (image plane): an episode terminates when |p| < r_min."""
+    r_max: float = 4.0
+    """Loss-of-sight separation (image plane): an episode terminates when |p| > r_max."""
+    v_max: float = 2.0
+    """Follower speed limit (m/s): action a_v = 1 commands v_max."""
+    w_max: float = 2.0
+    """Follower turn-rate limit (rad/s): action a_w = 1 commands w_max."""
+    start_spread: tuple[float, float, float] = (0.4, 0.4, 0.3)
+    """Half-widths of the uniform random start around the desired slot: (x1, x2, x3)."""
+    error_scale: float = 0.25
+    """Reward scale: reward = exp(-error / error_scale) - effort_weight * |a|^2."""
+    effort_weight: float = 0.01
+    """Weight of the control-effort term (normalised action) in the reward, >= 0."""
+    render_mode: str | None = None
+    """``None``, ``"rgb_array"`` or ``"human"``."""
+    _parents: tuple[int, ...] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        def number(name: str, lo: float = -math.inf, hi: float = math.inf, lo_open=False,
+                   hi_open=False, allowed: str = "") -> None:
+            value = getattr(self, name)
+            ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
+                value, bool) and math.isfinite(value)
+            if ok:
+                ok = (value > lo if lo_open else value >= lo) and (value < hi if hi_open else value <= hi)
+            if not ok:
+                raise ValueError(f"{name} must be {allowed}, got {value!r}")
+
+        number("xi", 0.0, 1.0, allowed="a number in [0, 1]")
+        number("zeta", 0.0, lo_open=True, allowed="a finite number > 0")
+        number("delta", allowed="a finite number (metres)")
+        number("marker_baseline", 0.0, lo_open=True, allowed="a finite number > 0")
+        number("focal_px", 0.0, lo_open=True, allowed="a finite number > 0")
+        number("noise_std", 0.0, allowed="a finite number >= 0 (pixels)")
+        number("dropout", 0.0, 1.0, hi_open=True, allowed="a probability in [0, 1)")
+        number("dt", 0.0, lo_open=True, allowed="a finite number > 0 (seconds)")
+        number("r_min", 0.0, lo_open=True, allowed="a finite number > 0")
+        number("r_max", 0.0, lo_open=True, allowed="a finite number > 0")
+        if self.r_min >= self.r_max:
+            raise ValueError(f"r_min must be < r_max, got r_min={self.r_min!r}, r_max={self.r_max!r}")
+        number("v_max", 0.0, lo_open=True, allowed="a finite number > 0 (m/s)")
+        number("w_max", 0.0, lo_open=True, allowed="a finite number > 0 (rad/s)")
+        number("error_scale", 0.0, lo_open=True, allowed="a finite number > 0")
+        number("effort_weight", 0.0, allowed="a finite number >= 0")
+        if self.max_steps is not None and (
+            isinstance(self.max_steps, bool) or not isinstance(self.max_steps, (int, np.integer))
+            or self.max_steps < 1
+        ):
+            raise ValueError(f"max_steps must be None or an integer >= 1, got {self.max_steps!r}")
+        if self.sensing not in SENSING_MODES:
+            raise ValueError(f"sensing must be one of {SENSING_MODES}, got {self.sensing!r}")
+        if self.leader_velocity not in LEADER_VELOCITY_MODES:
+            raise ValueError(
+                f"leader_velocity must be one of {LEADER_VELOCITY_MODES}, got {self.leader_velocity!r}"
+            )
+        if self.render_mode is not None and self.render_mode not in RENDER_MODES:
+            raise ValueError(f"render_mode must be None or one of {RENDER_MODES}, got {self.render_mode!r}")
+        spread = _floats("start_spread", self.start_spread)
+        if spread.shape != (3,) or not np.all(np.isfinite(spread)) or np.any(spread < 0):
+            raise ValueError(f"start_spread must be three finite numbers >= 0, got {self.start_spread!r}")
+        object.__setattr__(self, "start_spread", tuple(map(float, spread)))
+        object.__setattr__(self, "maneuver", make_maneuver(self.maneuver))
+        object.__setattr__(self, "_parents", resolve_parents(self.formation, self.n_followers))
+        if not isinstance(self.formation, str):
+            object.__setattr__(self, "formation", self._parents)
+        if self.desired is not None:
+            d = _floats("desired", self.desired)
+            n = self.n_followers
+            if d.shape not in ((2,), (n, 2)) or not np.all(np.isfinite(d)):
+                raise ValueError(
+                    f"desired must be one (x1*, x2*) pair or {n} pairs of finite numbers, "
+                    f"got {self.desired!r}"
+                )
+            object.__setattr__(self, "desired", tuple(map(float, d)) if d.ndim == 1
+                               else tuple(tuple(map(float, row)) for row in d))
+        sep = np.linalg.norm(self.slots, axis=-1)
+        bad = np.flatnonzero((sep <= self.r_min) | (sep >= self.r_max))
+        if bad.size:
+            i = int(bad[0])
+            raise ValueError(
+                f"desired slot {tuple(self.slots[i])} of follower {i} has separation {sep[i]:.3f}, "
+                f"which must lie strictly between r_min={self.r_min} and r_max={self.r_max}"
+            )
+
+    @property
+    def parents(self) -> tuple[int, ...]:
+        """Parent of each follower (-1 = the leader)."""
+        return self._parents
+
+    @property
+    def order(self) -> tuple[int, ...]:
+        """Followers with every parent before its children."""
+        return topological_order(self._parents)
+
+    @property
+    def slots(self) -> np.ndarray:
+        """Desired image-plane slot of each follower, ``(N, 2)``."""
+        if self.desired is None:
+            return default_slots(self._parents)
+        return np.broadcast_to(np.asarray(self.desired, dtype=float), (self.n_followers, 2)).copy()
+
+    @property
+    def horizon(self) -> int:
+        """Episode length in steps: ``max_steps``, or 30 s of simulated time."""
+        return self.max_steps if self.max_steps is not None else max(1, round(30.0 / self.dt))
+
+    def replace(self, **changes) -> WorldConfig:
+        """A copy with some fields changed (validated again)."""
+        return make_config(**{**self.as_kwargs(), **changes})
+
+    def as_kwargs(self) -> dict:
+        """The init fields as a dict."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.init}
+
+
+def _floats(name: str, value) -> np.ndarray:
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be numbers, got {value!r}") from exc
+
+
+_FIELDS = tuple(f.name for f in dataclasses.fields(WorldConfig) if f.init)
+
+
+def make_config(**kwargs) -> WorldConfig:
+    """Build a :class:`WorldConfig`; an unknown keyword raises ``TypeError`` listing the known ones."""
+    unknown = sorted(set(kwargs) - set(_FIELDS))
+    if unknown:
+        raise TypeError(f"unknown config keyword(s) {unknown}; known: {', '.join(_FIELDS)}")
+    return WorldConfig(**kwargs)

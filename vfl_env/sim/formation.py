@@ -1,0 +1,96 @@
+"""Formation graphs: who follows whom, and where.
+
+A formation is a parent list over followers ``0..N-1``: ``parents[i]`` is the index of the robot
+follower ``i`` watches, ``-1`` for the leader.  It must be a tree rooted at the leader (no cycles).
+
+- ``"chain"``: ``parents = (-1, 0, 1, ..., N-2)``, each follows the robot ahead (a string).
+- ``"wedge"``: ``parents = (-1, ..., -1)``, all follow the leader at their own slots.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+__all__ = ["resolve_parents", "topological_order", "default_slots", "subtree"]
+
+DEFAULT_SLOT = (1.5, 1.0)
+
+
+def resolve_parents(formation: str | Sequence[int], n_followers: int) -> tuple[int, ...]:
+    """Parent list of ``formation`` for ``n_followers``; raises ``ValueError`` for a bad graph."""
+    if isinstance(n_followers, bool) or not isinstance(n_followers, (int, np.integer)):
+        raise ValueError(f"n_followers must be an integer >= 1, got {n_followers!r}")
+    if n_followers < 1:
+        raise ValueError(f"n_followers must be >= 1, got {n_followers!r}")
+    n = int(n_followers)
+    if isinstance(formation, str):
+        if formation == "chain":
+            return tuple(range(-1, n - 1))
+        if formation == "wedge":
+            return (-1,) * n
+        raise ValueError(
+            f"formation must be 'chain', 'wedge' or a parent list, got {formation!r}"
+        )
+    try:
+        parents = tuple(int(p) for p in formation)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"formation parent list must hold integers, got {formation!r}") from exc
+    if len(parents) != n:
+        raise ValueError(
+            f"formation parent list has {len(parents)} entries but n_followers={n}: {formation!r}"
+        )
+    for i, p in enumerate(parents):
+        if not -1 <= p < n or p == i:
+            raise ValueError(
+                f"formation[{i}] = {p} must be -1 (the leader) or another follower in 0..{n - 1}"
+            )
+    for i in range(n):  # walking up from each node must reach the leader within n steps
+        node, seen = i, set()
+        while node != -1:
+            if node in seen:
+                raise ValueError(f"formation parent list has a cycle through follower {node}: {formation!r}")
+            seen.add(node)
+            node = parents[node]
+    return parents
+
+
+def topological_order(parents: Sequence[int]) -> tuple[int, ...]:
+    """Followers ordered so that every parent comes before its children (breadth first)."""
+    order: list[int] = []
+    frontier = [-1]
+    while frontier:
+        children = [i for p in frontier for i, q in enumerate(parents) if q == p]
+        order.extend(children)
+        frontier = children
+    return tuple(order)
+
+
+def subtree(parents: Sequence[int], root: int) -> set[int]:
+    """``root`` and all followers below it."""
+    out = {root}
+    changed = True
+    while changed:
+        changed = False
+        for i, p in enumerate(parents):
+            if p in out and i not in out:
+                out.add(i)
+                changed = True
+    return out
+
+
+def default_slots(parents: Sequence[int], base: Sequence[float] = DEFAULT_SLOT) -> np.ndarray:
+    """Default desired image-plane slots ``(N, 2)``.
+
+    The k-th child of a parent (k = 0, 1, 2, ...) sits at ``base * (k // 2 + 1)``, mirrored to the
+    other side (``x2 -> -x2``) for odd k: an echelon for a chain, a V for a wedge.
+    """
+    slots = np.zeros((len(parents), 2))
+    count: dict[int, int] = {}
+    for i, p in enumerate(parents):
+        k = count.get(p, 0)
+        count[p] = k + 1
+        scale = k // 2 + 1
+        slots[i] = (base[0] * scale, base[1] * scale * (1 if k % 2 == 0 else -1))
+    return slots
