@@ -53,11 +53,11 @@ class FormationParallelEnv(ParallelEnv):
         self._act_space = action_space()
         self._rng, _ = _np_random(None)
 
-    @functools.lru_cache(maxsize=None)
+    @functools.cache
     def observation_space(self, agent: str):
         return self._obs_space
 
-    @functools.lru_cache(maxsize=None)
+    @functools.cache
     def action_space(self, agent: str):
         return self._act_space
 

@@ -38,13 +38,15 @@ class FollowTheLeaderEnv(gym.Env):
     ``Box(float32)``; the entries depend on ``sensing`` and ``leader_velocity``
     (``env.unwrapped.observation_names`` lists them):
 
-    | entries               | when                         | meaning                                   | bound      |
-    |-----------------------|------------------------------|-------------------------------------------|------------|
-    | ``p1, p2``            | ``sensing`` pose / position  | leader's axle in the unwarped image plane | +-inf      |
-    | ``phi``               | ``sensing="pose"``           | image orientation of the marker pair (rad)| +-pi       |
-    | ``u_axle .. v_front`` | ``sensing="panoramic"``      | raw image of both markers (calibrated)    | +-1/xi     |
-    | ``v_leader, w_leader``| ``leader_velocity="known"``  | the leader's commanded (v, w)             | +-inf      |
-    | ``p1_star, p2_star``  | always                       | the desired slot                          | +-r_max    |
+    ======================  ===========================  ==========================================  ========
+    entries                 when                         meaning                                     bound
+    ======================  ===========================  ==========================================  ========
+    ``p1, p2``              ``sensing`` pose, position   leader's axle in the unwarped image plane   100 r_max
+    ``phi``                 ``sensing="pose"``           image orientation of the marker pair (rad)  pi
+    ``u_axle .. v_front``   ``sensing="panoramic"``      raw image of both markers (calibrated)      < 1/xi
+    ``v_leader, w_leader``  ``leader_velocity="known"``  the leader's command (v, w), clipped        10 x max
+    ``p1_star, p2_star``    always                       the desired slot                            r_max
+    ======================  ===========================  ==========================================  ========
 
     Image-plane units are ground metres divided by ``zeta`` (metres for the default ``zeta = 1``).
     A marker that drops out keeps its last measurement.

@@ -95,7 +95,7 @@ def follower_pose_from_relative(
 
 
 def input_matrix(x: np.ndarray, delta: float) -> np.ndarray:
-    """``f(x)`` of the corrected eq. 19, shape ``(..., 3, 2)``: ``[[-1, x2], [0, -(x1 + delta)], [0, -1]]``."""
+    """``f(x)`` of the corrected eq. 19, ``(..., 3, 2)``: ``[[-1, x2], [0, -(x1 + delta)], [0, -1]]``."""
     x = np.asarray(x, dtype=float)
     out = np.zeros(x.shape[:-1] + (3, 2))
     out[..., 0, 0] = -1.0

@@ -1,0 +1,40 @@
+import numpy as np
+import pytest
+
+from vfl_env.sim.formation import default_slots, resolve_parents, subtree, topological_order
+
+
+def test_chain_and_wedge():
+    assert resolve_parents("chain", 4) == (-1, 0, 1, 2)
+    assert resolve_parents("wedge", 3) == (-1, -1, -1)
+    assert resolve_parents([-1, 0, 0], 3) == (-1, 0, 0)
+
+
+@pytest.mark.parametrize(
+    "parents, n, match",
+    [([1, 0], 2, "cycle"), ([0], 1, "formation\\[0\\]"), ([-1, 5], 2, "formation\\[1\\]"),
+     ([-1], 2, "entries"), ("ring", 2, "formation must be"), ([-1, 2, 1], 3, "cycle")],
+)
+def test_bad_parent_lists(parents, n, match):
+    with pytest.raises(ValueError, match=match):
+        resolve_parents(parents, n)
+
+
+def test_n_followers_must_be_positive():
+    with pytest.raises(ValueError, match="n_followers"):
+        resolve_parents("chain", 0)
+
+
+def test_topological_order_puts_parents_first():
+    parents = (2, -1, 1, 0)
+    order = topological_order(parents)
+    assert sorted(order) == [0, 1, 2, 3]
+    for i in order:
+        if parents[i] >= 0:
+            assert order.index(parents[i]) < order.index(i)
+    assert subtree(parents, 2) == {2, 0, 3}
+
+
+def test_default_slots_echelon_and_v():
+    assert np.allclose(default_slots((-1, 0, 1)), [[1.5, 1.0]] * 3)
+    assert np.allclose(default_slots((-1, -1, -1, -1)), [[1.5, 1], [1.5, -1], [3, 2], [3, -2]])

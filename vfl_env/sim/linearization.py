@@ -1,0 +1,288 @@
+"""The observer-based linear controller of Sec. IV-B on the corrected kinematics, any ``delta``.
+
+The relative state is augmented with the leader velocities, ``xa = (x1, x2, x3, v_l, w_l)``, whose
+model is eq. 26 with ``a = 0``::
+
+    (x1, x2, x3)' = corrected eq. 19 with d = (x4, x5)
+    x4' = -(x4 - s),   x5' = -x5,         y = (x1, x2)
+
+At the slot ``(x1*, x2*)`` the equilibrium is ``xa* = (x1*, x2*, 0, s, 0)``, ``u* = (s, 0)`` for
+every ``delta`` (with ``w_f = 0`` the ``delta`` term of eq. 19 drops out).  The linearisation
+(ERRATA, "Linearisation", generalised) is::
+
+    A = [[0, 0, 0,  1,  0],        B = [[-1,  x2*          ],      C = [I_2, 0_{2x3}]
+         [0, 0, s,  0,  0],             [ 0, -(x1* + delta)],
+         [0, 0, 0,  0,  1],             [ 0, -1            ],
+         [0, 0, 0, -1,  0],             [ 0,  0            ],
+         [0, 0, 0,  0, -1]]             [ 0,  0            ]]
+
+``A`` does not depend on ``delta``; only ``B[1, 1]`` does.  ``(A, B)`` is stabilisable and
+``(A, C)`` observable exactly when ``s != 0`` (for every slot and ``delta``); the uncontrollable
+modes are the leader model's, at -1.  The design helpers refuse ``s = A[1, 2] = 0``.
+
+Deviations are ``x~ = xa - xa*``, ``u~ = u - u*``; the control law is ``u~ = -K x~`` on the
+observer estimate ``x^' = A x^ + B u~ + L (y - x*_{1,2} - C x^)``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+import scipy.signal
+
+from vfl_env.sim.kinematics import relative_dynamics
+
+__all__ = [
+    "augmented_dynamics",
+    "equilibrium",
+    "linearize",
+    "is_stabilizable",
+    "is_observable",
+    "state_feedback_gain",
+    "observer_gain",
+    "zoh_discretize",
+]
+
+_N_C = 3  # size of the controllable block (x1, x2, x3) of eq. 30
+
+
+def augmented_dynamics(xa: np.ndarray, u: np.ndarray, s: float, delta: float) -> np.ndarray:
+    """``f~(xa, u)`` of eq. 27 with ``a = 0``: corrected eq. 19 plus the leader model eq. 26.
+
+    ``xa = (x1, x2, x3, v_l, w_l)`` is ``(..., 5)``, ``u = (v_f, w_f)`` is ``(..., 2)``; returns
+    ``(..., 5)``: rows 1-3 are :func:`~vfl_env.sim.kinematics.relative_dynamics` with
+    ``d = (x4, x5)``, then ``x4' = -(x4 - s)`` and ``x5' = -x5``.
+    """
+    xa = np.asarray(xa, dtype=float)
+    u = np.asarray(u, dtype=float)
+    out = np.empty(np.broadcast_shapes(xa.shape, u.shape[:-1] + (5,)))
+    out[..., :3] = relative_dynamics(xa[..., :3], u, xa[..., 3:5], delta)
+    out[..., 3] = -(xa[..., 3] - s)
+    out[..., 4] = -xa[..., 4]
+    return out
+
+
+def equilibrium(x_star: np.ndarray, s: float, delta: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(xa*, u*) = ((x1*, x2*, 0, s, 0), (s, 0))`` for the slot ``x_star = (x1*, x2*)``.
+
+    Setting eq. 19 to zero with ``x3 = 0``, ``d = (s, 0)``: row 3 gives ``w_f = 0``, then row 2
+    (``-(x1* + delta) w_f = 0``) holds and row 1 gives ``v_f = s``.  So ``u* = (s, 0)`` for every
+    ``delta``, as in the paper's ``delta = 0`` case.  ``x_star`` is ``(..., 2)`` and ``s`` a scalar
+    or an array broadcasting with its leading axes; results are ``(..., 5)`` and ``(..., 2)``.
+    ``delta`` is accepted for symmetry with :func:`linearize`; it does not enter.
+    """
+    x_star = np.asarray(x_star, dtype=float)
+    s = np.asarray(s, dtype=float)
+    shape = np.broadcast_shapes(x_star.shape[:-1], s.shape)
+    xa = np.zeros(shape + (5,))
+    xa[..., :2] = x_star
+    xa[..., 3] = s
+    u = np.zeros(shape + (2,))
+    u[..., 0] = s
+    return xa, u
+
+
+def linearize(
+    x_star: np.ndarray, s: float, delta: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(A, B, C) = (D_x f~, D_u f~, D_x h~)`` at :func:`equilibrium` (eqs. 29-30), analytic.
+
+    From the corrected eq. 19: ``d x1'/d x4 = cos x3 = 1``, ``d x2'/d x3 = x4 cos x3 = s``,
+    ``d x3'/d x5 = 1`` (all other state derivatives of rows 1-3 carry a factor ``w_f* = 0`` or
+    ``sin x3* = 0``), and ``D_u`` of rows 1-3 is ``f(x*) = [[-1, x2*], [0, -(x1* + delta)],
+    [0, -1]]``; see the module docstring for the matrices.  At ``delta = 0`` this is ERRATA's
+    ``A, B``.  Shapes ``(..., 5, 5)``, ``(..., 5, 2)``, ``(..., 2, 5)`` over the broadcast leading
+    axes of ``x_star`` ``(..., 2)`` and ``s``.  ``s = 0`` is allowed here (the design helpers
+    refuse it).
+    """
+    xa, _ = equilibrium(x_star, s, delta)
+    shape = xa.shape[:-1]
+    A = np.zeros(shape + (5, 5))
+    A[..., 0, 3] = 1.0
+    A[..., 1, 2] = xa[..., 3]
+    A[..., 2, 4] = 1.0
+    A[..., 3, 3] = -1.0
+    A[..., 4, 4] = -1.0
+    B = np.zeros(shape + (5, 2))
+    B[..., 0, 0] = -1.0
+    B[..., 0, 1] = xa[..., 1]
+    B[..., 1, 1] = -(xa[..., 0] + delta)
+    B[..., 2, 1] = -1.0
+    C = np.zeros(shape + (2, 5))
+    C[..., 0, 0] = 1.0
+    C[..., 1, 1] = 1.0
+    return A, B, C
+
+
+def _pbh_ok(A: np.ndarray, M: np.ndarray, unstable_only: bool, tol: float, stack) -> bool:
+    n = A.shape[0]
+    scale = max(1.0, np.linalg.norm(stack([A, M]), 2))
+    lam = np.linalg.eigvals(A)
+    if unstable_only:
+        lam = lam[lam.real >= -tol * scale]
+    for value in lam:
+        sv = np.linalg.svd(stack([value * np.eye(n) - A, M]), compute_uv=False)
+        if sv[n - 1] <= tol * scale:
+            return False
+    return True
+
+
+def is_stabilizable(A: np.ndarray, B: np.ndarray, tol: float = 1e-7) -> bool:
+    """PBH test: ``rank [lambda I - A, B] = n`` for every eigenvalue of ``A`` with ``Re >= 0``.
+
+    Rank is decided by the smallest singular value against ``tol * max(1, ||[A, B]||_2)``; the
+    loose default absorbs the ``sqrt(eps)`` error of eigenvalues of defective matrices.
+    """
+    A, B = np.asarray(A, dtype=float), np.asarray(B, dtype=float)
+    return _pbh_ok(A, B, True, tol, np.hstack)
+
+
+def is_observable(A: np.ndarray, C: np.ndarray, tol: float = 1e-7) -> bool:
+    """PBH test: ``rank [lambda I - A; C] = n`` for every eigenvalue of ``A`` (``tol`` as above)."""
+    A, C = np.asarray(A, dtype=float), np.asarray(C, dtype=float)
+    return _pbh_ok(A, C, False, tol, np.vstack)
+
+
+def _check_speed(A: np.ndarray) -> None:
+    if A.ndim != 2 or A.shape[0] != A.shape[1] or A.shape[0] <= _N_C:
+        raise ValueError(f"A must be a square matrix of the form (30), got shape {A.shape}")
+    s = A[1, 2]
+    if not np.isfinite(s) or s == 0.0:
+        raise ValueError(
+            f"s = A[1, 2] = {float(s)!r}: the leader's nominal speed must be nonzero. With s = 0 "
+            "the linearisation is neither stabilisable (the relative heading x3, at eigenvalue 0, "
+            "cannot be steered) nor observable (x3 and w_l never reach y = (x1, x2)): the leader "
+            "has to move for the linear design to exist (Sec. IV-B, Brockett)"
+        )
+
+
+def state_feedback_gain(
+    A: np.ndarray,
+    B: np.ndarray,
+    method: str = "place",
+    *,
+    poles: np.ndarray | None = None,
+    Q: np.ndarray | None = None,
+    R: np.ndarray | None = None,
+    feedforward: bool = True,
+    C: np.ndarray | None = None,
+) -> np.ndarray:
+    """Gain ``K = [K_c, K_12]`` (shape ``(2, 5)``) for ``u~ = -K x~`` on the model (30).
+
+    ``A, B`` must have the Kalman controllable form of eq. 30 (as :func:`linearize` returns):
+    ``A = [[A_c, A_12], [0, -I_2]]``, ``B = [[B_c], [0]]`` with the 3-state block
+    ``(x1, x2, x3)`` controllable when ``s = A[1, 2] != 0``.  The leader modes at -1 are
+    uncontrollable, so ``K_c`` is designed on ``(A_c, B_c)`` alone:
+
+    - ``method="place"``: ``eig(A_c - B_c K_c) = poles`` (3 values, ``scipy.signal.place_poles``);
+    - ``method="lqr"``: ``K_c = R^-1 B_c^T P`` with ``P`` from ``solve_continuous_are(A_c, B_c,
+      Q, R)``; defaults ``Q = I_3``, ``R = I_2``.
+
+    ``eig(A - B K)`` is then ``eig(A_c - B_c K_c)`` plus ``{-1, -1}`` whatever ``K_12`` is.
+    ``K_12`` is a feed-forward of the leader-velocity deviations ``w = (v_l - s, w_l)``.  With
+    ``feedforward=True`` it solves the regulator (Francis) equations for *constant* ``w``::
+
+        A_c Pi + A_12 + B_c Gamma = 0,    C_c Pi + C_l = 0,    K_12 = -(K_c Pi + Gamma)
+
+    so that ``u~ = -K_c (x~_c - Pi w) + Gamma w`` holds the output ``C x~`` (default ``C`` of eq.
+    30, i.e. ``(x1, x2)``) at zero in steady state while the leader keeps a constant speed offset
+    and turn rate (the paper's maneuver); the leader model's decay at -1 is only there for the
+    observer.  For eq. 30, ``Gamma = [[1, x2*], [0, 1]]`` (``v_f = v_l + x2* w_l``,
+    ``w_f = w_l``) and ``Pi`` sets ``x3 = (x1* + delta) w_l / s``.  Exact cancellation
+    ``B_c K_12 = A_12`` is impossible in general (the ``w_l`` column of ``A_12`` is outside the
+    range of ``B_c`` unless ``x1* = -delta``).  ``feedforward=False`` gives ``K_12 = 0``.
+
+    Raises ``ValueError`` for ``s = A[1, 2] = 0``, a matrix not of the form (30), a missing or
+    wrong-length ``poles``, or an unknown ``method``.
+    """
+    A, B = np.asarray(A, dtype=float), np.asarray(B, dtype=float)
+    _check_speed(A)
+    n, m = A.shape[0], B.shape[-1]
+    if B.shape != (n, m) or np.any(A[_N_C:, :_N_C] != 0.0) or np.any(B[_N_C:] != 0.0):
+        raise ValueError("A, B are not in the Kalman controllable form of eq. 30")
+    if not is_stabilizable(A, B):
+        raise ValueError("(A, B) is not stabilisable")
+    A_c, A_12, B_c = A[:_N_C, :_N_C], A[:_N_C, _N_C:], B[:_N_C]
+    if method == "place":
+        if poles is None or np.size(poles) != _N_C:
+            raise ValueError(f"method='place' needs poles with {_N_C} values, got {poles!r}")
+        K_c = scipy.signal.place_poles(A_c, B_c, np.asarray(poles)).gain_matrix
+    elif method == "lqr":
+        Q = np.eye(_N_C) if Q is None else np.asarray(Q, dtype=float)
+        R = np.eye(m) if R is None else np.asarray(R, dtype=float)
+        P = scipy.linalg.solve_continuous_are(A_c, B_c, Q, R)
+        K_c = np.linalg.solve(R, B_c.T @ P)
+    else:
+        raise ValueError(f"method = {method!r}; expected 'place' or 'lqr'")
+    if not feedforward:
+        return np.hstack([K_c, np.zeros((m, n - _N_C))])
+    C = np.hstack([np.eye(m), np.zeros((m, n - m))]) if C is None else np.asarray(C, dtype=float)
+    if C.shape != (m, n):
+        raise ValueError(f"C must have shape {(m, n)} (as many outputs as inputs), got {C.shape}")
+    rosenbrock = np.block([[A_c, B_c], [C[:, :_N_C], np.zeros((m, m))]])
+    rhs = -np.vstack([A_12, C[:, _N_C:]])
+    try:
+        sol = np.linalg.solve(rosenbrock, rhs)
+    except np.linalg.LinAlgError as err:
+        raise ValueError("the regulator equations have no solution (a zero at s = 0)") from err
+    Pi, Gamma = sol[:_N_C], sol[_N_C:]
+    return np.hstack([K_c, -(K_c @ Pi + Gamma)])
+
+
+def observer_gain(
+    A: np.ndarray,
+    C: np.ndarray,
+    method: str = "place",
+    *,
+    poles: np.ndarray | None = None,
+    W: np.ndarray | None = None,
+    V: np.ndarray | None = None,
+) -> np.ndarray:
+    """Gain ``L`` (shape ``(5, 2)``) of the full-order Luenberger observer on the model (30).
+
+    The observer is ``x^' = A x^ + B u~ + L (y~ - C x^)``; its error obeys ``e' = (A - L C) e``.
+
+    - ``method="place"``: ``eig(A - L C) = poles`` (5 values, each repeated at most twice),
+      by ``scipy.signal.place_poles`` on the dual pair ``(A^T, C^T)``;
+    - ``method="lqe"``: the steady-state Kalman gain ``L = P C^T V^-1`` with ``P`` from
+      ``solve_continuous_are(A^T, C^T, W, V)``; ``W`` (process) and ``V`` (measurement)
+      noise intensities default to ``I_5`` and ``I_2``.
+
+    Raises ``ValueError`` for ``s = A[1, 2] = 0`` (not observable), missing or wrong-length
+    ``poles``, or an unknown ``method``.
+    """
+    A, C = np.asarray(A, dtype=float), np.asarray(C, dtype=float)
+    _check_speed(A)
+    n, p = A.shape[0], C.shape[0]
+    if C.shape != (p, n):
+        raise ValueError(f"C must have shape (p, {n}), got {C.shape}")
+    if not is_observable(A, C):
+        raise ValueError("(A, C) is not observable")
+    if method == "place":
+        if poles is None or np.size(poles) != n:
+            raise ValueError(f"method='place' needs poles with {n} values, got {poles!r}")
+        return scipy.signal.place_poles(A.T, C.T, np.asarray(poles)).gain_matrix.T
+    if method == "lqe":
+        W = np.eye(n) if W is None else np.asarray(W, dtype=float)
+        V = np.eye(p) if V is None else np.asarray(V, dtype=float)
+        P = scipy.linalg.solve_continuous_are(A.T, C.T, W, V)
+        return np.linalg.solve(V, C @ P).T
+    raise ValueError(f"method = {method!r}; expected 'place' or 'lqe'")
+
+
+def zoh_discretize(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Zero-order-hold discretisation: ``Ad = e^{A dt}``, ``Bd = int_0^dt e^{A t} dt B``.
+
+    Computed as one matrix exponential, ``expm([[A, B], [0, 0]] dt) = [[Ad, Bd], [0, I]]``.  Use it
+    to run the continuous design at the env's sampling rate (e.g. ``dt = 0.01`` or ``0.05``):
+    ``x[k+1] = Ad x[k] + Bd u[k]``; for the observer pass ``A - L C`` and ``[B, L]``.  Raises
+    ``ValueError`` unless ``dt > 0``.
+    """
+    if not (np.isfinite(dt) and dt > 0.0):
+        raise ValueError(f"dt = {dt!r} must be a positive finite number of seconds")
+    A, B = np.asarray(A, dtype=float), np.asarray(B, dtype=float)
+    n, m = A.shape[0], B.shape[1]
+    M = np.zeros((n + m, n + m))
+    M[:n, :n], M[:n, n:] = A, B
+    E = scipy.linalg.expm(M * dt)
+    return E[:n, :n], E[:n, n:]
