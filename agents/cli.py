@@ -7,7 +7,9 @@ import importlib
 import sys
 
 #: subcommand name -> module under agents.commands (each has add_parser and run)
-COMMANDS: dict[str, str] = {}
+COMMANDS: dict[str, str] = {
+    "bench": "bench",
+}
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,33 @@
+# One command each for a new user on a fresh machine:
+#   make demo   set up .venv and run the main job
+#   make test   set up .venv and run the test suite
+PYTHON ?= python3
+VENV ?= .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.PHONY: setup demo test lint clean
+
+setup: $(STAMP)
+
+# torch first, pinned: an unpinned torch (or stable-baselines3[extra]) pulls a multi-GB CUDA build.
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q "torch==2.13.0"
+	$(BIN)/python -m pip install -q -e ".[train,render,dev]"
+	touch $(STAMP)
+
+demo: $(STAMP)
+	$(BIN)/vfl demo
+
+# pytest exits 5 when it collects no test; that is not a failure of the command itself
+test: $(STAMP)
+	$(BIN)/python -m pytest; status=$$?; [ $$status -eq 0 ] || [ $$status -eq 5 ]
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/codespell vfl_env baselines agents tests README.md docs
+
+clean:
+	rm -rf $(VENV) .pytest_cache .ruff_cache

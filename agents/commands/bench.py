@@ -1,0 +1,31 @@
+"""``vfl bench``: steps per second of the env kinds, as ratios against SyncVectorEnv."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("bench", help="throughput of the single, vector and multi-agent envs",
+                       description=__doc__, formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--num-envs", type=int, default=64, help="B for the vector envs")
+    p.add_argument("--n-followers", type=int, default=8, help="N for the PettingZoo env")
+    p.add_argument("--steps", type=int, default=20000, help="env-steps timed per peer")
+    p.add_argument("--noise-std", type=float, default=1.0, help="pixel noise (exercises sensing)")
+    p.add_argument("--json", metavar="PATH", help="also write the results as JSON")
+
+
+def run(args) -> int:
+    from agents.bench import markdown, run_bench
+
+    for name in ("num_envs", "n_followers", "steps"):
+        if getattr(args, name) < 1:
+            raise SystemExit(f"--{name.replace('_', '-')} must be >= 1, got {getattr(args, name)}")
+    rows = run_bench(num_envs=args.num_envs, n_followers=args.n_followers, steps=args.steps,
+                     noise_std=args.noise_std, dropout=0.05, r_max=40.0, max_steps=10**6)
+    print(markdown(rows))
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump([r.as_dict() for r in rows], f, indent=2)
+    return 0
