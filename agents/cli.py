@@ -9,6 +9,7 @@ import sys
 #: subcommand name -> module under agents.commands (each has add_parser and run)
 COMMANDS: dict[str, str] = {
     "bench": "bench",
+    "render": "render",
 }
 
 

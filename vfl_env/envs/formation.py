@@ -38,8 +38,11 @@ class FormationParallelEnv(ParallelEnv):
     ``max_cycles`` steps (default ``max_steps``, i.e. 30 s).
     """
 
-    metadata: dict[str, Any] = {"render_modes": [], "name": "formation_v0", "render_fps": 20,
-                                "is_parallelizable": True}
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array", "human"], "name": "formation_v0",
+                                "render_fps": 20, "is_parallelizable": True}
+    _renderer = None  # made by the first render() (vfl_env.render is imported only then)
+    render_agent: int | str = 0
+    """The follower (index or name) whose camera image render() shows in its inset."""
 
     def __init__(self, n_followers: int = 3, max_cycles: int | None = None, **config: Any):
         self.config = make_config(n_followers=n_followers, **config)
@@ -93,10 +96,17 @@ class FormationParallelEnv(ParallelEnv):
         return observations, rewards, terminations, truncations, infos
 
     def render(self):
-        return None
+        """The whole formation from above, with follower ``render_agent``'s raw camera image:
+        ``"rgb_array"`` returns a ``(480, 640, 3)`` uint8 frame, ``"human"`` shows it (pygame)."""
+        from vfl_env.render import agent_index, render_env
+
+        return render_env(self, 0, agent_index(self, self.render_agent))
 
     def close(self):
-        pass
+        if self._renderer is not None:
+            from vfl_env.render import close_env
+
+            close_env(self)
 
 
 def _np_random(seed):

@@ -95,7 +95,8 @@ class FollowTheLeaderEnv(gym.Env):
     * v0: initial release.
     """
 
-    metadata: dict[str, Any] = {"render_modes": [], "render_fps": 20}
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array", "human"], "render_fps": 20}
+    _renderer = None  # made by the first render() (vfl_env.render is imported only then)
 
     def __init__(self, **config: Any):
         if config.get("n_followers", 1) != 1:
@@ -128,6 +129,19 @@ class FollowTheLeaderEnv(gym.Env):
             bool(result.truncated[0, 0]),
             info,
         )
+
+    def render(self):
+        """``"rgb_array"``: a ``(480, 640, 3)`` uint8 frame (the world seen from above, and the
+        follower's raw panoramic image); ``"human"``: that frame in a pygame window, returns None."""
+        from vfl_env.render import render_env
+
+        return render_env(self)
+
+    def close(self):
+        if self._renderer is not None:
+            from vfl_env.render import close_env
+
+            close_env(self)
 
 
 def _single(arrays: dict[str, np.ndarray]) -> dict[str, Any]:

@@ -35,14 +35,16 @@ class FollowTheLeaderVectorEnv(VectorEnv):
     envs do.
     """
 
-    metadata: dict[str, Any] = {"render_modes": [], "render_fps": 20,
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array", "human"], "render_fps": 20,
                                 "autoreset_mode": AutoresetMode.NEXT_STEP}
+    _renderer = None  # made by the first render() (vfl_env.render is imported only then)
 
     def __init__(
         self,
         num_envs: int = 1,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         max_episode_steps: int | None = None,
+        render_env_index: int | None = 0,
         **config: Any,
     ):
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
@@ -64,6 +66,11 @@ class FollowTheLeaderVectorEnv(VectorEnv):
         self.autoreset_mode = mode
         self.metadata = {**self.metadata, "autoreset_mode": mode}
         self.render_mode = self.config.render_mode
+        if render_env_index is not None and (isinstance(render_env_index, bool) or not isinstance(
+                render_env_index, (int, np.integer)) or not 0 <= render_env_index < self.num_envs):
+            raise ValueError(f"render_env_index must be None or an env index in 0..{self.num_envs - 1}, "
+                             f"got {render_env_index!r}")
+        self.render_env_index = render_env_index
         self.single_observation_space = observation_space(self.config)
         self.single_action_space = action_space()
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
@@ -152,8 +159,20 @@ class FollowTheLeaderVectorEnv(VectorEnv):
             self._needs_reset = done
         return obs, reward, terminated, truncated, infos
 
+    def render(self):
+        """``"rgb_array"``: the frame of env ``render_env_index`` (default 0), ``(480, 640, 3)``
+        uint8, or with ``render_env_index=None`` a tuple of every env's frame (what Gymnasium's
+        vector ``RecordVideo`` / ``HumanRendering`` wrappers expect); ``"human"``: that env's frame
+        (env 0 for None) in a pygame window, returns None."""
+        from vfl_env.render import render_env
+
+        return render_env(self, self.render_env_index)
+
     def close_extras(self, **kwargs: Any) -> None:
-        pass
+        if self._renderer is not None:
+            from vfl_env.render import close_env
+
+            close_env(self)
 
 
 def _vector_info(arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
