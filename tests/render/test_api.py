@@ -155,3 +155,24 @@ def test_missing_pillow_raises_dependency_not_installed_with_install_hint(monkey
     env.reset(seed=0)
     with pytest.raises(gym.error.DependencyNotInstalled, match=r'pip install "vfl-env\[render\]"'):
         env.render()
+
+
+@pytest.mark.parametrize("kind", ["single", "vector", "parallel"])
+def test_human_mode_draws_every_step_without_a_render_call(kind):
+    if kind == "single":
+        env = vfl_env.FollowTheLeaderEnv(render_mode="human")
+        env.reset(seed=0)
+        step = lambda: env.step(np.zeros(2, np.float32))  # noqa: E731
+    elif kind == "vector":
+        env = FollowTheLeaderVectorEnv(num_envs=2, render_mode="human")
+        env.reset(seed=0)
+        step = lambda: env.step(np.zeros((2, 2), np.float32))  # noqa: E731
+    else:
+        env = formation_v0.parallel_env(n_followers=2, render_mode="human")
+        env.reset(seed=0)
+        step = lambda: env.step({a: np.zeros(2, np.float32) for a in env.agents})  # noqa: E731
+    assert env._renderer is not None  # reset drew the first frame
+    before = len(env._renderer.trail(0))
+    step()
+    assert len(env._renderer.trail(0)) > before
+    env.close()

@@ -71,6 +71,8 @@ class FormationParallelEnv(ParallelEnv):
         self.agents = list(self.possible_agents)
         obs = self.world.observe()[0]
         infos = _per_agent(info_arrays(self.world), self.agents, range(self.num_agents))
+        if self.render_mode == "human":
+            self.render()
         return {a: obs[i] for i, a in enumerate(self.agents)}, infos
 
     def step(self, actions: dict[str, Any]):
@@ -93,6 +95,8 @@ class FormationParallelEnv(ParallelEnv):
         observations = {a: obs[i] for a, i in zip(self.agents, idx)}
         infos = _per_agent(info_arrays(self.world, result), self.agents, idx)
         self.agents = [a for a in self.agents if not (terminations[a] or truncations[a])]
+        if self.render_mode == "human":
+            self.render()
         return observations, rewards, terminations, truncations, infos
 
     def render(self):

@@ -115,6 +115,8 @@ class FollowTheLeaderEnv(gym.Env):
         super().reset(seed=seed)
         start = sample_start(self.config, self.np_random, options)
         self.world.reset(np.array([0]), [start])
+        if self.render_mode == "human":
+            self.render()
         return self.world.observe()[0, 0], _single(info_arrays(self.world))
 
     def step(self, action):
@@ -122,6 +124,8 @@ class FollowTheLeaderEnv(gym.Env):
         u = action_to_velocity(a, self.config.v_max, self.config.w_max)
         result = self.world.step(u[None, None])
         info = _single(info_arrays(self.world, result))
+        if self.render_mode == "human":
+            self.render()
         return (
             self.world.observe()[0, 0],
             float(result.reward[0, 0]),

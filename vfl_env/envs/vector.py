@@ -116,6 +116,8 @@ class FollowTheLeaderVectorEnv(VectorEnv):
         self._reset_rows(rows, options or None)
         self._needs_reset[rows] = False
         infos = _vector_info(info_arrays(self.world))
+        if self.render_mode == "human":
+            self.render()
         return self.world.observe()[:, 0], infos
 
     def step(self, actions):
@@ -157,6 +159,8 @@ class FollowTheLeaderVectorEnv(VectorEnv):
                 obs = self.world.observe()[:, 0]
         else:
             self._needs_reset = done
+        if self.render_mode == "human":
+            self.render()
         return obs, reward, terminated, truncated, infos
 
     def render(self):
