@@ -10,6 +10,7 @@ import sys
 COMMANDS: dict[str, str] = {
     "bench": "bench",
     "render": "render",
+    "reproduce": "reproduce",
 }
 
 

@@ -1,10 +1,29 @@
-"""Policy specs for the command line: ``make_policy(spec, env)`` -> an object with SB3's ``predict``."""
+"""Policy specs for the command line: ``make_policy(spec, env)`` -> an object with SB3's ``predict``.
+
+Specs (see :data:`POLICY_SPECS`):
+
+- ``random``: uniform random actions (a sanity floor);
+- ``fl-full``, ``fl-speed``, ``fl-none``: controller 1 (:class:`baselines.FeedbackLinearizationPolicy`)
+  with full leader-velocity feed-forward (needs ``leader_velocity="known"``), the nominal speed only
+  (the paper's Sec. V), or none (the leader-to-formation-stable variant);
+- ``observer``: controller 2 (:class:`baselines.ObserverLinearPolicy`);
+- ``pretrained``: the shipped learned follower in ``agents/pretrained/`` (see its MODEL_CARD.md);
+- ``sb3:PATH``: a Stable-Baselines3 model saved by ``vfl train`` (run directory or ``.zip``), or any
+  SB3 model whose observation matches the env (:class:`agents.sb3_policy.SB3Policy`).
+
+To add a spec, add a builder ``env -> policy`` to :data:`_BUILDERS` and a line to
+:data:`POLICY_SPECS`; a spec with an argument (such as ``sb3:PATH``) goes in :data:`_PREFIXES`
+as ``prefix -> (argument, env) -> policy``.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
+
+from baselines import FeedbackLinearizationPolicy, ObserverLinearPolicy
 
 
 class RandomPolicy:
@@ -19,11 +38,57 @@ class RandomPolicy:
         return self.rng.uniform(-1, 1, shape).astype(np.float32), state
 
 
-POLICY_SPECS: dict[str, str] = {"random": "uniform random actions"}
+POLICY_SPECS: dict[str, str] = {
+    "random": "uniform random actions",
+    "fl-full": "controller 1, feedback linearisation with the leader's (v, w) fed forward "
+               "(needs leader_velocity='known')",
+    "fl-speed": "controller 1, feedback linearisation with only the nominal leader speed fed forward",
+    "fl-none": "controller 1, feedback linearisation without feed-forward (leader-to-formation stable)",
+    "observer": "controller 2, linear state feedback on a Luenberger observer (image position only)",
+    "pretrained": "the shipped learned follower (agents/pretrained, PPO, vision only)",
+}
+
+_BUILDERS: dict[str, Callable[[Any], Any]] = {
+    "random": lambda env: RandomPolicy(),
+    "fl-full": lambda env: FeedbackLinearizationPolicy.from_env(env, feedforward="full"),
+    "fl-speed": lambda env: FeedbackLinearizationPolicy.from_env(env, feedforward="speed"),
+    "fl-none": lambda env: FeedbackLinearizationPolicy.from_env(env, feedforward="none"),
+    "observer": lambda env: ObserverLinearPolicy.from_env(env),
+    "pretrained": lambda env: _sb3_policy(None, env),
+}
+
+#: specs of the form ``prefix:ARGUMENT`` -> builder ``(argument, env) -> policy``
+_PREFIXES: dict[str, Callable[[str, Any], Any]] = {"sb3": lambda path, env: _sb3_policy(path, env)}
+
+
+def _sb3_policy(path: str | None, env: Any) -> Any:
+    """A saved SB3 follower (None: the shipped one), checked against ``env``'s observation."""
+    from agents.sb3_policy import PRETRAINED_DIR, load_policy
+
+    if path == "":
+        raise ValueError("policy spec 'sb3:PATH' needs a PATH (a vfl train run directory or a model .zip)")
+    return load_policy(PRETRAINED_DIR if path is None else path, env)
+
+
+#: env keywords each spec needs (a harness may pass them when it builds the env for that spec)
+ENV_REQUIREMENTS: dict[str, dict[str, str]] = {
+    "fl-full": {"sensing": "pose", "leader_velocity": "known"},
+    "fl-speed": {"sensing": "pose"},
+    "fl-none": {"sensing": "pose"},
+}
 
 
 def make_policy(spec: str, env: Any) -> Any:
-    """Build the policy named by ``spec`` for ``env`` (see :data:`POLICY_SPECS`)."""
-    if spec == "random":
-        return RandomPolicy()
-    raise ValueError(f"policy must be one of {sorted(POLICY_SPECS)}, got {spec!r}")
+    """Build the policy named by ``spec`` for ``env`` (see :data:`POLICY_SPECS`).
+
+    Raises ``ValueError`` for an unknown spec, or (from the baseline) when ``env`` cannot run it,
+    e.g. ``fl-full`` on an env without ``leader_velocity="known"``.
+    """
+    builder = _BUILDERS.get(spec)
+    if builder is not None:
+        return builder(env)
+    prefix, sep, argument = spec.partition(":")
+    if sep and prefix in _PREFIXES:
+        return _PREFIXES[prefix](argument, env)
+    known = sorted(POLICY_SPECS) + [f"{p}:..." for p in sorted(_PREFIXES)]
+    raise ValueError(f"policy must be one of {known}, got {spec!r}")

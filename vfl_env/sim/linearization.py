@@ -22,6 +22,11 @@ modes are the leader model's, at -1.  The design helpers refuse ``s = A[1, 2] = 
 
 Deviations are ``x~ = xa - xa*``, ``u~ = u - u*``; the control law is ``u~ = -K x~`` on the
 observer estimate ``x^' = A x^ + B u~ + L (y - x*_{1,2} - C x^)``.
+
+For a controller run at a sampling period ``dt`` through a zero-order hold (as the envs do),
+:func:`discrete_state_feedback_gain` and :func:`discrete_observer_gain` design on the exact
+sampled model (continuous poles ``p`` placed at ``exp(p dt)``), :func:`sampled_closed_loop` is the
+resulting linear loop, and :func:`augmented_step` is the nonlinear model's prediction over ``dt``.
 """
 
 from __future__ import annotations
@@ -41,6 +46,11 @@ __all__ = [
     "state_feedback_gain",
     "observer_gain",
     "zoh_discretize",
+    "regulator_equations",
+    "discrete_state_feedback_gain",
+    "discrete_observer_gain",
+    "sampled_closed_loop",
+    "augmented_step",
 ]
 
 _N_C = 3  # size of the controllable block (x1, x2, x3) of eq. 30
@@ -202,7 +212,7 @@ def state_feedback_gain(
         raise ValueError("A, B are not in the Kalman controllable form of eq. 30")
     if not is_stabilizable(A, B):
         raise ValueError("(A, B) is not stabilisable")
-    A_c, A_12, B_c = A[:_N_C, :_N_C], A[:_N_C, _N_C:], B[:_N_C]
+    A_c, B_c = A[:_N_C, :_N_C], B[:_N_C]
     if method == "place":
         if poles is None or np.size(poles) != _N_C:
             raise ValueError(f"method='place' needs poles with {_N_C} values, got {poles!r}")
@@ -216,17 +226,39 @@ def state_feedback_gain(
         raise ValueError(f"method = {method!r}; expected 'place' or 'lqr'")
     if not feedforward:
         return np.hstack([K_c, np.zeros((m, n - _N_C))])
+    Pi, Gamma = regulator_equations(A, B, C)
+    return np.hstack([K_c, -(K_c @ Pi + Gamma)])
+
+
+def regulator_equations(
+    A: np.ndarray, B: np.ndarray, C: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(Pi, Gamma)`` solving the regulator (Francis) equations of the model (30) for constant ``w``::
+
+        A_c Pi + A_12 + B_c Gamma = 0,    C_c Pi + C_l = 0
+
+    i.e. with the leader-velocity deviations ``w = (v_l - s, w_l)`` held constant, the input
+    ``u~ = Gamma w`` keeps ``x~_c = Pi w`` at rest with zero output ``C x~``.  ``Pi`` is ``(3, 2)``,
+    ``Gamma`` ``(2, 2)``; for eq. 30 ``Gamma = [[1, x2*], [0, 1]]`` and ``Pi`` is zero except
+    ``Pi[2, 1] = (x1* + delta) / s``.  Because the rest point is an equilibrium of the
+    continuous model with constant ``u~`` and ``w``, the same ``(Pi, Gamma)`` serve a sampled
+    (zero-order-hold) design.  ``C`` defaults to eq. 30's ``[I_2, 0]``.  Raises ``ValueError``
+    for ``s = A[1, 2] = 0`` or a wrongly shaped ``C``.
+    """
+    A, B = np.asarray(A, dtype=float), np.asarray(B, dtype=float)
+    _check_speed(A)
+    n, m = A.shape[0], B.shape[-1]
     C = np.hstack([np.eye(m), np.zeros((m, n - m))]) if C is None else np.asarray(C, dtype=float)
     if C.shape != (m, n):
         raise ValueError(f"C must have shape {(m, n)} (as many outputs as inputs), got {C.shape}")
+    A_c, A_12, B_c = A[:_N_C, :_N_C], A[:_N_C, _N_C:], B[:_N_C]
     rosenbrock = np.block([[A_c, B_c], [C[:, :_N_C], np.zeros((m, m))]])
     rhs = -np.vstack([A_12, C[:, _N_C:]])
     try:
         sol = np.linalg.solve(rosenbrock, rhs)
     except np.linalg.LinAlgError as err:
         raise ValueError("the regulator equations have no solution (a zero at s = 0)") from err
-    Pi, Gamma = sol[:_N_C], sol[_N_C:]
-    return np.hstack([K_c, -(K_c @ Pi + Gamma)])
+    return sol[:_N_C], sol[_N_C:]
 
 
 def observer_gain(
@@ -286,3 +318,153 @@ def zoh_discretize(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray,
     M[:n, :n], M[:n, n:] = A, B
     E = scipy.linalg.expm(M * dt)
     return E[:n, :n], E[:n, n:]
+
+
+def _check_dt(dt: float) -> None:
+    if not (np.isfinite(dt) and dt > 0.0):
+        raise ValueError(f"dt = {dt!r} must be a positive finite number of seconds")
+
+
+def discrete_state_feedback_gain(
+    A: np.ndarray,
+    B: np.ndarray,
+    dt: float,
+    method: str = "place",
+    *,
+    poles: np.ndarray | None = None,
+    Q: np.ndarray | None = None,
+    R: np.ndarray | None = None,
+    feedforward: bool = True,
+    C: np.ndarray | None = None,
+) -> np.ndarray:
+    """Gain ``K = [K_c, K_12]`` (``(2, 5)``) for the sampled law ``u~[k] = -K x~[k]``, held over ``dt``.
+
+    The sampled counterpart of :func:`state_feedback_gain`, designed on the zero-order-hold
+    discretisation ``(Ad_c, Bd_c) = zoh_discretize(A_c, B_c, dt)`` of the controllable block of eq. 30,
+    so that the loop closed through the env's hold has exactly the designed modes at any ``dt``:
+
+    - ``method="place"``: ``eig(Ad_c - Bd_c K_c) = exp(poles dt)``; ``poles`` (3 values) are given
+      in continuous time (1/s), the z-plane images of the s-plane poles;
+    - ``method="lqr"``: ``K_c = (R dt + Bd_c^T P Bd_c)^-1 Bd_c^T P Ad_c`` with ``P`` from
+      ``solve_discrete_are(Ad_c, Bd_c, Q dt, R dt)`` (the sampled continuous cost; defaults
+      ``Q = I_3``, ``R = I_2``).
+
+    ``K_12 = -(K_c Pi + Gamma)`` with :func:`regulator_equations` (``feedforward=True``), or 0.
+    Raises ``ValueError`` for ``s = A[1, 2] = 0``, ``dt <= 0``, a matrix not of the form (30),
+    missing or wrong-length ``poles``, or an unknown ``method``.
+    """
+    A, B = np.asarray(A, dtype=float), np.asarray(B, dtype=float)
+    _check_speed(A)
+    _check_dt(dt)
+    n, m = A.shape[0], B.shape[-1]
+    if B.shape != (n, m) or np.any(A[_N_C:, :_N_C] != 0.0) or np.any(B[_N_C:] != 0.0):
+        raise ValueError("A, B are not in the Kalman controllable form of eq. 30")
+    Ad_c, Bd_c = zoh_discretize(A[:_N_C, :_N_C], B[:_N_C], dt)
+    if method == "place":
+        if poles is None or np.size(poles) != _N_C:
+            raise ValueError(f"method='place' needs poles with {_N_C} values, got {poles!r}")
+        z = np.exp(np.asarray(poles, dtype=complex).ravel() * dt)
+        K_c = scipy.signal.place_poles(Ad_c, Bd_c, np.real_if_close(z)).gain_matrix
+    elif method == "lqr":
+        Q = np.eye(_N_C) if Q is None else np.asarray(Q, dtype=float)
+        R = np.eye(m) if R is None else np.asarray(R, dtype=float)
+        P = scipy.linalg.solve_discrete_are(Ad_c, Bd_c, Q * dt, R * dt)
+        K_c = np.linalg.solve(R * dt + Bd_c.T @ P @ Bd_c, Bd_c.T @ P @ Ad_c)
+    else:
+        raise ValueError(f"method = {method!r}; expected 'place' or 'lqr'")
+    if not feedforward:
+        return np.hstack([K_c, np.zeros((m, n - _N_C))])
+    Pi, Gamma = regulator_equations(A, B, C)
+    return np.hstack([K_c, -(K_c @ Pi + Gamma)])
+
+
+def discrete_observer_gain(
+    A: np.ndarray,
+    C: np.ndarray,
+    dt: float,
+    method: str = "place",
+    *,
+    poles: np.ndarray | None = None,
+    W: np.ndarray | None = None,
+    V: np.ndarray | None = None,
+) -> np.ndarray:
+    """Gain ``L`` (``(5, 2)``) of the sampled predictor-corrector Luenberger observer of eq. 30::
+
+        predict  x^-[k] = Ad x^[k-1] + Bd u~[k-1]        (the zero-order-hold model over dt)
+        correct  x^[k]  = x^-[k] + L (y~[k] - C x^-[k])   (the current measurement, no delay)
+
+    whose error obeys ``e[k] = (Ad - L C Ad) e[k-1]`` with ``Ad = e^{A dt}``.
+
+    - ``method="place"``: ``eig(Ad - L C Ad) = exp(poles dt)`` (5 continuous-time poles, each
+      repeated at most twice);
+    - ``method="lqe"``: the steady-state (current-form) Kalman gain ``L = P C^T (C P C^T + V/dt)^-1``
+      with ``P`` from ``solve_discrete_are(Ad^T, C^T, W dt, V / dt)`` (continuous intensities ``W``,
+      ``V`` sampled at ``dt``; defaults ``I_5`` and ``I_2``).
+
+    The predict step may use the nonlinear model instead (:func:`augmented_step`); ``L`` then sets
+    the error dynamics of its linearisation.  Raises ``ValueError`` for ``s = A[1, 2] = 0`` (not
+    observable), ``dt <= 0``, missing or wrong-length ``poles``, or an unknown ``method``.
+    """
+    A, C = np.asarray(A, dtype=float), np.asarray(C, dtype=float)
+    _check_speed(A)
+    _check_dt(dt)
+    n, p = A.shape[0], C.shape[0]
+    if C.shape != (p, n):
+        raise ValueError(f"C must have shape (p, {n}), got {C.shape}")
+    if not is_observable(A, C):
+        raise ValueError("(A, C) is not observable")
+    Ad = scipy.linalg.expm(A * dt)
+    if method == "place":
+        if poles is None or np.size(poles) != n:
+            raise ValueError(f"method='place' needs poles with {n} values, got {poles!r}")
+        z = np.real_if_close(np.exp(np.asarray(poles, dtype=complex).ravel() * dt))
+        return scipy.signal.place_poles(Ad.T, (C @ Ad).T, z).gain_matrix.T
+    if method == "lqe":
+        W = np.eye(n) if W is None else np.asarray(W, dtype=float)
+        V = np.eye(p) if V is None else np.asarray(V, dtype=float)
+        P = scipy.linalg.solve_discrete_are(Ad.T, C.T, W * dt, V / dt)
+        return np.linalg.solve(C @ P @ C.T + V / dt, C @ P).T
+    raise ValueError(f"method = {method!r}; expected 'place' or 'lqe'")
+
+
+def sampled_closed_loop(
+    A: np.ndarray, B: np.ndarray, C: np.ndarray, K: np.ndarray, L: np.ndarray, dt: float
+) -> np.ndarray:
+    """The linear sampled-data loop of plant (30), hold, gain ``K`` and the observer of
+    :func:`discrete_observer_gain` with gain ``L``, on the stacked state ``(x~[k], x^[k])``::
+
+        [[Ad,        -Bd K              ],
+         [L C Ad,    Ad - Bd K - L C Ad ]]        (Ad, Bd) = zoh_discretize(A, B, dt)
+
+    Its eigenvalues are those of ``Ad - Bd K`` and ``Ad - L C Ad`` (separation principle); the
+    loop is stable iff all lie inside the unit circle.  Shape ``(10, 10)``.
+    """
+    Ad, Bd = zoh_discretize(A, B, dt)
+    K, L, C = np.asarray(K, dtype=float), np.asarray(L, dtype=float), np.asarray(C, dtype=float)
+    return np.block([[Ad, -Bd @ K], [L @ C @ Ad, Ad - Bd @ K - L @ C @ Ad]])
+
+
+def augmented_step(
+    xa: np.ndarray, u: np.ndarray, s: float, delta: float, dt: float, substeps: int = 4
+) -> np.ndarray:
+    """``xa`` after holding ``u`` for ``dt`` on the nonlinear model :func:`augmented_dynamics`.
+
+    Classical fourth-order Runge-Kutta with ``substeps`` equal steps (local error
+    ``O((dt / substeps)^5)``); the prediction step of a nonlinear-model observer.  While the
+    leader model rests at ``(x4, x5) = (s, 0)`` this is the exact relative motion of two unicycles
+    to within the integration error.  ``xa`` is ``(..., 5)``, ``u`` ``(..., 2)``; returns
+    ``(..., 5)``.  Raises ``ValueError`` unless ``dt > 0`` and ``substeps >= 1``.
+    """
+    _check_dt(dt)
+    if int(substeps) != substeps or substeps < 1:
+        raise ValueError(f"substeps = {substeps!r} must be an integer >= 1")
+    x = np.asarray(xa, dtype=float)
+    u = np.asarray(u, dtype=float)
+    h = dt / int(substeps)
+    for _ in range(int(substeps)):
+        k1 = augmented_dynamics(x, u, s, delta)
+        k2 = augmented_dynamics(x + 0.5 * h * k1, u, s, delta)
+        k3 = augmented_dynamics(x + 0.5 * h * k2, u, s, delta)
+        k4 = augmented_dynamics(x + h * k3, u, s, delta)
+        x = x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return x

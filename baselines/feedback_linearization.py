@@ -1,0 +1,180 @@
+"""Controller 1 of the paper (Sec. IV-A): input/output feedback linearisation + navigation function.
+
+Every formula is in :mod:`vfl_env.sim`; this module only wires them to the env's observation.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from baselines.common import Batch, EnvParameters, ObservationLayout
+from vfl_env.sim.actions import velocity_to_action
+from vfl_env.sim.navigation import navigation_gradient
+from vfl_env.sim.separation_bearing import linearizing_input, separation_bearing
+
+__all__ = ["FeedbackLinearizationPolicy", "FEEDFORWARD_MODES"]
+
+FEEDFORWARD_MODES = ("full", "speed", "none")
+
+_ENV_FIELDS = ("delta", "zeta", "r_min", "r_max", "v_max", "w_max", "s", "sensing", "leader_velocity")
+
+
+class FeedbackLinearizationPolicy:
+    """The feedback-linearising controller of Sec. IV-A as an SB3-style policy.
+
+    Per step and per follower, from the measurement ``(p1, p2, phi)`` (``sensing="pose"``):
+
+    1. ``x = (zeta p1, zeta p2, phi)`` (metres; image-plane ``p = x / zeta``) and the slot
+       ``x* = (zeta p1*, zeta p2*, 0)`` with ``(p1*, p2*)`` read from the observation;
+    2. separation and bearing ``z = h(x)[:2]``, ``z* = h(x*)[:2]`` with ERRATA's bearing
+       ``psi = atan2(x2, x1) - x3`` (:func:`~vfl_env.sim.separation_bearing.separation_bearing`);
+    3. ``u~ = -K grad phi(z)`` with the navigation function of Sec. IV-A on the annulus
+       ``(zeta r_min, zeta r_max)`` (:func:`~vfl_env.sim.navigation.navigation_gradient`, gains
+       ``k1``, ``k2``); a measured separation outside the open annulus (only possible with noise, or
+       in the step an episode ends) is clamped to just inside it, where the gradient is bounded;
+    4. ``u = F^-1 (u~ - G d^)`` (:func:`~vfl_env.sim.separation_bearing.linearizing_input`), then the
+       env's own saturating map to the normalised action
+       (:func:`~vfl_env.sim.actions.velocity_to_action`).
+
+    ``feedforward`` chooses ``d^``:
+
+    - ``"full"``: the leader's ``(v, w)`` from the observation; needs ``leader_velocity="known"``.
+      Then ``(r, psi)' = -K grad phi`` exactly (eq. 22-23);
+    - ``"speed"``: ``d^ = (s, 0)``: only the nominal speed is known, an unannounced turn is a
+      disturbance (the paper's Sec. V setting);
+    - ``"none"``: ``u = F^-1 u~`` (eq. 24), the leader-to-formation-stable variant: the leader's
+      velocity enters as the bounded disturbance ``G d`` and the error is only bounded.
+
+    The law needs ``delta != 0`` (``det F = delta / r``) and, for stable internal dynamics of
+    ``x3``, ``delta * s > 0`` (linearised ``x3' = -(s / delta) x3``, ERRATA): the camera ahead of
+    the axle of a forward-moving follower.  Both are checked at construction (``ValueError`` naming
+    ``delta`` and ``s``), as are ``sensing="pose"`` (the bearing needs ``phi``) and, for ``"full"``,
+    ``leader_velocity="known"``.
+
+    Note that the law regulates ``(r, psi)``, a slot fixed in the *leader's* frame, whereas the
+    env scores the *image-plane* error ``|p - p*|`` in the follower's frame.  In a steady turn
+    the two differ: with ``(r, psi) = z*`` the follower's heading lags the leader's by the
+    internal-dynamics equilibrium ``x3 != 0``, which rotates the leader's image by ``x3``.
+
+    Defaults ``k1 = 2``, ``k2 = 1``, ``gain = 3``: at the default slot ``(1.5, 1.0)`` the linearised
+    rates of ``(r, psi)`` are about ``4.2`` and ``3`` 1/s, well below the sampling rate at
+    ``dt <= 0.05`` and large enough for the ``"none"`` variant to keep its bound inside the annulus
+    in Sec. V.  The policy is stateless: ``state`` is passed through unchanged.
+
+    Construct with :meth:`from_env` (reads the config of any vfl_env env kind) or with explicit
+    parameters (units and defaults as :class:`~vfl_env.sim.config.WorldConfig`; ``s`` is the
+    leader's nominal speed in m/s).
+    """
+
+    def __init__(
+        self,
+        *,
+        feedforward: str = "speed",
+        k1: float = 2.0,
+        k2: float = 1.0,
+        gain: float | np.ndarray = 3.0,
+        delta: float = 0.2,
+        zeta: float = 1.0,
+        r_min: float = 0.5,
+        r_max: float = 4.0,
+        v_max: float = 2.0,
+        w_max: float = 2.0,
+        s: float = 1.0,
+        sensing: str = "pose",
+        leader_velocity: str = "hidden",
+    ):
+        self.params = EnvParameters(delta=delta, zeta=zeta, r_min=r_min, r_max=r_max, v_max=v_max,
+                                    w_max=w_max, s=s, sensing=sensing, leader_velocity=leader_velocity)
+        p = self.params
+        if feedforward not in FEEDFORWARD_MODES:
+            raise ValueError(f"feedforward must be one of {FEEDFORWARD_MODES}, got {feedforward!r}")
+        if p.delta == 0.0:
+            raise ValueError(
+                f"delta = {p.delta!r}: feedback linearization needs the camera off the follower's "
+                "spinning point (delta != 0); det F = delta / r vanishes at delta = 0"
+            )
+        if p.delta * p.s <= 0.0:
+            raise ValueError(
+                f"delta = {p.delta!r}, s = {p.s!r}: feedback linearization needs delta * s > 0 (the "
+                "camera ahead of the axle of a follower moving forward with the leader's nominal "
+                "speed s); otherwise the internal dynamics x3' = -(s / delta) x3 are not stable"
+            )
+        if p.sensing != "pose":
+            raise ValueError(
+                f"sensing = {p.sensing!r}: feedback linearization needs sensing='pose' (p1, p2, phi); "
+                "the bearing psi = atan2(x2, x1) - x3 needs the leader's orientation phi"
+            )
+        if feedforward == "full" and p.leader_velocity != "known":
+            raise ValueError(
+                f"leader_velocity = {p.leader_velocity!r}: feedforward='full' needs the leader's "
+                "(v, w) in the observation (leader_velocity='known'); use feedforward='speed' or "
+                "'none' otherwise"
+            )
+        K = np.asarray(gain, dtype=float)
+        if K.shape == ():
+            K = K * np.eye(2)
+        if K.shape != (2, 2) or not np.all(np.isfinite(K)) or np.any(np.linalg.eigvalsh(K + K.T) <= 0):
+            raise ValueError(
+                f"gain = {gain!r} must be a number > 0 or a 2x2 matrix K with K + K^T positive "
+                "definite (so that u~ = -K grad phi decreases phi)"
+            )
+        self.feedforward = feedforward
+        self.k1, self.k2, self.gain = float(k1), float(k2), K
+        self.layout = ObservationLayout(p.sensing, p.leader_velocity)
+        self._annulus = (p.zeta * p.r_min, p.zeta * p.r_max)
+        # validates k1, k2 and that every configured slot lies inside the annulus
+        z_star = self._z_star(np.asarray(p.slots))
+        navigation_gradient(z_star, z_star, *self._annulus, self.k1, self.k2)
+
+    @classmethod
+    def from_env(cls, env: Any, **options: Any) -> FeedbackLinearizationPolicy:
+        """Build from ``env``'s config (Gymnasium env or wrapper, vector env, PettingZoo env, SB3
+        VecEnv, or a ``WorldConfig``); ``options`` are constructor keywords and override the
+        env-derived ones (``s`` is ``config.maneuver.nominal_speed``)."""
+        params = EnvParameters.from_env(env)
+        return cls(**{**{k: getattr(params, k) for k in _ENV_FIELDS}, **options})
+
+    def _z_star(self, p_star: np.ndarray) -> np.ndarray:
+        x_star = np.zeros(p_star.shape[:-1] + (3,))
+        x_star[..., :2] = self.params.zeta * p_star
+        return separation_bearing(x_star)[..., :2]
+
+    def velocity(self, obs: np.ndarray) -> np.ndarray:
+        """Physical ``(v_f, w_f)`` ``(B, 2)`` for observations ``(B, D)``, before saturation."""
+        p = self.params
+        x = self.layout.take(obs, "p1", "p2", "phi")
+        x[:, :2] *= p.zeta
+        z = separation_bearing(x)[:, :2]
+        lo, hi = self._annulus
+        margin = 1e-6 * (hi - lo)
+        z[:, 0] = np.clip(z[:, 0], lo + margin, hi - margin)
+        z_star = self._z_star(self.layout.take(obs, "p1_star", "p2_star"))
+        grad = navigation_gradient(z, z_star, lo, hi, self.k1, self.k2)
+        u_tilde = -np.einsum("ij,bj->bi", self.gain, grad)
+        if self.feedforward == "full":
+            d = self.layout.take(obs, "v_leader", "w_leader")
+        elif self.feedforward == "speed":
+            d = np.broadcast_to(np.array([p.s, 0.0]), u_tilde.shape)
+        else:
+            d = None
+        return linearizing_input(x, u_tilde, d, p.delta)
+
+    def predict(
+        self,
+        observation: Any,
+        state: Any = None,
+        episode_start: Any = None,
+        deterministic: bool = True,
+    ) -> tuple[Any, Any]:
+        """SB3's interface: observation ``(D,)``, ``(B, D)`` or ``{agent: (D,)}`` -> normalised
+        actions of the same form (float32), and ``state`` unchanged (the law is static)."""
+        batch = Batch(observation, self.layout.size)
+        u = self.velocity(batch.obs)
+        action = velocity_to_action(u, self.params.v_max, self.params.w_max)
+        return batch.out(action), state
+
+    def __repr__(self) -> str:
+        return (f"FeedbackLinearizationPolicy(feedforward={self.feedforward!r}, k1={self.k1}, "
+                f"k2={self.k2}, delta={self.params.delta}, s={self.params.s})")
