@@ -93,5 +93,6 @@ def markdown(rows: list[BenchRow]) -> str:
     base = next(r for r in rows if r.name == "sync").steps_per_second
     lines = ["| env kind | batch | steps/s | vs sync |", "|---|---:|---:|---:|"]
     for r in rows:
-        lines.append(f"| {r.name} | {r.batch} | {r.steps_per_second:,.0f} | {r.steps_per_second / base:.2f}x |")
+        rate = r.steps_per_second
+        lines.append(f"| {r.name} | {r.batch} | {rate:,.0f} | {rate / base:.2f}x |")
     return "\n".join(lines)
