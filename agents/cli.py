@@ -11,6 +11,8 @@ COMMANDS: dict[str, str] = {
     "bench": "bench",
     "render": "render",
     "reproduce": "reproduce",
+    "train": "train",
+    "evaluate": "evaluate",
 }
 
 

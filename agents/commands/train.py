@@ -1,0 +1,89 @@
+"""``vfl train``: train a learned follower with Stable-Baselines3 (PPO, SAC or TD3).
+
+One follower on the single env, or N followers with parameter sharing on the PettingZoo env
+(``--env formation``).  Hyperparameters come from ``agents/hyperparams/{algo}.yml`` (RL-Zoo style);
+flags override them.  The training distribution (random leader maneuvers, speeds, turn rates,
+slots and pixel noise) never contains the held-out maneuvers paper, weave, figure_eight and
+stop_and_go.  The same --seed gives identical parameters.
+
+Example (the shipped follower, see agents/pretrained/MODEL_CARD.md):
+
+    vfl train --algo ppo --seed 0 --save-dir runs/ppo
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+
+
+def _overrides(text: str | None) -> dict:
+    if not text:
+        return {}
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise SystemExit(f"--set must be a JSON object, e.g. '{{\"learning_rate\": 0.001}}': {exc}") from exc
+    if not isinstance(value, dict):
+        raise SystemExit(f"--set must be a JSON object, got {text!r}")
+    return value
+
+
+def add_parser(sub) -> None:
+    from agents.train import ALGOS, TrainArgs
+
+    d = TrainArgs()
+    p = sub.add_parser("train", help="train an SB3 follower (PPO, SAC, TD3)", description=__doc__,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--algo", choices=ALGOS, default=d.algo, help="algorithm (default %(default)s)")
+    p.add_argument("--env", choices=("single", "formation"), default=d.env,
+                   help="one follower, or N with parameter sharing (default %(default)s)")
+    p.add_argument("--total-timesteps", type=int, default=None,
+                   help="env steps (default: n_timesteps of the hyperparameter file)")
+    p.add_argument("--seed", type=int, default=d.seed, help="random seed (default %(default)s)")
+    p.add_argument("--hyperparams", metavar="YML", default=None,
+                   help="RL-Zoo-style file (default agents/hyperparams/ALGO.yml)")
+    p.add_argument("--n-envs", type=int, default=None, help="parallel envs / copies (default: from file)")
+    p.add_argument("--history", type=int, default=None,
+                   help="frames of observation and action history (default: from file)")
+    p.add_argument("--sensing", choices=("pose", "position", "panoramic"), default=d.sensing,
+                   help="observation kind (default %(default)s)")
+    p.add_argument("--leader-velocity", choices=("hidden", "known"), default=d.leader_velocity,
+                   help="is the leader's (v, w) observed (default %(default)s)")
+    p.add_argument("--n-followers", type=int, default=d.n_followers,
+                   help="followers per copy with --env formation (default %(default)s)")
+    p.add_argument("--formation", choices=("chain", "wedge"), default=d.formation,
+                   help="formation with --env formation (default %(default)s)")
+    p.add_argument("--save-dir", default=d.save_dir, help="output directory (default %(default)s)")
+    p.add_argument("--checkpoint-freq", type=int, default=d.checkpoint_freq,
+                   help="checkpoint every N env steps, 0: none (default %(default)s)")
+    p.add_argument("--eval-freq", type=int, default=50_000,
+                   help="score the held-out maneuvers every N env steps, 0: never (default %(default)s)")
+    p.add_argument("--eval-episodes", type=int, default=d.eval_episodes,
+                   help="episodes per evaluation (default %(default)s)")
+    p.add_argument("--tensorboard", action="store_true", help="write TensorBoard logs to SAVE_DIR/tb")
+    p.add_argument("--no-progress-bar", action="store_true", help="no progress bar")
+    p.add_argument("--threads", type=int, default=d.threads, help="torch threads (default %(default)s)")
+    p.add_argument("--set", metavar="JSON", default=None,
+                   help="algorithm keyword overrides as a JSON object, e.g. '{\"learning_rate\": 0.001}'")
+    p.add_argument("--verbose", type=int, default=d.verbose, help="SB3 verbosity (default %(default)s)")
+    p.add_argument("--json", metavar="PATH", help="also write the run summary as JSON")
+
+
+def run(args) -> int:
+    from agents.train import TrainArgs, main
+
+    fields = {f.name for f in dataclasses.fields(TrainArgs)}
+    values = {k: v for k, v in vars(args).items() if k in fields}
+    values["progress_bar"] = not args.no_progress_bar
+    values["overrides"] = _overrides(args.set)
+    try:
+        summary = main(TrainArgs(**values))
+    except ValueError as exc:
+        raise SystemExit(f"vfl train: {exc}") from exc
+    print(json.dumps(summary, indent=2))
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(summary, fh, indent=2)
+    return 0

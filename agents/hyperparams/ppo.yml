@@ -1,0 +1,44 @@
+# PPO hyperparameters, RL-Zoo style: one entry per env id.
+# Keys beyond the algorithm's keyword arguments: n_timesteps, policy, n_envs, normalize (true, false,
+# or VecNormalize keywords), history (frames of observation + action history the policy sees).
+# Schedules: "lin_<x>" decays linearly from x to 0.  policy_kwargs.activation_fn: tanh, relu, elu.
+
+vfl_env/FollowTheLeader-v0:
+  n_timesteps: !!float 1e6
+  policy: MlpPolicy
+  n_envs: 16
+  history: 4
+  normalize: {norm_obs: true, norm_reward: true}
+  n_steps: 256
+  batch_size: 512
+  n_epochs: 10
+  gamma: 0.98
+  gae_lambda: 0.95
+  learning_rate: !!float 3e-4
+  clip_range: 0.2
+  ent_coef: 0.0
+  max_grad_norm: 0.5
+  policy_kwargs:
+    net_arch: [64, 64]
+    activation_fn: tanh
+    log_std_init: -1.0
+
+vfl_env/formation_v0:
+  n_timesteps: !!float 1e6
+  policy: MlpPolicy
+  n_envs: 8            # copies; each holds n_followers slots
+  history: 4
+  normalize: {norm_obs: true, norm_reward: true}
+  n_steps: 256
+  batch_size: 512
+  n_epochs: 10
+  gamma: 0.98
+  gae_lambda: 0.95
+  learning_rate: !!float 3e-4
+  clip_range: 0.2
+  ent_coef: 0.0
+  max_grad_norm: 0.5
+  policy_kwargs:
+    net_arch: [64, 64]
+    activation_fn: tanh
+    log_std_init: -1.0

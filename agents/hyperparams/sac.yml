@@ -1,0 +1,37 @@
+# SAC hyperparameters, RL-Zoo style: one entry per env id (extra keys: see ppo.yml).
+
+vfl_env/FollowTheLeader-v0:
+  n_timesteps: !!float 2e5
+  policy: MlpPolicy
+  n_envs: 8
+  history: 4
+  normalize: {norm_obs: true, norm_reward: false}
+  learning_rate: !!float 7.3e-4
+  buffer_size: 300000
+  batch_size: 256
+  learning_starts: 2000
+  gamma: 0.98
+  tau: 0.02
+  train_freq: 1
+  gradient_steps: 2
+  ent_coef: auto
+  policy_kwargs:
+    net_arch: [128, 128]
+
+vfl_env/formation_v0:
+  n_timesteps: !!float 2e5
+  policy: MlpPolicy
+  n_envs: 4
+  history: 4
+  normalize: {norm_obs: true, norm_reward: false}
+  learning_rate: !!float 7.3e-4
+  buffer_size: 300000
+  batch_size: 256
+  learning_starts: 2000
+  gamma: 0.98
+  tau: 0.02
+  train_freq: 1
+  gradient_steps: 2
+  ent_coef: auto
+  policy_kwargs:
+    net_arch: [128, 128]

@@ -1,0 +1,335 @@
+"""Train a learned follower with Stable-Baselines3 (PPO, SAC, TD3): ``vfl train``, ``main(TrainArgs())``.
+
+Single follower (``env="single"``): several :class:`vfl_env.FollowTheLeaderVectorEnv` with different
+configs (the training distribution :data:`TRAIN_GROUPS`), SAME_STEP autoreset, concatenated by
+:class:`agents.sb3_vec.VectorEnvAdapter`.  N followers (``env="formation"``): copies of
+``formation_v0.parallel_env`` with parameter sharing through :class:`agents.sb3_vec.ParallelEnvAdapter`.
+
+Wrappers, bottom to top: adapter -> ``VecMonitor`` (raw episode returns) ->
+:class:`agents.history.VecHistory` (the last ``history`` observations and actions) -> ``VecNormalize``
+(of that history vector; rewards too unless the hyperparameters say otherwise; outermost, so that
+off-policy replay buffers store the raw vectors).  Hyperparameters come from RL-Zoo-style files
+``agents/hyperparams/{algo}.yml`` keyed by env id.
+
+The training distribution uses only :class:`~vfl_env.sim.maneuvers.RandomManeuver` leaders; the named
+maneuvers :data:`HELD_OUT` (``paper``, ``weave``, ``figure_eight``, ``stop_and_go``) are never seen in
+training.  The eval callback scores them for monitoring only: the model saved is the last one, not
+the best on the held-out set.
+
+Output in ``save_dir``: ``model.zip`` (it carries ``vfl_meta``: observation names, history length and
+the settings an env must match), ``vecnormalize.pkl``, ``train_args.json``, ``checkpoints/`` and
+``eval/evaluations.npz`` when enabled, ``tb/`` with TensorBoard.  The same ``seed`` gives identical
+parameters (CPU, same ``threads``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from vfl_env.sim.maneuvers import RandomManeuver
+
+__all__ = ["TrainArgs", "main", "TRAIN_GROUPS", "HELD_OUT", "ENV_IDS", "ALGOS", "load_hyperparams",
+           "make_train_env", "make_eval_env", "obs_config"]
+
+ALGOS = ("ppo", "sac", "td3")
+#: hyperparameter-file keys of the two env kinds
+ENV_IDS = {"single": "vfl_env/FollowTheLeader-v0", "formation": "vfl_env/formation_v0"}
+#: the named maneuvers kept out of training (evaluation only)
+HELD_OUT = ("paper", "weave", "figure_eight", "stop_and_go")
+
+#: The training distribution: (leader maneuver, desired slot, pixel noise std) per group.  Envs are
+#: dealt to the groups in turn (env j joins group j mod 8), so ``n_envs >= 8`` uses all of them.
+#: Speeds 0.2-1.6 m/s, turn rates up to 0.8 rad/s, slots on both sides and behind, noise 0-2 px.
+TRAIN_GROUPS: tuple[tuple[RandomManeuver, tuple[float, float], float], ...] = (
+    (RandomManeuver(speed_range=(0.6, 1.4), max_turn_rate=0.5), (1.5, 1.0), 0.0),
+    (RandomManeuver(speed_range=(0.6, 1.4), max_turn_rate=0.5), (1.5, 1.0), 1.0),
+    (RandomManeuver(speed_range=(0.2, 0.9), max_turn_rate=0.4), (1.5, 1.0), 0.5),
+    (RandomManeuver(speed_range=(0.9, 1.6), max_turn_rate=0.4), (1.5, 1.0), 2.0),
+    (RandomManeuver(speed_range=(0.5, 1.2), max_turn_rate=0.8, max_frequency=0.25), (1.5, 1.0), 1.0),
+    (RandomManeuver(speed_range=(0.6, 1.4), max_turn_rate=0.5), (1.5, -1.0), 0.0),
+    (RandomManeuver(speed_range=(0.6, 1.4), max_turn_rate=0.5), (2.0, 0.0), 1.0),
+    (RandomManeuver(speed_range=(0.4, 1.2), max_turn_rate=0.6, max_frequency=0.3), (1.2, 1.2), 0.5),
+)
+
+#: hyperparameter-file keys that are not keyword arguments of the algorithm
+_ZOO_KEYS = ("n_timesteps", "policy", "n_envs", "normalize", "history")
+
+
+@dataclass
+class TrainArgs:
+    """Settings of one training run (``vfl train --help`` lists the same, as flags)."""
+
+    algo: str = "ppo"
+    """Algorithm: ``ppo``, ``sac`` or ``td3``."""
+    env: str = "single"
+    """``single`` (one follower) or ``formation`` (N followers, parameter sharing)."""
+    total_timesteps: int | None = None
+    """Environment steps (summed over envs and agents); None: ``n_timesteps`` of the hyperparameters."""
+    seed: int = 0
+    """Seeds torch, numpy, the envs (env j: seed + j) and the algorithm; same seed, same parameters."""
+    hyperparams: str | None = None
+    """RL-Zoo-style YAML file; None: ``agents/hyperparams/{algo}.yml``."""
+    n_envs: int | None = None
+    """Parallel envs (copies for ``formation``); None: ``n_envs`` of the hyperparameters."""
+    history: int | None = None
+    """Frames of observation and action history the policy sees; None: from the hyperparameters."""
+    sensing: str = "pose"
+    """Observation kind: ``pose``, ``position`` or ``panoramic``."""
+    leader_velocity: str = "hidden"
+    """``hidden`` (vision only) or ``known`` (the leader's v, w in the observation)."""
+    n_followers: int = 3
+    """Followers per copy for ``env="formation"``."""
+    formation: str = "chain"
+    """Formation for ``env="formation"``: ``chain`` or ``wedge``."""
+    save_dir: str = "runs/train"
+    """Where the model, normalisation statistics, checkpoints and logs go."""
+    checkpoint_freq: int = 0
+    """Save a checkpoint every this many env steps (0: none)."""
+    eval_freq: int = 0
+    """Score the held-out maneuvers every this many env steps (0: never); logged, not used to pick."""
+    eval_episodes: int = 4
+    """Episodes per evaluation (spread over the held-out maneuvers)."""
+    tensorboard: bool = False
+    """Write TensorBoard logs to ``save_dir/tb``."""
+    progress_bar: bool = True
+    """Show a progress bar (tqdm + rich)."""
+    threads: int = 1
+    """torch CPU threads (the env runs in the same process)."""
+    verbose: int = 0
+    """SB3 verbosity (0 silent, 1 info)."""
+    overrides: dict[str, Any] = field(default_factory=dict)
+    """Algorithm keyword arguments that replace the file's (e.g. ``{"learning_rate": 1e-3}``)."""
+
+
+# ----------------------------------------------------------------------------- hyperparameters
+def default_hyperparams_path(algo: str) -> Path:
+    return Path(__file__).parent / "hyperparams" / f"{algo}.yml"
+
+
+def load_hyperparams(algo: str, env: str = "single", path: str | Path | None = None) -> dict[str, Any]:
+    """The hyperparameters for ``algo`` on ``env`` from an RL-Zoo-style YAML file (a copy)."""
+    import yaml
+
+    path = Path(path) if path is not None else default_hyperparams_path(algo)
+    if not path.is_file():
+        raise ValueError(f"hyperparams file {str(path)!r} does not exist")
+    table = yaml.safe_load(path.read_text()) or {}
+    key = ENV_IDS[env]
+    if key not in table:
+        raise ValueError(f"hyperparams file {str(path)!r} has no entry {key!r}; it has {sorted(table)}")
+    return dict(table[key])
+
+
+def _schedule(value: Any) -> Any:
+    """RL-Zoo's ``lin_<x>``: a linear decay from x to 0 over training."""
+    if isinstance(value, str) and value.startswith("lin_"):
+        start = float(value[4:])
+        return lambda progress_remaining: progress_remaining * start
+    return value
+
+
+def _algo_kwargs(hp: dict[str, Any], algo: str) -> dict[str, Any]:
+    import torch.nn as nn
+
+    kwargs = {k: _schedule(v) for k, v in hp.items() if k not in _ZOO_KEYS}
+    policy_kwargs = dict(kwargs.pop("policy_kwargs", None) or {})
+    activations = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU, "leaky_relu": nn.LeakyReLU}
+    if isinstance(policy_kwargs.get("activation_fn"), str):
+        name = policy_kwargs["activation_fn"].lower()
+        if name not in activations:
+            raise ValueError(
+                f"policy_kwargs.activation_fn must be one of {sorted(activations)}, got {name!r}")
+        policy_kwargs["activation_fn"] = activations[name]
+    if policy_kwargs:
+        kwargs["policy_kwargs"] = policy_kwargs
+    if algo in ("sac", "td3") and isinstance(kwargs.get("train_freq"), list):
+        kwargs["train_freq"] = tuple(kwargs["train_freq"])
+    if algo == "td3" and "action_noise_std" in kwargs:
+        kwargs["_action_noise_std"] = kwargs.pop("action_noise_std")
+    return kwargs
+
+
+# ----------------------------------------------------------------------------------- the envs
+def obs_config(args: TrainArgs) -> dict[str, Any]:
+    """The config keywords that fix the observation space (shared by every training group)."""
+    return {"sensing": args.sensing, "leader_velocity": args.leader_velocity}
+
+
+def _deal(n_envs: int, n_groups: int) -> list[int]:
+    return [n_envs // n_groups + (g < n_envs % n_groups) for g in range(n_groups)]
+
+
+def make_train_env(args: TrainArgs, n_envs: int):
+    """The raw SB3 VecEnv of the training distribution (no Monitor/Normalize/History yet)."""
+    from gymnasium.vector import AutoresetMode
+
+    from agents.sb3_vec import ParallelEnvAdapter, VectorEnvAdapter
+    from vfl_env import FollowTheLeaderVectorEnv, formation_v0
+
+    counts = _deal(n_envs, len(TRAIN_GROUPS))
+    if args.env == "single":
+        envs = [
+            FollowTheLeaderVectorEnv(num_envs=k, autoreset_mode=AutoresetMode.SAME_STEP, maneuver=m,
+                                     desired=slot, noise_std=noise, **obs_config(args))
+            for (m, slot, noise), k in zip(TRAIN_GROUPS, counts) if k > 0
+        ]
+        return VectorEnvAdapter(envs)
+    copies = []
+    for (m, _slot, noise), k in zip(TRAIN_GROUPS, counts):
+        copies += [formation_v0.parallel_env(n_followers=args.n_followers, formation=args.formation,
+                                             maneuver=m, noise_std=noise, **obs_config(args))
+                   for _ in range(k)]
+    return ParallelEnvAdapter(copies)
+
+
+def make_eval_env(args: TrainArgs, maneuvers: tuple[str, ...] = HELD_OUT):
+    """The held-out maneuvers, noise-free, at the default slot (one sub-env each), raw SB3 VecEnv."""
+    from gymnasium.vector import AutoresetMode
+
+    from agents.sb3_vec import ParallelEnvAdapter, VectorEnvAdapter
+    from vfl_env import FollowTheLeaderVectorEnv, formation_v0
+
+    if args.env == "single":
+        return VectorEnvAdapter([
+            FollowTheLeaderVectorEnv(num_envs=1, autoreset_mode=AutoresetMode.SAME_STEP, maneuver=m,
+                                     **obs_config(args))
+            for m in maneuvers
+        ])
+    return ParallelEnvAdapter([formation_v0.parallel_env(n_followers=args.n_followers,
+                                                         formation=args.formation, maneuver=m,
+                                                         **obs_config(args)) for m in maneuvers])
+
+
+def _observation_names(args: TrainArgs) -> tuple[str, ...]:
+    from vfl_env.sim.config import make_config
+    from vfl_env.sim.world import observation_names
+
+    return observation_names(make_config(**obs_config(args)))
+
+
+def _wrap(venv, hp: dict[str, Any], history: int, gamma: float, training: bool = True):
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+    from agents.history import VecHistory
+
+    norm = hp.get("normalize", True)
+    norm = {} if norm is True else (dict(norm) if isinstance(norm, dict) else None)
+    venv = VecHistory(VecMonitor(venv), length=history)
+    if norm is None:
+        return venv
+    if training:
+        return VecNormalize(venv, gamma=gamma, **{"norm_obs": True, "norm_reward": True, **norm})
+    return VecNormalize(venv, training=False, norm_obs=norm.get("norm_obs", True), norm_reward=False)
+
+
+# ------------------------------------------------------------------------------------- main
+def _check(args: TrainArgs) -> None:
+    if args.algo not in ALGOS:
+        raise ValueError(f"algo must be one of {ALGOS}, got {args.algo!r}")
+    if args.env not in ENV_IDS:
+        raise ValueError(f"env must be one of {sorted(ENV_IDS)}, got {args.env!r}")
+    for name in ("total_timesteps", "n_envs", "history"):
+        value = getattr(args, name)
+        if value is not None and (isinstance(value, bool) or not isinstance(value, int) or value < 1):
+            raise ValueError(f"{name} must be None or an integer >= 1, got {value!r}")
+    if args.threads < 1:
+        raise ValueError(f"threads must be >= 1, got {args.threads!r}")
+
+
+def main(args: TrainArgs) -> dict[str, Any]:
+    """Train, save to ``args.save_dir``; returns a summary (paths, steps, wall time)."""
+    _check(args)
+    import torch
+    from stable_baselines3 import PPO, SAC, TD3
+    from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
+    from stable_baselines3.common.noise import NormalActionNoise
+
+    torch.set_num_threads(args.threads)
+    hp = load_hyperparams(args.algo, args.env, args.hyperparams)
+    n_envs = int(args.n_envs or hp.get("n_envs", 8))
+    history = int(args.history or hp.get("history", 4))
+    total = int(args.total_timesteps or float(hp.get("n_timesteps", 100_000)))
+    kwargs = _algo_kwargs({**hp, **args.overrides}, args.algo)
+    noise_std = kwargs.pop("_action_noise_std", None)
+    if noise_std is not None:
+        kwargs["action_noise"] = NormalActionNoise(np.zeros(2), noise_std * np.ones(2))
+    gamma = float(kwargs.get("gamma", 0.99))
+    save = Path(args.save_dir)
+    save.mkdir(parents=True, exist_ok=True)
+
+    venv = _wrap(make_train_env(args, n_envs), hp, history, gamma)
+    n_slots = venv.num_envs
+    algo_cls = {"ppo": PPO, "sac": SAC, "td3": TD3}[args.algo]
+    model = algo_cls(hp.get("policy", "MlpPolicy"), venv, seed=args.seed, device="cpu",
+                     verbose=args.verbose, tensorboard_log=str(save / "tb") if args.tensorboard else None,
+                     **kwargs)
+    model.vfl_meta = {
+        "format": 1,
+        "algo": args.algo,
+        "env": args.env,
+        "observation_names": list(_observation_names(args)),
+        "history": history,
+        "sensing": args.sensing,
+        "leader_velocity": args.leader_velocity,
+        "normalize": "vecnormalize.pkl" if hp.get("normalize", True) else None,
+    }
+
+    callbacks = []
+    if args.checkpoint_freq:
+        callbacks.append(CheckpointCallback(save_freq=max(args.checkpoint_freq // n_slots, 1),
+                                            save_path=str(save / "checkpoints"), name_prefix="model",
+                                            save_vecnormalize=True))
+    eval_env = None
+    if args.eval_freq:
+        eval_env = _wrap(make_eval_env(args), hp, history, gamma, training=False)
+        eval_env.seed(args.seed + 100_000)
+        callbacks.append(EvalCallback(eval_env, n_eval_episodes=args.eval_episodes,
+                                      eval_freq=max(args.eval_freq // n_slots, 1),
+                                      log_path=str(save / "eval"), deterministic=True, verbose=args.verbose))
+
+    start = time.perf_counter()
+    model.learn(total_timesteps=total, callback=callbacks or None, progress_bar=args.progress_bar)
+    wall = time.perf_counter() - start
+
+    model.save(save / "model.zip")
+    normalize = venv if hasattr(venv, "obs_rms") else None
+    if normalize is not None:
+        normalize.save(str(save / "vecnormalize.pkl"))
+    summary = {
+        "model": str(save / "model.zip"),
+        "vecnormalize": str(save / "vecnormalize.pkl") if normalize is not None else None,
+        "algo": args.algo,
+        "env": args.env,
+        "seed": args.seed,
+        "total_timesteps": int(model.num_timesteps),
+        "n_envs": n_envs,
+        "history": history,
+        "wall_time_s": round(wall, 1),
+        "torch_threads": args.threads,
+    }
+    (save / "train_args.json").write_text(json.dumps(
+        {"args": _jsonable(dataclasses.asdict(args)), "summary": summary}, indent=2) + "\n")
+    venv.close()
+    if eval_env is not None:
+        eval_env.close()
+    return summary
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return str(value)
+    if isinstance(value, (str, int, float, bool)) or value is None:
+        return value
+    return repr(value)

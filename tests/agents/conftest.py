@@ -1,0 +1,27 @@
+import pytest
+
+from agents.train import TrainArgs, main
+
+#: a PPO run small enough for a test: two rollouts of 2 envs x 64 steps
+TINY = {"n_steps": 64, "batch_size": 64, "n_epochs": 2}
+
+
+def tiny_args(save_dir, **changes) -> TrainArgs:
+    values = {"algo": "ppo", "total_timesteps": 256, "n_envs": 2, "seed": 0, "save_dir": str(save_dir),
+              "progress_bar": False, "overrides": dict(TINY)}
+    values.update(changes)
+    return TrainArgs(**values)
+
+
+@pytest.fixture(name="tiny_args")
+def tiny_args_fixture():
+    """``tiny_args(save_dir, **changes)``: TrainArgs of a run small enough for a test."""
+    return tiny_args
+
+
+@pytest.fixture(scope="session")
+def tiny_run(tmp_path_factory):
+    """One tiny PPO run shared by the tests that only need some trained model."""
+    save = tmp_path_factory.mktemp("tiny_ppo")
+    summary = main(tiny_args(save))
+    return save, summary

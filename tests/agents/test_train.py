@@ -1,0 +1,93 @@
+"""Tiny training runs: save, load, evaluate; seeding; hyperparameter files; SAC and TD3."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from agents.sb3_policy import SB3Policy, read_meta
+from agents.train import ALGOS, HELD_OUT, TRAIN_GROUPS, TrainArgs, load_hyperparams, main
+
+
+def test_tiny_run_saves_loads_and_evaluates(tiny_run):
+    save, summary = tiny_run
+    assert summary["total_timesteps"] >= 256
+    for name in ("model.zip", "vecnormalize.pkl", "train_args.json"):
+        assert (save / name).is_file()
+    assert json.loads((save / "train_args.json").read_text())["args"]["seed"] == 0
+    meta = read_meta(save)
+    assert meta["observation_names"] == ["p1", "p2", "phi", "p1_star", "p2_star"]
+    assert meta["history"] == 4
+    from agents.evaluate import run
+
+    bench = run([f"sb3:{save}", "fl-speed"], ["paper"], seeds=[0, 1], noise_levels=[0.0], max_steps=30,
+                progress=False)
+    assert {r["policy"] for r in bench.records} == {f"sb3:{save}", "fl-speed"}
+    assert all(np.isfinite(r["rms"]) for r in bench.records)
+
+
+def test_same_seed_identical_parameters(tmp_path, tiny_args):
+    a = main(tiny_args(tmp_path / "a", total_timesteps=128))
+    b = main(tiny_args(tmp_path / "b", total_timesteps=128))
+    pa = SB3Policy.load(a["model"]).model.policy.state_dict()
+    pb = SB3Policy.load(b["model"]).model.policy.state_dict()
+    assert all(torch.equal(pa[k], pb[k]) for k in pa)
+    c = main(tiny_args(tmp_path / "c", total_timesteps=128, seed=1))
+    pc = SB3Policy.load(c["model"]).model.policy.state_dict()
+    assert not all(torch.equal(pa[k], pc[k]) for k in pa)
+
+
+@pytest.mark.parametrize("algo", ["sac", "td3"])
+def test_off_policy_algorithms_run(tmp_path, algo, tiny_args):
+    summary = main(tiny_args(tmp_path, algo=algo, total_timesteps=160,
+                             overrides={"learning_starts": 64, "batch_size": 32, "buffer_size": 1000}))
+    policy = SB3Policy.load(tmp_path)
+    action, state = policy.predict(np.zeros(5, dtype=np.float32))
+    assert action.shape == (2,) and summary["algo"] == algo
+
+
+def test_formation_training_with_parameter_sharing(tmp_path, tiny_args):
+    summary = main(tiny_args(tmp_path, env="formation", n_followers=2, total_timesteps=256))
+    assert summary["env"] == "formation"
+    from agents.evaluate import run
+
+    bench = run([f"sb3:{tmp_path}"], ["paper"], seeds=[0], noise_levels=[0.0], n_followers=2,
+                max_steps=20, progress=False)
+    assert [r["follower"] for r in bench.records] == [0, 1]
+    assert "amplification" in bench.summary()[0]
+
+
+def test_hyperparameter_files_cover_every_algo_and_env():
+    for algo in ALGOS:
+        for env in ("single", "formation"):
+            hp = load_hyperparams(algo, env)
+            assert hp["n_envs"] >= 1 and float(hp["n_timesteps"]) > 0 and hp["history"] >= 1
+
+
+def test_bad_arguments_are_refused(tmp_path):
+    with pytest.raises(ValueError, match="algo"):
+        main(TrainArgs(algo="dqn", save_dir=str(tmp_path)))
+    with pytest.raises(ValueError, match="no entry"):
+        bad = tmp_path / "hp.yml"
+        bad.write_text("other/Env-v0: {n_envs: 1}\n")
+        main(TrainArgs(hyperparams=str(bad), save_dir=str(tmp_path)))
+
+
+def test_training_distribution_holds_out_the_named_maneuvers():
+    from vfl_env.sim.maneuvers import RandomManeuver
+
+    assert all(isinstance(m, RandomManeuver) for m, _, _ in TRAIN_GROUPS)
+    assert set(HELD_OUT) == {"paper", "weave", "figure_eight", "stop_and_go"}
+    assert len({noise for _, _, noise in TRAIN_GROUPS}) > 1 and len({s for _, s, _ in TRAIN_GROUPS}) > 1
+
+
+def test_checkpoints_eval_callback_and_tensorboard(tmp_path, tiny_args):
+    main(tiny_args(tmp_path, total_timesteps=256, checkpoint_freq=128, eval_freq=128, eval_episodes=4,
+                   tensorboard=True))
+    assert sorted(p.name for p in (tmp_path / "checkpoints").iterdir()) == [
+        "model_128_steps.zip", "model_256_steps.zip",
+        "model_vecnormalize_128_steps.pkl", "model_vecnormalize_256_steps.pkl"]
+    evals = np.load(tmp_path / "eval" / "evaluations.npz")
+    assert list(evals["timesteps"]) == [128, 256] and evals["results"].shape == (2, 4)
+    assert any((tmp_path / "tb").rglob("events.out.tfevents.*"))
