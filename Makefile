@@ -1,12 +1,12 @@
 # One command each for a new user on a fresh machine:
-#   make demo   set up .venv and run the main job
-#   make test   set up .venv and run the test suite
+#   make evaluate   set up .venv and run the main job (the benchmark, vfl evaluate)
+#   make test       set up .venv and run the test suite
 PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup demo test lint clean
+.PHONY: setup evaluate test lint clean
 
 setup: $(STAMP)
 
@@ -18,8 +18,10 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install -q -e ".[train,render,dev]"
 	touch $(STAMP)
 
-demo: $(STAMP)
-	$(BIN)/vfl demo
+# the shipped learned follower against the paper's controllers; tables on stdout, files in out/
+evaluate: $(STAMP)
+	$(BIN)/vfl evaluate --out out/evaluate --json out/evaluate/results.json \
+		--csv out/evaluate/episodes.csv --summary-csv out/evaluate/summary.csv
 
 # pytest exits 5 when it collects no test; that is not a failure of the command itself
 test: $(STAMP)

@@ -1,4 +1,10 @@
-"""``vfl reproduce``: the paper's Sec. V experiment with both controllers (Figs. 3 and 4).
+"""``vfl reproduce``: the paper's Sec. V experiment (Figs. 3 and 4) and its claims, measured.
+
+By default it runs everything: Sec. V (below) and the four claims of :mod:`agents.claims` (string
+stability, leader-to-formation stability, domain of attraction, sensitivity to noise and sampling),
+in a few minutes.  ``--only PART ...`` runs a subset (``sec5``, ``string``, ``lfs``, ``attraction``,
+``sensitivity``); ``--quick`` runs small versions of all of them (seconds; for tests), which is not
+what the committed pages show.
 
 The leader drives the ``paper`` maneuver (1 m/s straight, an unannounced turn at 0.3 rad/s on
 ``[10, 15)`` s, straight again) for 30 s, noise-free, at ``dt = 0.01`` (``max_steps = 3000``).
@@ -17,8 +23,11 @@ spec          controller                                       env
 
 Writes to ``--out`` (default ``docs/reproduce``): ``fig3_errors.png`` (image-plane error of every
 controller, and controller 1's separation and bearing errors), ``fig4_trajectories.png`` (world
-paths of the leader and each follower), ``README.md`` (setup and the metrics table, see
-:mod:`agents.metrics`) and, with ``--json PATH``, the numbers as JSON.
+paths of the leader and each follower), ``README.md`` (setup, the metrics table, see
+:mod:`agents.metrics`, and every claim next to its measured numbers), ``claims/`` (one page per
+claim with its settings, tables and figures, and ``claims/README.md``) and, with ``--json PATH``,
+the numbers as JSON.  ``--dt``, ``--seconds``, ``--start`` and ``--policies`` set the Sec. V run
+only; the claims' settings are documented on their pages (``agents/claims/*.py``).
 """
 
 from __future__ import annotations
@@ -38,6 +47,10 @@ SLOT = (1.5, 1.0)
 START = (2.0, 0.5, 0.2)
 TURN = (10.0, 15.0)
 THRESHOLD = 0.05
+#: what ``--only`` can choose: the Sec. V run and the claims of ``agents.claims``
+PARTS = ("sec5", "string", "lfs", "attraction", "sensitivity")
+#: Sec. V's ``(dt, seconds)`` by default and with ``--quick``
+SEC5_DEFAULTS = {False: (0.01, 30.0), True: (0.05, 16.0)}
 
 #: spec -> (label, env keywords)
 RUNS: dict[str, tuple[str, dict[str, str]]] = {
@@ -66,18 +79,27 @@ class Trace:
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     parser = subparsers.add_parser(
         "reproduce",
-        help="the paper's Sec. V experiment: both controllers, Figs. 3-4 and a metrics table",
+        help="the paper's Sec. V experiment (Figs. 3-4) and its claims, measured",
         description="The paper's Sec. V experiment (Figs. 3 and 4): runs controller 1 (fl-full, "
         "fl-speed, fl-none) and controller 2 (observer) on the paper maneuver (30 s, unannounced "
-        "turn on [10, 15) s) from one start, and writes figures, a markdown table and optionally JSON.",
+        "turn on [10, 15) s) from one start; then measures the paper's claims (string stability, "
+        "leader-to-formation stability, domain of attraction, sensitivity to pixel noise and "
+        "sampling) with all four controllers. Writes figures, markdown pages and optionally JSON. "
+        "The default run takes a few minutes; --quick runs small versions in seconds.",
     )
     parser.add_argument("--out", type=Path, default=Path("docs/reproduce"),
-                        help="output directory for the PNGs and README.md (default: docs/reproduce)")
+                        help="output directory for the PNGs, README.md and claims/ (default: docs/reproduce)")
     parser.add_argument("--json", type=Path, default=None, metavar="PATH",
                         help="also write the metrics as JSON to PATH")
-    parser.add_argument("--dt", type=float, default=0.01, help="control period in s (default: 0.01)")
-    parser.add_argument("--seconds", type=float, default=30.0,
-                        help="simulated time in s (default: 30, the paper's run)")
+    parser.add_argument("--only", nargs="+", choices=PARTS, default=None, metavar="PART",
+                        help=f"run only these parts, of {', '.join(PARTS)} (default: all); README.md is "
+                        "written when sec5 runs, claims/README.md when every claim does")
+    parser.add_argument("--quick", action="store_true",
+                        help="small versions of everything (few starts, short runs, coarse dt): for tests")
+    parser.add_argument("--dt", type=float, default=None,
+                        help="Sec. V control period in s (default: 0.01; 0.05 with --quick)")
+    parser.add_argument("--seconds", type=float, default=None,
+                        help="Sec. V simulated time in s (default: 30, the paper's run; 16 with --quick)")
     parser.add_argument("--start", type=float, nargs=3, default=START, metavar=("X1", "X2", "X3"),
                         help="initial relative state (m, m, rad) (default: 2.0 0.5 0.2)")
     parser.add_argument("--policies", nargs="+", default=list(RUNS), choices=list(RUNS),
@@ -260,16 +282,32 @@ def _fmt(value: float, unit: str = "", digits: int = 3) -> str:
     return f"{value:.{digits}f}{unit}"
 
 
-def markdown(results: dict[str, dict[str, Any]], args: argparse.Namespace, plots: bool) -> str:
+def markdown(results: dict[str, dict[str, Any]], args: argparse.Namespace, plots: bool,
+             claims: dict[str, dict[str, Any]] | None = None) -> str:
     dt, seconds = args.dt, args.seconds
     x1, x2, x3 = args.start
     lines = [
-        "# Sec. V reproduced: both controllers on the paper maneuver",
+        "# Cowan et al. (IROS 2003) reproduced: Sec. V" + (" and the paper's claims, measured" if claims
+                                                           else ": both controllers on the paper maneuver"),
         "",
-        "Generated by `vfl reproduce"
-        + (f" --json {args.json}" if args.json is not None else "")
-        + "` (`agents/commands/reproduce.py`); rerun it to refresh this page"
+        f"Generated by `{_command(args)}` (`agents/commands/reproduce.py`"
+        + (", `agents/claims/`" if claims else "") + "); rerun it to refresh this page"
+        + (", `claims/`" if claims else "")
         + (f" and `{args.json.name}` (the same numbers as JSON)." if args.json is not None else "."),
+        "",
+    ]
+    if getattr(args, "quick", False):
+        lines += ["**Quick mode**: small settings (few starts, short runs, coarse dt), for tests; the "
+                  "numbers below are not the committed results.", ""]
+    if claims:
+        from agents.claims import overview
+
+        lines += ["Contents: [Sec. V](#sec-v-both-controllers-on-the-paper-maneuver) (Figs. 3 and 4) and "
+                  "[the paper's claims, measured](#the-papers-claims-measured):", ""]
+        lines += overview(claims, "claims/")[:len(claims) + 2]
+        lines += [""]
+    lines += [
+        "## Sec. V: both controllers on the paper maneuver",
         "",
         f"Setup: leader maneuver `paper` (1 m/s; turn at 0.3 rad/s on [10, 15) s, unannounced), "
         f"{seconds:g} s at dt = {dt:g} s ({round(seconds / dt)} steps), no image noise, no dropout. "
@@ -296,10 +334,10 @@ def markdown(results: dict[str, dict[str, Any]], args: argparse.Namespace, plots
             f"{_fmt(m.get('settling_time', math.nan), digits=2)} | {_fmt(m['peak_v'], digits=2)} | "
             f"{_fmt(m['peak_w'], digits=2)} | {m['end_reason']} |"
         )
-    lines += ["", "## The paper's claims in this run", ""]
-    lines += claims(results)
+    lines += ["", "### The paper's Sec. V claims in this run", ""]
+    lines += sec5_claims(results)
     if plots:
-        lines += ["", "## Figures", "",
+        lines += ["", "### Figures", "",
                   "Fig. 3 analogue: image-plane error of every controller, linear (a) and log (b) "
                   "scale, and controller 1's separation (c) and bearing (d) errors; the turn is "
                   "shaded."
@@ -309,10 +347,20 @@ def markdown(results: dict[str, dict[str, Any]], args: argparse.Namespace, plots
                   "![Fig. 3 analogue](fig3_errors.png)", "",
                   "Fig. 4 analogue: world trajectories of the leader and each follower.", "",
                   "![Fig. 4 analogue](fig4_trajectories.png)"]
+    if claims:
+        from agents.claims import overview
+
+        lines += ["", "## The paper's claims, measured", "",
+                  "Each claim on its own page under [`claims/`](claims/README.md), with every setting "
+                  "(dt, duration, maneuvers, starts, success criterion), the tables and the figures. "
+                  "All four controllers, each in the env its spec needs "
+                  "(`agents.policies.ENV_REQUIREMENTS`), with default gains; batched runs, one policy "
+                  "instance predicting for every env (`agents/claims/rollout.py`).", ""]
+        lines += overview(claims, "claims/")
     return "\n".join(lines) + "\n"
 
 
-def claims(results: dict[str, dict[str, Any]]) -> list[str]:
+def sec5_claims(results: dict[str, dict[str, Any]]) -> list[str]:
     """Bullets checking the paper's Sec. IV-V claims against the measured numbers."""
     out = []
     done = [s for s, m in results.items() if m["final_error"] < 0.01]
@@ -381,60 +429,107 @@ def claims(results: dict[str, dict[str, Any]]) -> list[str]:
 
 
 def _jsonable(value: Any) -> Any:
+    if isinstance(value, (np.floating, np.integer, np.bool_)):
+        value = value.item()
     if isinstance(value, float) and not math.isfinite(value):
         return None
     if isinstance(value, dict):
         return {k: _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
     return value
+
+
+def _command(args: argparse.Namespace) -> str:
+    """The command line that reproduces this output (as far as the pages depend on it)."""
+    out = "vfl reproduce"
+    if getattr(args, "quick", False):
+        out += " --quick"
+    if getattr(args, "only", None):
+        out += " --only " + " ".join(args.only)
+    if args.json is not None:
+        out += f" --json {args.json}"
+    return out
 
 
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
+    default_dt, default_seconds = SEC5_DEFAULTS[bool(args.quick)]
+    args.dt = default_dt if args.dt is None else args.dt
+    args.seconds = default_seconds if args.seconds is None else args.seconds
     if not (math.isfinite(args.dt) and args.dt > 0):
         raise SystemExit(f"vfl reproduce: --dt must be > 0, got {args.dt}")
     if not (math.isfinite(args.seconds) and args.seconds >= args.dt):
         raise SystemExit(f"vfl reproduce: --seconds must be >= --dt, got {args.seconds}")
-    steps = max(1, round(args.seconds / args.dt))
-    specs = list(dict.fromkeys(args.policies))
-    traces: dict[str, Trace] = {}
-    tic = time.perf_counter()
-    with tqdm(total=steps * len(specs), desc="vfl reproduce", unit="step",
-              disable=args.no_progress) as bar:
-        for spec in specs:
-            bar.set_postfix_str(spec)
-            try:
-                traces[spec] = simulate(spec, args.dt, args.seconds, tuple(args.start), bar)
-            except ValueError as exc:  # a bad --start or --dt, said by the env or the policy
-                print(f"vfl reproduce: {spec}: {exc}", file=sys.stderr)
-                return 2
-    results = {spec: metrics_of(tr, args.seconds) for spec, tr in traces.items()}
-    args.out.mkdir(parents=True, exist_ok=True)
+    parts = list(dict.fromkeys(args.only or PARTS))
+    claims = [p for p in parts if p != "sec5"]
     plots = not args.no_plots
-    if plots:
-        plot_errors(traces, args.out / "fig3_errors.png")
-        plot_trajectories(traces, args.out / "fig4_trajectories.png")
-    (args.out / "README.md").write_text(markdown(results, args, plots))
-    elapsed = time.perf_counter() - tic
+    args.out.mkdir(parents=True, exist_ok=True)
+    tic = time.perf_counter()
+    elapsed: dict[str, float] = {}
+    steps = max(1, round(args.seconds / args.dt))
+    results: dict[str, dict[str, Any]] | None = None
+    if "sec5" in parts:
+        specs = list(dict.fromkeys(args.policies))
+        traces: dict[str, Trace] = {}
+        with tqdm(total=steps * len(specs), desc="vfl reproduce: Sec. V", unit="step",
+                  disable=args.no_progress) as bar:
+            for spec in specs:
+                bar.set_postfix_str(spec)
+                try:
+                    traces[spec] = simulate(spec, args.dt, args.seconds, tuple(args.start), bar)
+                except ValueError as exc:  # a bad --start or --dt, said by the env or the policy
+                    print(f"vfl reproduce: {spec}: {exc}", file=sys.stderr)
+                    return 2
+        results = {spec: metrics_of(tr, args.seconds) for spec, tr in traces.items()}
+        if plots:
+            plot_errors(traces, args.out / "fig3_errors.png")
+            plot_trajectories(traces, args.out / "fig4_trajectories.png")
+        elapsed["sec5"] = time.perf_counter() - tic
+    claim_results: dict[str, dict[str, Any]] = {}
+    if claims:
+        from agents.claims import run_claims
+
+        claim_results = run_claims(args.out / "claims", claims, quick=args.quick,
+                                   progress=not args.no_progress, plots=plots)
+        elapsed.update({c: r["elapsed_s"] for c, r in claim_results.items()})
+    if results is not None:
+        (args.out / "README.md").write_text(markdown(results, args, plots, claim_results))
+    elapsed["total"] = time.perf_counter() - tic
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        payload = {
-            "experiment": "paper Sec. V",
-            "maneuver": "paper", "dt": args.dt, "seconds": args.seconds, "steps": steps,
-            "slot": list(SLOT), "start": list(args.start), "turn": list(TURN),
-            "settling_threshold": THRESHOLD,
-            "runs": {spec: {"label": RUNS[spec][0], "env": RUNS[spec][1], **_jsonable(m)}
-                     for spec, m in results.items()},
-            "figures": ["fig3_errors.png", "fig4_trajectories.png"] if plots else [],
-        }
+        payload: dict[str, Any] = {"command": _command(args), "quick": bool(args.quick), "parts": parts}
+        if results is not None:
+            payload.update({
+                "experiment": "paper Sec. V",
+                "maneuver": "paper", "dt": args.dt, "seconds": args.seconds, "steps": steps,
+                "slot": list(SLOT), "start": list(args.start), "turn": list(TURN),
+                "settling_threshold": THRESHOLD,
+                "runs": {spec: {"label": RUNS[spec][0], "env": RUNS[spec][1], **_jsonable(m)}
+                         for spec, m in results.items()},
+                "figures": ["fig3_errors.png", "fig4_trajectories.png"] if plots else [],
+            })
+        if claim_results:
+            payload["claims"] = {c: _jsonable({k: r[k] for k in ("verdict", "settings", "summary", "records",
+                                                                  "files")})
+                                 for c, r in claim_results.items()}
+        payload["elapsed_s"] = {k: round(v, 1) for k, v in elapsed.items()}
         args.json.write_text(json.dumps(payload, indent=2) + "\n")
-    width = max(len(RUNS[s][0]) for s in results)
-    print(f"{'controller':{width}s}  RMS e   peak(turn)  final e   settle(s)  |v|max  |w|max")
-    for spec, m in results.items():
-        print(f"{RUNS[spec][0]:{width}s}  {_fmt(m['rms_error'])}   "
-              f"{_fmt(m.get('peak_error_turn', math.nan)):>10s}  {_fmt(m['final_error'], digits=4):>7s}   "
-              f"{_fmt(m.get('settling_time', math.nan), digits=2):>9s}  {_fmt(m['peak_v'], digits=2):>6s}  "
-              f"{_fmt(m['peak_w'], digits=2):>6s}")
-    print(f"wrote {args.out}/README.md" + (" and the figures" if plots else "")
-          + (f", {args.json}" if args.json else "") + f" in {elapsed:.1f} s")
+    if results is not None:
+        width = max(len(RUNS[s][0]) for s in results)
+        print(f"{'controller':{width}s}  RMS e   peak(turn)  final e   settle(s)  |v|max  |w|max")
+        for spec, m in results.items():
+            print(f"{RUNS[spec][0]:{width}s}  {_fmt(m['rms_error'])}   "
+                  f"{_fmt(m.get('peak_error_turn', math.nan)):>10s}  "
+                  f"{_fmt(m['final_error'], digits=4):>7s}   "
+                  f"{_fmt(m.get('settling_time', math.nan), digits=2):>9s}  "
+                  f"{_fmt(m['peak_v'], digits=2):>6s}  {_fmt(m['peak_w'], digits=2):>6s}")
+    for claim, r in claim_results.items():
+        print(f"claim {claim}: holds here? {r['verdict']['holds']} (claims/{r['files'][0]})")
+    times = ", ".join(f"{k} {v:.1f} s" for k, v in elapsed.items() if k != "total")
+    written = ([f"{args.out}/README.md"] if results is not None else []) \
+        + ([f"{args.out}/claims/"] if claim_results else []) + ([str(args.json)] if args.json else [])
+    print(f"wrote {', '.join(written)}" + (" and the figures" if plots else "")
+          + f" in {elapsed['total']:.1f} s ({times})")
     return 0

@@ -10,7 +10,7 @@ from agents.cli import main
 def test_reproduce_writes_figures_table_and_json(tmp_path, capsys):
     out, js = tmp_path / "out", tmp_path / "r.json"
     code = main(["reproduce", "--out", str(out), "--json", str(js), "--seconds", "16", "--dt", "0.05",
-                 "--no-progress"])
+                 "--only", "sec5", "--no-progress"])
     assert code == 0
     for name in ("fig3_errors.png", "fig4_trajectories.png"):
         data = (out / name).read_bytes()

@@ -39,13 +39,13 @@ def test_next_step_equals_single_envs_step_for_step():
         for i, e in enumerate(envs):
             if done[i]:
                 o, _ = e.reset()
-                r, te, tr = 0.0, False, False
+                r, term_i, trunc_i = 0.0, False, False
                 resets += 1
             else:
-                o, r, te, tr, inf = e.step(act[i])
+                o, r, term_i, trunc_i, inf = e.step(act[i])
                 assert np.array_equal(inf["follower_pose"], info["follower_pose"][i])
-            assert np.array_equal(o, obs[i]) and r == rew[i] and te == term[i] and tr == trunc[i]
-            done[i] = te or tr
+            assert np.array_equal(o, obs[i]) and r == rew[i] and term_i == term[i] and trunc_i == trunc[i]
+            done[i] = term_i or trunc_i
     assert resets >= n  # every env went through at least one autoreset
 
 
@@ -60,9 +60,9 @@ def test_same_step_autoreset_matches_and_reports_final_obs():
         act = rng.uniform(-1, 1, (n, 2)).astype(np.float32)
         obs, rew, term, trunc, info = venv.step(act)
         for i, e in enumerate(envs):
-            o, r, te, tr, inf = e.step(act[i])
-            assert r == rew[i] and te == term[i] and tr == trunc[i]
-            if te or tr:
+            o, r, term_i, trunc_i, inf = e.step(act[i])
+            assert r == rew[i] and term_i == term[i] and trunc_i == trunc[i]
+            if term_i or trunc_i:
                 finals += 1
                 assert info["_final_obs"][i]
                 assert np.array_equal(info["final_obs"][i], o)
