@@ -198,8 +198,10 @@ class ObserverLinearPolicy:
 
     def _gains(self, x_star: np.ndarray) -> dict[str, np.ndarray]:
         """Per-row stacks of the design arrays for slots ``(B, 2)`` (metres), ``B >= 1``."""
-        designs = [self.design(row) for row in x_star]
-        return {name: np.stack([getattr(d, name) for d in designs])
+        # one design per distinct slot (usually one for all rows), then gathered per row
+        slots, row_of = np.unique(np.round(x_star, 9), axis=0, return_inverse=True)
+        designs = [self.design(slot) for slot in slots]
+        return {name: np.stack([getattr(d, name) for d in designs])[row_of.ravel()]
                 for name in ("xa_star", "u_star", "K", "L", "Ad", "Bd")}
 
     def initial_estimate(self, y: np.ndarray) -> np.ndarray:
