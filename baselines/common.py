@@ -19,7 +19,10 @@ import numpy as np
 from vfl_env.sim.config import LEADER_VELOCITY_MODES, SENSING_MODES, WorldConfig, make_config
 from vfl_env.sim.world import observation_names
 
-__all__ = ["EnvParameters", "config_of", "ObservationLayout", "Batch"]
+__all__ = ["EnvParameters", "config_of", "ObservationLayout", "Batch", "DEFAULTS"]
+
+#: the env defaults, which the baselines' explicit-parameter constructors default to as well
+DEFAULTS = WorldConfig()
 
 
 @dataclass(frozen=True)
@@ -32,17 +35,17 @@ class EnvParameters:
     serves followers with different slots.
     """
 
-    delta: float = 0.2
-    zeta: float = 1.0
-    r_min: float = 0.5
-    r_max: float = 4.0
-    v_max: float = 2.0
-    w_max: float = 2.0
-    dt: float = 0.05
-    s: float = 1.0
+    delta: float = DEFAULTS.delta
+    zeta: float = DEFAULTS.zeta
+    r_min: float = DEFAULTS.r_min
+    r_max: float = DEFAULTS.r_max
+    v_max: float = DEFAULTS.v_max
+    w_max: float = DEFAULTS.w_max
+    dt: float = DEFAULTS.dt
+    s: float = DEFAULTS.maneuver.nominal_speed
     sensing: str = "pose"
-    leader_velocity: str = "hidden"
-    slots: tuple[tuple[float, float], ...] = ((1.5, 1.0),)
+    leader_velocity: str = DEFAULTS.leader_velocity
+    slots: tuple[tuple[float, float], ...] = tuple(map(tuple, DEFAULTS.slots.tolist()))
 
     def __post_init__(self) -> None:
         for name in ("delta", "zeta", "r_min", "r_max", "v_max", "w_max", "dt", "s"):

@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from baselines.common import Batch, EnvParameters, ObservationLayout
+from baselines.common import DEFAULTS, Batch, EnvParameters, ObservationLayout
 from vfl_env.sim.actions import velocity_to_action
 from vfl_env.sim.navigation import navigation_gradient
 from vfl_env.sim.separation_bearing import linearizing_input, separation_bearing
@@ -75,15 +75,15 @@ class FeedbackLinearizationPolicy:
         k1: float = 2.0,
         k2: float = 1.0,
         gain: float | np.ndarray = 3.0,
-        delta: float = 0.2,
-        zeta: float = 1.0,
-        r_min: float = 0.5,
-        r_max: float = 4.0,
-        v_max: float = 2.0,
-        w_max: float = 2.0,
-        s: float = 1.0,
+        delta: float = DEFAULTS.delta,
+        zeta: float = DEFAULTS.zeta,
+        r_min: float = DEFAULTS.r_min,
+        r_max: float = DEFAULTS.r_max,
+        v_max: float = DEFAULTS.v_max,
+        w_max: float = DEFAULTS.w_max,
+        s: float = DEFAULTS.maneuver.nominal_speed,
         sensing: str = "pose",
-        leader_velocity: str = "hidden",
+        leader_velocity: str = DEFAULTS.leader_velocity,
     ):
         self.params = EnvParameters(delta=delta, zeta=zeta, r_min=r_min, r_max=r_max, v_max=v_max,
                                     w_max=w_max, s=s, sensing=sensing, leader_velocity=leader_velocity)

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from baselines.common import Batch, EnvParameters, ObservationLayout
+from baselines.common import DEFAULTS, Batch, EnvParameters, ObservationLayout
 from vfl_env.sim.actions import action_to_velocity, velocity_to_action
 from vfl_env.sim.kinematics import wrap_angle
 from vfl_env.sim.linearization import (
@@ -120,17 +120,17 @@ class ObserverLinearPolicy:
         V: np.ndarray | None = None,
         observer_model: str = "nonlinear",
         feedforward: bool = True,
-        delta: float = 0.2,
-        zeta: float = 1.0,
-        r_min: float = 0.5,
-        r_max: float = 4.0,
-        v_max: float = 2.0,
-        w_max: float = 2.0,
-        dt: float = 0.05,
-        s: float = 1.0,
+        delta: float = DEFAULTS.delta,
+        zeta: float = DEFAULTS.zeta,
+        r_min: float = DEFAULTS.r_min,
+        r_max: float = DEFAULTS.r_max,
+        v_max: float = DEFAULTS.v_max,
+        w_max: float = DEFAULTS.w_max,
+        dt: float = DEFAULTS.dt,
+        s: float = DEFAULTS.maneuver.nominal_speed,
         sensing: str = "position",
-        leader_velocity: str = "hidden",
-        slots: tuple[tuple[float, float], ...] | np.ndarray = ((1.5, 1.0),),
+        leader_velocity: str = DEFAULTS.leader_velocity,
+        slots: tuple[tuple[float, float], ...] | np.ndarray = EnvParameters.slots,
     ):
         self.params = EnvParameters(delta=delta, zeta=zeta, r_min=r_min, r_max=r_max, v_max=v_max,
                                     w_max=w_max, dt=dt, s=s, sensing=sensing,
