@@ -174,3 +174,30 @@ def test_sampled_helpers_refuse_bad_arguments():
         augmented_step(np.zeros(5), np.zeros(2), 1.0, 0.2, 0.0)
     with pytest.raises(ValueError, match="substeps"):
         augmented_step(np.zeros(5), np.zeros(2), 1.0, 0.2, 0.01, substeps=0)
+
+
+def _mismatched_loop(A, B_true, B_design, C, K, L, dt):
+    """Plant (A, B_true) under gain K and an observer whose model uses B_design (test-only)."""
+    Ad, Bd = zoh_discretize(A, B_true, dt)
+    _, Bm = zoh_discretize(A, B_design, dt)
+    LC = L @ C
+    return np.block([[Ad, -Bd @ K],
+                     [LC @ Ad, Ad - LC @ Ad - (np.eye(5) - LC) @ Bm @ K - LC @ Bd @ K]])
+
+
+@pytest.mark.parametrize("dt", [0.01, 0.05])
+def test_a_design_on_the_printed_B_is_slow_but_stable_with_the_default_poles(dt):
+    """ERRATA warns that a design on the printed (wrong-sign) B has a lightly damped mode that a
+    100 Hz hold destabilises.  With the baseline's default poles it leaves a slow, stable mode
+    (about -0.25 1/s) at 100 Hz and 20 Hz: the warning depends on the design.  Recorded here."""
+    A, B, C = linearize(np.array([1.5, 1.0]), 1.0, 0.0)
+    B_printed = B.copy()
+    B_printed[:2, 1] *= -1.0  # [[-1, -x2], [0, x1]]
+    K = discrete_state_feedback_gain(A, B_printed, dt, "place", poles=(-1.0, -1.5, -2.0))
+    L = discrete_observer_gain(A, C, dt, "place", poles=(-3.0, -3.5, -4.0, -4.5, -5.0))
+    radius = np.abs(np.linalg.eigvals(_mismatched_loop(A, B, B_printed, C, K, L, dt))).max()
+    rate = np.log(radius) / dt
+    assert radius < 1.0 and -0.3 < rate < -0.2
+    K_true = discrete_state_feedback_gain(A, B, dt, "place", poles=(-1.0, -1.5, -2.0))
+    matched = np.abs(np.linalg.eigvals(_mismatched_loop(A, B, B, C, K_true, L, dt))).max()
+    assert np.isclose(np.log(matched) / dt, -1.0, atol=1e-6)  # the slowest designed mode
