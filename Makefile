@@ -6,7 +6,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup evaluate test lint clean
+.PHONY: setup evaluate test test-oldest lint clean
 
 setup: $(STAMP)
 
@@ -27,9 +27,19 @@ evaluate: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest; status=$$?; [ $$status -eq 0 ] || [ $$status -eq 5 ]
 
+# the oldest gymnasium we support (the one Ray RLlib pins), in a venv of its own
+OLD := .venv-gym122
+test-oldest:
+	$(PYTHON) -m venv $(OLD)
+	$(OLD)/bin/python -m pip install -q --upgrade pip
+	$(OLD)/bin/python -m pip install -q "torch==2.13.0"
+	$(OLD)/bin/python -m pip install -q -e ".[train,render,dev]" "gymnasium==1.2.2"
+	$(OLD)/bin/python -c "import gymnasium; assert gymnasium.__version__ == '1.2.2', gymnasium.__version__"
+	$(OLD)/bin/python -m pytest tests/sim tests/envs tests/render tests/baselines
+
 lint: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/codespell vfl_env baselines agents tests README.md docs
 
 clean:
-	rm -rf $(VENV) .pytest_cache .ruff_cache
+	rm -rf $(VENV) $(OLD) .pytest_cache .ruff_cache
