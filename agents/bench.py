@@ -50,10 +50,17 @@ def _time(step, n_calls: int, warmup: int = 20) -> float:
 
 
 def run_bench(num_envs: int = 64, n_followers: int = 8, steps: int = 20000, seed: int = 0,
-              **config) -> list[BenchRow]:
+              progress: bool = False, **config) -> list[BenchRow]:
     """Time every peer for about ``steps`` env-steps; returns one :class:`BenchRow` each."""
+    from tqdm import tqdm
+
     rng = np.random.default_rng(seed)
-    rows = []
+    rows: list[BenchRow] = []
+    bar = tqdm(total=4, desc="bench", unit="peer", disable=not progress)
+
+    def add(row: BenchRow) -> None:
+        rows.append(row)
+        bar.update(1)
 
     env = gym.make(ENV_ID, **config)
     env.reset(seed=seed)
@@ -63,17 +70,17 @@ def run_bench(num_envs: int = 64, n_followers: int = 8, steps: int = 20000, seed
         if env.step(act)[2:4] != (False, False):
             env.reset()
 
-    rows.append(BenchRow("single", 1, steps, _time(single_step, steps)))
+    add(BenchRow("single", 1, steps, _time(single_step, steps)))
 
     calls = max(1, steps // num_envs)
     acts = rng.uniform(-1, 1, (num_envs, 2)).astype(np.float32)
     sync = gym.vector.SyncVectorEnv([lambda: gym.make(ENV_ID, **config)] * num_envs)
     sync.reset(seed=seed)
-    rows.append(BenchRow("sync", num_envs, calls * num_envs, _time(lambda: sync.step(acts), calls)))
+    add(BenchRow("sync", num_envs, calls * num_envs, _time(lambda: sync.step(acts), calls)))
 
     vec = FollowTheLeaderVectorEnv(num_envs=num_envs, **config)
     vec.reset(seed=seed)
-    rows.append(BenchRow("vector", num_envs, calls * num_envs, _time(lambda: vec.step(acts), calls)))
+    add(BenchRow("vector", num_envs, calls * num_envs, _time(lambda: vec.step(acts), calls)))
 
     par = vfl_env.formation_v0.parallel_env(n_followers=n_followers, **config)
     par.reset(seed=seed)
@@ -85,7 +92,8 @@ def run_bench(num_envs: int = 64, n_followers: int = 8, steps: int = 20000, seed
         par.step({a: pacts[a] for a in par.agents})
 
     pcalls = max(1, steps // n_followers)
-    rows.append(BenchRow("parallel", n_followers, pcalls * n_followers, _time(par_step, pcalls)))
+    add(BenchRow("parallel", n_followers, pcalls * n_followers, _time(par_step, pcalls)))
+    bar.close()
     return rows
 
 

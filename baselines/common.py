@@ -143,6 +143,8 @@ class Batch:
                 f"observation must have shape ({size},) or (B, {size}) for this env's observation "
                 f"layout, got shape {np.shape(observation)}"
             )
+        if not np.all(np.isfinite(obs)):
+            raise ValueError(f"observation must be finite (no NaN or inf), got {observation!r}")
         self.obs = obs
         self.n = obs.shape[0]
 

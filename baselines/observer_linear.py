@@ -176,9 +176,9 @@ class ObserverLinearPolicy:
         x_star = np.array(key)
         A, B, C = linearize(x_star, p.s, p.delta)
         if not is_stabilizable(A, B):
-            raise ValueError(f"the linearisation at slot {tuple(x_star)}, s = {p.s} is not stabilisable")
+            raise ValueError(f"the linearisation at slot {key}, s = {p.s} is not stabilisable")
         if not is_observable(A, C):
-            raise ValueError(f"the linearisation at slot {tuple(x_star)}, s = {p.s} is not observable")
+            raise ValueError(f"the linearisation at slot {key}, s = {p.s} is not observable")
         K = discrete_state_feedback_gain(A, B, p.dt, self.method, poles=self.poles, Q=self.Q, R=self.R,
                                          feedforward=self.feedforward)
         L = discrete_observer_gain(A, C, p.dt, self.observer_method, poles=self.observer_poles,
@@ -190,7 +190,7 @@ class ObserverLinearPolicy:
         radius = np.max(np.abs(np.linalg.eigvals(d.closed_loop(p.dt))))
         if not radius < 1.0:
             raise ValueError(
-                f"the sampled loop at slot {tuple(x_star)}, dt = {p.dt} is unstable (spectral "
+                f"the sampled loop at slot {key}, dt = {p.dt} is unstable (spectral "
                 f"radius {radius:.4f}); choose slower poles or a smaller dt"
             )
         self._designs[key] = d

@@ -1,4 +1,9 @@
-"""``vfl bench``: steps per second of the env kinds, as ratios against SyncVectorEnv."""
+"""``vfl bench``: steps per second of the env kinds, as ratios against SyncVectorEnv.
+
+Every peer runs the same config with random actions: pixel noise ``--noise-std``, 5 % marker
+dropout (so the sensing path is fully exercised), ``r_max = 40`` and no time limit (so that random
+actions rarely end an episode and resets do not dominate).  See ``agents/bench.py``.
+"""
 
 from __future__ import annotations
 
@@ -14,6 +19,8 @@ def add_parser(sub) -> None:
     p.add_argument("--steps", type=int, default=20000, help="env-steps timed per peer")
     p.add_argument("--noise-std", type=float, default=1.0, help="pixel noise (exercises sensing)")
     p.add_argument("--json", metavar="PATH", help="also write the results as JSON")
+    p.add_argument("--no-progress", "--no-progress-bar", dest="no_progress", action="store_true",
+                   help="no progress bar")
 
 
 def run(args) -> int:
@@ -23,7 +30,8 @@ def run(args) -> int:
         if getattr(args, name) < 1:
             raise SystemExit(f"--{name.replace('_', '-')} must be >= 1, got {getattr(args, name)}")
     rows = run_bench(num_envs=args.num_envs, n_followers=args.n_followers, steps=args.steps,
-                     noise_std=args.noise_std, dropout=0.05, r_max=40.0, max_steps=10**6)
+                     progress=not args.no_progress, noise_std=args.noise_std, dropout=0.05,
+                     r_max=40.0, max_steps=10**6)
     print(markdown(rows))
     if args.json:
         with open(args.json, "w") as f:

@@ -44,7 +44,8 @@ def add_parser(sub) -> None:
     p.add_argument("--summary-csv", metavar="PATH", help="write the summary table as CSV")
     p.add_argument("--json", metavar="PATH", help="write everything as JSON")
     p.add_argument("--out", metavar="DIR", help="write PNG plots (error vs time, paths) here")
-    p.add_argument("--no-progress-bar", action="store_true", help="no progress bar")
+    p.add_argument("--no-progress-bar", "--no-progress", dest="no_progress_bar",
+                   action="store_true", help="no progress bar")
 
 
 def run(args) -> int:

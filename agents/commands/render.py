@@ -1,4 +1,4 @@
-"""``vfl render``: run a policy in an env and write the rendered frames as a GIF / MP4 (or show them).
+r"""``vfl render``: run a policy in an env and write the rendered frames as a GIF / MP4 (or show them).
 
 Examples::
 
@@ -93,7 +93,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="output file: .gif, .mp4 (needs imageio-ffmpeg) or .png (last frame); "
                         "omitted: show a pygame window")
     p.add_argument("--json", type=Path, default=None, metavar="PATH", help="write a summary as JSON")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-progress", "--no-progress-bar", dest="no_progress",
+                   action="store_true", help="no progress bar")
     p.set_defaults(func=run)
     return p
 

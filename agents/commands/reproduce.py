@@ -105,7 +105,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     parser.add_argument("--policies", nargs="+", default=list(RUNS), choices=list(RUNS),
                         help="which controllers to run (default: all four)")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNGs")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument("--no-progress", "--no-progress-bar", dest="no_progress",
+                        action="store_true", help="no progress bar")
     return parser
 
 

@@ -63,7 +63,8 @@ def add_parser(sub) -> None:
     p.add_argument("--eval-episodes", type=int, default=d.eval_episodes,
                    help="episodes per evaluation (default %(default)s)")
     p.add_argument("--tensorboard", action="store_true", help="write TensorBoard logs to SAVE_DIR/tb")
-    p.add_argument("--no-progress-bar", action="store_true", help="no progress bar")
+    p.add_argument("--no-progress-bar", "--no-progress", dest="no_progress_bar",
+                   action="store_true", help="no progress bar")
     p.add_argument("--threads", type=int, default=d.threads, help="torch threads (default %(default)s)")
     p.add_argument("--set", metavar="JSON", default=None,
                    help="algorithm keyword overrides as a JSON object, e.g. '{\"learning_rate\": 0.001}'")
@@ -80,7 +81,7 @@ def run(args) -> int:
     values["overrides"] = _overrides(args.set)
     try:
         summary = main(TrainArgs(**values))
-    except ValueError as exc:
+    except (ValueError, TypeError) as exc:  # TypeError: a --set key the algorithm does not take
         raise SystemExit(f"vfl train: {exc}") from exc
     print(json.dumps(summary, indent=2))
     if args.json:

@@ -120,3 +120,11 @@ def test_linear_observer_model_also_converges(make_sec_v_env, rollout):
     env = make_sec_v_env(dt=0.05, sensing="position")
     run = rollout(env, ObserverLinearPolicy.from_env(env, observer_model="linear"))
     assert run["error"][-1] < 0.01
+
+
+def test_observer_refuses_bad_poles_and_non_finite_observations():
+    env = gym.make("vfl_env/FollowTheLeader-v0", sensing="position")
+    with pytest.raises(ValueError, match="poles"):
+        ObserverLinearPolicy.from_env(env, poles=(-1.0, -1.0, -1.0))
+    with pytest.raises(ValueError, match="finite"):
+        ObserverLinearPolicy.from_env(env).predict(np.full(4, np.nan))

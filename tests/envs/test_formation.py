@@ -67,3 +67,10 @@ def test_bad_input():
     env.reset(seed=0)
     with pytest.raises(ValueError, match="follower_0"):
         env.step({"follower_0": np.array([np.nan, 0.0]), "follower_1": np.zeros(2)})
+
+
+def test_every_live_agent_needs_an_action():
+    env = formation_v0.parallel_env(n_followers=2)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="missing.*follower_1"):
+        env.step({"follower_0": np.zeros(2, np.float32)})

@@ -50,6 +50,13 @@ def test_observation_layout_and_info(make_env):
     assert reward == pytest.approx(np.exp(-e / 0.25) - 0.01 * 0.25)
 
 
+def test_a_batch_of_one_action_is_accepted(make_env):
+    env = make_env()
+    env.reset(seed=0)
+    *_, info = env.step(np.array([[0.5, 0.0]], dtype=np.float32))  # what SB3's predict returns
+    assert np.allclose(info["follower_velocity"], [1.0, 0.0])
+
+
 def test_action_mapping_round_trip_and_saturation():
     u = action_to_velocity(np.array([0.5, -0.25]), 2.0, 4.0)
     assert np.allclose(u, [1.0, -1.0])
@@ -57,7 +64,7 @@ def test_action_mapping_round_trip_and_saturation():
     assert np.allclose(action_to_velocity(np.array([3.0, -7.0]), 2.0, 4.0), [2.0, -4.0])
 
 
-@pytest.mark.parametrize("bad", [[np.nan, 0.0], [0.0, np.inf], [1.0, 0.0, 0.0], "fast"])
+@pytest.mark.parametrize("bad", [[np.nan, 0.0], [0.0, np.inf], [1.0, 0.0, 0.0], "fast", [[[0.1, 0.2]]]])
 def test_bad_actions_raise(make_env, bad):
     env = make_env()
     env.reset(seed=0)

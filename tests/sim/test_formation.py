@@ -38,3 +38,9 @@ def test_topological_order_puts_parents_first():
 def test_default_slots_echelon_and_v():
     assert np.allclose(default_slots((-1, 0, 1)), [[1.5, 1.0]] * 3)
     assert np.allclose(default_slots((-1, -1, -1, -1)), [[1.5, 1], [1.5, -1], [3, 2], [3, -2]])
+
+
+@pytest.mark.parametrize("parents", [[-1, 0.5], [-1, True], [-1, "0"]])
+def test_parent_lists_must_hold_integers(parents):
+    with pytest.raises(ValueError, match="integers"):
+        resolve_parents(parents, 2)

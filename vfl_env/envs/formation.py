@@ -79,6 +79,9 @@ class FormationParallelEnv(ParallelEnv):
         unknown = set(actions) - set(self.agents)
         if unknown:
             raise ValueError(f"actions for agents not in env.agents: {sorted(unknown)}; live: {self.agents}")
+        missing = [a for a in self.agents if a not in actions]
+        if missing:
+            raise ValueError(f"actions must hold one action for every live agent; missing: {missing}")
         u = np.zeros((1, self.config.n_followers, 2))
         for a, act in actions.items():
             i = self.possible_agents.index(a)

@@ -24,7 +24,7 @@ class FollowTheLeaderEnv(gym.Env):
     ``marker_baseline`` ahead).  The raw panoramic image (eq. 1 of Cowan et al., IROS 2003) gets
     Gaussian pixel noise (``noise_std``) and dropout, and is unwarped to the ground image plane,
     where the leader's position ``p`` and orientation ``phi`` follow the corrected eq. 19 (see
-    ``shared/paper/ERRATA.md``).  The task: keep ``p`` at the desired slot ``p* = desired``.
+    ``docs/errata.md``).  The task: keep ``p`` at the desired slot ``p* = desired``.
 
     ## Action Space
 

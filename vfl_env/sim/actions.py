@@ -25,16 +25,18 @@ def velocity_to_action(velocity: np.ndarray, v_max: float, w_max: float) -> np.n
 
 
 def check_action(action: object, shape: tuple[int, ...], name: str = "action") -> np.ndarray:
-    """Return ``action`` as a float array of ``shape`` or raise ``ValueError`` saying what is wrong."""
+    """Return ``action`` as a float array of ``shape`` or raise ``ValueError`` saying what is wrong.
+
+    A batch of one (``(1,) + shape``, what SB3's ``predict`` returns for one observation) is accepted.
+    """
     try:
         a = np.asarray(action, dtype=float)
     except (TypeError, ValueError) as exc:
         raise ValueError(f"{name} must be numeric of shape {shape}, got {action!r}") from exc
+    if a.shape == (1,) + tuple(shape):  # a batch of one, as SB3's predict returns for one obs
+        a = a[0]
     if a.shape != shape:
-        if a.size == int(np.prod(shape)) and a.squeeze().shape == tuple(s for s in shape if s != 1):
-            a = a.reshape(shape)
-        else:
-            raise ValueError(f"{name} must have shape {shape}, got shape {a.shape}: {action!r}")
+        raise ValueError(f"{name} must have shape {shape}, got shape {a.shape}: {action!r}")
     if not np.all(np.isfinite(a)):
         raise ValueError(f"{name} must be finite (no NaN or inf), got {action!r}")
     return a

@@ -141,7 +141,8 @@ class WorldConfig:
         if bad.size:
             i = int(bad[0])
             raise ValueError(
-                f"desired slot {tuple(self.slots[i])} of follower {i} has separation {sep[i]:.3f}, "
+                f"desired slot {tuple(float(v) for v in self.slots[i])} of follower {i} has separation "
+                f"{sep[i]:.3f}, "
                 f"which must lie strictly between r_min={self.r_min} and r_max={self.r_max}"
             )
 

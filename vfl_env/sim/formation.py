@@ -34,9 +34,12 @@ def resolve_parents(formation: str | Sequence[int], n_followers: int) -> tuple[i
             f"formation must be 'chain', 'wedge' or a parent list, got {formation!r}"
         )
     try:
-        parents = tuple(int(p) for p in formation)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"formation parent list must hold integers, got {formation!r}") from exc
+        entries = list(formation)
+    except TypeError as exc:
+        raise ValueError(f"formation must be 'chain', 'wedge' or a parent list, got {formation!r}") from exc
+    if not all(isinstance(p, (int, np.integer)) and not isinstance(p, bool) for p in entries):
+        raise ValueError(f"formation parent list must hold integers (-1 = the leader), got {formation!r}")
+    parents = tuple(int(p) for p in entries)
     if len(parents) != n:
         raise ValueError(
             f"formation parent list has {len(parents)} entries but n_followers={n}: {formation!r}"

@@ -1,6 +1,6 @@
 """Unicycle kinematics and the relative (image-plane) kinematics of the paper, corrected.
 
-Conventions (see ``shared/paper/ERRATA.md``): a world pose is ``(x, y, theta)`` of a robot's axle
+Conventions (see ``docs/errata.md``): a world pose is ``(x, y, theta)`` of a robot's axle
 (its spinning point).  A follower's camera sits ``delta`` ahead of its axle along its heading.  The
 relative state ``x = (x1, x2, x3)`` is the leader's axle expressed in the follower's *camera* frame
 (metres, with ``zeta = 1`` these are the image-plane coordinates of eq. 19) and ``x3 = th_l - th_f``

@@ -53,6 +53,14 @@ __all__ = [
     "augmented_step",
 ]
 
+def _place(A: np.ndarray, B: np.ndarray, poles: np.ndarray, name: str) -> np.ndarray:
+    """``scipy.signal.place_poles(A, B, poles).gain_matrix``, its refusals re-raised naming ``name``."""
+    try:
+        return scipy.signal.place_poles(A, B, poles).gain_matrix
+    except ValueError as exc:
+        raise ValueError(f"{name} = {np.round(poles, 6).tolist()} cannot be placed: {exc}") from exc
+
+
 _N_C = 3  # size of the controllable block (x1, x2, x3) of eq. 30
 
 
@@ -216,7 +224,7 @@ def state_feedback_gain(
     if method == "place":
         if poles is None or np.size(poles) != _N_C:
             raise ValueError(f"method='place' needs poles with {_N_C} values, got {poles!r}")
-        K_c = scipy.signal.place_poles(A_c, B_c, np.asarray(poles)).gain_matrix
+        K_c = _place(A_c, B_c, np.asarray(poles), 'poles')
     elif method == "lqr":
         Q = np.eye(_N_C) if Q is None else np.asarray(Q, dtype=float)
         R = np.eye(m) if R is None else np.asarray(R, dtype=float)
@@ -293,7 +301,7 @@ def observer_gain(
     if method == "place":
         if poles is None or np.size(poles) != n:
             raise ValueError(f"method='place' needs poles with {n} values, got {poles!r}")
-        return scipy.signal.place_poles(A.T, C.T, np.asarray(poles)).gain_matrix.T
+        return _place(A.T, C.T, np.asarray(poles), 'observer poles').T
     if method == "lqe":
         W = np.eye(n) if W is None else np.asarray(W, dtype=float)
         V = np.eye(p) if V is None else np.asarray(V, dtype=float)
@@ -364,7 +372,7 @@ def discrete_state_feedback_gain(
         if poles is None or np.size(poles) != _N_C:
             raise ValueError(f"method='place' needs poles with {_N_C} values, got {poles!r}")
         z = np.exp(np.asarray(poles, dtype=complex).ravel() * dt)
-        K_c = scipy.signal.place_poles(Ad_c, Bd_c, np.real_if_close(z)).gain_matrix
+        K_c = _place(Ad_c, Bd_c, np.real_if_close(z), 'poles (as z = exp(p dt))')
     elif method == "lqr":
         Q = np.eye(_N_C) if Q is None else np.asarray(Q, dtype=float)
         R = np.eye(m) if R is None else np.asarray(R, dtype=float)
@@ -418,7 +426,7 @@ def discrete_observer_gain(
         if poles is None or np.size(poles) != n:
             raise ValueError(f"method='place' needs poles with {n} values, got {poles!r}")
         z = np.real_if_close(np.exp(np.asarray(poles, dtype=complex).ravel() * dt))
-        return scipy.signal.place_poles(Ad.T, (C @ Ad).T, z).gain_matrix.T
+        return _place(Ad.T, (C @ Ad).T, z, 'observer poles (as z = exp(p dt))').T
     if method == "lqe":
         W = np.eye(n) if W is None else np.asarray(W, dtype=float)
         V = np.eye(p) if V is None else np.asarray(V, dtype=float)

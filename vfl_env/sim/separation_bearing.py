@@ -1,4 +1,4 @@
-"""Image-based separation and bearing (Sec. IV-A), with the bearing of ``shared/paper/ERRATA.md``.
+"""Image-based separation and bearing (Sec. IV-A), with the bearing of ``docs/errata.md``.
 
 The paper's printed bearing ``x3 + atan2(x2, x1)`` is not globally linearising on the corrected
 kinematics (its decoupling matrix has ``det = (delta + 2 x1) / r``, singular on ``x1 = -delta/2``).
