@@ -61,6 +61,15 @@ def _spaces_equal(a, b) -> bool:
             and np.array_equal(a.high, b.high))
 
 
+
+def _target_list(indices: VecEnvIndices, num_envs: int) -> list[int]:
+    """SB3's ``indices`` argument (None, an int or a sequence) as a list of env indices."""
+    if indices is None:
+        return list(range(num_envs))
+    if isinstance(indices, int):
+        return [indices]
+    return list(indices)
+
 class VectorEnvAdapter(VecEnv):
     """Gymnasium ``VectorEnv`` (SAME_STEP autoreset) -> SB3 ``VecEnv``; several are concatenated.
 
@@ -140,11 +149,7 @@ class VectorEnvAdapter(VecEnv):
 
     # SB3 queries these on sub-envs; the vector envs are addressed as a whole
     def _targets(self, indices: VecEnvIndices) -> list[int]:
-        if indices is None:
-            return list(range(self.num_envs))
-        if isinstance(indices, int):
-            return [indices]
-        return list(indices)
+        return _target_list(indices, self.num_envs)
 
     def _env_of(self, i: int) -> VectorEnv:
         return self.envs[int(np.searchsorted(self.offsets, i, side="right") - 1)]
@@ -263,11 +268,7 @@ class ParallelEnvAdapter(VecEnv):
             env.close()
 
     def _targets(self, indices: VecEnvIndices) -> list[int]:
-        if indices is None:
-            return list(range(self.num_envs))
-        if isinstance(indices, int):
-            return [indices]
-        return list(indices)
+        return _target_list(indices, self.num_envs)
 
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
         return [getattr(self.copies[i // self.n_agents], attr_name) for i in self._targets(indices)]

@@ -232,8 +232,15 @@ def state_feedback_gain(
         K_c = np.linalg.solve(R, B_c.T @ P)
     else:
         raise ValueError(f"method = {method!r}; expected 'place' or 'lqr'")
+    return _with_leader_gain(K_c, A, B, C, feedforward)
+
+
+def _with_leader_gain(
+    K_c: np.ndarray, A: np.ndarray, B: np.ndarray, C: np.ndarray | None, feedforward: bool
+) -> np.ndarray:
+    """``[K_c, K_12]``: the leader-velocity columns from the regulator equations, or zero."""
     if not feedforward:
-        return np.hstack([K_c, np.zeros((m, n - _N_C))])
+        return np.hstack([K_c, np.zeros((K_c.shape[0], A.shape[0] - _N_C))])
     Pi, Gamma = regulator_equations(A, B, C)
     return np.hstack([K_c, -(K_c @ Pi + Gamma)])
 
@@ -380,10 +387,7 @@ def discrete_state_feedback_gain(
         K_c = np.linalg.solve(R * dt + Bd_c.T @ P @ Bd_c, Bd_c.T @ P @ Ad_c)
     else:
         raise ValueError(f"method = {method!r}; expected 'place' or 'lqr'")
-    if not feedforward:
-        return np.hstack([K_c, np.zeros((m, n - _N_C))])
-    Pi, Gamma = regulator_equations(A, B, C)
-    return np.hstack([K_c, -(K_c @ Pi + Gamma)])
+    return _with_leader_gain(K_c, A, B, C, feedforward)
 
 
 def discrete_observer_gain(
