@@ -77,7 +77,10 @@ class ObserverLinearPolicy:
     (no emulation error; the loop is checked at construction: every eigenvalue of
     :func:`~vfl_env.sim.linearization.sampled_closed_loop` inside the unit circle).  The state
     feedback carries the leader-velocity feed-forward ``K_12`` (regulator equations), so that a
-    correctly estimated constant turn leaves no image-plane error.
+    correctly estimated constant turn would leave no image-plane error.  The estimate is not
+    correct in a steady turn, though: the leader model of eq. 26 lets turns die out, so in a
+    0.3 rad/s circle (dt = 0.01) the observer settles at w_l^ = 0.12 rad/s and a steady error of 0.155 m
+    (``docs/reproduce/claims/lfs.md``).
 
     **Observer.**  A predictor-corrector (current) Luenberger observer: each step predicts the
     estimate over ``dt`` with the input actually applied (after saturation), then corrects it with

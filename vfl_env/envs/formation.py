@@ -27,7 +27,8 @@ class FormationParallelEnv(ParallelEnv):
 
     Each follower sees only its own parent (``formation``: ``chain``, ``wedge`` or a parent list)
     through its own camera, with its own noise; ``leader_velocity="known"`` reports the parent's
-    velocity (the leader's command, or a follower parent's velocity over the last step).  Rewards
+    velocity (the leader's command, or a follower parent's velocity over the last step, zero
+    before its first step).  Rewards
     and ``info`` are per agent and mean what they mean in the single env; ``info["leader_pose"]``
     is the agent's parent's pose.
 
