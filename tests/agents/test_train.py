@@ -91,3 +91,11 @@ def test_checkpoints_eval_callback_and_tensorboard(tmp_path, tiny_args):
     evals = np.load(tmp_path / "eval" / "evaluations.npz")
     assert list(evals["timesteps"]) == [128, 256] and evals["results"].shape == (2, 4)
     assert any((tmp_path / "tb").rglob("events.out.tfevents.*"))
+
+
+def test_cli_refuses_an_unknown_algorithm_keyword_without_a_traceback(tmp_path):
+    from agents.cli import main as cli
+
+    with pytest.raises(SystemExit, match="vfl train: .*bogus_kw"):
+        cli(["train", "--set", '{"bogus_kw": 1}', "--total-timesteps", "64", "--n-envs", "1",
+             "--save-dir", str(tmp_path / "run"), "--no-progress"])
