@@ -213,26 +213,42 @@ def state_feedback_gain(
     Raises ``ValueError`` for ``s = A[1, 2] = 0``, a matrix not of the form (30), a missing or
     wrong-length ``poles``, or an unknown ``method``.
     """
-    A, B = np.asarray(A, dtype=float), np.asarray(B, dtype=float)
-    _check_speed(A)
-    n, m = A.shape[0], B.shape[-1]
-    if B.shape != (n, m) or np.any(A[_N_C:, :_N_C] != 0.0) or np.any(B[_N_C:] != 0.0):
-        raise ValueError("A, B are not in the Kalman controllable form of eq. 30")
+    A, B = _eq30_form(A, B)
     if not is_stabilizable(A, B):
         raise ValueError("(A, B) is not stabilisable")
     A_c, B_c = A[:_N_C, :_N_C], B[:_N_C]
     if method == "place":
-        if poles is None or np.size(poles) != _N_C:
-            raise ValueError(f"method='place' needs poles with {_N_C} values, got {poles!r}")
+        _check_pole_count(poles)
         K_c = _place(A_c, B_c, np.asarray(poles), 'poles')
     elif method == "lqr":
-        Q = np.eye(_N_C) if Q is None else np.asarray(Q, dtype=float)
-        R = np.eye(m) if R is None else np.asarray(R, dtype=float)
+        Q, R = _lqr_weights(Q, R, B.shape[-1])
         P = scipy.linalg.solve_continuous_are(A_c, B_c, Q, R)
         K_c = np.linalg.solve(R, B_c.T @ P)
     else:
         raise ValueError(f"method = {method!r}; expected 'place' or 'lqr'")
     return _with_leader_gain(K_c, A, B, C, feedforward)
+
+
+def _eq30_form(A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``A, B`` as float arrays, checked: ``s != 0`` and the Kalman controllable form of eq. 30."""
+    A, B = np.asarray(A, dtype=float), np.asarray(B, dtype=float)
+    _check_speed(A)
+    n, m = A.shape[0], B.shape[-1]
+    if B.shape != (n, m) or np.any(A[_N_C:, :_N_C] != 0.0) or np.any(B[_N_C:] != 0.0):
+        raise ValueError("A, B are not in the Kalman controllable form of eq. 30")
+    return A, B
+
+
+def _check_pole_count(poles: np.ndarray | None) -> None:
+    if poles is None or np.size(poles) != _N_C:
+        raise ValueError(f"method='place' needs poles with {_N_C} values, got {poles!r}")
+
+
+def _lqr_weights(Q: np.ndarray | None, R: np.ndarray | None, m: int) -> tuple[np.ndarray, np.ndarray]:
+    """LQR weights, defaults ``Q = I_3`` (the controllable block) and ``R = I_m``."""
+    Q = np.eye(_N_C) if Q is None else np.asarray(Q, dtype=float)
+    R = np.eye(m) if R is None else np.asarray(R, dtype=float)
+    return Q, R
 
 
 def _with_leader_gain(
@@ -368,21 +384,15 @@ def discrete_state_feedback_gain(
     Raises ``ValueError`` for ``s = A[1, 2] = 0``, ``dt <= 0``, a matrix not of the form (30),
     missing or wrong-length ``poles``, or an unknown ``method``.
     """
-    A, B = np.asarray(A, dtype=float), np.asarray(B, dtype=float)
-    _check_speed(A)
+    A, B = _eq30_form(A, B)
     _check_dt(dt)
-    n, m = A.shape[0], B.shape[-1]
-    if B.shape != (n, m) or np.any(A[_N_C:, :_N_C] != 0.0) or np.any(B[_N_C:] != 0.0):
-        raise ValueError("A, B are not in the Kalman controllable form of eq. 30")
     Ad_c, Bd_c = zoh_discretize(A[:_N_C, :_N_C], B[:_N_C], dt)
     if method == "place":
-        if poles is None or np.size(poles) != _N_C:
-            raise ValueError(f"method='place' needs poles with {_N_C} values, got {poles!r}")
+        _check_pole_count(poles)
         z = np.exp(np.asarray(poles, dtype=complex).ravel() * dt)
         K_c = _place(Ad_c, Bd_c, np.real_if_close(z), 'poles (as z = exp(p dt))')
     elif method == "lqr":
-        Q = np.eye(_N_C) if Q is None else np.asarray(Q, dtype=float)
-        R = np.eye(m) if R is None else np.asarray(R, dtype=float)
+        Q, R = _lqr_weights(Q, R, B.shape[-1])
         P = scipy.linalg.solve_discrete_are(Ad_c, Bd_c, Q * dt, R * dt)
         K_c = np.linalg.solve(R * dt + Bd_c.T @ P @ Bd_c, Bd_c.T @ P @ Ad_c)
     else:
