@@ -1,0 +1,125 @@
+"""The training distribution and the held-out evaluation sets, shared by every learner and tuner.
+
+``vfl train`` (learned followers) and ``vfl tune`` (tuned baselines) draw their scenarios only from
+:func:`sample_scenarios`; ``vfl evaluate`` scores on :data:`HELD_OUT_MANEUVERS` and
+:data:`HELD_OUT_SLOTS`, which no training or tuning scenario contains (:func:`check_training` is the
+guard both call before they build an env).
+
+A training scenario is one env config: a :class:`~vfl_env.sim.maneuvers.RandomManeuver` leader (smooth
+random speed and turn rate; its speed band, turn-rate bound and bandwidth drawn per scenario), a slot
+drawn uniformly from the usable annulus sector (separation :data:`SEPARATION_RANGE`, bearing within
+:data:`BEARING_LIMIT` of straight ahead) outside discs of radius :data:`EXCLUSION_RADIUS` around every
+held-out slot, a control period from :data:`TRAIN_DTS`, pixel noise and marker dropout drawn from
+:data:`NOISE_RANGE` and :data:`DROPOUT_RANGE`, and a start spread that includes heading errors.
+
+>>> s = sample_scenarios(3, seed=0)
+>>> len(s), all(not is_held_out_slot(x.desired) for x in s)
+(3, True)
+>>> check_training(s[0].config())
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from vfl_env.sim.maneuvers import RandomManeuver
+
+__all__ = ["HELD_OUT_MANEUVERS", "HELD_OUT_SLOTS", "PAPER_SLOT", "EXCLUSION_RADIUS", "SEPARATION_RANGE",
+           "BEARING_LIMIT", "TRAIN_DTS", "NOISE_RANGE", "DROPOUT_RANGE", "SPEED_RANGE", "Scenario",
+           "sample_scenarios", "sample_slot", "is_held_out_slot", "check_training"]
+
+#: named maneuvers never seen in training or tuning (evaluation only)
+HELD_OUT_MANEUVERS = ("paper", "weave", "figure_eight", "stop_and_go")
+#: the paper's Sec. V slot (the env default); it is held out of training too
+PAPER_SLOT = (1.5, 1.0)
+#: slots never seen in training or tuning: the paper's, one on the other side, one far, one behind
+HELD_OUT_SLOTS = (PAPER_SLOT, (1.0, -1.0), (2.5, 1.5), (2.0, -0.5))
+#: no training slot lies within this image-plane distance of a held-out slot
+EXCLUSION_RADIUS = 0.3
+#: training slots: separation |p*| (image plane) and bearing |atan2(x2*, x1*)| (rad)
+SEPARATION_RANGE = (0.9, 3.0)
+BEARING_LIMIT = math.radians(70.0)
+#: control periods (s) seen in training; evaluation also uses others
+TRAIN_DTS = (0.04, 0.05, 0.0625)
+#: pixel noise std (px) and marker dropout probability, uniform per scenario
+NOISE_RANGE = (0.0, 2.0)
+DROPOUT_RANGE = (0.0, 0.05)
+#: the leader's speed (m/s) stays inside this band in every training scenario
+SPEED_RANGE = (0.2, 1.8)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One training env: leader maneuver, slot, control period, noise, dropout, start spread."""
+
+    maneuver: RandomManeuver
+    desired: tuple[float, float]
+    dt: float
+    noise_std: float
+    dropout: float
+    start_spread: tuple[float, float, float] = (0.4, 0.4, 0.6)
+
+    def config(self) -> dict[str, Any]:
+        """The env keywords of this scenario (add the observation keywords yourself)."""
+        return {"maneuver": self.maneuver, "desired": self.desired, "dt": self.dt,
+                "noise_std": self.noise_std, "dropout": self.dropout, "start_spread": self.start_spread}
+
+
+def is_held_out_slot(slot: Any) -> bool:
+    """Whether ``slot`` lies within :data:`EXCLUSION_RADIUS` of a held-out slot."""
+    p = np.asarray(slot, dtype=float).reshape(-1, 2)
+    held = np.asarray(HELD_OUT_SLOTS)
+    return bool(np.any(np.linalg.norm(p[:, None, :] - held[None], axis=-1) < EXCLUSION_RADIUS))
+
+
+def sample_slot(rng: np.random.Generator) -> tuple[float, float]:
+    """A slot uniform over the training annulus sector, away from every held-out slot."""
+    lo, hi = SEPARATION_RANGE
+    while True:
+        r = math.sqrt(rng.uniform(lo * lo, hi * hi))  # uniform in area
+        bearing = rng.uniform(-BEARING_LIMIT, BEARING_LIMIT)
+        slot = (round(r * math.cos(bearing), 6), round(r * math.sin(bearing), 6))
+        if not is_held_out_slot(slot):
+            return slot
+
+
+def _maneuver(rng: np.random.Generator) -> RandomManeuver:
+    lo, hi = SPEED_RANGE
+    centre = rng.uniform(lo + 0.2, hi - 0.2)
+    half = rng.uniform(0.1, 0.4)
+    band = (round(max(lo, centre - half), 4), round(min(hi, centre + half), 4))
+    return RandomManeuver(speed_range=band, max_turn_rate=round(rng.uniform(0.2, 0.8), 4),
+                          max_frequency=round(rng.uniform(0.08, 0.3), 4))
+
+
+def sample_scenarios(n: int, seed: int = 0) -> list[Scenario]:
+    """``n`` scenarios of the training distribution, a pure function of ``seed``."""
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        raise ValueError(f"n must be an integer >= 1, got {n!r}")
+    rng = np.random.default_rng([int(seed), 0x7D15])
+    out = []
+    for _ in range(int(n)):
+        out.append(Scenario(
+            maneuver=_maneuver(rng), desired=sample_slot(rng), dt=float(rng.choice(TRAIN_DTS)),
+            noise_std=round(float(rng.uniform(*NOISE_RANGE)), 4),
+            dropout=round(float(rng.uniform(*DROPOUT_RANGE)), 4)))
+    return out
+
+
+def check_training(config: dict[str, Any]) -> None:
+    """Raise ``ValueError`` if an env config meant for training or tuning touches a held-out case."""
+    maneuver = config.get("maneuver", "paper")
+    name = maneuver if isinstance(maneuver, str) else type(maneuver).__name__
+    if isinstance(maneuver, str) and maneuver in HELD_OUT_MANEUVERS:
+        raise ValueError(f"maneuver {name!r} is held out: training and tuning may not use it")
+    if not isinstance(maneuver, (str, RandomManeuver)) and type(maneuver).__name__.lower() in {
+            m.replace("_", "") for m in HELD_OUT_MANEUVERS}:
+        raise ValueError(f"maneuver {maneuver!r} is held out: training and tuning may not use it")
+    desired = config.get("desired")
+    if desired is None or is_held_out_slot(desired):
+        raise ValueError(f"desired slot {desired!r} is (near) a held-out slot {HELD_OUT_SLOTS}: "
+                         "training and tuning may not use it (the env default is the paper's slot)")
