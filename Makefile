@@ -6,7 +6,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup evaluate test test-oldest lint clean
+.PHONY: setup evaluate test test-nojit test-oldest lint clean
 
 setup: $(STAMP)
 
@@ -26,6 +26,10 @@ evaluate: $(STAMP)
 # pytest exits 5 when it collects no test; that is not a failure of the command itself
 test: $(STAMP)
 	$(BIN)/python -m pytest; status=$$?; [ $$status -eq 0 ] || [ $$status -eq 5 ]
+
+# the sim and env tests once more with the step kernel as plain Python (numba off): same results
+test-nojit: $(STAMP)
+	VFL_ENV_JIT=0 $(BIN)/python -m pytest tests/sim tests/envs
 
 # the oldest gymnasium we support (the one Ray RLlib pins), in a venv of its own
 OLD := .venv-gym122

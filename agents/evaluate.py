@@ -52,6 +52,7 @@ from typing import Any
 import numpy as np
 
 from agents import metrics
+from vfl_env.sim.end_reason import EndReason
 
 __all__ = ["run", "Benchmark", "DEFAULT_POLICIES", "DEFAULT_MANEUVERS", "DEFAULT_SEEDS",
            "DEFAULT_NOISE", "resolve_maneuver", "policy_env_keywords"]
@@ -142,7 +143,7 @@ def _rollout_vector(build, env_kwargs: dict, seeds: Sequence[int], start: str) -
     out["follower_xy"][:, 0, 0] = info["follower_pose"][:, :2]
     out["image_xy"][:, 0, 0] = info["relative_state"][:, :2] / cfg.zeta
     steps = np.zeros(s, dtype=int)
-    reason = np.full(s, "", dtype=object)
+    reason = np.zeros(s, dtype=np.int64)
     live = np.ones(s, dtype=bool)
     state, first = None, True
     for k in range(horizon):
@@ -196,7 +197,7 @@ def _rollout_formation(build, env_kwargs: dict, seeds: Sequence[int], start: str
         lxy = np.full((horizon + 1, 2), np.nan)
         fxy = np.full((horizon + 1, n, 2), np.nan)
         ixy = np.full((horizon + 1, n, 2), np.nan)
-        reason = np.full(n, "", dtype=object)
+        reason = np.zeros(n, dtype=np.int64)
         steps = np.zeros(n, dtype=int)
         last = np.stack([obs[a] for a in agents])
 
@@ -233,8 +234,10 @@ def _rollout_formation(build, env_kwargs: dict, seeds: Sequence[int], start: str
     }
 
 
-def _episode_metrics(err: np.ndarray, act: np.ndarray, steps: int, reason: str, dt: float, *,
+def _episode_metrics(err: np.ndarray, act: np.ndarray, steps: int, code: int, dt: float, *,
                      late: float, settle_threshold: float, horizon: int) -> dict[str, Any]:
+    # the EndReason code as a label; an episode that lasted (or was cut at the horizon) is "time_limit"
+    reason = "" if code in (EndReason.NONE, EndReason.TIME_LIMIT) else EndReason(code).name.lower()
     e = err[: steps + 1]
     t = np.arange(e.size) * dt
     a = act[:steps]
@@ -314,7 +317,7 @@ def run(
                        "follower": i}
                 rec.update(_episode_metrics(out["error"][j, :, i], out["action"][j, :, i],
                                             int(steps[j, min(i, steps.shape[1] - 1)]),
-                                            str(out["end_reason"][j, i]), out["dt"], late=late,
+                                            int(out["end_reason"][j, i]), out["dt"], late=late,
                                             settle_threshold=settle_threshold, horizon=horizon))
                 bench.records.append(rec)
         bench.series[(pname, mname, float(noise))] = {

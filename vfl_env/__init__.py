@@ -8,7 +8,7 @@ from gymnasium.envs.registration import register
 from vfl_env import formation_v0
 from vfl_env.envs import FollowTheLeaderEnv, FollowTheLeaderVectorEnv, FormationParallelEnv
 from vfl_env.formation_v0 import parallel_env
-from vfl_env.sim import WorldConfig, action_to_velocity, make_config, velocity_to_action
+from vfl_env.sim import EndReason, WorldConfig, action_to_velocity, make_config, velocity_to_action
 
 __version__ = "0.1.0"
 
@@ -18,6 +18,7 @@ __all__ = [
     "FormationParallelEnv",
     "formation_v0",
     "parallel_env",
+    "EndReason",
     "WorldConfig",
     "make_config",
     "action_to_velocity",

@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.claims.rollout import CONTROLLERS, Group, env_keywords, simulate
+from agents.claims.rollout import CONTROLLERS, Group, end_label, env_keywords, simulate
 from vfl_env.sim.config import make_config
 from vfl_env.sim.maneuvers import Paper, Straight
 
@@ -112,9 +112,9 @@ def attraction_records(settings: AttractionSettings, progress: Any = None,
             p_end = run.image_position()[-1, :, 0]  # (n + 1, 2), NaN where ended
             p_ref = p_end[n]
             for i in range(n):
-                reason = run.end_reason[i, 0]
+                reason = end_label(run.end_reason[i, 0])
                 final = float(run.error[-1, i, 0])
-                if reason:
+                if reason != "truncated":
                     outcome = reason if reason in OUTCOMES else "lost_sight"
                 elif final < s.threshold:
                     outcome = "success"
@@ -125,7 +125,8 @@ def attraction_records(settings: AttractionSettings, progress: Any = None,
                     "claim": "attraction", "controller": spec, "maneuver": maneuver, "start": i,
                     "x1": float(x1), "x2": float(x2), "x3": float(x3), "r": float(math.hypot(x1, x2)),
                     "outcome": outcome, "success": outcome == "success",
-                    "reached_ref": (not reason) and float(np.linalg.norm(p_end[i] - p_ref)) < s.threshold,
+                    "reached_ref": reason == "truncated"
+                    and float(np.linalg.norm(p_end[i] - p_ref)) < s.threshold,
                     "final": final, "end_time": float(run.end_step[i, 0] * s.dt),
                 })
     return records

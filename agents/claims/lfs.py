@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.claims.rollout import CONTROLLERS, Group, Mixture, env_keywords, simulate
+from agents.claims.rollout import CONTROLLERS, Group, Mixture, end_label, env_keywords, simulate
 from vfl_env.sim.config import make_config
 from vfl_env.sim.maneuvers import Circle, Paper, RandomManeuver, StopAndGo
 
@@ -139,7 +139,7 @@ def lfs_records(settings: LFSSettings, progress: Any = None) -> list[dict[str, A
                 "steady": float(np.mean(e[last])),
                 "bound_slot": _max(es[after]),
                 "steady_slot": float(np.mean(es[last])),
-                "end_reason": run.end_reason[j, 0] or "truncated",
+                "end_reason": end_label(run.end_reason[j, 0]),
             })
     return records
 

@@ -6,7 +6,7 @@ their noise level.  :func:`simulate` runs them together: each :class:`Group` is 
 seed), and all groups advance in lockstep, their observations stacked into a single ``predict``
 call of one policy (``agents.policies.make_policy(spec, config)``), so that a sweep costs about
 as much as one run.  This is the loop of the vector env (``FollowTheLeaderVectorEnv``) without
-its autoreset: the same :func:`~vfl_env.sim.world.sample_start` from ``seeding.np_random(seed)``,
+its autoreset: the same counter-based streams (``World.seed`` with each env's seed, episode 0),
 the same ``World.step``, hence the same trajectories (``tests/baselines/test_claims.py`` checks
 it), but every env starts where it is told and a terminated follower stays terminated.
 
@@ -21,15 +21,16 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from gymnasium.utils import seeding
 
 from baselines.common import EnvParameters
-from vfl_env.sim.actions import action_to_velocity, check_action
+from vfl_env.sim.actions import check_action
 from vfl_env.sim.config import WorldConfig
+from vfl_env.sim.end_reason import EndReason
 from vfl_env.sim.maneuvers import Maneuver, make_maneuver
-from vfl_env.sim.world import END_REASONS, World, info_arrays, sample_start
+from vfl_env.sim.world import World
 
-__all__ = ["CONTROLLERS", "env_keywords", "slot_error", "Mixture", "Group", "Rollout", "simulate"]
+__all__ = ["CONTROLLERS", "env_keywords", "slot_error", "end_label", "Mixture", "Group", "Rollout",
+           "simulate"]
 
 #: the four baselines every claim is measured for (specs of ``agents.policies.make_policy``)
 CONTROLLERS = ("fl-full", "fl-speed", "fl-none", "observer")
@@ -40,6 +41,13 @@ def env_keywords(spec: str) -> dict[str, str]:
     from agents.policies import ENV_REQUIREMENTS
 
     return dict(ENV_REQUIREMENTS.get(spec, {}))
+
+
+def end_label(code: int) -> str:
+    """The claims' label of an ``EndReason`` code: ``"truncated"`` for a follower that lasted the run
+    (``NONE`` or ``TIME_LIMIT``), else the reason's lower-case name (``"collision"``, ...)."""
+    code = EndReason(int(code))
+    return "truncated" if code in (EndReason.NONE, EndReason.TIME_LIMIT) else code.name.lower()
 
 
 def slot_error(relative_state: np.ndarray, slot: np.ndarray, zeta: float = 1.0) -> np.ndarray:
@@ -130,9 +138,10 @@ class Group:
 class Rollout:
     """The recorded run of one :class:`Group`; sample ``k`` is at ``t[k] = k dt`` (0: the reset).
 
-    ``error`` is NaN after a follower's termination; ``end_reason`` is ``""`` for a follower that
-    lasted the run, else ``collision``, ``lost_sight`` or ``parent_lost``, and ``end_step`` the step
-    it ended in (``steps`` if it did not).
+    ``error`` is NaN after a follower's termination; ``end_reason`` is the
+    :class:`~vfl_env.sim.end_reason.EndReason` code: ``NONE`` for a follower that lasted the run,
+    else ``COLLISION``, ``LOST_SIGHT`` or ``PARENT_LOST``, and ``end_step`` the step it ended in
+    (``steps`` if it did not).
     """
 
     config: WorldConfig
@@ -141,13 +150,13 @@ class Rollout:
     relative_state: np.ndarray  #: (T + 1, B, N, 3) exact (x1, x2, x3)
     parent_velocity: np.ndarray  #: (T, B, N, 2) the parent's (v, w) over each step
     applied: np.ndarray  #: (T, B, N, 2) the follower's applied (v, w)
-    end_reason: np.ndarray  #: (B, N) str
+    end_reason: np.ndarray  #: (B, N) int, EndReason codes
     end_step: np.ndarray  #: (B, N) int
 
     @property
     def survived(self) -> np.ndarray:
         """``(B, N)``: the follower lasted the whole run."""
-        return self.end_reason == ""
+        return self.end_reason == EndReason.NONE
 
     def image_position(self) -> np.ndarray:
         """``(T + 1, B, N, 2)``: the leader's image position ``p = (x1, x2) / zeta``."""
@@ -162,20 +171,17 @@ def _policy_parameters(config: WorldConfig) -> EnvParameters:
     return dataclasses.replace(EnvParameters.from_config(config), slots=((0.0, 0.0),))
 
 
-def _starts(group: Group) -> list:
+def _start(group: Group, world: World) -> None:
+    """Every env of ``group`` at its given start, its seed's episode 0 (noise and maneuver draws)."""
     c = group.config
     rel = np.asarray(group.relative_state, dtype=float)
     rel = np.broadcast_to(rel[:, None] if rel.ndim == 2 else rel, (group.batch, c.n_followers, 3))
     if group.params is not None and np.shape(group.params) != (group.batch, c.maneuver.n_params):
         raise ValueError(f"params must have shape ({group.batch}, {c.maneuver.n_params}), "
                          f"got {np.shape(group.params)}")
-    starts = []
-    for i, seed in enumerate(group.seeds):
-        start = sample_start(c, seeding.np_random(int(seed))[0], {"relative_state": rel[i]})
-        if group.params is not None:
-            start = dataclasses.replace(start, params=np.asarray(group.params[i], dtype=float))
-        starts.append(start)
-    return starts
+    rows = np.arange(group.batch)
+    world.seed(rows, [int(s) for s in group.seeds])
+    world.reset(rows, relative_state=rel, params=group.params)
 
 
 def simulate(spec: str, groups: Sequence[Group], steps: int, progress: Any = None,
@@ -201,7 +207,7 @@ def simulate(spec: str, groups: Sequence[Group], steps: int, progress: Any = Non
     worlds = []
     for g in groups:
         w = World(g.config, batch=g.batch)
-        w.reset(np.arange(g.batch), _starts(g))
+        _start(g, w)
         worlds.append(w)
     shapes = [(g.batch, g.config.n_followers) for g in groups]
     sizes = [b * n for b, n in shapes]
@@ -210,33 +216,30 @@ def simulate(spec: str, groups: Sequence[Group], steps: int, progress: Any = Non
     rel = [np.full((steps + 1, *s, 3), np.nan) for s in shapes]
     parent_v = [np.zeros((steps, *s, 2)) for s in shapes]
     applied = [np.zeros((steps, *s, 2)) for s in shapes]
-    reason = [np.zeros(s, dtype=np.int8) for s in shapes]
+    reason = [np.zeros(s, dtype=np.int64) for s in shapes]
     end_step = [np.full(s, steps, dtype=np.int64) for s in shapes]
     for j, w in enumerate(worlds):
-        info = info_arrays(w)
-        error[j][0], rel[j][0] = info["formation_error"], info["relative_state"]
+        error[j][0], rel[j][0] = w.error, w.relative_state
     c0 = groups[0].config
     state = None
     for k in range(steps):
         obs = np.concatenate([w.observe().reshape(n, -1) for w, n in zip(worlds, sizes)])
         action, state = policy.predict(obs, state=state, episode_start=k == 0)
         a = check_action(action, (obs.shape[0], 2), name="policy action")
-        u_all = action_to_velocity(a, c0.v_max, c0.w_max)
-        for j, (w, u) in enumerate(zip(worlds, np.split(u_all, cuts))):
+        for j, (w, a_j) in enumerate(zip(worlds, np.split(a, cuts))):
             alive = w.alive.copy()
-            res = w.step(u.reshape(*shapes[j], 2))
-            error[j][k + 1] = res.error
-            rel[j][k + 1] = np.where(alive[..., None], res.relative_state, np.nan)
-            parent_v[j][k] = res.parent_velocity
-            applied[j][k] = res.applied
-            ended = alive & res.terminated
-            reason[j][ended] = res.end_reason[ended]
+            w.step(a_j.reshape(*shapes[j], 2), horizon=steps + 1)  # no truncation inside the run
+            error[j][k + 1] = w.error
+            rel[j][k + 1] = np.where(alive[..., None], w.relative_state, np.nan)
+            parent_v[j][k] = w.parent_velocity
+            applied[j][k] = w.applied
+            ended = alive & w.terminated
+            reason[j][ended] = w.reason[ended]
             end_step[j][ended] = k + 1
         if progress is not None:
             progress.update(1)
-    names = np.asarray(END_REASONS, dtype=object)
     t = np.arange(steps + 1) * c0.dt
     return [Rollout(config=g.config, t=t, error=error[j], relative_state=rel[j],
                     parent_velocity=parent_v[j], applied=applied[j],
-                    end_reason=names[reason[j]].astype(str), end_step=end_step[j])
+                    end_reason=reason[j], end_step=end_step[j])
             for j, g in enumerate(groups)]

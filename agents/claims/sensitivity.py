@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.claims.rollout import CONTROLLERS, Group, env_keywords, simulate
+from agents.claims.rollout import CONTROLLERS, Group, end_label, env_keywords, simulate
 from agents.metrics import peak, rms
 from vfl_env.sim.config import make_config
 from vfl_env.sim.maneuvers import Paper
@@ -97,13 +97,13 @@ def sensitivity_records(settings: SensitivitySettings, progress: Any = None) -> 
                 for seed in range(s.seeds):
                     e = run.error[:, seed, 0]
                     ok = ~np.isnan(e)
-                    reason = run.end_reason[seed, 0]
+                    reason = end_label(run.end_reason[seed, 0])
                     records.append({
                         "claim": "sensitivity", "controller": spec, "dt": dt, "noise_std": noise,
                         "seed": seed,
-                        "rms": rms(run.t[ok], e[ok], *s.window) if not reason else math.nan,
+                        "rms": rms(run.t[ok], e[ok], *s.window) if reason == "truncated" else math.nan,
                         "peak_turn": peak(run.t[ok], e[ok], t0, t1),
-                        "end_reason": reason or "truncated",
+                        "end_reason": reason,
                         "end_time": float(run.end_step[seed, 0] * dt),
                     })
     return records

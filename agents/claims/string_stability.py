@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.claims.rollout import CONTROLLERS, env_keywords, slot_error
+from agents.claims.rollout import CONTROLLERS, end_label, env_keywords, slot_error
 from vfl_env.sim.maneuvers import Paper
 
 __all__ = ["StringSettings", "run_chain", "string_records", "string_summary", "TOLERANCE"]
@@ -100,7 +100,7 @@ def run_chain(spec: str, slot: tuple[float, float], settings: StringSettings,
     error = np.full((s.steps + 1, n), np.nan)
     rel = np.full((s.steps + 1, n, 3), np.nan)
     applied = np.full((s.steps + 1, n, 2), np.nan)
-    reason = np.array([""] * n, dtype=object)
+    reason = np.array(["truncated"] * n, dtype=object)
 
     def record(k: int, infos: dict) -> None:
         for a, info in infos.items():
@@ -109,8 +109,8 @@ def run_chain(spec: str, slot: tuple[float, float], settings: StringSettings,
             rel[k, i] = info["relative_state"]
             if k > 0:
                 applied[k, i] = info["follower_velocity"]
-            if info.get("end_reason"):
-                reason[i] = info["end_reason"]
+            if end_label(info["end_reason"]) != "truncated":
+                reason[i] = end_label(info["end_reason"])
 
     record(0, infos)
     state = None
@@ -167,7 +167,7 @@ def chain_records(spec: str, geometry: str, slot: tuple[float, float], run: dict
             "max_abs_w": float(np.nanmax(np.abs(run["applied"][:, i, 1]))),
             "w_saturated": _fraction(np.abs(run["applied"][1:, i, 1]) >= 0.999 * run["w_max"],
                                      ~np.isnan(run["applied"][1:, i, 1])),
-            "end_reason": str(run["end_reason"][i]) or "truncated",
+            "end_reason": str(run["end_reason"][i]),
         }
         for key in PEAKS:
             rec[f"amp_{key}"] = rec[key] / out[-1][key] if out and out[-1][key] > 0 else math.nan

@@ -43,6 +43,8 @@ from typing import Any
 
 import numpy as np
 
+from vfl_env.sim.end_reason import EndReason
+
 SLOT = (1.5, 1.0)
 START = (2.0, 0.5, 0.2)
 TURN = (10.0, 15.0)
@@ -145,7 +147,7 @@ def simulate(spec: str, dt: float, seconds: float, start: tuple[float, float, fl
         leader_pose=np.array([i["leader_pose"] for i in infos]),
         follower_pose=np.array([i["follower_pose"] for i in infos]),
         velocity=np.array([i["follower_velocity"] for i in infos]),
-        end_reason=str(infos[-1]["end_reason"]),
+        end_reason=_end_label(infos[-1]["end_reason"]),
     )
 
 
@@ -157,6 +159,12 @@ def separation_bearing_error(trace: Trace, zeta: float = 1.0) -> tuple[np.ndarra
     z = separation_bearing(trace.relative_state)
     z_star = separation_bearing(np.array([zeta * SLOT[0], zeta * SLOT[1], 0.0]))
     return (z[:, 0] - z_star[0]) / zeta, wrap_angle(z[:, 1] - z_star[1])
+
+
+def _end_label(code: int) -> str:
+    """``""`` for an episode that lasted (EndReason NONE or TIME_LIMIT), else the reason's name."""
+    code = EndReason(int(code))
+    return "" if code in (EndReason.NONE, EndReason.TIME_LIMIT) else code.name.lower()
 
 
 def metrics_of(trace: Trace, seconds: float) -> dict[str, Any]:

@@ -9,6 +9,7 @@ from stable_baselines3.common.vec_env import VecCheckNan, VecEnv
 
 from agents.sb3_vec import ParallelEnvAdapter, VectorEnvAdapter
 from vfl_env import FollowTheLeaderVectorEnv, formation_v0
+from vfl_env.sim.end_reason import EndReason
 
 
 def _vector(n=2, **config):
@@ -58,7 +59,7 @@ def test_vector_adapter_time_limit_is_truncation_with_terminal_observation():
     assert dones.all()
     for i in range(2):
         assert infos[i]["TimeLimit.truncated"] is True
-        assert infos[i]["end_reason"] == ""
+        assert infos[i]["end_reason"] == EndReason.TIME_LIMIT
         assert not np.array_equal(infos[i]["terminal_observation"], obs[i])  # obs is the new episode's
 
 
@@ -74,7 +75,7 @@ def test_vector_adapter_termination_is_not_truncation():
             break
     assert dones[0]
     assert infos[0]["TimeLimit.truncated"] is False
-    assert infos[0]["end_reason"] == "lost_sight"
+    assert infos[0]["end_reason"] == EndReason.LOST_SIGHT
 
 
 def test_vector_adapter_refuses_next_step_autoreset_and_mismatched_spaces():
@@ -130,7 +131,7 @@ def test_parallel_adapter_ends_the_copy_when_one_agent_ends():
     assert dones.all()  # both copies' follower_2 end in the same step: every slot ends
     for c in range(2):
         ended, alive = infos[3 * c + 2], infos[3 * c]
-        assert ended["TimeLimit.truncated"] is False and ended["end_reason"] == "lost_sight"
+        assert ended["TimeLimit.truncated"] is False and ended["end_reason"] == EndReason.LOST_SIGHT
         assert alive["TimeLimit.truncated"] is True  # still alive: bootstrapped, not failed
         assert "terminal_observation" in alive
     assert all(len(env.agents) == 3 for env in venv.copies)  # reset in the same step

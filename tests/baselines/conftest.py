@@ -22,7 +22,7 @@ def sec_v_env(dt: float = 0.01, seconds: float = 30.0, **config) -> gym.Env:
 def rollout(env: gym.Env, policy, start=START, seed: int = 0) -> dict[str, np.ndarray]:
     """One episode from ``reset(options={"relative_state": start})``; per-step arrays."""
     obs, info = env.reset(seed=seed, options={"relative_state": start})
-    state, errors, rel, vel, end = None, [info["formation_error"]], [info["relative_state"]], [], ""
+    state, errors, rel, vel, end = None, [info["formation_error"]], [info["relative_state"]], [], 0
     while True:
         action, state = policy.predict(obs, state)
         obs, _, terminated, truncated, info = env.step(action)

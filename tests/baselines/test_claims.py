@@ -85,7 +85,7 @@ def _synthetic_run(peaks: list[float], settings) -> dict:
     rel[..., 1] = SLOT[1]
     applied = np.ones((t.size, n, 2))
     return {"t": t, "error": error, "relative_state": rel, "applied": applied, "w_max": 2.0,
-            "slot": np.array(SLOT), "zeta": 1.0, "end_reason": np.array([""] * n)}
+            "slot": np.array(SLOT), "zeta": 1.0, "end_reason": np.array(["truncated"] * n)}
 
 
 def test_amplification_is_the_ratio_of_peaks():

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from baselines import FeedbackLinearizationPolicy
+from vfl_env.sim.end_reason import EndReason
 from vfl_env.sim.navigation import navigation_gradient
 from vfl_env.sim.separation_bearing import separation_bearing
 
@@ -107,7 +108,7 @@ def test_slot_is_read_from_the_observation():
 def test_sec_v_converges(feedforward, make_sec_v_env, rollout):
     env = make_sec_v_env(sensing="pose", leader_velocity="known" if feedforward == "full" else "hidden")
     run = rollout(env, FeedbackLinearizationPolicy.from_env(env, feedforward=feedforward))
-    assert run["end_reason"] == "" and run["t"][-1] == pytest.approx(30.0)
+    assert run["end_reason"] == EndReason.TIME_LIMIT and run["t"][-1] == pytest.approx(30.0)
     assert run["error"][-1] < 0.01
     # separation and bearing are back at their set points too, and x3 at 0
     z, z_star = separation_bearing(run["rel"][-1]), separation_bearing(np.array([1.5, 1.0, 0.0]))
@@ -118,7 +119,7 @@ def test_sec_v_without_feedforward_is_bounded_not_convergent(make_sec_v_env, rol
     """The LFS variant (eq. 24) only promises a bound: measure it."""
     env = make_sec_v_env(sensing="pose")
     run = rollout(env, FeedbackLinearizationPolicy.from_env(env, feedforward="none"))
-    assert run["end_reason"] == ""  # neither collision nor loss of sight
+    assert run["end_reason"] == EndReason.TIME_LIMIT  # neither collision nor loss of sight
     late = run["t"] >= 5.0
     assert run["error"][late].max() < 0.7  # bounded through the turn ...
     assert 0.1 < run["error"][-1] < 0.4  # ... and an offset remains: it does not converge

@@ -9,6 +9,7 @@ import scipy.linalg
 
 from baselines import ObserverLinearPolicy
 from baselines.observer_linear import DEFAULT_OBSERVER_POLES, DEFAULT_POLES, STATE_SIZE
+from vfl_env.sim.end_reason import EndReason
 from vfl_env.sim.linearization import zoh_discretize
 
 ENV_ID = "vfl_env/FollowTheLeader-v0"
@@ -108,7 +109,7 @@ def test_pose_sensing_gives_the_same_run_as_position(make_sec_v_env, rollout):
 def test_sec_v_converges(dt, make_sec_v_env, rollout):
     env = make_sec_v_env(dt=dt, sensing="position")
     run = rollout(env, ObserverLinearPolicy.from_env(env))
-    assert run["end_reason"] == "" and run["t"][-1] == pytest.approx(30.0)
+    assert run["end_reason"] == EndReason.TIME_LIMIT and run["t"][-1] == pytest.approx(30.0)
     assert run["error"][-1] < 0.01
     # the estimate has converged to the truth: x3, and the leader's (v, w) = (1, 0)
     np.testing.assert_allclose(run["state"][:3], run["rel"][-1], atol=1e-3)

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test
 
-from vfl_env import formation_v0, parallel_env
+from vfl_env import EndReason, formation_v0, parallel_env
 
 
 @pytest.mark.filterwarnings("ignore:reset option")
@@ -44,8 +44,8 @@ def test_a_lost_follower_takes_its_subtree_with_it():
         _, _, term, trunc, infos = env.step(actions)
         if term.get("follower_1"):
             break
-    assert term["follower_1"] and infos["follower_1"]["end_reason"] == "collision"
-    assert term["follower_2"] and infos["follower_2"]["end_reason"] == "parent_lost"
+    assert term["follower_1"] and infos["follower_1"]["end_reason"] == EndReason.COLLISION
+    assert term["follower_2"] and infos["follower_2"]["end_reason"] == EndReason.PARENT_LOST
     assert not term["follower_0"]
     assert env.agents == ["follower_0"]
 

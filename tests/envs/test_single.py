@@ -6,7 +6,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
-from vfl_env import FollowTheLeaderEnv, action_to_velocity, velocity_to_action
+from vfl_env import EndReason, FollowTheLeaderEnv, action_to_velocity, velocity_to_action
 
 CONFIGS = [
     {},
@@ -90,7 +90,7 @@ def test_collision_terminates(make_env):
         *_, terminated, truncated, info = env.step(np.array([1.0, 0.0], dtype=np.float32))
         if terminated:
             break
-    assert terminated and not truncated and info["end_reason"] == "collision"
+    assert terminated and not truncated and info["end_reason"] == EndReason.COLLISION
 
 
 def test_loss_of_sight_terminates(make_env):
@@ -100,7 +100,7 @@ def test_loss_of_sight_terminates(make_env):
         *_, terminated, truncated, info = env.step(np.array([-1.0, 0.0], dtype=np.float32))
         if terminated:
             break
-    assert terminated and info["end_reason"] == "lost_sight"
+    assert terminated and info["end_reason"] == EndReason.LOST_SIGHT
 
 
 def test_long_episode_is_not_cut_by_a_registered_time_limit(make_env):

@@ -3,8 +3,9 @@ import pytest
 
 from vfl_env.sim.config import make_config
 from vfl_env.sim.kinematics import follower_pose_from_relative
+from vfl_env.sim.maneuvers import Straight
 from vfl_env.sim.sensing import corrupt, measurement, raw_markers
-from vfl_env.sim.world import World, sample_start
+from vfl_env.sim.world import World
 
 
 @pytest.mark.parametrize("xi, zeta", [(1.0, 1.0), (0.5, 0.7), (0.0, 2.0)])
@@ -21,15 +22,18 @@ def test_noise_free_measurement_is_the_relative_state_over_zeta(xi, zeta):
 def test_pixel_noise_has_the_requested_std():
     config = make_config(noise_std=2.0, focal_px=200.0)
     world = World(config, batch=1)
-    world.reset(np.array([0]), [sample_start(config, np.random.default_rng(0))])
+    world.seed([0], [0])
+    world.reset([0])
     errors = []
     for _ in range(2000):
         world.step(np.zeros((1, 1, 2)))
-        truth = raw_markers(*world._sensing_args(np.array([0])))
-        errors.append((world.raw - truth).ravel())
-        world.poses[:] = world.poses  # noise only; motion does not matter here
-    std = np.std(np.concatenate(errors)) * config.focal_px
+        truth = raw_markers(world.poses[:, 0], world.poses[:, 1], config.delta, config.marker_baseline,
+                            config.zeta, config.xi)
+        errors.append((world.raw[:, 0] - truth).reshape(-1, 2))
+    errors = np.concatenate(errors)
+    std = np.std(errors) * config.focal_px
     assert std == pytest.approx(2.0, rel=0.05)
+    assert abs(np.corrcoef(errors[:, 0], errors[:, 1])[0, 1]) < 0.1  # u and v noise independent
 
 
 def test_dropout_holds_the_last_measurement():
@@ -49,8 +53,13 @@ def test_noise_beyond_the_horizon_is_pulled_back():
 
 
 def test_dropout_rate():
-    config = make_config(dropout=0.3)
-    world = World(config, batch=1)
-    world.reset(np.array([0]), [sample_start(config, np.random.default_rng(0))])
-    seen = [world.step(np.zeros((1, 1, 2))).visible[0, 0] for _ in range(400) if world.alive.all()]
-    assert np.mean(seen) == pytest.approx(0.7**2, abs=0.08)
+    config = make_config(dropout=0.3, maneuver=Straight(speed=0.0))  # nobody moves: no episode ends
+    world = World(config, batch=20)
+    world.seed(range(20), range(20))
+    world.reset(range(20))
+    seen = []
+    for _ in range(100):
+        world.step(np.zeros((20, 1, 2)))
+        seen.append(world.seen[:, 0].copy())
+    assert world.alive.all()
+    assert np.mean(seen) == pytest.approx(0.7**2, abs=0.03)  # each marker is seen with p = 0.7

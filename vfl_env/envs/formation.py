@@ -9,9 +9,10 @@ import numpy as np
 from pettingzoo import ParallelEnv
 
 from vfl_env.envs.spaces import action_space, observation_space
-from vfl_env.sim.actions import action_to_velocity, check_action
+from vfl_env.sim.actions import check_action
 from vfl_env.sim.config import make_config
-from vfl_env.sim.world import World, info_arrays, observation_names, sample_start
+from vfl_env.sim.kernel import T_REWARD
+from vfl_env.sim.world import World, observation_names, reset_options
 
 
 class FormationParallelEnv(ParallelEnv):
@@ -35,8 +36,29 @@ class FormationParallelEnv(ParallelEnv):
     A follower that collides with its parent (``|p| < r_min``) or loses sight of it
     (``|p| > r_max``) is terminated and leaves ``agents`` in that step; it then stands still.
     Every follower below it in the tree loses its leader in the same step: it is terminated too,
-    with ``info["end_reason"] = "parent_lost"``.  All remaining agents are truncated after
-    ``max_cycles`` steps (default ``max_steps``, i.e. 30 s).
+    with ``info["end_reason"] = EndReason.PARENT_LOST``.  All remaining agents are truncated after
+    ``max_cycles`` steps (default ``max_steps``, i.e. 30 s), with ``EndReason.TIME_LIMIT``.
+    ``info["end_reason"]`` is an integer code of :class:`vfl_env.EndReason`:
+
+    ====  ===============  ======================================================
+    code  name             meaning
+    ====  ===============  ======================================================
+    0     ``NONE``         the episode goes on for this agent
+    1     ``COLLISION``    ``|p| < r_min`` (terminated)
+    2     ``LOST_SIGHT``   ``|p| > r_max`` (terminated)
+    3     ``PARENT_LOST``  its parent ended in this step or earlier (terminated)
+    4     ``TIME_LIMIT``   ``max_cycles`` reached (truncated)
+    ====  ===============  ======================================================
+
+    Seeding is counter-based as in the single env: ``reset(seed=s)`` starts the stream ``seed_key(s)``
+    and each later ``reset()`` its next episode; all followers' starts and noise come from it.
+
+    Version History
+
+    * v1 (of the env, the PettingZoo name stays ``formation_v0`` until the coordinated rename):
+      counter-based starts and a leaner noise stream, same distributions; observations for a given
+      seed differ from v0.  ``info["end_reason"]`` is an integer code (v0: a string).
+    * v0: initial release.
     """
 
     metadata: dict[str, Any] = {"render_modes": ["rgb_array", "human"], "name": "formation_v0",
@@ -53,6 +75,9 @@ class FormationParallelEnv(ParallelEnv):
         self.max_cycles = self.config.horizon if max_cycles is None else int(max_cycles)
         self.observation_names = observation_names(self.config)
         self.world = World(self.config, batch=1)
+        self._row = np.zeros(1, dtype=np.int64)
+        self._index = {a: i for i, a in enumerate(self.possible_agents)}
+        self._live = np.arange(0)
         self._obs_space = observation_space(self.config)
         self._act_space = action_space()
         self._rng, _ = _np_random(None)
@@ -68,37 +93,54 @@ class FormationParallelEnv(ParallelEnv):
     def reset(self, seed: int | None = None, options: dict | None = None):
         if seed is not None:
             self._rng, _ = _np_random(seed)
-        self.world.reset(np.array([0]), [sample_start(self.config, self._rng, options)])
+        self.world.seed(self._row, (seed,), self._rng)
+        self.world.reset(self._row, **reset_options(options))
         self.agents = list(self.possible_agents)
-        obs = self.world.observe()[0]
-        infos = _per_agent(info_arrays(self.world), self.agents, range(self.num_agents))
+        self._live = np.arange(self.num_agents)
+        obs = self.world.obs[0].copy()
+        infos = {a: self.world.info(0, i) for i, a in enumerate(self.agents)}
         if self.render_mode == "human":
             self.render()
         return {a: obs[i] for i, a in enumerate(self.agents)}, infos
 
-    def step(self, actions: dict[str, Any]):
-        unknown = set(actions) - set(self.agents)
+    def _actions(self, actions: dict[str, Any]) -> np.ndarray:
+        """The live agents' actions as one ``(n_live, 2)`` array; checked in one go, and agent by
+        agent only to say what is wrong."""
+        agents = self.agents
+        if len(actions) == len(agents):
+            try:
+                arr = np.asarray([actions[a] for a in agents], dtype=float)
+            except (KeyError, TypeError, ValueError):
+                arr = None
+            if arr is not None and arr.shape == (len(agents), 2) and np.isfinite(arr).all():
+                return arr
+        unknown = set(actions) - set(agents)
         if unknown:
-            raise ValueError(f"actions for agents not in env.agents: {sorted(unknown)}; live: {self.agents}")
-        missing = [a for a in self.agents if a not in actions]
+            raise ValueError(f"actions for agents not in env.agents: {sorted(unknown)}; live: {agents}")
+        missing = [a for a in agents if a not in actions]
         if missing:
             raise ValueError(f"actions must hold one action for every live agent; missing: {missing}")
-        u = np.zeros((1, self.config.n_followers, 2))
-        for a, act in actions.items():
-            i = self.possible_agents.index(a)
-            u[0, i] = action_to_velocity(check_action(act, (2,), name=f"actions[{a!r}]"),
-                                         self.config.v_max, self.config.w_max)
+        return np.array([check_action(actions[a], (2,), name=f"actions[{a!r}]") for a in agents])
+
+    def step(self, actions: dict[str, Any]):
+        arr = self._actions(actions)
+        world, agents, live = self.world, self.agents, self._live
+        world.action[0, live] = arr
         # the world's step counter is the cycle count; truncate at max_cycles, not the config horizon
-        result = self.world.step(u)
-        idx = [self.possible_agents.index(a) for a in self.agents]
-        obs = self.world.observe()[0]
-        truncate = self.world.steps[0] >= self.max_cycles
-        terminations = {a: bool(result.terminated[0, i]) for a, i in zip(self.agents, idx)}
-        truncations = {a: bool(truncate and not terminations[a]) for a in self.agents}
-        rewards = {a: float(result.reward[0, i]) for a, i in zip(self.agents, idx)}
-        observations = {a: obs[i] for a, i in zip(self.agents, idx)}
-        infos = _per_agent(info_arrays(self.world, result), self.agents, idx)
-        self.agents = [a for a in self.agents if not (terminations[a] or truncations[a])]
+        world.step(horizon=self.max_cycles)
+        obs = world.obs[0].copy()
+        reasons = world.reason[0].tolist()
+        reward = world.truth[0, :, T_REWARD].tolist()
+        idx = live.tolist()
+        observations = {a: obs[i] for a, i in zip(agents, idx)}
+        rewards = {a: reward[i] for a, i in zip(agents, idx)}
+        terminations = {a: 0 < reasons[i] < 4 for a, i in zip(agents, idx)}
+        truncations = {a: reasons[i] == 4 for a, i in zip(agents, idx)}
+        infos = {a: world.info(0, i) for a, i in zip(agents, idx)}
+        if any(reasons[i] for i in idx):
+            keep = [k for k, i in enumerate(idx) if reasons[i] == 0]
+            self.agents = [agents[k] for k in keep]
+            self._live = live[keep]
         if self.render_mode == "human":
             self.render()
         return observations, rewards, terminations, truncations, infos
@@ -122,13 +164,3 @@ def _np_random(seed):
 
     return seeding.np_random(seed)
 
-
-def _per_agent(arrays: dict[str, np.ndarray], agents, idx) -> dict[str, dict]:
-    out = {}
-    for a, i in zip(agents, idx):
-        info = {k: v[0, i] for k, v in arrays.items()}
-        info["formation_error"] = float(info["formation_error"])
-        info["visible"] = bool(info["visible"])
-        info["end_reason"] = str(info["end_reason"])
-        out[a] = info
-    return out

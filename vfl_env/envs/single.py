@@ -8,9 +8,10 @@ import gymnasium as gym
 import numpy as np
 
 from vfl_env.envs.spaces import action_space, observation_space
-from vfl_env.sim.actions import action_to_velocity, check_action
+from vfl_env.sim.actions import check_action
 from vfl_env.sim.config import make_config
-from vfl_env.sim.world import World, info_arrays, observation_names, sample_start
+from vfl_env.sim.kernel import T_REWARD
+from vfl_env.sim.world import World, observation_names, reset_options
 
 
 class FollowTheLeaderEnv(gym.Env):
@@ -63,17 +64,36 @@ class FollowTheLeaderEnv(gym.Env):
     ``{"relative_state": (x1, x2, x3)}`` (exact start, metres and radians) and
     ``{"leader_pose": (x, y, theta)}``.
 
+    Randomness is counter-based: ``reset(seed=s)`` gives the env the stream key ``seed_key(s)``
+    (:mod:`vfl_env.sim.noise`), and episode ``e`` of that stream (0 for the seeded reset, then 1,
+    2, ... for each ``reset()`` without a seed) draws its start, the maneuver's parameters and its
+    noise key from ``hash(key, e)`` (see :mod:`vfl_env.sim.world`).  An unseeded first reset draws
+    a random key.
+
     ## Episode End
 
     Terminates on collision (``|p| < r_min``) or loss of sight (``|p| > r_max``); truncates after
-    ``max_steps`` steps (default 30 s of simulated time).  ``info["end_reason"]`` says which.
+    ``max_steps`` steps (default 30 s of simulated time).  ``info["end_reason"]`` says which, as
+    an integer code of :class:`vfl_env.EndReason` (``EndReason(code).name`` is its name):
+
+    ====  ===============  ==============================================
+    code  name             meaning
+    ====  ===============  ==============================================
+    0     ``NONE``         the episode goes on
+    1     ``COLLISION``    ``|p| < r_min`` (terminated)
+    2     ``LOST_SIGHT``   ``|p| > r_max`` (terminated)
+    3     ``PARENT_LOST``  multi-agent only: the parent ended (terminated)
+    4     ``TIME_LIMIT``   ``max_steps`` reached (truncated)
+    ====  ===============  ==============================================
 
     ## Info
 
     Ground truth every step, for metrics and tests, never for policies: ``leader_pose``,
     ``follower_pose`` (world x, y, theta of the axles), ``leader_velocity`` and ``follower_velocity``
     (the (v, w) held over the step just taken), ``relative_state`` (exact x1, x2, x3 of eq. 19, in
-    metres), ``formation_error`` (``e``), ``visible`` (both markers seen this step), ``end_reason``.
+    metres), ``formation_error`` (``e``), ``visible`` (both markers seen this step), ``end_reason``
+    (an int, see above).  Every value is a number or a fresh numpy array (no strings), so TorchRL,
+    RLlib and SB3 can carry it.
 
     ## Arguments
 
@@ -92,6 +112,9 @@ class FollowTheLeaderEnv(gym.Env):
 
     ## Version History
 
+    * v1: counter-based starts and a leaner noise stream, same distributions; observations for a
+      given seed differ from v0.  ``info["end_reason"]`` is an integer :class:`vfl_env.EndReason`
+      code (v0: a string).
     * v0: initial release.
     """
 
@@ -110,29 +133,32 @@ class FollowTheLeaderEnv(gym.Env):
         self.action_space = action_space()
         self.observation_names = observation_names(self.config)
         self.world = World(self.config, batch=1)
+        self._row = np.zeros(1, dtype=np.int64)
+        self._action = self.world.action[0, 0]
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
-        start = sample_start(self.config, self.np_random, options)
-        self.world.reset(np.array([0]), [start])
+        self.world.seed(self._row, (seed,), self.np_random)
+        self.world.reset(self._row, **reset_options(options))
         if self.render_mode == "human":
             self.render()
-        return self.world.observe()[0, 0], _single(info_arrays(self.world))
+        return self.world.obs[0, 0].copy(), self.world.info()
 
     def step(self, action):
-        a = check_action(action, (2,))
-        u = action_to_velocity(a, self.config.v_max, self.config.w_max)
-        result = self.world.step(u[None, None])
-        info = _single(info_arrays(self.world, result))
+        if type(action) is np.ndarray and action.shape == (2,) and action.dtype.kind == "f":
+            self._action[:] = action
+        else:
+            self._action[:] = check_action(action, (2,))
+        world = self.world
+        try:
+            world.step()
+        except ValueError:
+            raise ValueError(f"action must be finite (no NaN or inf), got {action!r}") from None
+        reason = int(world.reason[0, 0])
+        info = self.world.info()
         if self.render_mode == "human":
             self.render()
-        return (
-            self.world.observe()[0, 0],
-            float(result.reward[0, 0]),
-            bool(result.terminated[0, 0]),
-            bool(result.truncated[0, 0]),
-            info,
-        )
+        return world.obs[0, 0].copy(), float(world.truth[0, 0, T_REWARD]), 0 < reason < 4, reason == 4, info
 
     def render(self):
         """``"rgb_array"``: a ``(480, 640, 3)`` uint8 frame (the world seen from above, and the
@@ -147,11 +173,3 @@ class FollowTheLeaderEnv(gym.Env):
 
             close_env(self)
 
-
-def _single(arrays: dict[str, np.ndarray]) -> dict[str, Any]:
-    """Env 0, follower 0 of batched info arrays, as plain Python / numpy values."""
-    out = {k: v[0, 0] for k, v in arrays.items()}
-    out["formation_error"] = float(out["formation_error"])
-    out["visible"] = bool(out["visible"])
-    out["end_reason"] = str(out["end_reason"])
-    return out

@@ -5,14 +5,14 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from vfl_env.envs.spaces import action_space, observation_space
-from vfl_env.sim.actions import action_to_velocity, check_action
+from vfl_env.sim.actions import check_action
 from vfl_env.sim.config import make_config
-from vfl_env.sim.world import World, info_arrays, observation_names, sample_start
+from vfl_env.sim.kernel import T_REWARD
+from vfl_env.sim.world import World, info_arrays, observation_names, reset_options
 
 
 class FollowTheLeaderVectorEnv(VectorEnv):
@@ -20,9 +20,10 @@ class FollowTheLeaderVectorEnv(VectorEnv):
 
     Made by ``gym.make_vec("vfl_env/FollowTheLeader-v0", num_envs=B,
     vectorization_mode="vector_entry_point", **config)``, or directly.  Every step is one batched
-    call into :class:`vfl_env.sim.World` (no Python loop over envs); only resets loop over the
-    envs being reset, each with its own ``np_random`` (seeded ``seed + i`` by ``reset(seed=seed)``,
-    as Gymnasium's ``SyncVectorEnv`` does), so the trajectories equal B single envs seeded alike.
+    call of the step kernel through :class:`vfl_env.sim.World`, and resets of the envs that end are
+    one vectorised call too (no Python loop over envs): their starts are counter-based draws of
+    each env's own stream (seeded ``seed + i`` by ``reset(seed=seed)``, as Gymnasium's
+    ``SyncVectorEnv`` does), so the trajectories equal B single envs seeded alike, over autoresets.
 
     ``autoreset_mode``: ``AutoresetMode.NEXT_STEP`` (default; the step after an episode ends
     resets that env and ignores its action, with reward 0) or ``AutoresetMode.SAME_STEP`` (the
@@ -32,7 +33,10 @@ class FollowTheLeaderVectorEnv(VectorEnv):
     are those of the single env and apply to every env reset.
 
     ``info`` holds one array per key (leading axis B) and a ``_key`` mask, as Gymnasium's vector
-    envs do.
+    envs do; ``end_reason`` holds :class:`vfl_env.EndReason` codes (integers), as in the single env.
+
+    Version History: as the single env (v1: counter-based starts and a leaner noise stream, same
+    distributions; observations for a given seed differ from v0).
     """
 
     metadata: dict[str, Any] = {"render_modes": ["rgb_array", "human"], "render_fps": 20,
@@ -77,16 +81,12 @@ class FollowTheLeaderVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_names = observation_names(self.config)
         self.world = World(self.config, batch=self.num_envs)
-        self._rngs: list[np.random.Generator] = [seeding.np_random()[0] for _ in range(self.num_envs)]
+        self._actions = self.world.action[:, 0]
         self._needs_reset = np.zeros(self.num_envs, dtype=bool)
 
     @property
     def unwrapped(self):
         return self
-
-    def _reset_rows(self, rows: np.ndarray, options: dict | None) -> None:
-        starts = [sample_start(self.config, self._rngs[i], options) for i in rows]
-        self.world.reset(rows, starts)
 
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed if isinstance(seed, int) else None)
@@ -110,34 +110,34 @@ class FollowTheLeaderVectorEnv(VectorEnv):
                     f"True entry, got {mask!r}"
                 )
         rows = np.flatnonzero(mask)
-        for i in rows:  # like gymnasium envs, a None seed keeps each env's generator going
-            if seeds[i] is not None:
-                self._rngs[i] = seeding.np_random(seeds[i])[0]
-        self._reset_rows(rows, options or None)
+        # like gymnasium envs, a None seed keeps each env's stream going (its next episode)
+        self.world.seed(rows, [seeds[i] for i in rows], self.np_random)
+        self.world.reset(rows, **reset_options(options))
         self._needs_reset[rows] = False
         infos = _vector_info(info_arrays(self.world))
         if self.render_mode == "human":
             self.render()
-        return self.world.observe()[:, 0], infos
+        return self.world.obs[:, 0].copy(), infos
 
     def step(self, actions):
-        a = check_action(actions, (self.num_envs, 2), name="actions")
-        u = action_to_velocity(a, self.config.v_max, self.config.w_max)
-        resetting = self._needs_reset.copy()
-        result = self.world.step(u[:, None])
-        reward = result.reward[:, 0].astype(np.float64)
-        terminated = result.terminated[:, 0].copy()
-        truncated = result.truncated[:, 0].copy()
-        arrays = info_arrays(self.world, result)
-        if resetting.any():  # NEXT_STEP: these envs restart now; their action is ignored
-            rows = np.flatnonzero(resetting)
-            self._reset_rows(rows, None)
-            fresh = info_arrays(self.world)
-            for k in arrays:
-                arrays[k][rows] = fresh[k][rows]
-            reward[rows], terminated[rows], truncated[rows] = 0.0, False, False
-        obs = self.world.observe()[:, 0]
-        infos = _vector_info(arrays)
+        if (type(actions) is np.ndarray and actions.shape == (self.num_envs, 2)
+                and actions.dtype.kind == "f"):
+            self._actions[:] = actions
+        else:
+            self._actions[:] = check_action(actions, (self.num_envs, 2), name="actions")
+        world = self.world
+        try:
+            world.step()
+        except ValueError:
+            raise ValueError(f"actions must be finite (no NaN or inf), got {actions!r}") from None
+        if self._needs_reset.any():  # NEXT_STEP: these envs restart now; their action is ignored
+            world.reset(np.flatnonzero(self._needs_reset))
+        reason = world.reason[:, 0]
+        terminated = (reason > 0) & (reason < 4)
+        truncated = reason == 4
+        reward = world.truth[:, 0, T_REWARD].copy()
+        obs = world.obs[:, 0].copy()
+        infos = _vector_info(info_arrays(world))
         done = terminated | truncated
         if self.autoreset_mode == AutoresetMode.SAME_STEP:
             if done.any():
@@ -149,14 +149,14 @@ class FollowTheLeaderVectorEnv(VectorEnv):
                 for k, v in infos.items():
                     if not k.startswith("_"):
                         final_info[k], final_info["_" + k] = v.copy(), done.copy()
-                self._reset_rows(rows, None)
-                fresh = _vector_info(info_arrays(self.world))
+                world.reset(rows)
+                fresh = _vector_info(info_arrays(world))
                 for k in infos:
                     if not k.startswith("_"):
                         infos[k][rows] = fresh[k][rows]
                 infos.update(final_obs=final_obs, _final_obs=done.copy(),
                              final_info=final_info, _final_info=done.copy())
-                obs = self.world.observe()[:, 0]
+                obs[rows] = world.obs[rows, 0]
         else:
             self._needs_reset = done
         if self.render_mode == "human":
@@ -180,10 +180,10 @@ class FollowTheLeaderVectorEnv(VectorEnv):
 
 
 def _vector_info(arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """Follower 0 of batched info arrays, with Gymnasium's ``_key`` masks (all True)."""
+    """Follower 0 of batched info arrays (fresh views), with Gymnasium's ``_key`` masks (all True)."""
     out: dict[str, np.ndarray] = {}
-    for k, v in arrays.items():
-        out[k] = v[:, 0].copy()
-        out["_" + k] = np.ones(v.shape[0], dtype=bool)
-    out["end_reason"] = out["end_reason"].astype(str)
+    masks = np.ones((len(arrays), len(arrays["visible"])), dtype=bool)  # one allocation, a row each
+    for (k, v), mask in zip(arrays.items(), masks):
+        out[k] = v[:, 0]
+        out["_" + k] = mask
     return out

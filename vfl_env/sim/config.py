@@ -77,6 +77,8 @@ class WorldConfig:
     render_mode: str | None = None
     """``None``, ``"rgb_array"`` or ``"human"``."""
     _parents: tuple[int, ...] = field(init=False, repr=False, compare=False)
+    _order: tuple[int, ...] = field(init=False, repr=False, compare=False)
+    _slots: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         def number(name: str, lo: float = -math.inf, hi: float = math.inf, lo_open=False,
@@ -126,6 +128,7 @@ class WorldConfig:
         object.__setattr__(self, "_parents", resolve_parents(self.formation, self.n_followers))
         if not isinstance(self.formation, str):
             object.__setattr__(self, "formation", self._parents)
+        object.__setattr__(self, "_order", topological_order(self._parents))
         if self.desired is not None:
             d = _floats("desired", self.desired)
             n = self.n_followers
@@ -136,6 +139,12 @@ class WorldConfig:
                 )
             object.__setattr__(self, "desired", tuple(map(float, d)) if d.ndim == 1
                                else tuple(tuple(map(float, row)) for row in d))
+        if self.desired is None:
+            slots = default_slots(self._parents)
+        else:
+            slots = np.broadcast_to(np.asarray(self.desired, dtype=float), (self.n_followers, 2)).copy()
+        slots.setflags(write=False)
+        object.__setattr__(self, "_slots", slots)
         sep = np.linalg.norm(self.slots, axis=-1)
         bad = np.flatnonzero((sep <= self.r_min) | (sep >= self.r_max))
         if bad.size:
@@ -153,15 +162,13 @@ class WorldConfig:
 
     @property
     def order(self) -> tuple[int, ...]:
-        """Followers with every parent before its children."""
-        return topological_order(self._parents)
+        """Followers with every parent before its children (computed once)."""
+        return self._order
 
     @property
     def slots(self) -> np.ndarray:
-        """Desired image-plane slot of each follower, ``(N, 2)``."""
-        if self.desired is None:
-            return default_slots(self._parents)
-        return np.broadcast_to(np.asarray(self.desired, dtype=float), (self.n_followers, 2)).copy()
+        """Desired image-plane slot of each follower, ``(N, 2)`` (computed once; a fresh copy)."""
+        return self._slots.copy()
 
     @property
     def horizon(self) -> int:

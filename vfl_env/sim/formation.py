@@ -13,7 +13,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-__all__ = ["resolve_parents", "topological_order", "default_slots", "subtree"]
+__all__ = ["resolve_parents", "topological_order", "children", "default_slots", "subtree"]
 
 DEFAULT_SLOT = (1.5, 1.0)
 
@@ -49,37 +49,47 @@ def resolve_parents(formation: str | Sequence[int], n_followers: int) -> tuple[i
             raise ValueError(
                 f"formation[{i}] = {p} must be -1 (the leader) or another follower in 0..{n - 1}"
             )
-    for i in range(n):  # walking up from each node must reach the leader within n steps
-        node, seen = i, set()
-        while node != -1:
-            if node in seen:
-                raise ValueError(f"formation parent list has a cycle through follower {node}: {formation!r}")
-            seen.add(node)
+    state = [0] * n  # 0 unvisited, 1 on the current walk, 2 known to reach the leader: linear in n
+    for i in range(n):
+        node, walk = i, []
+        while node != -1 and state[node] == 0:
+            state[node] = 1
+            walk.append(node)
             node = parents[node]
+        if node != -1 and state[node] == 1:
+            raise ValueError(f"formation parent list has a cycle through follower {node}: {formation!r}")
+        for w in walk:
+            state[w] = 2
     return parents
 
 
 def topological_order(parents: Sequence[int]) -> tuple[int, ...]:
     """Followers ordered so that every parent comes before its children (breadth first)."""
+    kids = children(parents)
     order: list[int] = []
     frontier = [-1]
     while frontier:
-        children = [i for p in frontier for i, q in enumerate(parents) if q == p]
-        order.extend(children)
-        frontier = children
+        frontier = [i for p in frontier for i in kids.get(p, ())]
+        order.extend(frontier)
     return tuple(order)
+
+
+def children(parents: Sequence[int]) -> dict[int, list[int]]:
+    """The children of every robot (``-1`` the leader), each list in follower order."""
+    kids: dict[int, list[int]] = {}
+    for i, p in enumerate(parents):
+        kids.setdefault(p, []).append(i)
+    return kids
 
 
 def subtree(parents: Sequence[int], root: int) -> set[int]:
     """``root`` and all followers below it."""
-    out = {root}
-    changed = True
-    while changed:
-        changed = False
-        for i, p in enumerate(parents):
-            if p in out and i not in out:
-                out.add(i)
-                changed = True
+    kids = children(parents)
+    out, stack = {root}, [root]
+    while stack:
+        for i in kids.get(stack.pop(), ()):
+            out.add(i)
+            stack.append(i)
     return out
 
 

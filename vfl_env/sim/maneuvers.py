@@ -19,6 +19,12 @@ Names accepted by :func:`make_maneuver` (defaults in the class signatures):
 ======================  ==========================================================================
 
 A user may also pass any callable ``t -> (v, w)``; it is called once per env and step.
+
+The built-in maneuvers are also evaluated inside the step kernel (:mod:`vfl_env.sim.kernel`): each
+has a numeric ``kernel_kind`` and its constants as ``kernel_constants()``; a callable, or any other
+:class:`Maneuver` (a subclass too), is evaluated here in Python and handed to the kernel.
+Per-episode parameters come from uniform numbers (``params_from_uniforms``, ``n_draws`` of them
+per episode), drawn from the env's counter-based stream at reset.
 """
 
 from __future__ import annotations
@@ -28,6 +34,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+
+from vfl_env.sim import kernel as _k
 
 __all__ = [
     "Maneuver",
@@ -59,6 +67,17 @@ class Maneuver:
 
     #: number of per-episode random parameters ``sample`` draws
     n_params: int = 0
+    #: the step kernel's code for this maneuver (-1: evaluated in Python)
+    kernel_kind: int = _k.K_PYTHON
+
+    def kernel_constants(self) -> tuple[float, ...]:
+        """The constants the step kernel evaluates ``kernel_kind`` with."""
+        return ()
+
+    @property
+    def n_draws(self) -> int:
+        """How many uniforms ``params_from_uniforms`` takes per episode."""
+        return 1 if self.n_params else 0
 
     @property
     def nominal_speed(self) -> float:
@@ -68,6 +87,18 @@ class Maneuver:
     def sample(self, rng: np.random.Generator) -> np.ndarray:
         """Per-episode parameters, shape ``(n_params,)``; deterministic maneuvers draw nothing."""
         return np.zeros(0)
+
+    def params_from_uniforms(self, u: np.ndarray) -> np.ndarray:
+        """Per-episode parameters ``(R, n_params)`` from uniforms ``u`` ``(R, n_draws)``.
+
+        This base version seeds a generator per row with ``u[:, 0]`` and calls ``sample``, so that
+        a subclass needs only ``sample``; a built-in maneuver maps the uniforms directly.
+        """
+        u = np.asarray(u, dtype=float)
+        if not self.n_params:
+            return np.zeros((u.shape[0], 0))
+        return np.stack([np.asarray(self.sample(np.random.default_rng(int(x * 2**53))), dtype=float)
+                         for x in u[:, 0]])
 
     def velocity(self, t: np.ndarray, params: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Commanded ``(v, w)`` at times ``t`` ``(B,)`` for parameters ``(B, n_params)``."""
@@ -92,6 +123,11 @@ class Paper(Maneuver):
                 f"{self.turn_start!r}, {self.turn_end!r}"
             )
 
+    kernel_kind = _k.K_PAPER
+
+    def kernel_constants(self) -> tuple[float, ...]:
+        return (self.speed, self.turn_rate, self.turn_start, self.turn_end)
+
     @property
     def nominal_speed(self) -> float:
         return self.speed
@@ -110,6 +146,11 @@ class Straight(Maneuver):
 
     def __post_init__(self) -> None:
         _finite("speed", self.speed)
+
+    kernel_kind = _k.K_STRAIGHT
+
+    def kernel_constants(self) -> tuple[float, ...]:
+        return (self.speed,)
 
     @property
     def nominal_speed(self) -> float:
@@ -130,6 +171,11 @@ class Circle(Maneuver):
     def __post_init__(self) -> None:
         _finite("speed", self.speed)
         _finite("turn_rate", self.turn_rate)
+
+    kernel_kind = _k.K_CIRCLE
+
+    def kernel_constants(self) -> tuple[float, ...]:
+        return (self.speed, self.turn_rate)
 
     @property
     def nominal_speed(self) -> float:
@@ -153,6 +199,11 @@ class Weave(Maneuver):
         _finite("amplitude", self.amplitude)
         _positive("period", self.period)
 
+    kernel_kind = _k.K_WEAVE
+
+    def kernel_constants(self) -> tuple[float, ...]:
+        return (self.speed, self.amplitude, self.period)
+
     @property
     def nominal_speed(self) -> float:
         return self.speed
@@ -175,6 +226,11 @@ class FigureEight(Maneuver):
     def __post_init__(self) -> None:
         _positive("speed", self.speed)
         _positive("radius", self.radius)
+
+    kernel_kind = _k.K_FIGURE_EIGHT
+
+    def kernel_constants(self) -> tuple[float, ...]:
+        return (self.speed, self.radius)
 
     @property
     def nominal_speed(self) -> float:
@@ -202,6 +258,11 @@ class StopAndGo(Maneuver):
         _finite("speed", self.speed)
         _finite("min_speed", self.min_speed)
         _positive("period", self.period)
+
+    kernel_kind = _k.K_STOP_AND_GO
+
+    def kernel_constants(self) -> tuple[float, ...]:
+        return (self.speed, self.min_speed, self.period)
 
     @property
     def nominal_speed(self) -> float:
@@ -242,21 +303,39 @@ class RandomManeuver(Maneuver):
     def n_params(self) -> int:  # type: ignore[override]
         return 1 + 6 * self.n_modes
 
+    kernel_kind = _k.K_RANDOM
+
+    def kernel_constants(self) -> tuple[float, ...]:
+        return (float(self.n_modes),)
+
     @property
     def nominal_speed(self) -> float:
         return 0.5 * (self.speed_range[0] + self.speed_range[1])
 
+    @property
+    def n_draws(self) -> int:
+        return 6 * self.n_modes + 3
+
     def sample(self, rng: np.random.Generator) -> np.ndarray:
+        return self.params_from_uniforms(rng.uniform(size=(1, self.n_draws)))[0]
+
+    def params_from_uniforms(self, u: np.ndarray) -> np.ndarray:
+        """Uniforms in the order: v amplitudes (k), their scale, v0, w amplitudes (k), their scale,
+        frequencies (2k: v then w), phases (2k)."""
+        u = np.asarray(u, dtype=float)
         lo, hi = self.speed_range
         k = self.n_modes
-        amp_v = rng.uniform(0, 1, k)
-        amp_v *= 0.5 * (hi - lo) / max(amp_v.sum(), 1e-12) * rng.uniform(0.3, 1.0)
-        v0 = rng.uniform(lo + amp_v.sum(), hi - amp_v.sum())
-        amp_w = rng.uniform(0, 1, k)
-        amp_w *= self.max_turn_rate / max(amp_w.sum(), 1e-12) * rng.uniform(0.3, 1.0)
-        freq = rng.uniform(0, self.max_frequency, (2, k))
-        phase = rng.uniform(0, 2 * np.pi, (2, k))
-        return np.concatenate([[v0], amp_v, freq[0], phase[0], amp_w, freq[1], phase[1]])
+        amp_v = u[:, :k].copy()
+        amp_v *= (0.5 * (hi - lo) / np.maximum(amp_v.sum(-1), 1e-12) * (0.3 + 0.7 * u[:, k]))[:, None]
+        total = amp_v.sum(-1)
+        v0 = (lo + total) + ((hi - total) - (lo + total)) * u[:, k + 1]
+        amp_w = u[:, k + 2 : 2 * k + 2].copy()
+        amp_w *= (self.max_turn_rate / np.maximum(amp_w.sum(-1), 1e-12)
+                  * (0.3 + 0.7 * u[:, 2 * k + 2]))[:, None]
+        freq = self.max_frequency * u[:, 2 * k + 3 : 4 * k + 3]
+        phase = 2 * np.pi * u[:, 4 * k + 3 : 6 * k + 3]
+        return np.concatenate([v0[:, None], amp_v, freq[:, :k], phase[:, :k], amp_w, freq[:, k:],
+                               phase[:, k:]], axis=1)
 
     def velocity(self, t, params):
         t = np.asarray(t, dtype=float)[..., None]

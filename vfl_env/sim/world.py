@@ -1,129 +1,67 @@
 """The batched world: a leader and N followers in each of B independent envs.
 
-Pure numpy, shared by the single-agent env (B = N = 1), the vector env (B envs, N = 1) and the
-multi-agent env (B = 1, N followers).  One step, for every env at once:
+Shared by every env kind: the single-agent env (B = N = 1), the vector env (B envs, N = 1), the
+multi-agent env (B = 1, N followers) and the batched formation env (B x N).  The state lives in
+preallocated arrays (struct of arrays) and one call of the fused step kernel
+(:mod:`vfl_env.sim.kernel`, compiled by numba) advances every env:
 
 1. the leader's velocity is the maneuver's command at the current time; each follower applies its
-   own (already clipped, physical) ``(v, w)``; dead followers stand still;
-2. every robot moves on its exact arc for ``dt`` (:func:`~vfl_env.sim.kinematics.unicycle_step`);
-3. each follower's camera measures its parent (:mod:`vfl_env.sim.sensing`), with noise drawn from
-   counters (:mod:`vfl_env.sim.noise`) so that results do not depend on the batch;
-4. rewards and terminations come from the exact relative states.
+   own normalised action, clipped to [-1, 1] and scaled by ``(v_max, w_max)``; ended followers
+   stand still;
+2. every robot moves on its exact arc for ``dt``;
+3. each follower's camera measures its parent's two markers, with noise and dropout drawn from
+   counters, so that results do not depend on the batch;
+4. rewards and end reasons (:class:`~vfl_env.sim.end_reason.EndReason`) come from the exact
+   relative states; a follower whose parent ended is ``PARENT_LOST``; the rest is ``TIME_LIMIT``
+   (truncated) at ``horizon``.
 
 Reward of a follower: ``exp(-e / error_scale) - effort_weight * |a|^2``, with ``e = |p - p*|`` the
-exact image-plane formation error and ``a`` the normalised action.  A follower terminates on
-collision (``|p| < r_min``), on loss of sight (``|p| > r_max``), or when its parent has
-terminated (``parent_lost``: it has no leader to follow); the episode truncates at ``horizon``.
+exact image-plane formation error and ``a`` the clipped normalised action.
+
+Randomness (counter-based, no generator state): :meth:`World.seed` gives env ``b`` a stream key
+(``mix(seed ^ salt)``, or a random one), and every :meth:`World.reset` of that env starts its next
+episode ``e`` (0, 1, ...) from the episode key ``hash64(key, e)``: the start offsets, the
+maneuver's parameters and the noise key are fixed draws of it (see :func:`kernel.reset`).  So
+an env's episodes are the same whether it runs alone or in a batch, and whichever rows reset.
 """
 
 from __future__ import annotations
 
+import contextlib
 import warnings
-from dataclasses import dataclass
 
 import numpy as np
 
+from vfl_env.sim import kernel
 from vfl_env.sim import noise as rng_noise
 from vfl_env.sim.camera import raw_radius_of_range
 from vfl_env.sim.config import WorldConfig
-from vfl_env.sim.kinematics import follower_pose_from_relative, relative_state, unicycle_step
-from vfl_env.sim.sensing import corrupt, measurement, raw_markers
+from vfl_env.sim.end_reason import EndReason
+from vfl_env.sim.jit import ENABLED as JIT_ENABLED
+from vfl_env.sim.maneuvers import MANEUVERS
 
-__all__ = ["World", "Start", "StepResult", "sample_start", "observation_names", "observation_bounds",
-           "info_arrays",
-           "RESET_OPTIONS", "END_REASONS"]
+__all__ = ["World", "observation_names", "observation_bounds", "info_arrays", "reset_options",
+           "RESET_OPTIONS", "INFO_KEYS"]
 
 RESET_OPTIONS = ("relative_state", "leader_pose")
-END_REASONS = ("", "collision", "lost_sight", "parent_lost")
+INFO_KEYS = ("leader_pose", "follower_pose", "leader_velocity", "follower_velocity", "relative_state",
+             "formation_error", "visible", "end_reason")
+_SENSING = {"pose": kernel.S_POSE, "position": kernel.S_POSITION, "panoramic": kernel.S_PANORAMIC}
+_KERNEL_TYPES = tuple(MANEUVERS.values())
 
 
-@dataclass(frozen=True)
-class Start:
-    """One env's start: leader pose (3,), follower poses (N, 3), maneuver params, noise key."""
+def reset_options(options: dict | None) -> dict:
+    """The World.reset keywords of a reset ``options`` dict (unknown keys warn: PettingZoo's own
+    API test passes one, so it cannot be an error).
 
-    leader_pose: np.ndarray
-    follower_poses: np.ndarray
-    params: np.ndarray
-    key: np.uint64
-
-
-@dataclass(frozen=True)
-class StepResult:
-    """Per follower ``(B, N)`` arrays (``relative_state`` is ``(B, N, 3)``)."""
-
-    relative_state: np.ndarray
-    error: np.ndarray
-    reward: np.ndarray
-    terminated: np.ndarray
-    truncated: np.ndarray
-    end_reason: np.ndarray
-    applied: np.ndarray
-    parent_velocity: np.ndarray
-    visible: np.ndarray
-
-
-def _check_options(options: dict | None, n: int) -> dict:
-    options = {} if options is None else dict(options)
-    unknown = sorted(map(str, set(options) - set(RESET_OPTIONS)))
-    if unknown:  # PettingZoo's own API test passes an unknown key, so this cannot be an error
-        warnings.warn(f"reset option(s) {unknown} ignored; known: {list(RESET_OPTIONS)}", stacklevel=4)
-    out = {}
-    if options.get("relative_state") is not None:
-        rel = np.asarray(options["relative_state"], dtype=float)
-        if rel.shape not in ((3,), (n, 3)) or not np.all(np.isfinite(rel)):
-            raise ValueError(
-                f"options['relative_state'] must be finite (x1, x2, x3) or {n} such rows, "
-                f"got {options['relative_state']!r}"
-            )
-        out["relative_state"] = np.broadcast_to(rel, (n, 3))
-    if options.get("leader_pose") is not None:
-        pose = np.asarray(options["leader_pose"], dtype=float)
-        if pose.shape != (3,) or not np.all(np.isfinite(pose)):
-            raise ValueError(
-                f"options['leader_pose'] must be finite (x, y, theta), got {options['leader_pose']!r}"
-            )
-        out["leader_pose"] = pose
-    return out
-
-
-def sample_start(config: WorldConfig, rng: np.random.Generator, options: dict | None = None) -> Start:
-    """Draw one env's start from ``rng`` (in a fixed order, whatever the env kind).
-
-    ``options``: ``relative_state`` -- exact start ``(x1, x2, x3)`` (metres, radians) of every
-    follower (one row for all, or N rows); ``leader_pose`` -- the leader's world ``(x, y, theta)``,
-    default ``(0, 0, 0)``.  Without ``relative_state`` each follower starts at its slot plus a uniform
-    offset of half-width ``start_spread`` (shrunk towards the slot until inside ``(r_min, r_max)``).
+    ``relative_state``: exact start ``(x1, x2, x3)`` (metres, radians) of every follower (one row
+    for all, or N rows); ``leader_pose``: the leader's world ``(x, y, theta)``, default ``(0, 0, 0)``.
     """
-    n = config.n_followers
-    opts = _check_options(options, n)
-    offset = rng.uniform(-1.0, 1.0, (n, 3)) * np.asarray(config.start_spread)
-    params = config.maneuver.sample(rng)
-    key = np.uint64(rng.integers(0, np.iinfo(np.int64).max))
-    if "relative_state" in opts:
-        rel = opts["relative_state"].copy()
-        sep = np.linalg.norm(rel[:, :2], axis=-1) / config.zeta
-        bad = np.flatnonzero((sep <= config.r_min) | (sep >= config.r_max))
-        if bad.size:
-            raise ValueError(
-                f"options['relative_state'] row {int(bad[0])} has image separation {sep[bad[0]]:.3f}; "
-                f"it must lie strictly between r_min={config.r_min} and r_max={config.r_max}"
-            )
-    else:
-        slots = config.slots
-        for _ in range(60):
-            p = slots + offset[:, :2]
-            sep = np.linalg.norm(p, axis=-1)
-            bad = (sep <= config.r_min) | (sep >= config.r_max)
-            if not bad.any():
-                break
-            offset[bad] *= 0.5
-        rel = np.concatenate([config.zeta * (slots + offset[:, :2]), offset[:, 2:]], axis=-1)
-    leader = opts.get("leader_pose", np.zeros(3))
-    poses = np.zeros((n, 3))
-    for i in config.order:
-        parent = leader if config.parents[i] < 0 else poses[config.parents[i]]
-        poses[i] = follower_pose_from_relative(parent, rel[i], config.delta)
-    return Start(leader_pose=leader.copy(), follower_poses=poses, params=params, key=key)
+    options = {} if options is None else options
+    unknown = sorted(map(str, set(options) - set(RESET_OPTIONS)))
+    if unknown:
+        warnings.warn(f"reset option(s) {unknown} ignored; known: {list(RESET_OPTIONS)}", stacklevel=3)
+    return {k: options[k] for k in RESET_OPTIONS if options.get(k) is not None}
 
 
 def observation_names(config: WorldConfig) -> tuple[str, ...]:
@@ -155,158 +93,258 @@ def observation_bounds(config: WorldConfig) -> tuple[np.ndarray, np.ndarray]:
 
 
 class World:
-    """State of B envs with N followers each; see the module docstring for one step."""
+    """State of B envs with N followers each; see the module docstring for one step.
+
+    Arrays (read them, do not resize them): ``poses (B, N+1, 3)`` (robot 0 the leader),
+    ``velocity (B, N+1, 2)`` (held over the last step), ``steps (B,)``, ``params (B, P)``,
+    ``keys (B,)`` (the episode's noise key), ``raw (B, N, 2, 2)`` (measured raw image of both
+    markers), ``seen (B, N)``, ``alive (B, N)``, ``reason (B, N)`` (EndReason codes of the last
+    step), ``truth (B, N, kernel.T_SIZE)`` and ``obs (B, N, D)``; ``action (B, N, 2)`` is the
+    input buffer of :meth:`step`.  The properties below are views of ``truth``.
+    """
 
     def __init__(self, config: WorldConfig, batch: int = 1):
-        self.config = config
-        self.batch = int(batch)
-        b, n = self.batch, config.n_followers
-        self.parent_index = np.asarray(config.parents) + 1  # index into poses (0 = leader)
-        self.slots = config.slots
+        if isinstance(batch, bool) or not isinstance(batch, (int, np.integer)) or batch < 1:
+            raise ValueError(f"batch must be an integer >= 1, got {batch!r}")
+        c = config
+        self.config = c
+        self.batch = b = int(batch)
+        n = c.n_followers
+        self.parents = np.asarray(c.parents, dtype=np.int64)
+        self.parent_index = self.parents + 1  # index into poses (0 = leader)
+        self.order = np.asarray(c.order, dtype=np.int64)
+        self.slots = np.ascontiguousarray(c.slots, dtype=float)
+        self.horizon = c.horizon
+        self._topo = np.ascontiguousarray(np.stack([self.parents, self.order]))
+        m = c.maneuver
+        self._kind = m.kernel_kind if type(m) in _KERNEL_TYPES else kernel.K_PYTHON
+        consts = m.kernel_constants() if self._kind >= 0 else ()
+        static = np.zeros(kernel.M_BASE + len(consts))
+        static[[kernel.C_DT, kernel.C_DELTA, kernel.C_BASELINE, kernel.C_ZETA, kernel.C_XI]] = (
+            c.dt, c.delta, c.marker_baseline, c.zeta, c.xi)
+        static[[kernel.C_NOISE, kernel.C_DROPOUT, kernel.C_RMIN, kernel.C_RMAX]] = (
+            c.noise_std / c.focal_px, c.dropout, c.r_min, c.r_max)
+        static[[kernel.C_VMAX, kernel.C_WMAX, kernel.C_ESCALE, kernel.C_EFFORT]] = (
+            c.v_max, c.w_max, c.error_scale, c.effort_weight)
+        static[kernel.C_LIMIT] = raw_radius_of_range(100.0 * c.r_max * c.zeta, c.zeta, c.xi)
+        static[[kernel.C_SX, kernel.C_SY, kernel.C_STH]] = c.start_spread
+        static[kernel.M_BASE:] = consts
+        self._static = static
+        self._sensing = _SENSING[c.sensing]
+        self._known = c.leader_velocity == "known"
+        self._dim = len(observation_names(c))
+        self._draws = 1 + 3 * n + np.arange(m.n_draws, dtype=np.int64)  # the maneuver's counters
         self.poses = np.zeros((b, n + 1, 3))
         self.velocity = np.zeros((b, n + 1, 2))
         self.steps = np.zeros(b, dtype=np.int64)
-        self.params = np.zeros((b, config.maneuver.n_params))
+        self.params = np.zeros((b, m.n_params))
         self.keys = np.zeros(b, dtype=np.uint64)
         self.raw = np.zeros((b, n, 2, 2))
         self.seen = np.ones((b, n), dtype=bool)
         self.alive = np.ones((b, n), dtype=bool)
-        self._noise_scale = config.noise_std / config.focal_px
+        self.cmd = np.zeros((b, 2))
+        self.truth = np.zeros((b, n, kernel.T_SIZE))
+        self.reason = np.zeros((b, n), dtype=np.int64)
+        self.obs = np.zeros((b, n, self._dim), dtype=np.float32)
+        self.action = np.zeros((b, n, 2))
+        self.stream_keys = np.zeros(b, dtype=np.uint64)  # per env, from its seed
+        self.episodes = np.full(b, -1, dtype=np.int64)  # the episode counter of each stream
+        self._keyed = np.zeros(b, dtype=bool)
+        self._no_rel = np.zeros((0, n, 3))
+        self._quiet = contextlib.nullcontext if JIT_ENABLED else _quiet_overflow
 
-    # ------------------------------------------------------------------ state
-    def reset(self, rows: np.ndarray, starts: list[Start]) -> None:
-        """Reset envs ``rows`` (indices) to ``starts`` and take each one's first measurement."""
-        rows = np.asarray(rows, dtype=np.int64)
+    # ----------------------------------------------------------------- seeding
+    def seed(self, rows, seeds, rng: np.random.Generator | None = None) -> None:
+        """Start the streams of envs ``rows`` (the next :meth:`reset` gives episode 0).
+
+        ``seeds``: one entry per row, an integer >= 0 (key ``noise.seed_key(seed)``: the same seed gives the
+        same episodes in any env kind) or None, which keeps a seeded stream going, or gives a
+        never-seeded env a random key from ``rng`` (default: fresh OS entropy).
+        """
+        rows = np.asarray(rows, dtype=np.int64).reshape(-1)
+        seeds = list(seeds)
+        if len(seeds) != rows.size:
+            raise ValueError(f"seeds must have one entry per row ({rows.size}), got {len(seeds)}")
+        for r, s in zip(rows, seeds):
+            if s is None:
+                if self._keyed[r]:
+                    continue
+                gen = rng if rng is not None else np.random.default_rng()
+                self.stream_keys[r] = np.uint64(gen.integers(0, 2**63 - 1, dtype=np.int64))
+            else:
+                if isinstance(s, bool) or not isinstance(s, (int, np.integer)) or s < 0:
+                    raise ValueError(f"seed must be None or an integer >= 0, got {s!r}")
+                self.stream_keys[r] = rng_noise.seed_key(int(s) & 0xFFFFFFFFFFFFFFFF)
+            self.episodes[r] = -1
+            self._keyed[r] = True
+
+    # ------------------------------------------------------------------- reset
+    def reset(self, rows, relative_state=None, leader_pose=None, params=None) -> None:
+        """Start the next episode of envs ``rows`` and take each one's first measurement.
+
+        ``relative_state``: exact starts, broadcast to ``(R, N, 3)``; ``leader_pose``: broadcast to
+        ``(R, 3)`` (default the origin, heading +x); ``params``: the maneuver's parameters
+        ``(R, P)`` instead of drawing them.  Bad values raise ``ValueError``.
+        """
+        rows = np.asarray(rows, dtype=np.int64).reshape(-1)
         if rows.size == 0:
             return
-        self.poses[rows, 0] = np.stack([s.leader_pose for s in starts])
-        self.poses[rows, 1:] = np.stack([s.follower_poses for s in starts])
-        self.params[rows] = np.stack([s.params for s in starts]) if self.params.shape[1] else 0.0
-        self.keys[rows] = np.array([s.key for s in starts], dtype=np.uint64)
-        self.steps[rows] = 0
-        self.velocity[rows] = 0.0
-        self.alive[rows] = True
-        self.raw[rows] = raw_markers(*self._sensing_args(rows))
-        self._sense(rows, first=True)
+        c, r = self.config, rows.size
+        if not self._keyed[rows].all():
+            self.seed(rows[~self._keyed[rows]], [None] * int((~self._keyed[rows]).sum()))
+        rel = self._no_rel if relative_state is None else self._check_relative_state(relative_state, r)
+        leader = np.zeros((r, 3))
+        if leader_pose is not None:
+            pose = np.asarray(leader_pose, dtype=float)
+            if pose.shape not in ((3,), (r, 3)) or not np.all(np.isfinite(pose)):
+                raise ValueError(f"options['leader_pose'] must be finite (x, y, theta), got {leader_pose!r}")
+            leader[:] = pose
+        episode_keys = np.empty(r, dtype=np.uint64)
+        u = np.empty((r, self._draws.size))
+        with self._quiet():
+            kernel.next_episode(rows, self.stream_keys, self.episodes, self._draws, episode_keys, u)
+        if params is not None:
+            p = np.asarray(params, dtype=float)
+            if p.shape not in ((self.params.shape[1],), (r, self.params.shape[1])) or not np.all(
+                    np.isfinite(p)):
+                raise ValueError(f"params must be finite of shape ({r}, {self.params.shape[1]}), "
+                                 f"got shape {p.shape}")
+            self.params[rows] = p
+        elif self.params.shape[1]:
+            self.params[rows] = c.maneuver.params_from_uniforms(u)
+        if self._kind < 0:
+            self.steps[rows] = 0
+            self._python_command(rows)
+        with self._quiet():
+            kernel.reset(rows, episode_keys, relative_state is not None, rel, leader, self.poses,
+                         self.velocity, self.steps, self.params, self.keys, self.raw, self.seen,
+                         self.alive, self.cmd, self._topo, self.slots, self._static, self.truth,
+                         self.reason, self.obs, self._kind, self._sensing, self._known, True)
 
+    def _check_relative_state(self, value, r: int) -> np.ndarray:
+        c, n = self.config, self.config.n_followers
+        rel = np.asarray(value, dtype=float)
+        if rel.shape not in ((3,), (n, 3), (r, n, 3)) or not np.all(np.isfinite(rel)):
+            raise ValueError(f"options['relative_state'] must be finite (x1, x2, x3) or {n} such rows, "
+                             f"got {value!r}")
+        rel = np.ascontiguousarray(np.broadcast_to(rel, (r, n, 3)))
+        sep = np.hypot(rel[..., 0], rel[..., 1]) / c.zeta
+        bad = np.argwhere((sep <= c.r_min) | (sep >= c.r_max))
+        if bad.size:
+            i = int(bad[0, -1])
+            raise ValueError(
+                f"options['relative_state'] row {i} has image separation {sep[tuple(bad[0])]:.3f}; "
+                f"it must lie strictly between r_min={c.r_min} and r_max={c.r_max}"
+            )
+        return rel
+
+    def _python_command(self, rows) -> None:
+        v, w = self.config.maneuver.velocity(self.steps[rows] * self.config.dt, self.params[rows])
+        self.cmd[rows, 0] = v
+        self.cmd[rows, 1] = w
+
+    # -------------------------------------------------------------------- step
+    def step(self, action: np.ndarray | None = None, horizon: int | None = None) -> None:
+        """Advance every env by ``dt``: normalised follower actions ``(B, N, 2)`` (default: the
+        ``action`` buffer as it is); ``horizon`` overrides the config's episode length.
+
+        Results are in ``reason``, ``truth`` (see the properties) and ``obs``.  A NaN or inf
+        action raises ``ValueError`` and changes nothing.
+        """
+        if action is not None:
+            self.action[...] = action
+        with self._quiet():
+            status = kernel.step(self.action, self.poses, self.velocity, self.steps, self.params,
+                                 self.keys, self.raw, self.seen, self.alive, self.cmd, self._topo,
+                                 self.slots, self._static, self.truth, self.reason, self.obs, self._kind,
+                                 self.horizon if horizon is None else int(horizon), self._sensing,
+                                 self._known, self._kind >= 0)
+        if status < 0:
+            raise ValueError(f"actions must be finite (no NaN or inf), got {self.action!r}")
+        if self._kind < 0:
+            self._python_command(slice(None))
+            kernel.observe(self.raw, self.velocity, self.cmd, self._topo, self.slots, self._static,
+                           self._sensing, self._known, self.obs)
+
+    # ------------------------------------------------------------ read-outs
     def time(self, rows=slice(None)) -> np.ndarray:
         return self.steps[rows] * self.config.dt
 
-    def leader_command(self, rows=slice(None)) -> np.ndarray:
-        """The maneuver's ``(v, w)`` at the current time, ``(b, 2)``."""
-        v, w = self.config.maneuver.velocity(self.time(rows), self.params[rows])
-        return np.stack([np.broadcast_to(v, np.shape(w)), w], axis=-1)
+    def observe(self) -> np.ndarray:
+        """Every follower's observation, ``(B, N, D)`` float32 (see :func:`observation_names`):
+        the world's own buffer, overwritten by the next step or reset (copy it to keep it)."""
+        return self.obs
+
+    def relative_states(self) -> np.ndarray:
+        """Exact relative state of each follower to its parent, ``(B, N, 3)`` (a view)."""
+        return self.truth[..., kernel.T_REL:kernel.T_REL + 3]
+
+    relative_state = property(relative_states)
+
+    @property
+    def error(self) -> np.ndarray:
+        """``(B, N)`` image-plane formation error ``|p - p*|`` (NaN for a follower that had ended)."""
+        return self.truth[..., kernel.T_ERROR]
+
+    @property
+    def reward(self) -> np.ndarray:
+        """``(B, N)`` reward of the last step (0 at reset and for followers that had ended)."""
+        return self.truth[..., kernel.T_REWARD]
+
+    @property
+    def applied(self) -> np.ndarray:
+        """``(B, N, 2)`` the follower's applied ``(v, w)`` over the last step."""
+        return self.truth[..., kernel.T_APPLIED:kernel.T_APPLIED + 2]
+
+    @property
+    def parent_velocity(self) -> np.ndarray:
+        """``(B, N, 2)`` the parent's ``(v, w)`` over the last step."""
+        return self.truth[..., kernel.T_PVEL:kernel.T_PVEL + 2]
+
+    @property
+    def terminated(self) -> np.ndarray:
+        """``(B, N)`` bool: ended by the last step (collision, lost sight, parent lost)."""
+        return (self.reason > EndReason.NONE) & (self.reason < EndReason.TIME_LIMIT)
+
+    @property
+    def truncated(self) -> np.ndarray:
+        """``(B, N)`` bool: reached the episode length in the last step, still alive."""
+        return self.reason == EndReason.TIME_LIMIT
+
+    def info(self, b: int = 0, i: int = 0) -> dict:
+        """The ground truth of env ``b``, follower ``i``, as one env kind's ``info`` dict: numpy views
+        of one fresh copy (see :func:`info_arrays` for the keys), ``formation_error`` a float,
+        ``visible`` a bool, ``end_reason`` an int (EndReason code)."""
+        t = self.truth[b, i].copy()
+        return {"leader_pose": t[0:3], "follower_pose": t[3:6], "leader_velocity": t[6:8],
+                "follower_velocity": t[8:10], "relative_state": t[10:13], "formation_error": float(t[13]),
+                "visible": bool(self.seen[b, i]), "end_reason": int(self.reason[b, i])}
 
     def parent_velocity_now(self) -> np.ndarray:
         """What ``leader_velocity="known"`` reports, ``(B, N, 2)``: the leader's command for the
         coming step, or a follower parent's velocity over the step that just ended."""
         vel = self.velocity.copy()
-        vel[:, 0] = self.leader_command()
+        vel[:, 0] = self.cmd
         return vel[:, self.parent_index]
 
-    def relative_states(self) -> np.ndarray:
-        """Exact relative state of each follower to its parent, ``(B, N, 3)``."""
-        return relative_state(self.poses[:, self.parent_index], self.poses[:, 1:], self.config.delta)
 
-    def _sensing_args(self, rows):
-        c = self.config
-        return (self.poses[rows][:, self.parent_index], self.poses[rows, 1:], c.delta,
-                c.marker_baseline, c.zeta, c.xi)
+def info_arrays(world: World) -> dict[str, np.ndarray]:
+    """Ground truth for metrics and tests, ``(B, N, ...)`` per key (never for policies): fresh
+    arrays (views of one copy of ``world.truth``).
 
-    def _sense(self, rows, first: bool = False) -> None:
-        c = self.config
-        b, n = len(rows), c.n_followers
-        truth = raw_markers(*self._sensing_args(rows))
-        base = (self.steps[rows][:, None, None] * n + np.arange(n)[None, :, None]) * 2 + np.arange(2)
-        keys = self.keys[rows][:, None, None]
-        seen = np.ones((b, n, 2), dtype=bool)
-        if c.dropout > 0 and not first:
-            seen = rng_noise.uniform(keys, base.astype(np.uint64) + np.uint64(1 << 50)) >= c.dropout
-        if self._noise_scale > 0:
-            counters = (base[..., None] * 2 + np.arange(2)).astype(np.uint64)
-            eps = rng_noise.normal(keys[..., None], counters)
-        else:
-            eps = np.zeros((b, n, 2, 2))
-        self.raw[rows] = corrupt(truth, self.raw[rows], eps, seen, self._noise_scale, c.zeta, c.xi, c.r_max)
-        self.seen[rows] = seen.all(axis=-1)
-
-    # ------------------------------------------------------------------- step
-    def step(self, u: np.ndarray) -> StepResult:
-        """Advance every env by ``dt`` with follower velocities ``u`` ``(B, N, 2)`` (physical units,
-        already within the limits)."""
-        c = self.config
-        u = np.where(self.alive[..., None], u, 0.0)
-        self.velocity[:, 0] = self.leader_command()
-        self.velocity[:, 1:] = u
-        self.poses = unicycle_step(self.poses, self.velocity[..., 0], self.velocity[..., 1], c.dt)
-        self.steps += 1
-        self._sense(np.arange(self.batch))
-        rel = self.relative_states()
-        p = rel[..., :2] / c.zeta
-        sep = np.linalg.norm(p, axis=-1)
-        error = np.linalg.norm(p - self.slots, axis=-1)
-        a = u / np.array([c.v_max, c.w_max])
-        reward = np.exp(-error / c.error_scale) - c.effort_weight * np.sum(a * a, axis=-1)
-        reason = np.zeros(sep.shape, dtype=np.int8)
-        reason[sep > c.r_max] = 2
-        reason[sep < c.r_min] = 1
-        reason[~self.alive] = 0
-        for i in c.order:  # a parent that ended this step or earlier leaves its children blind
-            j = c.parents[i]
-            if j >= 0:
-                orphan = self.alive[:, i] & (reason[:, i] == 0) & ((reason[:, j] > 0) | ~self.alive[:, j])
-                reason[orphan, i] = 3
-        terminated = reason > 0
-        reward = np.where(self.alive, reward, 0.0)
-        error = np.where(self.alive, error, np.nan)
-        result = StepResult(
-            relative_state=rel, error=error, reward=reward, terminated=terminated,
-            truncated=np.broadcast_to((self.steps >= c.horizon)[:, None], terminated.shape) & self.alive
-            & ~terminated,
-            end_reason=reason, applied=u, parent_velocity=self.velocity[:, self.parent_index],
-            visible=self.seen.copy(),
-        )
-        self.alive &= ~terminated
-        return result
-
-    # ------------------------------------------------------------ observation
-    def observe(self) -> np.ndarray:
-        """Every follower's observation, ``(B, N, D)`` float32 (see :func:`observation_names`)."""
-        c = self.config
-        parts = []
-        if c.sensing == "panoramic":
-            parts.append(self.raw.reshape(self.batch, c.n_followers, 4))
-        else:
-            p, phi = measurement(self.raw, c.xi)
-            parts.append(p)
-            if c.sensing == "pose":
-                parts.append(phi[..., None])
-        if c.leader_velocity == "known":
-            limit = np.array([10 * c.v_max, 10 * c.w_max])
-            parts.append(np.clip(self.parent_velocity_now(), -limit, limit))
-        parts.append(np.broadcast_to(self.slots, (self.batch,) + self.slots.shape))
-        return np.concatenate(parts, axis=-1).astype(np.float32)
-
-
-def info_arrays(world: World, result: StepResult | None = None) -> dict[str, np.ndarray]:
-    """Ground truth for metrics and tests, ``(B, N, ...)`` per key (never for policies).
-
-    ``leader_pose`` is each follower's *parent* pose (the leader for the single-agent env).
-    Without ``result`` (at reset) the velocities are zero and ``end_reason`` is empty.
+    ``leader_pose`` is each follower's *parent* pose (the leader for the single-agent env);
+    ``end_reason`` the :class:`~vfl_env.sim.end_reason.EndReason` code.
     """
-    rel = world.relative_states() if result is None else result.relative_state
-    b, n = rel.shape[:2]
-    p = rel[..., :2] / world.config.zeta
-    error = np.linalg.norm(p - world.slots, axis=-1) if result is None else result.error
-    zeros = np.zeros((b, n, 2))
-    reason = np.zeros((b, n), dtype=np.int8) if result is None else result.end_reason
+    t = world.truth.copy()
     return {
-        "leader_pose": world.poses[:, world.parent_index].copy(),
-        "follower_pose": world.poses[:, 1:].copy(),
-        "leader_velocity": zeros if result is None else result.parent_velocity.copy(),
-        "follower_velocity": zeros if result is None else result.applied.copy(),
-        "relative_state": rel.copy(),
-        "formation_error": np.asarray(error, dtype=float).copy(),
-        "visible": world.seen.copy() if result is None else result.visible,
-        "end_reason": np.asarray(END_REASONS, dtype=object)[reason],
+        "leader_pose": t[..., 0:3], "follower_pose": t[..., 3:6], "leader_velocity": t[..., 6:8],
+        "follower_velocity": t[..., 8:10], "relative_state": t[..., 10:13], "formation_error": t[..., 13],
+        "visible": world.seen.copy(), "end_reason": world.reason.copy(),
     }
+
+
+@contextlib.contextmanager
+def _quiet_overflow():
+    """Plain-Python kernel: the hash's uint64 arithmetic wraps on purpose."""
+    with np.errstate(over="ignore"):
+        yield

@@ -1,0 +1,157 @@
+"""Per-step cost of the env kinds, and a cProfile summary of their step loops.
+
+    PYTHONPATH=. python docs/bench/profile_step.py            # us per step, then the profiles
+    PYTHONPATH=. python docs/bench/profile_step.py --no-profile
+
+Numbers in docs/bench/PROFILE.md come from this script.
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import io
+import pstats
+import time
+
+import gymnasium as gym
+import numpy as np
+
+import vfl_env
+from vfl_env import formation_v0
+
+
+def _single(steps: int):
+    env = gym.make("vfl_env/FollowTheLeader-v0").unwrapped
+    env.reset(seed=0)
+    a = np.zeros(2, dtype=np.float32)
+
+    def run():
+        for _ in range(steps):
+            _, _, term, trunc, _ = env.step(a)
+            if term or trunc:
+                env.reset()
+    return run, steps
+
+
+def _vector(b: int, steps: int):
+    env = vfl_env.FollowTheLeaderVectorEnv(num_envs=b, max_steps=50)
+    env.reset(seed=0)
+    a = np.zeros((b, 2), dtype=np.float32)
+
+    def run():
+        for _ in range(steps):
+            env.step(a)
+    return run, steps
+
+
+def _formation(n: int, steps: int):
+    env = formation_v0.parallel_env(n_followers=n)
+    env.reset(seed=0)
+    a = np.zeros(2, dtype=np.float32)
+
+    def run():
+        for _ in range(steps):
+            if not env.agents:
+                env.reset()
+            env.step({ag: a for ag in env.agents})
+    return run, steps
+
+
+def _cartpole_vector(b: int, steps: int):
+    env = gym.make_vec("CartPole-v1", num_envs=b, vectorization_mode="vector_entry_point")
+    env.reset(seed=0)
+    a = np.zeros(b, dtype=np.int64)
+
+    def run():
+        for _ in range(steps):
+            env.step(a)
+    return run, steps
+
+
+def _simple_spread(steps: int):
+    from mpe2 import simple_spread_v4
+
+    env = simple_spread_v4.parallel_env(N=3, max_cycles=10**9, continuous_actions=True)
+    env.reset(seed=0)
+    acts = {a: np.zeros(env.action_space(a).shape, dtype=np.float32) for a in env.agents}
+
+    def run():
+        for _ in range(steps):
+            env.step(acts)
+    return run, steps
+
+
+def _pendulum(steps: int):
+    env = gym.make("Pendulum-v1").unwrapped
+    env.reset(seed=0)
+    a = np.zeros(1, dtype=np.float32)
+
+    def run():
+        for _ in range(steps):
+            env.step(a)
+    return run, steps
+
+
+def timed(make, repeats: int = 5) -> tuple[float, float]:
+    """(wall, CPU) microseconds per step: the fastest of ``repeats`` runs (this process's CPU time
+    is what a shared machine does not steal; the wall time is what a user sees)."""
+    run, steps = make()
+    run()  # warm-up (JIT, caches)
+    wall, cpu = [], []
+    for _ in range(repeats):
+        t, c = time.perf_counter(), time.process_time()
+        run()
+        wall.append((time.perf_counter() - t) / steps * 1e6)
+        cpu.append((time.process_time() - c) / steps * 1e6)
+    return float(min(wall)), float(min(cpu))
+
+
+def profile(make, top: int = 12) -> str:
+    run, _ = make()
+    run()
+    prof = cProfile.Profile()
+    prof.enable()
+    run()
+    prof.disable()
+    s = io.StringIO()
+    pstats.Stats(prof, stream=s).sort_stats("tottime").print_stats(top)
+    return s.getvalue()
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--no-profile", action="store_true")
+    args = parser.parse_args()
+    cases = {
+        "Pendulum-v1 raw (peer)": lambda: _pendulum(20000),
+        "single env": lambda: _single(20000),
+        "mpe2 simple_spread N=3 (peer)": lambda: _simple_spread(1000),
+        "PettingZoo N=5": lambda: _formation(5, 5000),
+        "CartPole-v1 vector B=1024 (peer)": lambda: _cartpole_vector(1024, 500),
+        "VectorEnv B=1024": lambda: _vector(1024, 500),
+        "VectorEnv B=1": lambda: _vector(1, 5000),
+    }
+    us = {}
+    for name, make in cases.items():
+        try:
+            us[name] = timed(make)
+        except ImportError as exc:
+            print(f"{name:34s} skipped: {exc}")
+            continue
+        print(f"{name:34s} {us[name][0]:10.1f} us/step wall {us[name][1]:10.1f} us/step CPU")
+    pairs = [("single env", "Pendulum-v1 raw (peer)", 1, 1),
+             ("PettingZoo N=5", "mpe2 simple_spread N=3 (peer)", 5, 3),
+             ("VectorEnv B=1024", "CartPole-v1 vector B=1024 (peer)", 1, 1)]
+    for ours, peer, n_ours, n_peer in pairs:
+        if ours in us and peer in us:
+            ratio = [(n_ours / us[ours][k]) / (n_peer / us[peer][k]) for k in (0, 1)]
+            print(f"{ours} / {peer}: {ratio[0]:.2f}x wall, {ratio[1]:.2f}x CPU (agent-steps/s)")
+    if not args.no_profile:
+        for name in ("single env", "VectorEnv B=1024", "PettingZoo N=5"):
+            print(f"\n=== cProfile: {name} (sorted by own time) ===")
+            print(profile(cases[name]))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,201 @@
+"""The fused step kernel (through World) against the numpy oracle (tests/sim/oracle.py)."""
+
+import importlib.util
+import json
+import os
+import pathlib
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from vfl_env.sim import kernel, noise
+from vfl_env.sim.config import make_config
+from vfl_env.sim.end_reason import EndReason
+from vfl_env.sim.maneuvers import MANEUVERS
+from vfl_env.sim.world import World
+
+_spec = importlib.util.spec_from_file_location("vfl_kernel_oracle",
+                                               pathlib.Path(__file__).with_name("oracle.py"))
+oracle = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(oracle)
+
+TOL = {"rtol": 1e-9, "atol": 1e-9}
+
+
+def random_config(seed: int, **fixed):
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 6))
+    tree = [-1] + [int(rng.integers(-1, i)) for i in range(n - 1)]  # a random parent list
+    formation = [str(rng.choice(["chain", "wedge"])), tree][int(rng.integers(0, 2))]
+    kw = dict(
+        n_followers=n, formation=formation, xi=float(rng.choice([0.0, 0.5, 1.0, rng.uniform(0, 1)])),
+        zeta=float(rng.uniform(0.5, 2.0)), delta=float(rng.choice([0.0, 0.2, rng.uniform(-0.3, 0.5)])),
+        dt=float(rng.choice([0.02, 0.05, 0.1])), maneuver=str(rng.choice(sorted(MANEUVERS))),
+        sensing=str(rng.choice(["pose", "position", "panoramic"])),
+        leader_velocity=str(rng.choice(["hidden", "known"])),
+        noise_std=float(rng.choice([0.0, 2.0])), dropout=float(rng.choice([0.0, 0.3])),
+        max_steps=int(rng.integers(20, 60)), start_spread=(0.8, 0.8, 0.6), r_max=8.0,
+    )
+    if rng.uniform() < 0.5:
+        kw["desired"] = (float(rng.uniform(1.0, 2.0)), float(rng.uniform(-1.0, 1.0)))
+    kw.update(fixed)
+    return make_config(**kw)
+
+
+def _compare(world: World, state: oracle.State) -> None:
+    assert np.allclose(world.poses, state.poses, **TOL)
+    assert np.allclose(world.raw, state.raw, **TOL)
+    assert np.array_equal(world.seen, state.seen)
+    assert np.array_equal(world.keys, state.keys)
+    assert np.allclose(world.params, state.params, **TOL)
+
+
+def run_both(c, batch=3, steps=60, seed=0):
+    """Step a World and the oracle side by side from the same seeded starts."""
+    world = World(c, batch)
+    world.seed(range(batch), [seed + i for i in range(batch)])
+    world.reset(range(batch))
+    ke = noise.hash64(noise.seed_key(seed + np.arange(batch)), 0)  # episode 0 of each stream
+    state = oracle.start(c, ke)
+    _compare(world, state)
+    assert np.allclose(world.obs, oracle.observe(c, state), **TOL)
+    assert np.all(world.reason == 0) and np.all(world.reward == 0)
+    rng = np.random.default_rng(seed)
+    for _ in range(steps):
+        action = rng.uniform(-1.3, 1.3, (batch, c.n_followers, 2))  # beyond the box: clipped alike
+        world.step(action)
+        out = oracle.step(c, state, action)
+        _compare(world, state)
+        assert np.allclose(world.relative_state, out["relative_state"], **TOL)
+        assert np.allclose(world.error, out["error"], equal_nan=True, **TOL)
+        assert np.allclose(world.reward, out["reward"], **TOL)
+        assert np.array_equal(world.reason, out["reason"])
+        assert np.array_equal(world.alive, state.alive)
+        assert np.allclose(world.obs, out["obs"], rtol=1e-5, atol=1e-5)  # float32
+    return world
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_kernel_matches_the_numpy_oracle_on_random_configs(seed):
+    run_both(random_config(seed), seed=seed)
+
+
+@pytest.mark.parametrize("name", sorted(MANEUVERS))
+def test_every_maneuver_matches_the_oracle_with_noise_and_dropout(name):
+    c = random_config(100, maneuver=name, noise_std=1.5, dropout=0.2, max_steps=400)
+    world = run_both(c, steps=80)
+    v, w = c.maneuver.velocity(world.time(), world.params)
+    assert np.allclose(world.cmd, np.stack([v, w], -1), **TOL)
+
+
+def test_a_python_maneuver_is_evaluated_outside_the_kernel():
+    calls = []
+
+    def fn(t):
+        calls.append(t)
+        return 1.0, 0.2 * np.sin(t)
+
+    c = random_config(3, maneuver=fn, leader_velocity="known", max_steps=500)
+    assert World(c)._kind == kernel.K_PYTHON
+    calls.clear()
+    run_both(c, batch=2, steps=30)
+    assert calls  # the user's function drove the leader
+
+
+def test_end_reasons_terminations_and_time_limit_follow_the_oracle():
+    # a chain with a follower started next to collision: collision, then parent_lost below it
+    c = make_config(n_followers=3, formation="chain", max_steps=30)
+    world = World(c, 1)
+    world.seed([0], [0])
+    rel = np.array([(1.5, 1.0, 0.0), (0.55, 0.0, 0.0), (1.5, 1.0, 0.0)])
+    world.reset([0], relative_state=rel)
+    state = oracle.start(c, noise.hash64(noise.seed_key(np.array([0])), 0), rel)
+    action = np.tile([0.5, 0.0], (1, 3, 1))
+    action[0, 1] = (1.0, 0.0)
+    seen = set()
+    for _ in range(30):
+        world.step(action)
+        out = oracle.step(c, state, action)
+        assert np.array_equal(world.reason, out["reason"])
+        seen.update(int(r) for r in world.reason.ravel())
+    assert {EndReason.COLLISION, EndReason.PARENT_LOST, EndReason.TIME_LIMIT} <= seen
+    assert np.array_equal(world.terminated, (world.reason > 0) & (world.reason < 4))
+
+
+def test_relative_state_and_leader_pose_options_give_exact_starts():
+    c = random_config(5, n_followers=3, formation="wedge", desired=(1.5, 0.5))
+    world = World(c, 2)
+    world.seed([0, 1], [0, 1])
+    world.reset([0, 1], relative_state=(1.2, 0.3, 0.1), leader_pose=(2.0, -1.0, 0.5))
+    assert np.allclose(world.relative_state, (1.2, 0.3, 0.1))
+    assert np.allclose(world.poses[:, 0], (2.0, -1.0, 0.5))
+    with pytest.raises(ValueError, match="relative_state"):
+        world.reset([0], relative_state=(0.1, 0.0, 0.0))  # inside r_min
+
+
+def test_a_nan_action_raises_and_changes_nothing():
+    world = World(make_config(), 2)
+    world.seed([0, 1], [0, 1])
+    world.reset([0, 1])
+    before = world.poses.copy()
+    with pytest.raises(ValueError, match="finite"):
+        world.step(np.array([[[0.0, 0.0]], [[np.nan, 0.0]]]))
+    assert np.array_equal(world.poses, before) and np.all(world.steps == 0)
+
+
+def test_arc_is_exact_and_finite_as_w_goes_to_zero():
+    from vfl_env.sim.kinematics import unicycle_step
+
+    for w in (0.0, 1e-12, 1e-6, 0.3, -2.0, 50.0):
+        poses = np.array([[[0.3, -0.2, 3.1]]])
+        cs = np.zeros((1, 2))
+        kernel.arc(poses, 0, 0, 1.2, w, 0.05, cs)
+        assert np.allclose(poses[0, 0], unicycle_step(np.array([0.3, -0.2, 3.1]), 1.2, w, 0.05), rtol=0,
+                           atol=1e-14)
+        assert np.allclose(cs[0], (np.cos(poses[0, 0, 2]), np.sin(poses[0, 0, 2])), rtol=0, atol=1e-15)
+
+
+@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")  # plain Python: wraps on purpose
+def test_scalar_hash_equals_the_vectorised_one():
+    keys = noise.seed_key(np.arange(5))
+    for key in keys:
+        for counter in (0, 1, 7, 2**40 + 3):
+            h = np.uint64(kernel.hash64(key, counter))
+            assert int(h) == int(noise.hash64(key, counter))
+            assert kernel.uniform53(h) == float(noise.uniform(key, counter))
+            assert np.allclose(kernel.uniform_pair(h), noise.uniform_pair(key, counter), rtol=0, atol=0)
+            assert np.allclose(kernel.normal_pair(h), noise.normal_pair(key, counter), rtol=1e-14, atol=1e-14)
+
+
+_SCRIPT = """
+import json, numpy as np
+from vfl_env.sim.config import make_config
+from vfl_env.sim.jit import ENABLED
+from vfl_env.sim.world import World
+c = make_config(n_followers=3, formation="wedge", maneuver="random", noise_std=1.0, dropout=0.2,
+                sensing="pose", leader_velocity="known")
+w = World(c, 2)
+w.seed([0, 1], [4, 5])
+w.reset([0, 1])
+rng = np.random.default_rng(0)
+obs = [w.obs.tolist()]
+for _ in range(40):
+    w.step(rng.uniform(-1, 1, (2, 3, 2)))
+    obs.append(w.obs.tolist())
+print(json.dumps({"jit": ENABLED, "obs": obs, "reason": w.reason.tolist()}))
+"""
+
+
+def _run(jit: str) -> dict:
+    env = {**os.environ, "VFL_ENV_JIT": jit, "PYTHONPATH": os.getcwd()}
+    out = subprocess.run([sys.executable, "-c", _SCRIPT], env=env, capture_output=True, text=True, check=True)
+    return json.loads(out.stdout)
+
+
+def test_plain_python_kernel_gives_the_compiled_results():
+    plain, compiled = _run("0"), _run("1")
+    assert plain["jit"] is False
+    assert np.allclose(plain["obs"], compiled["obs"], rtol=1e-5, atol=1e-5)
+    assert plain["reason"] == compiled["reason"]

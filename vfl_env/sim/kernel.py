@@ -1,0 +1,415 @@
+"""The per-step hot path of every env kind, written once as scalar math over a struct-of-arrays state.
+
+:class:`vfl_env.sim.World` owns the arrays (B envs x N followers, preallocated) and calls
+:func:`step` and :func:`reset` here; both are compiled by numba (:mod:`vfl_env.sim.jit`) or run as
+plain Python.  The formulas are those of the vectorised numpy modules, which stay the reference
+(the tests check this kernel against them): leader maneuvers (:mod:`~vfl_env.sim.maneuvers`),
+exact unicycle arcs (:func:`~vfl_env.sim.kinematics.unicycle_step`), the camera (eq. 1 and its
+inverse, :mod:`~vfl_env.sim.camera`), sensing with noise and dropout (:mod:`~vfl_env.sim.sensing`),
+counter-based random numbers (:mod:`~vfl_env.sim.noise`) and the relative state of eq. 19.
+
+State arrays (``b`` env, ``i`` follower, robot ``k = i + 1``, robot 0 the leader):
+``poses (B, N+1, 3)``, ``velocity (B, N+1, 2)`` (held over the last step), ``steps (B,)``,
+``params (B, P)`` (maneuver), ``keys (B,)`` uint64 (noise key of the episode), ``raw (B, N, 2, 2)``
+(measured raw image of both markers), ``seen (B, N)``, ``alive (B, N)``, ``cmd (B, 2)`` (the
+leader's command at the current time).  Outputs: ``truth (B, N, T_SIZE)`` (ground truth, columns
+``T_*``), ``reason (B, N)`` (:class:`~vfl_env.sim.end_reason.EndReason` codes) and ``obs (B, N, D)``.
+Static inputs: ``topo (2, N)`` (parents, -1 the leader; topological order), ``slots (N, 2)`` and
+``static`` (the ``C_*`` config entries, then the maneuver constants from ``M_BASE`` on).
+
+Noise stream: at step ``k`` (0 at reset) follower ``i`` uses counters ``c = (k N + i) 4 + m``:
+``m = 0, 1`` one hash each, whose two 32-bit halves give the two uniforms of one Box-Muller pair,
+i.e. the (u, v) pixel noise of marker ``m``; ``m = 2`` one hash whose halves decide the dropout
+of the two markers (never at reset).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from vfl_env.sim.jit import jit
+
+# ---------------------------------------------------------------- layout of the arrays
+C_DT, C_DELTA, C_BASELINE, C_ZETA, C_XI, C_NOISE, C_DROPOUT = 0, 1, 2, 3, 4, 5, 6
+C_RMIN, C_RMAX, C_VMAX, C_WMAX, C_ESCALE, C_EFFORT, C_LIMIT = 7, 8, 9, 10, 11, 12, 13
+C_SX, C_SY, C_STH = 14, 15, 16  # start_spread
+M_BASE = 20  # maneuver constants start here
+T_PARENT, T_POSE, T_PVEL, T_APPLIED, T_REL, T_ERROR, T_REWARD, T_SIZE = 0, 3, 6, 8, 10, 13, 14, 15
+
+#: maneuver kind codes evaluated here; -1: any other maneuver, evaluated in Python (``cmd`` given)
+K_PYTHON, K_PAPER, K_STRAIGHT, K_CIRCLE, K_WEAVE, K_FIGURE_EIGHT, K_STOP_AND_GO, K_RANDOM = range(-1, 7)
+#: sensing codes
+S_POSE, S_POSITION, S_PANORAMIC = 0, 1, 2
+#: end reasons (the values of EndReason)
+R_NONE, R_COLLISION, R_LOST_SIGHT, R_PARENT_LOST, R_TIME_LIMIT = 0, 1, 2, 3, 4
+
+_MASK = 0xFFFFFFFFFFFFFFFF
+_GOLDEN = 0x9E3779B97F4A7C15
+_M1 = 0xBF58476D1CE4E5B9
+_M2 = 0x94D049BB133111EB
+_LOW32 = 0xFFFFFFFF
+_TWO_PI = 2.0 * math.pi
+
+
+# ------------------------------------------------------------------- random numbers
+@jit
+def mix(x):
+    """splitmix64's finaliser of a uint64 (the masks keep plain Python in 64 bits)."""
+    x = (x + _GOLDEN) & _MASK
+    x = ((x ^ (x >> 30)) * _M1) & _MASK
+    x = ((x ^ (x >> 27)) * _M2) & _MASK
+    return x ^ (x >> 31)
+
+
+@jit
+def hash64(key, counter):
+    """The uint64 hash of a uint64 ``key`` and an integer ``counter`` >= 0 (as :mod:`noise`)."""
+    return mix(key ^ mix(np.uint64(counter)))
+
+
+@jit
+def uniform53(h):
+    """A uniform in (0, 1) from the top 53 bits of hash ``h``."""
+    return ((h >> 11) + 0.5) * (1.0 / 9007199254740992.0)
+
+
+@jit
+def uniform_pair(h):
+    """Two uniforms in (0, 1) from the two 32-bit halves of hash ``h``."""
+    return ((h >> 32) + 0.5) * (1.0 / 4294967296.0), ((h & _LOW32) + 0.5) * (1.0 / 4294967296.0)
+
+
+@jit
+def normal_pair(h):
+    """Two independent standard normals from one hash (both Box-Muller outputs)."""
+    u1, u2 = uniform_pair(h)
+    r = math.sqrt(-2.0 * math.log(u1))
+    return r * math.cos(_TWO_PI * u2), r * math.sin(_TWO_PI * u2)
+
+
+# ---------------------------------------------------------------------- small math
+@jit
+def wrap(a):
+    """Angle to [-pi, pi), as :func:`~vfl_env.sim.kinematics.wrap_angle` (an angle already in
+    range is returned as it is, where the oracle's ``(a + pi) % 2 pi - pi`` may change its last bit)."""
+    if -math.pi <= a < math.pi:
+        return a
+    return (a + math.pi) % _TWO_PI - math.pi
+
+
+@jit
+def leader_command(kind, static, t, params, b):
+    """The maneuver's ``(v, w)`` at time ``t`` for the built-in kinds (constants from ``M_BASE``;
+    the random maneuver's per-episode parameters are row ``b`` of ``params``)."""
+    m = M_BASE
+    if kind == K_PAPER:
+        w = static[m + 1] if static[m + 2] <= t < static[m + 3] else 0.0
+        return static[m], w
+    if kind == K_STRAIGHT:
+        return static[m], 0.0
+    if kind == K_CIRCLE:
+        return static[m], static[m + 1]
+    if kind == K_WEAVE:
+        return static[m], static[m + 1] * math.sin(_TWO_PI * t / static[m + 2])
+    if kind == K_FIGURE_EIGHT:
+        speed, radius = static[m], static[m + 1]
+        loop = _TWO_PI * radius / speed
+        sign = 1.0 if math.floor(t / loop) % 2 == 0 else -1.0
+        return speed, sign * speed / radius
+    if kind == K_STOP_AND_GO:
+        mix_ = 0.5 * (1.0 + math.cos(_TWO_PI * t / static[m + 2]))
+        return static[m + 1] + (static[m] - static[m + 1]) * mix_, 0.0
+    if kind == K_RANDOM:
+        k = int(static[m])
+        v = params[b, 0]
+        w = 0.0
+        for j in range(k):
+            v += params[b, 1 + j] * math.sin(_TWO_PI * params[b, 1 + k + j] * t + params[b, 1 + 2 * k + j])
+            w += params[b, 1 + 3 * k + j] * math.sin(_TWO_PI * params[b, 1 + 4 * k + j] * t
+                                                     + params[b, 1 + 5 * k + j])
+        return v, w
+    return 0.0, 0.0
+
+
+@jit
+def sin_cos_small(h):
+    """``(sin h, cos h)``: a Taylor polynomial (exact to rounding) for ``|h| < 0.1``, else libm."""
+    if abs(h) >= 0.1:
+        return math.sin(h), math.cos(h)
+    h2 = h * h
+    sn = h * (1.0 - h2 * (1.0 / 6.0) * (1.0 - h2 * (1.0 / 20.0) * (1.0 - h2 * (1.0 / 42.0) * (
+        1.0 - h2 * (1.0 / 72.0) * (1.0 - h2 * (1.0 / 110.0))))))
+    cn = 1.0 - h2 * 0.5 * (1.0 - h2 * (1.0 / 12.0) * (1.0 - h2 * (1.0 / 30.0) * (1.0 - h2 * (1.0 / 56.0) * (
+        1.0 - h2 * (1.0 / 90.0)))))
+    return sn, cn
+
+
+@jit
+def arc(poses, b, k, v, w, dt, cs):
+    """Move robot ``k`` of env ``b`` on its exact arc for ``dt``: the chord ``v dt sinc(w dt / 2)``
+    along ``theta + w dt / 2`` (finite as w -> 0).  ``cs[k]`` gets the new heading's (cos, sin)."""
+    half = 0.5 * w * dt
+    th = wrap(poses[b, k, 2] + w * dt)
+    c, s = math.cos(th), math.sin(th)
+    cs[k, 0], cs[k, 1] = c, s
+    if half == 0.0:
+        chord, cm, sm = v * dt, c, s
+    else:
+        sh, ch = sin_cos_small(half)
+        chord = v * dt * (sh / half)
+        cm, sm = c * ch + s * sh, s * ch - c * sh  # the heading at mid-step, th - half
+    poses[b, k, 0] += chord * cm
+    poses[b, k, 1] += chord * sm
+    poses[b, k, 2] = th
+
+
+@jit
+def headings(poses, b, cs):
+    """``cs[k]`` = (cos, sin) of robot ``k``'s heading in env ``b`` (at reset)."""
+    for k in range(cs.shape[0]):
+        cs[k, 0], cs[k, 1] = math.cos(poses[b, k, 2]), math.sin(poses[b, k, 2])
+
+
+@jit
+def to_raw(qx, qy, zeta, xi):
+    """Eq. 1 for the ground point ``(qx, qy, -zeta)`` of the camera frame."""
+    inv = 1.0 / (zeta + xi * math.sqrt(qx * qx + qy * qy + zeta * zeta))
+    return qx * inv, qy * inv
+
+
+@jit
+def unwarp(px, py, xi):
+    """``-pi_2(p)``: a raw point back to the ground image plane."""
+    rho2 = px * px + py * py
+    inv = -(1.0 + xi * math.sqrt(1.0 + (1.0 - xi * xi) * rho2)) / (-1.0 + xi * xi * rho2)  # -1 / f_xi
+    return px * inv, py * inv
+
+
+@jit
+def _measure(b, i, k, n, poses, velocity, raw, seen, keys, parent_row, slots, static, truth, first, cs):
+    """Follower ``i`` of env ``b`` at step ``k``: its camera's measurement of its parent (robot
+    ``parent_row``: raw image of both markers, noise, dropout, clipping) into ``raw`` and
+    ``seen``, and its ground truth into ``truth``; returns the exact image separation ``|p|``.
+    ``cs``: (cos, sin) of every robot's heading."""
+    lx, ly, lth = poses[b, parent_row, 0], poses[b, parent_row, 1], poses[b, parent_row, 2]
+    fx, fy, fth = poses[b, i + 1, 0], poses[b, i + 1, 1], poses[b, i + 1, 2]
+    delta, base = static[C_DELTA], static[C_BASELINE]
+    zeta, xi = static[C_ZETA], static[C_XI]
+    cf, sf = cs[i + 1, 0], cs[i + 1, 1]
+    cl, sl = cs[parent_row, 0], cs[parent_row, 1]
+    dx, dy = lx - (fx + delta * cf), ly - (fy + delta * sf)
+    x1, x2 = cf * dx + sf * dy, -sf * dx + cf * dy  # the leader's axle in the camera frame
+    hx, hy = cf * cl + sf * sl, -sf * cl + cf * sl  # its heading in the camera frame
+    noise, dropout, limit = static[C_NOISE], static[C_DROPOUT], static[C_LIMIT]
+    counter = (k * n + i) * 4
+    seen0, seen1 = True, True
+    if dropout > 0.0 and not first:
+        d0, d1 = uniform_pair(hash64(keys[b], counter + 2))
+        seen0, seen1 = d0 >= dropout, d1 >= dropout
+    for m in range(2):
+        if (m == 0 and not seen0) or (m == 1 and not seen1):
+            continue  # the marker drops out: its last measurement is held
+        ux, uy = to_raw(x1 + m * base * hx, x2 + m * base * hy, zeta, xi)
+        if noise > 0.0:
+            ex, ey = normal_pair(hash64(keys[b], counter + m))
+            ux += noise * ex
+            uy += noise * ey
+            rho = math.sqrt(ux * ux + uy * uy)
+            if rho > limit:
+                ux *= limit / max(rho, 1e-300)
+                uy *= limit / max(rho, 1e-300)
+        raw[b, i, m, 0] = ux
+        raw[b, i, m, 1] = uy
+    seen[b, i] = seen0 and seen1
+    truth[b, i, T_PARENT], truth[b, i, T_PARENT + 1], truth[b, i, T_PARENT + 2] = lx, ly, lth
+    truth[b, i, T_POSE], truth[b, i, T_POSE + 1], truth[b, i, T_POSE + 2] = fx, fy, fth
+    truth[b, i, T_PVEL], truth[b, i, T_PVEL + 1] = velocity[b, parent_row, 0], velocity[b, parent_row, 1]
+    truth[b, i, T_APPLIED], truth[b, i, T_APPLIED + 1] = velocity[b, i + 1, 0], velocity[b, i + 1, 1]
+    truth[b, i, T_REL], truth[b, i, T_REL + 1], truth[b, i, T_REL + 2] = x1, x2, wrap(lth - fth)
+    p1, p2 = x1 * (1.0 / zeta), x2 * (1.0 / zeta)
+    e1, e2 = p1 - slots[i, 0], p2 - slots[i, 1]
+    truth[b, i, T_ERROR] = math.sqrt(e1 * e1 + e2 * e2)
+    return math.sqrt(p1 * p1 + p2 * p2)
+
+
+@jit
+def _observe_row(b, n, raw, velocity, cmd, topo, slots, static, sensing, known, obs):
+    """Observation of every follower of env ``b`` (see ``world.observation_names``)."""
+    xi = static[C_XI]
+    vlim, wlim = 10.0 * static[C_VMAX], 10.0 * static[C_WMAX]
+    for i in range(n):
+        j = 0
+        if sensing == S_PANORAMIC:
+            obs[b, i, 0], obs[b, i, 1] = raw[b, i, 0, 0], raw[b, i, 0, 1]
+            obs[b, i, 2], obs[b, i, 3] = raw[b, i, 1, 0], raw[b, i, 1, 1]
+            j = 4
+        else:
+            p0x, p0y = unwarp(raw[b, i, 0, 0], raw[b, i, 0, 1], xi)
+            obs[b, i, 0], obs[b, i, 1] = p0x, p0y
+            j = 2
+            if sensing == S_POSE:
+                p1x, p1y = unwarp(raw[b, i, 1, 0], raw[b, i, 1, 1], xi)
+                obs[b, i, 2] = math.atan2(p1y - p0y, p1x - p0x)
+                j = 3
+        if known:
+            parent = topo[0, i]
+            if parent < 0:
+                v, w = cmd[b, 0], cmd[b, 1]
+            else:
+                v, w = velocity[b, parent + 1, 0], velocity[b, parent + 1, 1]
+            obs[b, i, j] = min(max(v, -vlim), vlim)
+            obs[b, i, j + 1] = min(max(w, -wlim), wlim)
+            j += 2
+        obs[b, i, j], obs[b, i, j + 1] = slots[i, 0], slots[i, 1]
+
+
+# ------------------------------------------------------------------------ episodes
+@jit
+def next_episode(rows, stream_keys, episodes, draws, episode_keys, u):
+    """Advance the episode counter of envs ``rows`` and return their episode keys
+    ``hash64(stream_key, episode)`` in ``episode_keys`` (R,), and in ``u`` (R, len(draws)) the
+    uniforms ``uniform53(hash64(episode_key, j))`` of the counters ``j`` in ``draws``."""
+    for r in range(rows.shape[0]):
+        b = rows[r]
+        episodes[b] += 1
+        ke = hash64(stream_keys[b], episodes[b])
+        episode_keys[r] = ke
+        for j in range(draws.shape[0]):
+            u[r, j] = uniform53(hash64(ke, draws[j]))
+
+
+# --------------------------------------------------------------------------- step
+@jit
+def step(action, poses, velocity, steps, params, keys, raw, seen, alive, cmd, topo, slots, static,
+         truth, reason, obs, kind, horizon, sensing, known, do_obs):
+    """One step of every env: returns -1 (and changes nothing) if ``action`` has a NaN or inf.
+
+    ``action (B, N, 2)``: normalised actions, clipped to [-1, 1] here; a follower that has ended
+    stands still.  With ``kind == K_PYTHON`` the caller provides ``cmd`` and, after the step,
+    the new command and the observation (``do_obs`` False).
+    """
+    nb, n = alive.shape[0], alive.shape[1]
+    for b in range(nb):
+        for i in range(n):
+            if not (math.isfinite(action[b, i, 0]) and math.isfinite(action[b, i, 1])):
+                return -1
+    dt = static[C_DT]
+    vmax, wmax = static[C_VMAX], static[C_WMAX]
+    rmin, rmax = static[C_RMIN], static[C_RMAX]
+    escale, effort = static[C_ESCALE], static[C_EFFORT]
+    cs = np.empty((n + 1, 2))
+    for b in range(nb):
+        velocity[b, 0, 0], velocity[b, 0, 1] = cmd[b, 0], cmd[b, 1]
+        arc(poses, b, 0, cmd[b, 0], cmd[b, 1], dt, cs)
+        for i in range(n):
+            if alive[b, i]:
+                v = min(max(action[b, i, 0], -1.0), 1.0) * vmax
+                w = min(max(action[b, i, 1], -1.0), 1.0) * wmax
+            else:
+                v, w = 0.0, 0.0
+            velocity[b, i + 1, 0], velocity[b, i + 1, 1] = v, w
+            arc(poses, b, i + 1, v, w, dt, cs)
+        steps[b] += 1
+        k = steps[b]
+        if kind >= 0:
+            cmd[b, 0], cmd[b, 1] = leader_command(kind, static, k * dt, params, b)
+        for i in range(n):
+            sep = _measure(b, i, k, n, poses, velocity, raw, seen, keys, topo[0, i] + 1, slots, static,
+                           truth, False, cs)
+            if alive[b, i]:
+                av, aw = velocity[b, i + 1, 0] * (1.0 / vmax), velocity[b, i + 1, 1] * (1.0 / wmax)
+                effort_cost = effort * (av * av + aw * aw)
+                truth[b, i, T_REWARD] = math.exp(-truth[b, i, T_ERROR] * (1.0 / escale)) - effort_cost
+                if sep < rmin:
+                    reason[b, i] = R_COLLISION
+                elif sep > rmax:
+                    reason[b, i] = R_LOST_SIGHT
+                else:
+                    reason[b, i] = R_NONE
+            else:
+                truth[b, i, T_REWARD] = 0.0
+                truth[b, i, T_ERROR] = math.nan
+                reason[b, i] = R_NONE
+        for o in range(n):  # a parent that ended this step or earlier leaves its children blind
+            i = topo[1, o]
+            j = topo[0, i]
+            if j >= 0 and alive[b, i] and reason[b, i] == R_NONE and (reason[b, j] != R_NONE
+                                                                      or not alive[b, j]):
+                reason[b, i] = R_PARENT_LOST
+        for i in range(n):
+            if reason[b, i] != R_NONE:
+                alive[b, i] = False
+            elif alive[b, i] and k >= horizon:
+                reason[b, i] = R_TIME_LIMIT
+        if do_obs:
+            _observe_row(b, n, raw, velocity, cmd, topo, slots, static, sensing, known, obs)
+    return 0
+
+
+@jit
+def observe(raw, velocity, cmd, topo, slots, static, sensing, known, obs):
+    """Every env's observation (for maneuvers evaluated in Python, after ``cmd`` is updated)."""
+    for b in range(obs.shape[0]):
+        _observe_row(b, obs.shape[1], raw, velocity, cmd, topo, slots, static, sensing, known, obs)
+
+
+# -------------------------------------------------------------------------- reset
+@jit
+def reset(rows, episode_keys, use_rel, rel_in, leader_in, poses, velocity, steps, params, keys, raw,
+          seen, alive, cmd, topo, slots, static, truth, reason, obs, kind, sensing, known, do_obs):
+    """Start a new episode in envs ``rows`` from their episode keys (see ``World.reset``).
+
+    Draw ``j`` of an episode is ``uniform53(hash64(episode_key, j))``: ``j = 0`` is the noise
+    key itself (the raw hash), ``j = 1 + 3 i + d`` the start offset of follower ``i`` in
+    ``(x1, x2, x3)`` (uniform, half-width ``start_spread``, halved towards the slot until inside
+    ``(r_min, r_max)``, at most 60 times), unless ``use_rel`` (then ``rel_in (R, N, 3)``).  The
+    leader starts at ``leader_in (R, 3)``; the followers are placed in topological order.
+    """
+    n = alive.shape[1]
+    cs = np.empty((n + 1, 2))
+    zeta, delta = static[C_ZETA], static[C_DELTA]
+    rmin, rmax = static[C_RMIN], static[C_RMAX]
+    for r in range(rows.shape[0]):
+        b = rows[r]
+        ke = episode_keys[r]
+        keys[b] = hash64(ke, 0)
+        steps[b] = 0
+        poses[b, 0, 0], poses[b, 0, 1], poses[b, 0, 2] = leader_in[r, 0], leader_in[r, 1], leader_in[r, 2]
+        for o in range(n):
+            i = topo[1, o]
+            if use_rel:
+                x1, x2, x3 = rel_in[r, i, 0], rel_in[r, i, 1], rel_in[r, i, 2]
+            else:
+                ox = (2.0 * uniform53(hash64(ke, 1 + 3 * i)) - 1.0) * static[C_SX]
+                oy = (2.0 * uniform53(hash64(ke, 2 + 3 * i)) - 1.0) * static[C_SY]
+                oth = (2.0 * uniform53(hash64(ke, 3 + 3 * i)) - 1.0) * static[C_STH]
+                for _ in range(60):
+                    px, py = slots[i, 0] + ox, slots[i, 1] + oy
+                    sep = math.sqrt(px * px + py * py)
+                    if rmin < sep < rmax:
+                        break
+                    ox *= 0.5
+                    oy *= 0.5
+                    oth *= 0.5
+                x1, x2, x3 = zeta * (slots[i, 0] + ox), zeta * (slots[i, 1] + oy), oth
+            p = topo[0, i] + 1
+            th = wrap(poses[b, p, 2] - x3)
+            c, s = math.cos(th), math.sin(th)
+            poses[b, i + 1, 0] = poses[b, p, 0] - (c * x1 - s * x2) - delta * c
+            poses[b, i + 1, 1] = poses[b, p, 1] - (s * x1 + c * x2) - delta * s
+            poses[b, i + 1, 2] = th
+        for k in range(n + 1):
+            velocity[b, k, 0], velocity[b, k, 1] = 0.0, 0.0
+        if kind >= 0:
+            cmd[b, 0], cmd[b, 1] = leader_command(kind, static, 0.0, params, b)
+        headings(poses, b, cs)
+        for i in range(n):
+            alive[b, i] = True
+            reason[b, i] = R_NONE
+            _measure(b, i, 0, n, poses, velocity, raw, seen, keys, topo[0, i] + 1, slots, static, truth,
+                     True, cs)
+            truth[b, i, T_REWARD] = 0.0
+        if do_obs:
+            _observe_row(b, n, raw, velocity, cmd, topo, slots, static, sensing, known, obs)
