@@ -6,7 +6,12 @@
 from gymnasium.envs.registration import register
 
 from vfl_env import formation_v0
-from vfl_env.envs import FollowTheLeaderEnv, FollowTheLeaderVectorEnv, FormationParallelEnv
+from vfl_env.envs import (
+    FollowTheLeaderEnv,
+    FollowTheLeaderVectorEnv,
+    FormationParallelEnv,
+    FormationVectorEnv,
+)
 from vfl_env.formation_v0 import parallel_env
 from vfl_env.sim import WorldConfig, action_to_velocity, make_config, velocity_to_action
 
@@ -16,6 +21,7 @@ __all__ = [
     "FollowTheLeaderEnv",
     "FollowTheLeaderVectorEnv",
     "FormationParallelEnv",
+    "FormationVectorEnv",
     "formation_v0",
     "parallel_env",
     "WorldConfig",

@@ -1,0 +1,279 @@
+"""``FormationVectorEnv``: B copies of the N-follower formation stepped as one batch."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from vfl_env.envs.spaces import action_space, observation_space
+from vfl_env.sim.actions import action_to_velocity, check_action
+from vfl_env.sim.config import make_config
+from vfl_env.sim.world import World, info_arrays, observation_names, sample_start
+
+
+class FormationVectorEnv(VectorEnv):
+    """B independent copies of the ``formation_v0`` formation (N followers each) in one batch.
+
+    | Import             | ``from vfl_env import FormationVectorEnv``                              |
+    |--------------------|-------------------------------------------------------------------------|
+    | API                | Gymnasium ``VectorEnv`` over copies, arrays ``(B, N, ...)``              |
+    | Copies x agents    | ``num_envs`` = B formations of ``n_followers`` = N followers             |
+    | Action shape       | ``(B, N, 2)`` in [-1, 1]: each follower's normalised (v, w)              |
+    | Observation shape  | ``(B, N, D)`` float32, D that of the single env for the same ``sensing`` |
+    | Equivalent to      | copy i = ``formation_v0.parallel_env(...)`` reset with ``seed + i``      |
+
+    ## Description
+
+    Copy ``i`` is, step for step and bit for bit, the PettingZoo ParallelEnv
+    ``formation_v0.parallel_env(n_followers=N, **config)`` reset with ``seed + i`` and given the same
+    actions: every step is one batched call into :class:`vfl_env.sim.World` over the whole
+    ``(B, N)`` state, with no Python loop over copies or followers.  Each follower sees only its
+    parent (``formation``: ``chain``, ``wedge`` or a parent list) through its own camera, with its
+    own noise stream.
+
+    ## Action Space
+
+    ``action_space`` is ``Box(-1, 1, (B, N, 2), float32)``; ``single_action_space`` is one
+    *follower's* ``Box(-1, 1, (2,), float32)`` (as the ParallelEnv's ``action_space(agent)``).
+    Actions outside the box are clipped (the actuators saturate); NaN, inf or a shape other than
+    ``(B, N, 2)`` raise ``ValueError`` (the whole batch is checked once per step).  The actions of
+    followers that have ended are ignored: they stand still.
+
+    ## Observation Space
+
+    ``observation_space`` is ``(B, N, D)``; ``single_observation_space`` is one follower's
+    ``Box((D,), float32)``, the single env's space (``observation_names`` lists the entries).
+    A follower that has ended keeps observing its parent while it stands still; those rows carry
+    no signal for learning (mask them with ``agent_mask``).
+
+    ## Rewards
+
+    ``(B, N)`` float64: each follower's reward as in the single env,
+    ``exp(-e / error_scale) - effort_weight * |a|^2``; 0 for a follower that ended in an earlier step.
+
+    ## Starting State
+
+    As the ParallelEnv: the leader at the origin, each follower at its slot plus a uniform offset of
+    half-width ``start_spread``.  ``reset(options=...)`` takes the ParallelEnv's options
+    (``relative_state``, ``leader_pose``, applied to every copy reset) and ``reset_mask``, a ``(B,)``
+    bool array of the copies to reset (the others go on unchanged).
+
+    ## Episode End
+
+    ``terminated[i, k]`` is True in the step follower k of copy i collides with its parent
+    (``|p| < r_min``), loses sight of it (``|p| > r_max``) or loses its parent (a parent's end
+    terminates its whole subtree in the same step, ``end_reason`` parent_lost); ``truncated[i, k]``
+    is True for every follower still live after ``max_cycles`` steps (default ``max_steps``, i.e.
+    30 s; ``max_episode_steps``, passed by ``gym.make_vec``, sets ``max_steps`` when it is not given).
+    Both are False for a follower in any later step.  ``agent_mask`` (attribute, and
+    ``info["agent_mask"]``) is the ``(B, N)`` bool array of followers still live after the step: the
+    ParallelEnv's ``env.agents``.  A copy's episode is over when all its followers have ended
+    (``env.agents`` empty); it then restarts by ``autoreset_mode``:
+
+    - ``AutoresetMode.NEXT_STEP`` (default): the next step resets that copy and ignores its actions,
+      with rewards 0 and no endings; ``agent_mask`` is all True again;
+    - ``AutoresetMode.SAME_STEP``: the ending step already returns the new episode's first
+      observation; the last one, ``(N, D)``, is in ``info["final_obs"][i]`` and its info in
+      ``info["final_info"]`` (``_final_obs`` / ``_final_info`` mark the copies that ended).
+
+    ## Info
+
+    Gymnasium's vector form: one array per key with leading axes ``(B, N)`` and a ``(B,)`` ``_key``
+    mask.  The keys are those of the ParallelEnv's per-agent info (``leader_pose`` is each follower's
+    parent's pose; ``follower_pose``, ``leader_velocity``, ``follower_velocity``,
+    ``relative_state``, ``formation_error``, ``visible``, ``end_reason``), plus ``agent_mask``.
+    Ground truth, for metrics and tests, never for policies.
+
+    ## Arguments
+
+    ``num_envs`` (B >= 1), ``n_followers`` (N >= 1, default 3), ``autoreset_mode``, ``max_cycles``
+    (episode length in steps, a mutable attribute as in the ParallelEnv), ``max_episode_steps``,
+    ``render_env_index`` (the copy ``render()`` shows, or None for all), ``render_agent`` (the
+    follower whose camera image the frame shows), and every field of
+    :class:`vfl_env.sim.WorldConfig`.
+
+    >>> from vfl_env import FormationVectorEnv
+    >>> env = FormationVectorEnv(num_envs=4, n_followers=3, formation="wedge")
+    >>> obs, info = env.reset(seed=0)
+    >>> obs.shape, env.single_observation_space.shape, env.action_space.shape
+    ((4, 3, 5), (5,), (4, 3, 2))
+    >>> obs, rewards, terminated, truncated, info = env.step(env.action_space.sample())
+    >>> rewards.shape, info["agent_mask"].shape
+    ((4, 3), (4, 3))
+
+    ## Version History
+
+    * v0: initial release.
+    """
+
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array", "human"], "render_fps": 20,
+                                "autoreset_mode": AutoresetMode.NEXT_STEP}
+    _renderer = None  # made by the first render() (vfl_env.render is imported only then)
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        n_followers: int = 3,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+        max_cycles: int | None = None,
+        max_episode_steps: int | None = None,
+        render_env_index: int | None = 0,
+        render_agent: int | str = 0,
+        **config: Any,
+    ):
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        try:
+            mode = AutoresetMode(autoreset_mode)
+        except ValueError as exc:
+            raise ValueError(
+                f"autoreset_mode must be AutoresetMode.NEXT_STEP or SAME_STEP, got {autoreset_mode!r}"
+            ) from exc
+        if mode == AutoresetMode.DISABLED:
+            raise ValueError("autoreset_mode must be NEXT_STEP or SAME_STEP, got DISABLED")
+        for name, value in (("max_cycles", max_cycles), ("max_episode_steps", max_episode_steps)):
+            if value is not None and (isinstance(value, bool) or not isinstance(value, (int, np.integer))
+                                      or value < 1):
+                raise ValueError(f"{name} must be None or an integer >= 1, got {value!r}")
+        if max_episode_steps is not None and config.get("max_steps") is None:
+            config["max_steps"] = int(max_episode_steps)
+        self.config = make_config(n_followers=n_followers, **config)
+        self.num_envs = int(num_envs)
+        self.n_followers = self.config.n_followers
+        self.autoreset_mode = mode
+        self.metadata = {**self.metadata, "autoreset_mode": mode}
+        self.render_mode = self.config.render_mode
+        if render_env_index is not None and (isinstance(render_env_index, bool) or not isinstance(
+                render_env_index, (int, np.integer)) or not 0 <= render_env_index < self.num_envs):
+            raise ValueError(f"render_env_index must be None or a copy index in 0..{self.num_envs - 1}, "
+                             f"got {render_env_index!r}")
+        self.render_env_index = render_env_index
+        self.possible_agents = [f"follower_{i}" for i in range(self.n_followers)]
+        self.render_agent = render_agent
+        self.max_cycles = self.config.horizon if max_cycles is None else int(max_cycles)
+        self.single_observation_space = observation_space(self.config)
+        self.single_action_space = action_space()
+        b, n = self.num_envs, self.n_followers
+        self.observation_space = batch_space(batch_space(self.single_observation_space, n), b)
+        self.action_space = batch_space(batch_space(self.single_action_space, n), b)
+        self.observation_names = observation_names(self.config)
+        self.world = World(self.config, batch=b)
+        self._rngs: list[np.random.Generator] = [seeding.np_random()[0] for _ in range(b)]
+        self._needs_reset = np.zeros(b, dtype=bool)
+        self.agent_mask = np.zeros((b, n), dtype=bool)
+
+    @property
+    def unwrapped(self):
+        return self
+
+    def _reset_rows(self, rows: np.ndarray, options: dict | None) -> None:
+        starts = [sample_start(self.config, self._rngs[i], options) for i in rows]
+        self.world.reset(rows, starts)
+        self.agent_mask[rows] = True
+
+    def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed if isinstance(seed, int) else None)
+        options = dict(options or {})
+        mask = options.pop("reset_mask", None)
+        if seed is None:
+            seeds = [None] * self.num_envs
+        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            seeds = [int(seed) + i for i in range(self.num_envs)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"seed list must have num_envs={self.num_envs} entries, got {len(seeds)}")
+        if mask is None:
+            mask = np.ones(self.num_envs, dtype=bool)
+        else:
+            mask = np.asarray(mask)
+            if mask.shape != (self.num_envs,) or mask.dtype != np.bool_ or not mask.any():
+                raise ValueError(
+                    f"options['reset_mask'] must be a bool array of shape ({self.num_envs},) with a "
+                    f"True entry, got {mask!r}"
+                )
+        rows = np.flatnonzero(mask)
+        for i in rows:  # as the ParallelEnv, a None seed keeps each copy's generator going
+            if seeds[i] is not None:
+                self._rngs[i] = seeding.np_random(seeds[i])[0]
+        self._reset_rows(rows, options or None)
+        self._needs_reset[rows] = False
+        infos = self._vector_info(info_arrays(self.world))
+        if self.render_mode == "human":
+            self.render()
+        return self.world.observe(), infos
+
+    def step(self, actions):
+        b, n = self.num_envs, self.n_followers
+        a = check_action(actions, (b, n, 2), name="actions")
+        u = action_to_velocity(a, self.config.v_max, self.config.w_max)
+        resetting = self._needs_reset.copy()
+        live = self.agent_mask.copy()
+        result = self.world.step(u)
+        terminated = result.terminated & live
+        # the world's step counter is the cycle count; truncate at max_cycles, not the config horizon
+        truncated = (self.world.steps >= self.max_cycles)[:, None] & live & ~terminated
+        reward = np.where(live, result.reward, 0.0)
+        self.agent_mask = live & ~(terminated | truncated)
+        arrays = info_arrays(self.world, result)
+        if resetting.any():  # NEXT_STEP: these copies restart now; their actions are ignored
+            rows = np.flatnonzero(resetting)
+            self._reset_rows(rows, None)
+            fresh = info_arrays(self.world)
+            for k in arrays:
+                arrays[k][rows] = fresh[k][rows]
+            reward[rows], terminated[rows], truncated[rows] = 0.0, False, False
+        obs = self.world.observe()
+        done = ~self.agent_mask.any(axis=1)
+        infos = self._vector_info(arrays)
+        if self.autoreset_mode == AutoresetMode.SAME_STEP:
+            if done.any():
+                rows = np.flatnonzero(done)
+                final_obs = np.full(b, None, dtype=object)
+                for i in rows:
+                    final_obs[i] = obs[i].copy()
+                final_info = {}
+                for k, v in infos.items():
+                    if not k.startswith("_"):
+                        final_info[k], final_info["_" + k] = v.copy(), done.copy()
+                self._reset_rows(rows, None)
+                fresh = self._vector_info(info_arrays(self.world))
+                for k in infos:
+                    if not k.startswith("_"):
+                        infos[k][rows] = fresh[k][rows]
+                infos.update(final_obs=final_obs, _final_obs=done.copy(),
+                             final_info=final_info, _final_info=done.copy())
+                obs = self.world.observe()
+        else:
+            self._needs_reset = done
+        if self.render_mode == "human":
+            self.render()
+        return obs, reward, terminated, truncated, infos
+
+    def _vector_info(self, arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """Batched info arrays ``(B, N, ...)`` with Gymnasium's ``(B,)`` ``_key`` masks (all True)."""
+        out: dict[str, np.ndarray] = {}
+        every = np.ones(self.num_envs, dtype=bool)
+        for k, v in {**arrays, "agent_mask": self.agent_mask}.items():
+            out[k] = v.copy()
+            out["_" + k] = every.copy()
+        return out
+
+    def render(self):
+        """``"rgb_array"``: the frame of copy ``render_env_index`` (default 0), the whole formation
+        from above with follower ``render_agent``'s camera image, ``(480, 640, 3)`` uint8, or with
+        ``render_env_index=None`` a tuple of every copy's frame; ``"human"``: that copy's frame (copy 0
+        for None) in a pygame window, returns None."""
+        from vfl_env.render import agent_index, render_env
+
+        return render_env(self, self.render_env_index, agent_index(self, self.render_agent))
+
+    def close_extras(self, **kwargs: Any) -> None:
+        if self._renderer is not None:
+            from vfl_env.render import close_env
+
+            close_env(self)
