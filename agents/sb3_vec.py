@@ -7,6 +7,15 @@
     ``info["TimeLimit.truncated"]`` is ``truncated and not terminated``, so SB3 bootstraps the value
     of time-limit endings and not of real terminations.
 
+:class:`FormationVectorAdapter`
+    One or more :class:`vfl_env.FormationVectorEnv` (``AutoresetMode.SAME_STEP``), with parameter
+    sharing: each (copy, follower) pair is one slot, slot ``c * N + k`` being follower ``k`` of copy
+    ``c`` of the concatenation, all ``B * N`` slots stepped in one call per env (no Python loop over
+    copies).  Seeding and the episode rule are those of :class:`ParallelEnvAdapter` below, and the
+    two give identical slots for identical copies (``tests/agents/test_sb3_vec.py``).  ``info``
+    holds, for a slot whose episode ended, ``terminal_observation``, ``TimeLimit.truncated`` and
+    that follower's ground truth of the ending step (as the env's info); it is empty otherwise.
+
 :class:`ParallelEnvAdapter`
     Copies of a PettingZoo ``ParallelEnv`` with parameter sharing: each (copy, agent) pair is one
     slot, slot ``c * n_agents + k`` being agent ``possible_agents[k]`` of copy ``c``.  Every copy is
@@ -22,13 +31,19 @@
 SuperSuit's SB3 conversion is not used: it cannot be seeded, turns truncation into termination,
 and clones one instance into lockstep copies (``shared/PITFALLS.md``).
 
->>> from agents.sb3_vec import ParallelEnvAdapter
->>> from vfl_env import formation_v0
+>>> from gymnasium.vector import AutoresetMode
+>>> from agents.sb3_vec import FormationVectorAdapter, ParallelEnvAdapter
+>>> from vfl_env import FormationVectorEnv, formation_v0
 >>> venv = ParallelEnvAdapter([formation_v0.parallel_env(n_followers=2) for _ in range(2)])
 >>> venv.seed(0)
 [0, 1]
 >>> venv.reset().shape
 (4, 5)
+>>> fast = FormationVectorAdapter(FormationVectorEnv(num_envs=2, n_followers=2,
+...                                                  autoreset_mode=AutoresetMode.SAME_STEP))
+>>> _ = fast.seed(0), venv.seed(0)
+>>> bool((fast.reset() == venv.reset()).all())   # the same slots, in one batched call
+True
 """
 
 from __future__ import annotations
@@ -40,7 +55,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
-__all__ = ["VectorEnvAdapter", "ParallelEnvAdapter", "info_to_list"]
+__all__ = ["VectorEnvAdapter", "FormationVectorAdapter", "ParallelEnvAdapter", "info_to_list"]
 
 
 def info_to_list(info: dict[str, Any], n: int) -> list[dict[str, Any]]:
@@ -61,7 +76,6 @@ def _spaces_equal(a, b) -> bool:
             and np.array_equal(a.high, b.high))
 
 
-
 def _target_list(indices: VecEnvIndices, num_envs: int) -> list[int]:
     """SB3's ``indices`` argument (None, an int or a sequence) as a list of env indices."""
     if indices is None:
@@ -69,6 +83,7 @@ def _target_list(indices: VecEnvIndices, num_envs: int) -> list[int]:
     if isinstance(indices, int):
         return [indices]
     return list(indices)
+
 
 class VectorEnvAdapter(VecEnv):
     """Gymnasium ``VectorEnv`` (SAME_STEP autoreset) -> SB3 ``VecEnv``; several are concatenated.
@@ -170,6 +185,124 @@ class VectorEnvAdapter(VecEnv):
     def get_images(self):
         return [None for _ in range(self.num_envs)]
 
+
+
+class FormationVectorAdapter(VecEnv):
+    """:class:`vfl_env.FormationVectorEnv` (SAME_STEP autoreset) -> SB3 ``VecEnv``, one slot per
+    (copy, follower); several envs are concatenated.
+
+    ``envs``: one env or a sequence of them, all with the same ``n_followers`` and per-follower
+    spaces (they may differ in any other setting: maneuver, noise, formation, ...).  ``seed(s)`` then
+    ``reset()`` seeds copy ``c`` of the whole concatenation with ``s + c``.  See the module
+    docstring for the episode rule.
+    """
+
+    def __init__(self, envs: Any):
+        self.envs = list(envs) if isinstance(envs, (list, tuple)) else [envs]
+        if not self.envs:
+            raise ValueError("envs must hold at least one FormationVectorEnv, got none")
+        first = self.envs[0]
+        for j, env in enumerate(self.envs):
+            if not hasattr(env, "agent_mask") or not hasattr(env, "n_followers"):
+                raise ValueError(f"envs[{j}] must be a vfl_env.FormationVectorEnv, got {type(env).__name__}")
+            mode = env.metadata.get("autoreset_mode")
+            if mode != AutoresetMode.SAME_STEP:
+                raise ValueError(f"envs[{j}] must use autoreset_mode=AutoresetMode.SAME_STEP, got {mode!r}")
+            if env.n_followers != first.n_followers:
+                raise ValueError(f"envs[{j}].n_followers={env.n_followers} differs from envs[0]'s "
+                                 f"{first.n_followers}; concatenated envs must share it")
+            for what in ("single_observation_space", "single_action_space"):
+                if not _spaces_equal(getattr(env, what), getattr(first, what)):
+                    raise ValueError(
+                        f"envs[{j}].{what} {getattr(env, what)} differs from envs[0].{what} "
+                        f"{getattr(first, what)}; concatenated envs must share their spaces"
+                    )
+        self.n_agents = first.n_followers
+        self.copy_offsets = np.cumsum([0] + [env.num_envs for env in self.envs])
+        self.offsets = self.copy_offsets * self.n_agents
+        self.render_mode = None
+        super().__init__(int(self.offsets[-1]), first.single_observation_space, first.single_action_space)
+        self._actions: np.ndarray | None = None
+
+    def seed(self, seed: int | None = None) -> list[int | None]:
+        """Seed copy ``c`` with ``seed + c`` at the next ``reset()``; returns the copies' seeds."""
+        if seed is None:
+            seed = int(np.random.randint(0, np.iinfo(np.uint32).max, dtype=np.uint32))
+        seeds = [seed + c for c in range(int(self.copy_offsets[-1]))]
+        self._seeds = [s for s in seeds for _ in range(self.n_agents)]
+        return seeds
+
+    def reset(self) -> np.ndarray:
+        obs = []
+        for env, c0, c1 in zip(self.envs, self.copy_offsets[:-1], self.copy_offsets[1:]):
+            seeds = [self._seeds[c * self.n_agents] for c in range(c0, c1)]
+            options = self._options[c0 * self.n_agents]
+            o, _ = env.reset(seed=None if all(s is None for s in seeds) else seeds, options=options or None)
+            obs.append(o.reshape(-1, o.shape[-1]))
+        self._reset_seeds()
+        self._reset_options()
+        return np.concatenate(obs).astype(self.observation_space.dtype, copy=False)
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.asarray(actions)
+
+    def step_wait(self) -> VecEnvStepReturn:
+        if self._actions is None:
+            raise RuntimeError("step_wait() called without step_async()")
+        n = self.n_agents
+        obs_parts, rewards, dones = [], [], []
+        infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        for env, a, b in zip(self.envs, self.offsets[:-1], self.offsets[1:]):
+            actions = self._actions[a:b].reshape(env.num_envs, n, -1)
+            obs, reward, terminated, truncated, info = env.step(actions)
+            ended = (terminated | truncated).any(axis=1)  # a copy's episode ends with its first agent
+            if ended.any():
+                auto = info.get("_final_obs", np.zeros(env.num_envs, dtype=bool))
+                final_info = info.get("final_info", {})
+                for c in np.flatnonzero(ended):
+                    last = info["final_obs"][c] if auto[c] else obs[c].copy()
+                    truth = final_info if auto[c] else info
+                    for k in range(n):
+                        per = {key: v[c, k] for key, v in truth.items()
+                               if not key.startswith("_") and key not in ("final_obs", "final_info")}
+                        per["terminal_observation"] = last[k]
+                        per["TimeLimit.truncated"] = not bool(terminated[c, k])
+                        infos[a + c * n + k] = per
+                partial = ended & ~auto
+                if partial.any():  # copies with agents still live restart now too (with their own rng)
+                    obs, _ = env.reset(options={"reset_mask": partial})
+            obs_parts.append(obs.reshape(-1, obs.shape[-1]))
+            rewards.append(reward.reshape(-1).astype(np.float32))
+            dones.append(np.repeat(ended, n))
+        self._actions = None
+        return (np.concatenate(obs_parts).astype(self.observation_space.dtype, copy=False),
+                np.concatenate(rewards), np.concatenate(dones), infos)
+
+    def close(self) -> None:
+        for env in self.envs:
+            env.close()
+
+    def _targets(self, indices: VecEnvIndices) -> list[int]:
+        return _target_list(indices, self.num_envs)
+
+    def _env_of(self, i: int) -> Any:
+        return self.envs[int(np.searchsorted(self.offsets, i, side="right") - 1)]
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        return [getattr(self._env_of(i), attr_name) for i in self._targets(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        for i in self._targets(indices):
+            setattr(self._env_of(i), attr_name, value)
+
+    def env_method(self, method_name: str, *args, indices: VecEnvIndices = None, **kwargs) -> list[Any]:
+        return [getattr(self._env_of(i), method_name)(*args, **kwargs) for i in self._targets(indices)]
+
+    def env_is_wrapped(self, wrapper_class, indices: VecEnvIndices = None) -> list[bool]:
+        return [False for _ in self._targets(indices)]
+
+    def get_images(self):
+        return [None for _ in range(self.num_envs)]
 
 class ParallelEnvAdapter(VecEnv):
     """Copies of a PettingZoo ``ParallelEnv`` -> SB3 ``VecEnv``, one slot per (copy, agent).

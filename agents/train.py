@@ -2,8 +2,9 @@
 
 Single follower (``env="single"``): several :class:`vfl_env.FollowTheLeaderVectorEnv` with different
 configs (the training distribution :data:`TRAIN_GROUPS`), SAME_STEP autoreset, concatenated by
-:class:`agents.sb3_vec.VectorEnvAdapter`.  N followers (``env="formation"``): copies of
-``formation_v0.parallel_env`` with parameter sharing through :class:`agents.sb3_vec.ParallelEnvAdapter`.
+:class:`agents.sb3_vec.VectorEnvAdapter`.  N followers (``env="formation"``): one
+:class:`vfl_env.FormationVectorEnv` per training group (B copies x N followers in one batch), with
+parameter sharing through :class:`agents.sb3_vec.FormationVectorAdapter` (a slot per copy and follower).
 
 Wrappers, bottom to top: adapter -> ``VecMonitor`` (raw episode returns) ->
 :class:`agents.history.VecHistory` (the last ``history`` observations and actions) -> ``VecNormalize``
@@ -171,8 +172,8 @@ def make_train_env(args: TrainArgs, n_envs: int):
     """The raw SB3 VecEnv of the training distribution (no Monitor/Normalize/History yet)."""
     from gymnasium.vector import AutoresetMode
 
-    from agents.sb3_vec import ParallelEnvAdapter, VectorEnvAdapter
-    from vfl_env import FollowTheLeaderVectorEnv, formation_v0
+    from agents.sb3_vec import VectorEnvAdapter
+    from vfl_env import FollowTheLeaderVectorEnv
 
     counts = _deal(n_envs, len(TRAIN_GROUPS))
     if args.env == "single":
@@ -182,20 +183,30 @@ def make_train_env(args: TrainArgs, n_envs: int):
             for (m, slot, noise), k in zip(TRAIN_GROUPS, counts) if k > 0
         ]
         return VectorEnvAdapter(envs)
-    copies = []
-    for (m, _slot, noise), k in zip(TRAIN_GROUPS, counts):
-        copies += [formation_v0.parallel_env(n_followers=args.n_followers, formation=args.formation,
-                                             maneuver=m, noise_std=noise, **obs_config(args))
-                   for _ in range(k)]
-    return ParallelEnvAdapter(copies)
+    return _formation_env(args, [(k, {"maneuver": m, "noise_std": noise})
+                                 for (m, _slot, noise), k in zip(TRAIN_GROUPS, counts) if k > 0])
+
+
+def _formation_env(args: TrainArgs, groups: list[tuple[int, dict[str, Any]]]):
+    """``env="formation"``: one FormationVectorEnv of ``k`` copies per ``(k, config)`` group, as SB3 slots."""
+    from gymnasium.vector import AutoresetMode
+
+    from agents.sb3_vec import FormationVectorAdapter
+    from vfl_env import FormationVectorEnv
+
+    return FormationVectorAdapter([
+        FormationVectorEnv(num_envs=k, n_followers=args.n_followers, formation=args.formation,
+                           autoreset_mode=AutoresetMode.SAME_STEP, **config, **obs_config(args))
+        for k, config in groups
+    ])
 
 
 def make_eval_env(args: TrainArgs, maneuvers: tuple[str, ...] = HELD_OUT):
     """The held-out maneuvers, noise-free, at the default slot (one sub-env each), raw SB3 VecEnv."""
     from gymnasium.vector import AutoresetMode
 
-    from agents.sb3_vec import ParallelEnvAdapter, VectorEnvAdapter
-    from vfl_env import FollowTheLeaderVectorEnv, formation_v0
+    from agents.sb3_vec import VectorEnvAdapter
+    from vfl_env import FollowTheLeaderVectorEnv
 
     if args.env == "single":
         return VectorEnvAdapter([
@@ -203,9 +214,7 @@ def make_eval_env(args: TrainArgs, maneuvers: tuple[str, ...] = HELD_OUT):
                                      **obs_config(args))
             for m in maneuvers
         ])
-    return ParallelEnvAdapter([formation_v0.parallel_env(n_followers=args.n_followers,
-                                                         formation=args.formation, maneuver=m,
-                                                         **obs_config(args)) for m in maneuvers])
+    return _formation_env(args, [(1, {"maneuver": m}) for m in maneuvers])
 
 
 def _observation_names(args: TrainArgs) -> tuple[str, ...]:

@@ -7,8 +7,8 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.utils import check_for_correct_spaces
 from stable_baselines3.common.vec_env import VecCheckNan, VecEnv
 
-from agents.sb3_vec import ParallelEnvAdapter, VectorEnvAdapter
-from vfl_env import FollowTheLeaderVectorEnv, formation_v0
+from agents.sb3_vec import FormationVectorAdapter, ParallelEnvAdapter, VectorEnvAdapter
+from vfl_env import FollowTheLeaderVectorEnv, FormationVectorEnv, formation_v0
 
 
 def _vector(n=2, **config):
@@ -158,3 +158,93 @@ def test_parallel_adapter_same_seed_same_parameters():
 
     a, b = train(), train()
     assert all((x == y).all() for x, y in zip(a, b))
+
+
+def _formation(b, n=3, **config):
+    return FormationVectorEnv(num_envs=b, n_followers=n, autoreset_mode=AutoresetMode.SAME_STEP, **config)
+
+
+def test_formation_adapter_passes_sb3_api_and_trains():
+    venv = FormationVectorAdapter([_formation(2, max_steps=6), _formation(1, max_steps=6, formation="wedge")])
+    assert venv.num_envs == 9
+    _check_vec_env_api(venv)
+    PPO("MlpPolicy", venv, n_steps=8, batch_size=24, n_epochs=1, seed=0, device="cpu").learn(72)
+
+
+@pytest.mark.parametrize("formation", ["chain", "wedge"])
+def test_formation_adapter_equals_parallel_adapter_slot_for_slot(formation):
+    # noisy copies, time limits, and follower_1 backing away so that copies end early (episode rule)
+    config = {"formation": formation, "maneuver": "random", "noise_std": 1.0, "dropout": 0.1,
+              "max_steps": 30, "start_spread": (0.8, 0.8, 1.0)}
+    fast = FormationVectorAdapter([_formation(2, **config), _formation(1, **config)])
+    slow = ParallelEnvAdapter(_copies(3, **config))
+    fast.seed(5), slow.seed(5)
+    np.testing.assert_array_equal(fast.reset(), slow.reset())
+    rng = np.random.default_rng(0)
+    ends = {True: 0, False: 0}
+    for _ in range(120):
+        actions = rng.uniform(-1, 1, (9, 2)).astype(np.float32)
+        actions[1::3, 0] = -1.0
+        fo, fr, fd, fi = fast.step(actions)
+        so, sr, sd, si = slow.step(actions)
+        np.testing.assert_array_equal(fo, so)
+        np.testing.assert_array_equal(fr, sr)
+        np.testing.assert_array_equal(fd, sd)
+        for i in np.flatnonzero(fd):
+            assert fi[i]["TimeLimit.truncated"] == si[i]["TimeLimit.truncated"]
+            np.testing.assert_array_equal(fi[i]["terminal_observation"], si[i]["terminal_observation"])
+            np.testing.assert_array_equal(fi[i]["relative_state"], si[i]["relative_state"])
+            ends[fi[i]["TimeLimit.truncated"]] += 1
+    assert ends[True] > 0 and ends[False] > 0  # both kinds of ending were compared
+
+
+def test_formation_adapter_ends_the_copy_when_one_agent_ends():
+    venv = FormationVectorAdapter(_formation(2, r_max=2.2))
+    venv.seed(0)
+    venv.reset()
+    actions = np.zeros((6, 2), dtype=np.float32)
+    actions[2] = actions[5] = (-1.0, 0.0)
+    for _ in range(200):
+        _, _, dones, infos = venv.step(actions)
+        if dones.any():
+            break
+    assert dones.all()
+    for c in range(2):
+        ended, alive = infos[3 * c + 2], infos[3 * c]
+        assert ended["TimeLimit.truncated"] is False and alive["TimeLimit.truncated"] is True
+        assert "terminal_observation" in alive and ended["agent_mask"] == np.False_
+    assert venv.envs[0].agent_mask.all()  # reset in the same step
+    assert venv.envs[0].world.steps.tolist() == [0, 0]
+
+
+def test_formation_adapter_refuses_next_step_and_mismatched_envs():
+    with pytest.raises(ValueError, match="SAME_STEP"):
+        FormationVectorAdapter(FormationVectorEnv(num_envs=2))
+    with pytest.raises(ValueError, match="n_followers"):
+        FormationVectorAdapter([_formation(1, n=2), _formation(1, n=3)])
+    with pytest.raises(ValueError, match="single_observation_space"):
+        FormationVectorAdapter([_formation(1), _formation(1, sensing="position")])
+    with pytest.raises(ValueError, match="FormationVectorEnv"):
+        FormationVectorAdapter(_vector(2))
+
+
+def test_formation_adapter_same_seed_same_parameters():
+    def train():
+        venv = FormationVectorAdapter(_formation(2, max_steps=10))
+        model = PPO("MlpPolicy", venv, n_steps=16, batch_size=32, n_epochs=1, seed=0, device="cpu")
+        model.learn(96)
+        return [p.detach().clone() for p in model.policy.parameters()]
+
+    a, b = train(), train()
+    assert all((x == y).all() for x, y in zip(a, b))
+
+
+def test_vfl_train_formation_runs_on_the_batched_adapter():
+    from agents.train import HELD_OUT, TrainArgs, make_eval_env, make_train_env
+
+    args = TrainArgs(env="formation", n_followers=2, formation="wedge")
+    venv = make_train_env(args, 5)
+    assert isinstance(venv, FormationVectorAdapter) and venv.num_envs == 10
+    assert sum(env.num_envs for env in venv.envs) == 5 and venv.envs[0].config.formation == "wedge"
+    evaluation = make_eval_env(args)
+    assert isinstance(evaluation, FormationVectorAdapter) and evaluation.num_envs == 2 * len(HELD_OUT)
