@@ -1,19 +1,120 @@
+"""vfl bench: rows, peers, ratios, JSON, plot and argument checks (behaviour, not timings)."""
+
 import json
 
-from agents.bench import markdown, run_bench
+import pytest
+
+import agents.bench as bench
+from agents.bench_report import markdown, ratios
 from agents.cli import main
 
-
-def test_bench_times_every_peer():
-    rows = run_bench(num_envs=4, n_followers=3, steps=200, noise_std=1.0)
-    assert [r.name for r in rows] == ["single", "sync", "vector", "parallel"]
-    assert all(r.steps > 0 and r.seconds > 0 for r in rows)
-    assert "vs sync" in markdown(rows)
+TINY = {"vector_batches": (1, 4), "peer_batch": 4, "formation": (2, 3), "sweep": [(1, 3), (2, 1)],
+        "n_followers": 3}
 
 
-def test_bench_cli_writes_json(tmp_path, capsys):
-    out = tmp_path / "bench.json"
-    assert main(["bench", "--num-envs", "4", "--n-followers", "2", "--steps", "100", "--json", str(out)]) == 0
+def test_every_env_kind_and_peer_has_a_row_and_peers_a_ratio():
+    data = bench.run_bench(seconds=0.005, repeats=1, ppo_steps=0, **TINY)
+    keys = [r["key"] for r in data["rows"]]
+    assert keys[:1] == ["single"]
+    for key in ("pettingzoo/N=3", "vector/B=1", "vector/B=4", "formation_vector/2x3", "formation_vector/1x3",
+                "formation_vector/2x1"):
+        assert key in keys
+    installed = [p for p in bench.PEERS if bench.peer_available(p)]
+    assert len([r for r in data["rows"] if r["peer_of"]]) == len(installed)
+    assert {r["ours"] for r in data["ratios"]} <= set(keys)
+    rate = {r["key"]: r["agent_steps_per_s"] for r in data["rows"]}
+    for r in data["ratios"]:
+        assert r["ratio"] == pytest.approx(rate[r["ours"]] / rate[r["peer"]])
+    for r in data["rows"]:
+        assert r["agent_steps_per_s"] > 0
+        assert r["us_per_agent_step"] == pytest.approx(1e6 / r["agent_steps_per_s"])
+        assert all(run["agent_steps"] > 0 for run in r["runs"])
+    # every run here is far under 0.2 s: each is flagged, in the data and in the table
+    assert len(data["warnings"]) == len(data["rows"]) and all(r["too_short"] for r in data["rows"])
+    table = markdown(data)
+    assert "| single *" in table and "Warning (*)" in table and data["machine"]["cpu"] in table
+    json.loads(json.dumps(data))
+
+
+def test_a_missing_peer_is_reported_and_not_timed(monkeypatch):
+    monkeypatch.setattr(bench, "peer_available", lambda name: name != "vmas")
+    data = bench.run_bench(seconds=0.002, repeats=1, ppo_steps=0, peers=("vmas", "pendulum"), **TINY)
+    assert data["missing_peers"] == ["vmas"]
+    assert not any("vmas" in r["key"] for r in data["rows"])
+    assert "Missing peers (not installed, not timed): vmas." in markdown(data)
+
+
+def test_pairs_are_interleaved_and_medians_taken():
+    order = []
+
+    def case(key, peer_of=None):
+        def build():
+            def step():
+                order.append(key)
+                return 2
+            return step
+        return bench.Case(key, key, 1, 2, build, peer_of=peer_of)
+
+    results = bench.run_cases([case("ours"), case("peer", peer_of="ours")], seconds=0.001, repeats=3,
+                              warmup=0)
+    timed = order[-sum(r.calls for r in results) * 3:]
+    first_round = timed[: results[0].calls + results[1].calls]
+    assert first_round == ["ours"] * results[0].calls + ["peer"] * results[1].calls
+    assert all(len(r.runs) == 3 for r in results)
+    r = results[0]
+    rates = sorted(x["agent_steps"] / x["seconds"] for x in r.runs)
+    assert r.rate == rates[1]
+
+
+def test_ratios_known_answer():
+    rows = [{"key": "a", "peer_of": None, "agent_steps_per_s": 300.0},
+            {"key": "p", "peer_of": "a", "agent_steps_per_s": 100.0}]
+    ppo = [{"key": "ppo/vector", "peer_of": None, "frames_per_s": 50.0},
+           {"key": "ppo/Pendulum-v1", "peer_of": "ppo/vector", "frames_per_s": 200.0}]
+    assert [r["ratio"] for r in ratios(rows, ppo)] == [3.0, 0.25]
+
+
+def test_cli_writes_json_table_and_plot(tmp_path, capsys):
+    out, png, md = tmp_path / "bench.json", tmp_path / "cost.png", tmp_path / "table.md"
+    argv = ["bench", "--seconds", "0.002", "--vector-batches", "1,4", "--peer-batch", "4",
+            "--formation", "2x3", "--sweep", "1x3,4x3", "--n-followers", "2", "--peers", "pendulum,cartpole",
+            "--ppo-steps", "16",
+            "--ppo-envs", "4", "--no-progress", "--json", str(out), "--plot", str(png), "--table", str(md)]
+    assert main(argv) == 0
     data = json.loads(out.read_text())
-    assert {d["name"] for d in data} == {"single", "sync", "vector", "parallel"}
-    assert "| vector |" in capsys.readouterr().out
+    assert {p["key"] for p in data["ppo"]} == {"ppo/vector", "ppo/formation_vector", "ppo/Pendulum-v1"}
+    assert all(p["frames_per_s"] > 0 and len(p["frames_per_s_runs"]) == 3 for p in data["ppo"])
+    peers = {"peer/Pendulum-v1", "peer/CartPole-v1/B=4", "ppo/Pendulum-v1"}
+    assert {r["peer"] for r in data["ratios"]} == peers
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    printed = capsys.readouterr()
+    assert md.read_text() == printed.out and "| vector *" in printed.out and "warning:" in printed.err
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temporary files left
+
+
+@pytest.mark.parametrize("args,message", [
+    (["--seconds", "0"], "--seconds must be a finite number > 0"),
+    (["--seconds", "nan"], "--seconds must be a finite number > 0"),
+    (["--repeats", "2"], "--repeats must be >= 3"),
+    (["--vector-batches", "1,x"], "--vector-batches must be comma-separated integers >= 1"),
+    (["--vector-batches", "0"], "--vector-batches must be comma-separated integers >= 1"),
+    (["--formation", "1024"], "--formation sizes must look like BxN"),
+    (["--sweep", "4x0"], "--sweep sizes must look like BxN"),
+    (["--peers", "pendulum,gym"], "--peers must be a comma-separated subset"),
+    (["--ppo-steps", "-1"], "--ppo-steps must be >= 0"),
+    (["--ppo-steps", "4"], "--ppo-steps must be 0 or >= 2"),
+    (["--dropout", "1"], "--dropout must be in"),
+    (["--noise-std", "-1"], "--noise-std must be"),
+    (["--n-followers", "0"], "--n-followers must be >= 1"),
+    (["--json", "/nonexistent/dir/x.json"], "does not exist"),
+    (["--plot", "out.jpg"], "--plot must end in .png"),
+])
+def test_cli_refuses_bad_arguments_before_any_work(args, message, monkeypatch):
+    monkeypatch.setattr(bench, "run_bench", lambda **kw: pytest.fail("work started before validation"))
+    with pytest.raises(SystemExit, match=message):
+        main(["bench", *args])
+
+
+def test_cli_refuses_a_directory_as_output(tmp_path):
+    with pytest.raises(SystemExit, match="is a directory"):
+        main(["bench", "--json", str(tmp_path)])
