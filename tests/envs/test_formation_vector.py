@@ -193,6 +193,8 @@ def test_bad_input():
         FormationVectorEnv(num_envs=2, max_cycles=0)
     with pytest.raises(ValueError, match="render_env_index"):
         FormationVectorEnv(num_envs=2, render_env_index=2)
+    with pytest.raises(ValueError, match="render_agent"):
+        FormationVectorEnv(num_envs=2, n_followers=2, render_agent=2)
     with pytest.raises(ValueError, match="cycle"):
         FormationVectorEnv(num_envs=2, n_followers=2, formation=[1, 0])
     env = FormationVectorEnv(num_envs=2, n_followers=3)

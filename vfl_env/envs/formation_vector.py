@@ -153,6 +153,11 @@ class FormationVectorEnv(VectorEnv):
                              f"got {render_env_index!r}")
         self.render_env_index = render_env_index
         self.possible_agents = [f"follower_{i}" for i in range(self.n_followers)]
+        index_ok = (isinstance(render_agent, (int, np.integer)) and not isinstance(render_agent, bool)
+                    and 0 <= render_agent < self.n_followers)
+        if not (index_ok or render_agent in self.possible_agents):
+            raise ValueError(f"render_agent must be a follower index in 0..{self.n_followers - 1} or one of "
+                             f"{self.possible_agents}, got {render_agent!r}")
         self.render_agent = render_agent
         self.max_cycles = self.config.horizon if max_cycles is None else int(max_cycles)
         self.single_observation_space = observation_space(self.config)
