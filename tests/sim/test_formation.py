@@ -44,3 +44,16 @@ def test_default_slots_echelon_and_v():
 def test_parent_lists_must_hold_integers(parents):
     with pytest.raises(ValueError, match="integers"):
         resolve_parents(parents, 2)
+
+
+def test_long_chains_and_deep_trees_resolve():
+    # a 4000-follower chain: the cycle check, the order and the subtree walk the tree once each
+    n = 4000
+    parents = resolve_parents("chain", n)
+    assert topological_order(parents) == tuple(range(n))
+    assert subtree(parents, n - 10) == set(range(n - 10, n))
+    assert default_slots(parents).shape == (n, 2)
+    with pytest.raises(ValueError, match="cycle"):
+        resolve_parents([n - 1] + list(range(n - 1)), n)  # a ring through every follower
+    deep = [-1] + [i - 1 for i in range(1, n)]  # the same chain as an explicit list
+    assert resolve_parents(deep, n) == parents
