@@ -98,7 +98,7 @@ class FormationParallelEnv(ParallelEnv):
         self.agents = list(self.possible_agents)
         self._live = np.arange(self.num_agents)
         obs = self.world.obs[0].copy()
-        infos = {a: self.world.info(0, i) for i, a in enumerate(self.agents)}
+        infos = dict(zip(self.agents, self.world.infos(0, range(self.num_agents))))
         if self.render_mode == "human":
             self.render()
         return {a: obs[i] for i, a in enumerate(self.agents)}, infos
@@ -112,8 +112,8 @@ class FormationParallelEnv(ParallelEnv):
                 arr = np.asarray([actions[a] for a in agents], dtype=float)
             except (KeyError, TypeError, ValueError):
                 arr = None
-            if arr is not None and arr.shape == (len(agents), 2) and np.isfinite(arr).all():
-                return arr
+            if arr is not None and arr.shape == (len(agents), 2):
+                return arr  # the kernel refuses NaN and inf; step() then says whose action it was
         unknown = set(actions) - set(agents)
         if unknown:
             raise ValueError(f"actions for agents not in env.agents: {sorted(unknown)}; live: {agents}")
@@ -126,8 +126,12 @@ class FormationParallelEnv(ParallelEnv):
         arr = self._actions(actions)
         world, agents, live = self.world, self.agents, self._live
         world.action[0, live] = arr
-        # the world's step counter is the cycle count; truncate at max_cycles, not the config horizon
-        world.step(horizon=self.max_cycles)
+        try:  # the world's step counter is the cycle count; truncate at max_cycles, not the config horizon
+            world.step(horizon=self.max_cycles)
+        except ValueError:  # a NaN or inf action (nothing has moved): name the agent
+            for a in agents:
+                check_action(actions[a], (2,), name=f"actions[{a!r}]")
+            raise
         obs = world.obs[0].copy()
         reasons = world.reason[0].tolist()
         reward = world.truth[0, :, T_REWARD].tolist()
@@ -136,7 +140,7 @@ class FormationParallelEnv(ParallelEnv):
         rewards = {a: reward[i] for a, i in zip(agents, idx)}
         terminations = {a: 0 < reasons[i] < 4 for a, i in zip(agents, idx)}
         truncations = {a: reasons[i] == 4 for a, i in zip(agents, idx)}
-        infos = {a: world.info(0, i) for a, i in zip(agents, idx)}
+        infos = dict(zip(agents, world.infos(0, idx)))
         if any(reasons[i] for i in idx):
             keep = [k for k, i in enumerate(idx) if reasons[i] == 0]
             self.agents = [agents[k] for k in keep]

@@ -315,10 +315,17 @@ class World:
         """The ground truth of env ``b``, follower ``i``, as one env kind's ``info`` dict: numpy views
         of one fresh copy (see :func:`info_arrays` for the keys), ``formation_error`` a float,
         ``visible`` a bool, ``end_reason`` an int (EndReason code)."""
-        t = self.truth[b, i].copy()
-        return {"leader_pose": t[0:3], "follower_pose": t[3:6], "leader_velocity": t[6:8],
-                "follower_velocity": t[8:10], "relative_state": t[10:13], "formation_error": float(t[13]),
-                "visible": bool(self.seen[b, i]), "end_reason": int(self.reason[b, i])}
+        return self.infos(b, (i,))[0]
+
+    def infos(self, b: int, followers) -> list[dict]:
+        """:meth:`info` of each of ``followers`` (indices) of env ``b``, from one copy of the truth."""
+        t = self.truth[b].copy()
+        error = t[:, kernel.T_ERROR].tolist()
+        seen = self.seen[b].tolist()
+        reason = self.reason[b].tolist()
+        return [{"leader_pose": t[i, 0:3], "follower_pose": t[i, 3:6], "leader_velocity": t[i, 6:8],
+                 "follower_velocity": t[i, 8:10], "relative_state": t[i, 10:13], "formation_error": error[i],
+                 "visible": seen[i], "end_reason": reason[i]} for i in followers]
 
     def parent_velocity_now(self) -> np.ndarray:
         """What ``leader_velocity="known"`` reports, ``(B, N, 2)``: the leader's command for the
