@@ -2,6 +2,7 @@
 
     PYTHONPATH=. python docs/bench/profile_step.py            # us per step, then the profiles
     PYTHONPATH=. python docs/bench/profile_step.py --no-profile
+    PYTHONPATH=. python docs/bench/profile_step.py --no-profile --kernel --scaling --warmup
 
 Numbers in docs/bench/PROFILE.md come from this script.
 """
@@ -11,7 +12,11 @@ from __future__ import annotations
 import argparse
 import cProfile
 import io
+import os
 import pstats
+import subprocess
+import sys
+import tempfile
 import time
 
 import gymnasium as gym
@@ -119,9 +124,72 @@ def profile(make, top: int = 12) -> str:
     return s.getvalue()
 
 
+def kernel_breakdown(b: int = 1024) -> None:
+    """CPU time of World.step alone at batch ``b`` (N = 1), with and without sensing noise, and of
+    the observation pass alone."""
+    from vfl_env.sim import kernel
+    from vfl_env.sim.config import make_config
+    from vfl_env.sim.world import World
+
+    def cpu(f, n=300):
+        f()
+        best = []
+        for _ in range(5):
+            c = time.process_time()
+            for _ in range(n):
+                f()
+            best.append((time.process_time() - c) / n * 1e6)
+        return min(best)
+
+    for kw in ({}, {"noise_std": 1.0, "dropout": 0.05}):
+        w = World(make_config(**kw), b)
+        w.seed(range(b), range(b))
+        w.reset(range(b))
+        w.action[:] = 0.1
+        us = cpu(lambda w=w: w.step(horizon=10**9))
+        print(f"World.step B={b} {kw or 'noise-free'}: {us:.1f} us CPU")
+    def observe():
+        kernel.observe(w.raw, w.velocity, w.cmd, w._topo, w.slots, w._static, w._sensing, w._known, w.obs)
+
+    print(f"  of which the observation pass (unwarp, atan2): {cpu(observe):.1f} us CPU")
+
+
+def scaling() -> None:
+    """Reset and step cost of a PettingZoo chain against N (linear: no N^2 left)."""
+    for n in (2000, 4000, 8000, 16000):
+        env = formation_v0.parallel_env(n_followers=n, formation="chain", r_max=1e9, desired=(1.5, 1.0))
+        env.reset(seed=0)
+        t = time.perf_counter()
+        env.reset(seed=1)
+        reset = time.perf_counter() - t
+        acts = {a: np.zeros(2, np.float32) for a in env.agents}
+        t = time.perf_counter()
+        for _ in range(5):
+            env.step(acts)
+        step = (time.perf_counter() - t) / 5
+        print(f"PettingZoo chain N={n:6d}: reset {reset * 1e3:7.1f} ms, step {step * 1e3:7.1f} ms")
+
+
+def warmup() -> None:
+    """First import + reset + step in a fresh process: cold (empty numba cache) and cached."""
+    code = ("import time; t = time.perf_counter(); import numpy as np; import vfl_env; "
+            "e = vfl_env.FollowTheLeaderEnv(noise_std=1.0, dropout=0.1, maneuver='random'); "
+            "e.reset(seed=0); e.step(np.zeros(2, np.float32)); "
+            "print(f'{time.perf_counter() - t:.2f}')")
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        for label in ("cold (empty cache)", "cached (second process)"):
+            out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                                 check=True)
+            print(f"import + first reset + step, {label}: {out.stdout.strip()} s")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--no-profile", action="store_true")
+    parser.add_argument("--kernel", action="store_true", help="World.step alone at B=1024")
+    parser.add_argument("--scaling", action="store_true", help="reset/step cost against N")
+    parser.add_argument("--warmup", action="store_true", help="JIT warm-up, cold and cached")
     args = parser.parse_args()
     cases = {
         "Pendulum-v1 raw (peer)": lambda: _pendulum(20000),
@@ -147,6 +215,12 @@ def main() -> None:
         if ours in us and peer in us:
             ratio = [(n_ours / us[ours][k]) / (n_peer / us[peer][k]) for k in (0, 1)]
             print(f"{ours} / {peer}: {ratio[0]:.2f}x wall, {ratio[1]:.2f}x CPU (agent-steps/s)")
+    if args.kernel:
+        kernel_breakdown()
+    if args.scaling:
+        scaling()
+    if args.warmup:
+        warmup()
     if not args.no_profile:
         for name in ("single env", "VectorEnv B=1024", "PettingZoo N=5"):
             print(f"\n=== cProfile: {name} (sorted by own time) ===")

@@ -148,3 +148,25 @@ def test_fresh_observation_arrays(make_env):
     a, _ = env.reset(seed=0)
     b, *_ = env.step(np.zeros(2, dtype=np.float32))
     assert a is not b and not np.shares_memory(a, b)
+
+
+def test_seed_none_continues_the_stream_and_an_unseeded_env_is_random():
+    a, b = FollowTheLeaderEnv(), FollowTheLeaderEnv()
+    first = [a.reset(seed=3)[0], a.reset()[0], a.reset()[0]]
+    again = [b.reset(seed=3)[0], b.reset()[0], b.reset()[0]]
+    assert all(np.array_equal(x, y) for x, y in zip(first, again))  # episodes 0, 1, 2 of seed 3
+    assert not np.array_equal(first[0], first[1]) and not np.array_equal(first[1], first[2])
+    assert not np.array_equal(FollowTheLeaderEnv().reset()[0], FollowTheLeaderEnv().reset()[0])
+
+
+def test_info_holds_fresh_numbers_and_arrays_only():
+    env = FollowTheLeaderEnv(noise_std=1.0)
+    _, info0 = env.reset(seed=0)
+    _, _, _, _, info1 = env.step(np.zeros(2, np.float32))
+    truth = env.world.truth
+    for info in (info0, info1):
+        assert type(info["end_reason"]) is int and type(info["visible"]) is bool
+        assert type(info["formation_error"]) is float
+        for key in ("leader_pose", "follower_pose", "relative_state", "leader_velocity", "follower_velocity"):
+            assert isinstance(info[key], np.ndarray) and not np.shares_memory(info[key], truth)
+    assert not np.shares_memory(info0["relative_state"], info1["relative_state"])
