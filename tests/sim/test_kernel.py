@@ -145,13 +145,24 @@ def test_a_nan_action_raises_and_changes_nothing():
     assert np.array_equal(world.poses, before) and np.all(world.steps == 0)
 
 
+def _compiled(name):
+    """A kernel helper as the compiled kernel runs it (helpers have no CPython wrapper of their own)."""
+    fn = getattr(kernel, name)
+    if not hasattr(fn, "py_func"):
+        return fn  # the JIT is off: the plain function
+    import numba
+
+    return numba.njit(lambda *args: fn(*args))
+
+
 def test_arc_is_exact_and_finite_as_w_goes_to_zero():
     from vfl_env.sim.kinematics import unicycle_step
 
+    arc = _compiled("arc")
     for w in (0.0, 1e-12, 1e-6, 0.3, -2.0, 50.0):
         poses = np.array([[[0.3, -0.2, 3.1]]])
         cs = np.zeros((1, 2))
-        kernel.arc(poses, 0, 0, 1.2, w, 0.05, cs)
+        arc(poses, 0, 0, 1.2, w, 0.05, cs)
         assert np.allclose(poses[0, 0], unicycle_step(np.array([0.3, -0.2, 3.1]), 1.2, w, 0.05), rtol=0,
                            atol=1e-14)
         assert np.allclose(cs[0], (np.cos(poses[0, 0, 2]), np.sin(poses[0, 0, 2])), rtol=0, atol=1e-15)
@@ -159,14 +170,16 @@ def test_arc_is_exact_and_finite_as_w_goes_to_zero():
 
 @pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")  # plain Python: wraps on purpose
 def test_scalar_hash_equals_the_vectorised_one():
+    hash64, uniform53 = _compiled("hash64"), _compiled("uniform53")
+    uniform_pair, normal_pair = _compiled("uniform_pair"), _compiled("normal_pair")
     keys = noise.seed_key(np.arange(5))
     for key in keys:
         for counter in (0, 1, 7, 2**40 + 3):
-            h = np.uint64(kernel.hash64(key, counter))
+            h = np.uint64(hash64(key, counter))
             assert int(h) == int(noise.hash64(key, counter))
-            assert kernel.uniform53(h) == float(noise.uniform(key, counter))
-            assert np.allclose(kernel.uniform_pair(h), noise.uniform_pair(key, counter), rtol=0, atol=0)
-            assert np.allclose(kernel.normal_pair(h), noise.normal_pair(key, counter), rtol=1e-14, atol=1e-14)
+            assert uniform53(h) == float(noise.uniform(key, counter))
+            assert np.allclose(uniform_pair(h), noise.uniform_pair(key, counter), rtol=0, atol=0)
+            assert np.allclose(normal_pair(h), noise.normal_pair(key, counter), rtol=1e-14, atol=1e-14)
 
 
 _SCRIPT = """

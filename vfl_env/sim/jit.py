@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import os
 
-__all__ = ["ENABLED", "jit"]
+__all__ = ["ENABLED", "jit", "jit_helper"]
 
 try:
     import numba
@@ -29,4 +29,13 @@ def jit(fn):
     """
     if ENABLED:
         return numba.njit(cache=True, error_model="numpy")(fn)
+    return fn
+
+
+def jit_helper(fn):
+    """As :func:`jit`, for a helper called only from compiled code: numba builds no CPython wrapper
+    for it (less to compile at the first call).  From Python, call ``fn.py_func`` (or, with the JIT
+    off, ``fn``)."""
+    if ENABLED:
+        return numba.njit(cache=True, error_model="numpy", no_cpython_wrapper=True)(fn)
     return fn

@@ -29,7 +29,7 @@ import math
 
 import numpy as np
 
-from vfl_env.sim.jit import jit
+from vfl_env.sim.jit import jit, jit_helper
 
 # ---------------------------------------------------------------- layout of the arrays
 C_DT, C_DELTA, C_BASELINE, C_ZETA, C_XI, C_NOISE, C_DROPOUT = 0, 1, 2, 3, 4, 5, 6
@@ -54,7 +54,7 @@ _TWO_PI = 2.0 * math.pi
 
 
 # ------------------------------------------------------------------- random numbers
-@jit
+@jit_helper
 def mix(x):
     """splitmix64's finaliser of a uint64 (the masks keep plain Python in 64 bits)."""
     x = (x + _GOLDEN) & _MASK
@@ -63,25 +63,25 @@ def mix(x):
     return x ^ (x >> 31)
 
 
-@jit
+@jit_helper
 def hash64(key, counter):
     """The uint64 hash of a uint64 ``key`` and an integer ``counter`` >= 0 (as :mod:`noise`)."""
     return mix(key ^ mix(np.uint64(counter)))
 
 
-@jit
+@jit_helper
 def uniform53(h):
     """A uniform in (0, 1) from the top 53 bits of hash ``h``."""
     return ((h >> 11) + 0.5) * (1.0 / 9007199254740992.0)
 
 
-@jit
+@jit_helper
 def uniform_pair(h):
     """Two uniforms in (0, 1) from the two 32-bit halves of hash ``h``."""
     return ((h >> 32) + 0.5) * (1.0 / 4294967296.0), ((h & _LOW32) + 0.5) * (1.0 / 4294967296.0)
 
 
-@jit
+@jit_helper
 def normal_pair(h):
     """Two independent standard normals from one hash (both Box-Muller outputs)."""
     u1, u2 = uniform_pair(h)
@@ -90,7 +90,7 @@ def normal_pair(h):
 
 
 # ---------------------------------------------------------------------- small math
-@jit
+@jit_helper
 def wrap(a):
     """Angle to [-pi, pi), as :func:`~vfl_env.sim.kinematics.wrap_angle` (an angle already in
     range is returned as it is, where the oracle's ``(a + pi) % 2 pi - pi`` may change its last bit)."""
@@ -99,7 +99,7 @@ def wrap(a):
     return (a + math.pi) % _TWO_PI - math.pi
 
 
-@jit
+@jit_helper
 def leader_command(kind, static, t, params, b):
     """The maneuver's ``(v, w)`` at time ``t`` for the built-in kinds (constants from ``M_BASE``;
     the random maneuver's per-episode parameters are row ``b`` of ``params``)."""
@@ -133,7 +133,7 @@ def leader_command(kind, static, t, params, b):
     return 0.0, 0.0
 
 
-@jit
+@jit_helper
 def sin_cos_small(h):
     """``(sin h, cos h)``: a Taylor polynomial (exact to rounding) for ``|h| < 0.1``, else libm."""
     if abs(h) >= 0.1:
@@ -146,7 +146,7 @@ def sin_cos_small(h):
     return sn, cn
 
 
-@jit
+@jit_helper
 def arc(poses, b, k, v, w, dt, cs):
     """Move robot ``k`` of env ``b`` on its exact arc for ``dt``: the chord ``v dt sinc(w dt / 2)``
     along ``theta + w dt / 2`` (finite as w -> 0).  ``cs[k]`` gets the new heading's (cos, sin)."""
@@ -165,21 +165,21 @@ def arc(poses, b, k, v, w, dt, cs):
     poses[b, k, 2] = th
 
 
-@jit
+@jit_helper
 def headings(poses, b, cs):
     """``cs[k]`` = (cos, sin) of robot ``k``'s heading in env ``b`` (at reset)."""
     for k in range(cs.shape[0]):
         cs[k, 0], cs[k, 1] = math.cos(poses[b, k, 2]), math.sin(poses[b, k, 2])
 
 
-@jit
+@jit_helper
 def to_raw(qx, qy, zeta, xi):
     """Eq. 1 for the ground point ``(qx, qy, -zeta)`` of the camera frame."""
     inv = 1.0 / (zeta + xi * math.sqrt(qx * qx + qy * qy + zeta * zeta))
     return qx * inv, qy * inv
 
 
-@jit
+@jit_helper
 def unwarp(px, py, xi):
     """``-pi_2(p)``: a raw point back to the ground image plane."""
     rho2 = px * px + py * py
@@ -187,7 +187,7 @@ def unwarp(px, py, xi):
     return px * inv, py * inv
 
 
-@jit
+@jit_helper
 def _measure(b, i, k, n, poses, velocity, raw, seen, keys, parent_row, slots, static, truth, first, cs):
     """Follower ``i`` of env ``b`` at step ``k``: its camera's measurement of its parent (robot
     ``parent_row``: raw image of both markers, noise, dropout, clipping) into ``raw`` and
@@ -234,7 +234,7 @@ def _measure(b, i, k, n, poses, velocity, raw, seen, keys, parent_row, slots, st
     return math.sqrt(p1 * p1 + p2 * p2)
 
 
-@jit
+@jit_helper
 def _observe_row(b, n, raw, velocity, cmd, topo, slots, static, sensing, known, obs):
     """Observation of every follower of env ``b`` (see ``world.observation_names``)."""
     xi = static[C_XI]
