@@ -186,16 +186,16 @@ def test_formation_adapter_equals_parallel_adapter_slot_for_slot(formation):
     for _ in range(120):
         actions = rng.uniform(-1, 1, (9, 2)).astype(np.float32)
         actions[1::3, 0] = -1.0
-        fo, fr, fd, fi = fast.step(actions)
+        fast_obs, fast_rew, fast_done, fast_info = fast.step(actions)
         so, sr, sd, si = slow.step(actions)
-        np.testing.assert_array_equal(fo, so)
-        np.testing.assert_array_equal(fr, sr)
-        np.testing.assert_array_equal(fd, sd)
-        for i in np.flatnonzero(fd):
-            assert fi[i]["TimeLimit.truncated"] == si[i]["TimeLimit.truncated"]
-            np.testing.assert_array_equal(fi[i]["terminal_observation"], si[i]["terminal_observation"])
-            np.testing.assert_array_equal(fi[i]["relative_state"], si[i]["relative_state"])
-            ends[fi[i]["TimeLimit.truncated"]] += 1
+        np.testing.assert_array_equal(fast_obs, so)
+        np.testing.assert_array_equal(fast_rew, sr)
+        np.testing.assert_array_equal(fast_done, sd)
+        for i in np.flatnonzero(fast_done):
+            assert fast_info[i]["TimeLimit.truncated"] == si[i]["TimeLimit.truncated"]
+            np.testing.assert_array_equal(fast_info[i]["terminal_observation"], si[i]["terminal_observation"])
+            np.testing.assert_array_equal(fast_info[i]["relative_state"], si[i]["relative_state"])
+            ends[fast_info[i]["TimeLimit.truncated"]] += 1
     assert ends[True] > 0 and ends[False] > 0  # both kinds of ending were compared
 
 
