@@ -13,6 +13,7 @@ COMMANDS: dict[str, str] = {
     "reproduce": "reproduce",
     "train": "train",
     "evaluate": "evaluate",
+    "tune": "tune",
 }
 
 

@@ -7,6 +7,9 @@ Specs (see :data:`POLICY_SPECS`):
   with full leader-velocity feed-forward (needs ``leader_velocity="known"``), the nominal speed only
   (the paper's Sec. V), or none (the leader-to-formation-stable variant);
 - ``observer``: controller 2 (:class:`baselines.ObserverLinearPolicy`);
+- ``observer-tuned``, ``fl-tuned``: controller 2 and controller 1 (nominal-speed or no feed-forward, no
+  leader velocity) with the settings ``vfl tune`` chose on the training distribution, read from
+  ``agents/pretrained/observer-tuned.json`` and ``agents/pretrained/fl-tuned.json``;
 - ``pretrained``: the shipped learned follower in ``agents/pretrained/`` (see its MODEL_CARD.md);
 - ``sb3:PATH``: a Stable-Baselines3 model saved by ``vfl train`` (run directory or ``.zip``), or any
   SB3 model whose observation matches the env (:class:`agents.sb3_policy.SB3Policy`).
@@ -44,7 +47,12 @@ POLICY_SPECS: dict[str, str] = {
                "(needs leader_velocity='known')",
     "fl-speed": "controller 1, feedback linearisation with only the nominal leader speed fed forward",
     "fl-none": "controller 1, feedback linearisation without feed-forward (leader-to-formation stable)",
-    "observer": "controller 2, linear state feedback on a Luenberger observer (image position only)",
+    "observer": "controller 2, LQR state feedback on a Kalman observer (image position; phi when "
+                "measured)",
+    "observer-tuned": "controller 2 with the settings vfl tune chose on the training distribution "
+                      "(agents/pretrained/observer-tuned.json)",
+    "fl-tuned": "controller 1 with the settings vfl tune chose on the training distribution "
+                "(agents/pretrained/fl-tuned.json; no leader velocity)",
     "pretrained": "the shipped learned follower (agents/pretrained, PPO, vision only)",
 }
 
@@ -54,11 +62,20 @@ _BUILDERS: dict[str, Callable[[Any], Any]] = {
     "fl-speed": lambda env: FeedbackLinearizationPolicy.from_env(env, feedforward="speed"),
     "fl-none": lambda env: FeedbackLinearizationPolicy.from_env(env, feedforward="none"),
     "observer": lambda env: ObserverLinearPolicy.from_env(env),
+    "observer-tuned": lambda env: ObserverLinearPolicy.from_env(env, **_tuned("observer")),
+    "fl-tuned": lambda env: FeedbackLinearizationPolicy.from_env(env, **_tuned("fl")),
     "pretrained": lambda env: _sb3_policy(None, env),
 }
 
 #: specs of the form ``prefix:ARGUMENT`` -> builder ``(argument, env) -> policy``
 _PREFIXES: dict[str, Callable[[str, Any], Any]] = {"sb3": lambda path, env: _sb3_policy(path, env)}
+
+
+def _tuned(policy: str) -> dict[str, Any]:
+    """Constructor keywords from the shipped ``agents/pretrained/{policy}-tuned.json``."""
+    from agents.tune import load_tuned
+
+    return load_tuned(policy)
 
 
 def _sb3_policy(path: str | None, env: Any) -> Any:
@@ -75,6 +92,8 @@ ENV_REQUIREMENTS: dict[str, dict[str, str]] = {
     "fl-full": {"sensing": "pose", "leader_velocity": "known"},
     "fl-speed": {"sensing": "pose"},
     "fl-none": {"sensing": "pose"},
+    "fl-tuned": {"sensing": "pose"},
+    "observer-tuned": {"sensing": "pose"},
 }
 
 

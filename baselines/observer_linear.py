@@ -14,22 +14,32 @@ from baselines.common import DEFAULTS, Batch, EnvParameters, ObservationLayout
 from vfl_env.sim.actions import action_to_velocity, velocity_to_action
 from vfl_env.sim.kinematics import wrap_angle
 from vfl_env.sim.linearization import (
+    LEADER_MODELS,
     augmented_step,
     discrete_observer_gain,
     discrete_state_feedback_gain,
     equilibrium,
     is_observable,
-    is_stabilizable,
     linearize,
+    loop_radius,
     sampled_closed_loop,
+    steady_formation,
     zoh_discretize,
 )
 
-__all__ = ["ObserverLinearPolicy", "LinearDesign", "STATE_SIZE", "DEFAULT_POLES", "DEFAULT_OBSERVER_POLES"]
+__all__ = ["ObserverLinearPolicy", "LinearDesign", "STATE_SIZE", "DEFAULT_POLES", "DEFAULT_OBSERVER_POLES",
+           "DEFAULT_Q", "DEFAULT_R", "DEFAULT_W", "DEFAULT_V", "LEADER_MODELS"]
 
-#: continuous-time closed-loop poles (1/s) of the controllable block (x1, x2, x3)
+#: LQR weights (diagonals) of the regulated block (x1, x2, x3) and the input (v, w), Bryson's rule
+DEFAULT_Q = (1.0 / 0.1**2, 1.0 / 0.1**2, 1.0 / 0.3**2)
+DEFAULT_R = (1.0 / 1.0**2, 1.0 / 1.0**2)
+#: Kalman observer intensities (diagonals): process W on (x1, x2, x3, v_l, w_l), measurement V on
+#: (x1, x2[, x3 = phi]); per-sample covariances are W dt and V / dt
+DEFAULT_W = (1e-3, 1e-3, 1e-3, 0.25, 0.25)
+DEFAULT_V = (1e-4, 1e-4, 1e-2)
+#: the alternative (method="place"): continuous-time poles (1/s) of the block (x1, x2, x3)
 DEFAULT_POLES = (-1.0, -1.5, -2.0)
-#: continuous-time observer poles (1/s): faster than the loop, each at most twice (rank C = 2)
+#: and of the observer (observer_method="place"), each at most rank C times
 DEFAULT_OBSERVER_POLES = (-3.0, -3.5, -4.0, -4.5, -5.0)
 #: the observer state per follower: (x1^, x2^, x3^, v_l^, w_l^) and the (v, w) applied last step
 STATE_SIZE = 7
@@ -37,6 +47,20 @@ STATE_SIZE = 7
 _ENV_FIELDS = ("delta", "zeta", "r_min", "r_max", "v_max", "w_max", "dt", "s", "sensing",
                "leader_velocity", "slots")
 _OBSERVER_MODELS = ("nonlinear", "linear")
+#: the leader-velocity feed-forward: exact steady formation, regulator equations, or none
+FEEDFORWARD_MODES = ("exact", "linear", "none")
+
+
+def _weights(value, size: int, name: str) -> np.ndarray:
+    """A weight matrix from a diagonal (``size`` numbers) or a ``(size, size)`` matrix, checked."""
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 1 and arr.size == size:
+        arr = np.diag(arr)
+    if arr.shape != (size, size) or not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be {size} diagonal entries or a {size}x{size} matrix, got {value!r}")
+    if np.any(np.linalg.eigvalsh(0.5 * (arr + arr.T)) < 0):
+        raise ValueError(f"{name} = {value!r} must be positive semi-definite")
+    return arr
 
 
 @dataclass(frozen=True)
@@ -44,13 +68,14 @@ class LinearDesign:
     """The design at one slot: linearisation, sampled gains and the sampled closed loop."""
 
     x_star: np.ndarray  #: slot (x1*, x2*) in metres
+    s: float  #: the design speed (m/s)
     xa_star: np.ndarray  #: equilibrium (x1*, x2*, 0, s, 0)
     u_star: np.ndarray  #: (s, 0)
     A: np.ndarray
     B: np.ndarray
-    C: np.ndarray
+    C: np.ndarray  #: (2, 5), or (3, 5) when phi is used
     K: np.ndarray  #: (2, 5): u~[k] = -K x~^[k]
-    L: np.ndarray  #: (5, 2): x^[k] = x^-[k] + L (y[k] - C x^-[k])
+    L: np.ndarray  #: (5, 2 or 3): x^[k] = x^-[k] + L (y[k] - C x^-[k])
     Ad: np.ndarray
     Bd: np.ndarray
 
@@ -58,71 +83,81 @@ class LinearDesign:
         """The linear sampled-data loop (plant, hold, gain, observer), ``(10, 10)``."""
         return sampled_closed_loop(self.A, self.B, self.C, self.K, self.L, dt)
 
+    def radius(self, dt: float) -> float:
+        """Spectral radius of the loop's own modes (regulated block and observer error), see
+        :func:`~vfl_env.sim.linearization.loop_radius`: < 1 for a stable loop."""
+        return loop_radius(self.A, self.B, self.C, self.K, self.L, dt)
+
 
 class ObserverLinearPolicy:
     """The observer-based linear controller of Sec. IV-B as an SB3-style policy.
 
-    **Model.**  The corrected eq. 19 augmented with the leader's velocities (eqs. 26-27, ``a = 0``),
-    ``xa = (x1, x2, x3, v_l, w_l)``, linearised about the slot ``x* = (zeta p1*, zeta p2*)`` and the
-    design speed ``s`` for the env's ``delta`` (:func:`~vfl_env.sim.linearization.linearize`; any
-    ``delta``, including 0).  Only ``y = (x1, x2) = zeta (p1, p2)`` is used: ``phi`` (with
-    ``sensing="pose"``) and a reported leader velocity are ignored, so the policy works with
-    ``sensing="position"`` and ``"pose"``.
+    **Model.**  The corrected eq. 19 augmented with the leader's velocities, ``xa = (x1, x2, x3, v_l,
+    w_l)``, linearised about the slot ``x* = (zeta p1*, zeta p2*)`` and the design speed ``s`` for the
+    env's ``delta`` (:func:`~vfl_env.sim.linearization.linearize`; any ``delta``, including 0).  The
+    leader model is a choice (``leader_model``):
 
-    **Discrete time.**  The env holds every action for ``dt``, so the design is done on the
-    zero-order-hold model at the env's ``dt``
-    (:func:`~vfl_env.sim.linearization.discrete_state_feedback_gain`,
-    :func:`~vfl_env.sim.linearization.discrete_observer_gain`): the continuous-time ``poles``
-    (1/s) are mapped to ``exp(poles dt)``, so the sampled loop has the designed modes at any ``dt``
-    (no emulation error; the loop is checked at construction: every eigenvalue of
-    :func:`~vfl_env.sim.linearization.sampled_closed_loop` inside the unit circle).  The state
-    feedback carries the leader-velocity feed-forward ``K_12`` (regulator equations), so that a
-    correctly estimated constant turn would leave no image-plane error.  The estimate is not
-    correct in a steady turn, though: the leader model of eq. 26 lets turns die out, so in a
-    0.3 rad/s circle (dt = 0.01) the observer settles at w_l^ = 0.12 rad/s and a steady error of 0.155 m
-    (``docs/reproduce/claims/lfs.md``).
+    - ``"random_walk"`` (default): ``v_l, w_l`` constant plus process noise, i.e. integrators in the
+      observer.  A steady turn or a speed different from ``s`` is then estimated without bias;
+    - ``"decaying"``: the paper's eq. 26 with ``a = 0`` (``v_l -> s``, ``w_l -> 0`` at rate 1), which
+      biases the estimate in a steady turn: in a 0.3 rad/s circle the observer settles at
+      ``w_l^ ~ 0.12`` rad/s and a steady error of ~0.15 m (``docs/baselines.md``).
 
-    **Observer.**  A predictor-corrector (current) Luenberger observer: each step predicts the
-    estimate over ``dt`` with the input actually applied (after saturation), then corrects it with
-    the new measurement through the linear gain ``L`` (``eig(Ad - L C Ad) = exp(observer_poles
-    dt)``).  By default (``observer_model="nonlinear"``) the prediction integrates the nonlinear
-    augmented model (:func:`~vfl_env.sim.linearization.augmented_step`), i.e.
-    ``x^' = f~(x^, u) + L (y - C x^)`` discretised per step: near the slot its error dynamics are
-    the designed linear ones, and away from it (a large heading error, the ``x2 w_f`` coupling
-    during a turn) the prediction stays right where the linear model would drift.
-    ``observer_model="linear"`` predicts with ``(Ad, Bd)`` instead (the textbook linear observer).
+    The measurement is ``y = (x1, x2) = zeta (p1, p2)``, plus ``x3 = phi`` when the env measures it
+    (``sensing="pose"``) and ``use_phi`` is true (the default then); a reported leader velocity is
+    ignored.  The policy works with ``sensing="position"`` and ``"pose"``.
 
-    **Defaults.**  ``poles = (-1, -1.5, -2)``, observer poles ``(-3, -3.5, ..., -5)`` 1/s.  In the
-    Sec. V run (``dt`` 0.01 or 0.05) these never saturate the actuators and give an RMS error within a
-    few percent of the best set tried; faster loop poles react harder to the still-wrong early estimates
-    and saturate, and faster observer poles (``-5 ... -9``) halve the turn peak but triple the error
-    under 1 px of image noise.  ``method="lqr"`` (``Q``, ``R``) and ``observer_method="lqe"``
-    (``W``, ``V``) are the alternatives (with the identity defaults they are slower).  The design
-    needs ``s != 0`` (with ``s = 0`` the model is neither stabilisable nor observable: the leader
-    must move); construction raises ``ValueError`` naming ``s`` otherwise, and checks
-    stabilisability and observability.
+    **Design (discrete time).**  The env holds every action for ``dt``, so both gains are designed on
+    the exact zero-order-hold model at the env's ``dt``.  By default ``K_c`` is the sampled LQR
+    (:func:`~vfl_env.sim.linearization.discrete_state_feedback_gain`, ``method="lqr"``) with the
+    Bryson weights :data:`DEFAULT_Q`, :data:`DEFAULT_R` (errors of 0.1 m, 0.1 m, 0.3 rad against 1 m/s
+    and 1 rad/s of input), and ``L`` the steady-state Kalman gain
+    (:func:`~vfl_env.sim.linearization.discrete_observer_gain`, ``observer_method="lqe"``) with
+    :data:`DEFAULT_W`, :data:`DEFAULT_V`.  The leader states are an exogenous block (uncontrollable;
+    at eigenvalue 1 for the random walk): ``K_c`` acts on ``(x1, x2, x3)`` and ``K_12`` is the
+    regulator-equation feed-forward of the estimated leader velocities, so a correctly estimated
+    constant turn leaves no image-plane error.  Fixed poles are the alternative (``method="place"``,
+    ``poles`` in 1/s, mapped to ``exp(poles dt)``; ``observer_method="place"``): they do not scale with
+    the leader speed, because the lateral offset ``x2 - (x1* + delta) x3`` can only be corrected
+    through the heading at a rate ``s``; fixed poles then need gains like ``1 / s`` (observer gains
+    like ``1 / s^2``), which at ``s = 0.3`` m/s saturate the turn rate and amplify pixel noise into
+    loss of sight.  The numbers behind the defaults are in ``docs/baselines.md``.  The loop is checked at
+    construction: the regulated and observer modes (:meth:`LinearDesign.radius`) inside the unit
+    circle, the block ``(x1, x2, x3)`` controllable and ``(A, C)`` observable; ``s = 0`` raises
+    ``ValueError`` naming ``s`` (with ``s = 0`` the leader must move for the design to exist).
+
+    **Observer.**  A predictor-corrector (current) observer: each step predicts the estimate over
+    ``dt`` with the input actually applied (after saturation), then corrects it with the new
+    measurement through ``L``.  By default (``observer_model="nonlinear"``) the prediction integrates
+    the nonlinear augmented model (:func:`~vfl_env.sim.linearization.augmented_step`): near the slot
+    its error dynamics are the designed linear ones, and away from it the prediction stays right where
+    the linear model would drift.  ``observer_model="linear"`` predicts with ``(Ad, Bd)`` instead.
 
     **State.**  ``predict`` returns the estimate as ``state``, an array ``(B, 7)`` (or ``(7,)``
     for one observation, or a dict per agent): ``(x1^, x2^, x3^, v_l^, w_l^)`` in metres, rad,
     m/s, rad/s, and the ``(v, w)`` applied.  Pass it back with the next observation.
     ``state=None``, and rows with ``episode_start`` true, start from the current measurement with
-    ``x3^ = 0``, ``v_l^ = s``, ``w_l^ = 0``.  Gains are designed per slot (read from the
-    observation) and cached, so one instance serves followers with different slots.
+    ``x3^ = phi`` (or 0 without it), ``v_l^ = s``, ``w_l^ = 0``.  Gains are designed per slot (read
+    from the observation) and cached, so one instance serves followers with different slots.
+    Weights are given as diagonals (or full matrices); ``V`` has 3 entries, the last for ``phi``
+    (only its first 2 are used without ``phi``).
     """
 
     def __init__(
         self,
         *,
-        method: str = "place",
+        method: str = "lqr",
         poles: tuple[float, ...] | np.ndarray = DEFAULT_POLES,
-        Q: np.ndarray | None = None,
-        R: np.ndarray | None = None,
-        observer_method: str = "place",
+        Q: Any = DEFAULT_Q,
+        R: Any = DEFAULT_R,
+        observer_method: str = "lqe",
         observer_poles: tuple[float, ...] | np.ndarray = DEFAULT_OBSERVER_POLES,
-        W: np.ndarray | None = None,
-        V: np.ndarray | None = None,
+        W: Any = DEFAULT_W,
+        V: Any = DEFAULT_V,
+        leader_model: str = "random_walk",
+        use_phi: bool | None = None,
         observer_model: str = "nonlinear",
-        feedforward: bool = True,
+        feedforward: str = "exact",
         delta: float = DEFAULTS.delta,
         zeta: float = DEFAULTS.zeta,
         r_min: float = DEFAULTS.r_min,
@@ -152,10 +187,31 @@ class ObserverLinearPolicy:
             )
         if observer_model not in _OBSERVER_MODELS:
             raise ValueError(f"observer_model must be one of {_OBSERVER_MODELS}, got {observer_model!r}")
-        self.method, self.poles, self.Q, self.R = method, poles, Q, R
-        self.observer_method, self.observer_poles, self.W, self.V = observer_method, observer_poles, W, V
+        if leader_model not in LEADER_MODELS:
+            raise ValueError(f"leader_model must be one of {LEADER_MODELS}, got {leader_model!r}")
+        if method not in ("lqr", "place"):
+            raise ValueError(f"method must be 'lqr' or 'place', got {method!r}")
+        if observer_method not in ("lqe", "place"):
+            raise ValueError(f"observer_method must be 'lqe' or 'place', got {observer_method!r}")
+        if use_phi is None:
+            use_phi = p.sensing == "pose"
+        if use_phi and p.sensing != "pose":
+            raise ValueError(
+                f"use_phi = True needs sensing='pose' (phi measured), got sensing = {p.sensing!r}")
+        self.use_phi = bool(use_phi)
+        n_out = 3 if self.use_phi else 2
+        V = np.asarray(V, dtype=float)
+        if V.ndim == 1 and V.size == 3 and n_out == 2:
+            V = V[:2]
+        self.method, self.poles = method, tuple(np.ravel(poles).tolist())
+        self.Q, self.R = _weights(Q, 3, "Q"), _weights(R, 2, "R")
+        self.observer_method, self.observer_poles = observer_method, tuple(np.ravel(observer_poles).tolist())
+        self.W, self.V = _weights(W, 5, "W"), _weights(V, n_out, "V")
+        self.leader_model = leader_model
         self.observer_model = observer_model
-        self.feedforward = bool(feedforward)
+        if feedforward not in FEEDFORWARD_MODES:
+            raise ValueError(f"feedforward must be one of {FEEDFORWARD_MODES}, got {feedforward!r}")
+        self.feedforward = feedforward
         self.layout = ObservationLayout(p.sensing, p.leader_velocity)
         self._designs: dict[tuple[float, float], LinearDesign] = {}
         for slot in p.slots:  # design (and check) every configured slot now
@@ -177,20 +233,18 @@ class ObserverLinearPolicy:
             return found
         p = self.params
         x_star = np.array(key)
-        A, B, C = linearize(x_star, p.s, p.delta)
-        if not is_stabilizable(A, B):
-            raise ValueError(f"the linearisation at slot {key}, s = {p.s} is not stabilisable")
+        A, B, C = linearize(x_star, p.s, p.delta, self.leader_model, measure_phi=self.use_phi)
         if not is_observable(A, C):
             raise ValueError(f"the linearisation at slot {key}, s = {p.s} is not observable")
         K = discrete_state_feedback_gain(A, B, p.dt, self.method, poles=self.poles, Q=self.Q, R=self.R,
-                                         feedforward=self.feedforward)
+                                         feedforward=self.feedforward == "linear")
         L = discrete_observer_gain(A, C, p.dt, self.observer_method, poles=self.observer_poles,
                                    W=self.W, V=self.V)
         xa_star, u_star = equilibrium(x_star, p.s, p.delta)
         Ad, Bd = zoh_discretize(A, B, p.dt)
-        d = LinearDesign(x_star=x_star, xa_star=xa_star, u_star=u_star, A=A, B=B, C=C, K=K, L=L,
+        d = LinearDesign(x_star=x_star, s=p.s, xa_star=xa_star, u_star=u_star, A=A, B=B, C=C, K=K, L=L,
                          Ad=Ad, Bd=Bd)
-        radius = np.max(np.abs(np.linalg.eigvals(d.closed_loop(p.dt))))
+        radius = d.radius(p.dt)
         if not radius < 1.0:
             raise ValueError(
                 f"the sampled loop at slot {key}, dt = {p.dt} is unstable (spectral "
@@ -207,10 +261,17 @@ class ObserverLinearPolicy:
         return {name: np.stack([getattr(d, name) for d in designs])[row_of.ravel()]
                 for name in ("xa_star", "u_star", "K", "L", "Ad", "Bd")}
 
+    def measurement(self, obs: np.ndarray) -> np.ndarray:
+        """``y`` ``(B, 2)`` or ``(B, 3)``: ``zeta (p1, p2)`` and, with ``use_phi``, ``phi``."""
+        y = self.params.zeta * self.layout.take(obs, "p1", "p2")
+        if self.use_phi:
+            y = np.concatenate([y, self.layout.take(obs, "phi")], axis=-1)
+        return y
+
     def initial_estimate(self, y: np.ndarray) -> np.ndarray:
-        """The estimate ``(x1, x2, 0, s, 0)`` from measurements ``y`` ``(B, 2)`` (metres)."""
+        """The estimate ``(x1, x2, phi or 0, s, 0)`` from measurements ``y`` ``(B, 2 or 3)``."""
         xa = np.zeros(y.shape[:-1] + (5,))
-        xa[..., :2] = y
+        xa[..., : y.shape[-1]] = y
         xa[..., 3] = self.params.s
         return xa
 
@@ -223,22 +284,30 @@ class ObserverLinearPolicy:
         p = self.params
         if obs.shape[0] == 0:
             return np.zeros((0, 2)), np.zeros((0, 5))
-        y = p.zeta * self.layout.take(obs, "p1", "p2")
+        y = self.measurement(obs)
         g = self._gains(p.zeta * self.layout.take(obs, "p1_star", "p2_star"))
         xa, u_prev = state[:, :5].copy(), state[:, 5:7]
         if self.observer_model == "nonlinear":
-            pred = augmented_step(xa, u_prev, p.s, p.delta, p.dt)
+            # one RK4 step per control period: local error < 1e-5 at dt 0.1, |w| 2 rad/s
+            pred = augmented_step(xa, u_prev, p.s, p.delta, p.dt, substeps=1, leader_model=self.leader_model)
         else:
             dev = xa - g["xa_star"]
             pred = g["xa_star"] + np.einsum("bij,bj->bi", g["Ad"], dev) + np.einsum(
                 "bij,bj->bi", g["Bd"], u_prev - g["u_star"])
-        innovation = y - pred[:, :2]
+        innovation = y - pred[:, : y.shape[-1]]
+        if self.use_phi:
+            innovation[:, 2] = wrap_angle(innovation[:, 2])
         est = pred + np.einsum("bij,bj->bi", g["L"], innovation)
         est = np.where(fresh[:, None], self.initial_estimate(y), est)
         est[:, 2] = wrap_angle(est[:, 2])
         dev = est - g["xa_star"]
-        dev[:, 2] = wrap_angle(dev[:, 2])
-        u = g["u_star"] - np.einsum("bij,bj->bi", g["K"], dev)
+        if self.feedforward == "exact":  # aim at the steady formation for the estimated (v_l, w_l)
+            x3_ss, u_ss = steady_formation(g["xa_star"][:, :2], est[:, 3], est[:, 4], p.delta)
+            dev[:, 2] = wrap_angle(est[:, 2] - x3_ss)
+            u = u_ss - np.einsum("bij,bj->bi", g["K"][:, :, :3], dev[:, :3])
+        else:
+            dev[:, 2] = wrap_angle(dev[:, 2])
+            u = g["u_star"] - np.einsum("bij,bj->bi", g["K"], dev)
         return u, est
 
     def predict(
@@ -261,6 +330,6 @@ class ObserverLinearPolicy:
         return batch.out(action), batch.out(np.concatenate([est, applied], axis=-1))
 
     def __repr__(self) -> str:
-        return (f"ObserverLinearPolicy(method={self.method!r}, poles={tuple(self.poles)}, "
-                f"observer_model={self.observer_model!r}, delta={self.params.delta}, "
+        return (f"ObserverLinearPolicy(method={self.method!r}, observer_method={self.observer_method!r}, "
+                f"leader_model={self.leader_model!r}, use_phi={self.use_phi}, delta={self.params.delta}, "
                 f"s={self.params.s}, dt={self.params.dt})")

@@ -1,10 +1,12 @@
 """The observer-based linear controller of Sec. IV-B on the corrected kinematics, any ``delta``.
 
-The relative state is augmented with the leader velocities, ``xa = (x1, x2, x3, v_l, w_l)``, whose
-model is eq. 26 with ``a = 0``::
+The relative state is augmented with the leader velocities, ``xa = (x1, x2, x3, v_l, w_l)``, with one
+of two leader models (:data:`LEADER_MODELS`)::
 
     (x1, x2, x3)' = corrected eq. 19 with d = (x4, x5)
-    x4' = -(x4 - s),   x5' = -x5,         y = (x1, x2)
+    "decaying"     x4' = -(x4 - s),   x5' = -x5      (eq. 26 with a = 0: the paper's model)
+    "random_walk"  x4' = 0,           x5' = 0        (constant velocities driven by process noise)
+    y = (x1, x2), or (x1, x2, x3) when the leader's orientation phi = x3 is measured
 
 At the slot ``(x1*, x2*)`` the equilibrium is ``xa* = (x1*, x2*, 0, s, 0)``, ``u* = (s, 0)`` for
 every ``delta`` (with ``w_f = 0`` the ``delta`` term of eq. 19 drops out).  The linearisation
@@ -16,9 +18,23 @@ every ``delta`` (with ``w_f = 0`` the ``delta`` term of eq. 19 drops out).  The 
          [0, 0, 0, -1,  0],             [ 0,  0            ],
          [0, 0, 0,  0, -1]]             [ 0,  0            ]]
 
-``A`` does not depend on ``delta``; only ``B[1, 1]`` does.  ``(A, B)`` is stabilisable and
-``(A, C)`` observable exactly when ``s != 0`` (for every slot and ``delta``); the uncontrollable
-modes are the leader model's, at -1.  The design helpers refuse ``s = A[1, 2] = 0``.
+(with ``"random_walk"`` the two ``-1`` entries are 0).  ``A`` does not depend on ``delta``; only
+``B[1, 1]`` does.  The block ``(A_c, B_c)`` of ``(x1, x2, x3)`` is controllable and ``(A, C)``
+observable exactly when ``s != 0`` (for every slot and ``delta``, with either output); the leader
+states are uncontrollable (the leader is not ours to steer): at -1 with ``"decaying"`` (so ``(A, B)``
+is stabilisable), at 0 with ``"random_walk"`` (eigenvalue 1 of the sampled model, so ``(A, B)`` is not
+stabilisable).  The design therefore treats the leader states as an exogenous block: ``K_c`` is
+designed on ``(A_c, B_c)`` alone and ``K_12`` is the regulator-equation feed-forward, which depends
+only on ``A_c, A_12, B_c`` and so is the same for both models; the loop is stable when the regulated
+modes ``eig(Ad_c - Bd_c K_c)`` and the observer's ``eig(Ad - L C Ad)`` lie inside the unit circle
+(:func:`loop_radius`).  The design helpers refuse ``s = A[1, 2] = 0``.
+
+Why the gains must come from a cost rather than fixed poles: ``z = x2 - (x1* + delta) x3`` obeys
+``z' = s x3`` whatever the input, so the leader's lateral offset can only be corrected through the
+heading, at a rate proportional to ``s``.  Fixed closed-loop poles then need gains that grow like
+``1 / s`` (and fixed observer poles estimate ``x3`` and ``w_l`` from ``x2`` with gains like
+``1 / s^2``); an LQR (and a Kalman observer) lets the slow direction slow down with ``s`` instead and
+keeps the gains bounded.
 
 Deviations are ``x~ = xa - xa*``, ``u~ = u - u*``; the control law is ``u~ = -K x~`` on the
 observer estimate ``x^' = A x^ + B u~ + L (y - x*_{1,2} - C x^)``.
@@ -38,9 +54,11 @@ import scipy.signal
 from vfl_env.sim.kinematics import relative_dynamics
 
 __all__ = [
+    "LEADER_MODELS",
     "augmented_dynamics",
     "equilibrium",
     "linearize",
+    "steady_formation",
     "is_stabilizable",
     "is_observable",
     "state_feedback_gain",
@@ -50,8 +68,17 @@ __all__ = [
     "discrete_state_feedback_gain",
     "discrete_observer_gain",
     "sampled_closed_loop",
+    "loop_radius",
     "augmented_step",
 ]
+
+#: the leader-velocity models of the augmented state (see the module docstring)
+LEADER_MODELS = ("decaying", "random_walk")
+
+
+def _check_leader_model(leader_model: str) -> None:
+    if leader_model not in LEADER_MODELS:
+        raise ValueError(f"leader_model must be one of {LEADER_MODELS}, got {leader_model!r}")
 
 def _place(A: np.ndarray, B: np.ndarray, poles: np.ndarray, name: str) -> np.ndarray:
     """``scipy.signal.place_poles(A, B, poles).gain_matrix``, its refusals re-raised naming ``name``."""
@@ -64,19 +91,26 @@ def _place(A: np.ndarray, B: np.ndarray, poles: np.ndarray, name: str) -> np.nda
 _N_C = 3  # size of the controllable block (x1, x2, x3) of eq. 30
 
 
-def augmented_dynamics(xa: np.ndarray, u: np.ndarray, s: float, delta: float) -> np.ndarray:
-    """``f~(xa, u)`` of eq. 27 with ``a = 0``: corrected eq. 19 plus the leader model eq. 26.
+def augmented_dynamics(
+    xa: np.ndarray, u: np.ndarray, s: float, delta: float, leader_model: str = "decaying"
+) -> np.ndarray:
+    """``f~(xa, u)`` of eq. 27 with ``a = 0``: corrected eq. 19 plus a leader model.
 
     ``xa = (x1, x2, x3, v_l, w_l)`` is ``(..., 5)``, ``u = (v_f, w_f)`` is ``(..., 2)``; returns
     ``(..., 5)``: rows 1-3 are :func:`~vfl_env.sim.kinematics.relative_dynamics` with
-    ``d = (x4, x5)``, then ``x4' = -(x4 - s)`` and ``x5' = -x5``.
+    ``d = (x4, x5)``, then ``x4' = -(x4 - s)`` and ``x5' = -x5`` (``leader_model="decaying"``, eq. 26)
+    or ``x4' = x5' = 0`` (``"random_walk"``).
     """
+    _check_leader_model(leader_model)
     xa = np.asarray(xa, dtype=float)
     u = np.asarray(u, dtype=float)
     out = np.empty(np.broadcast_shapes(xa.shape, u.shape[:-1] + (5,)))
     out[..., :3] = relative_dynamics(xa[..., :3], u, xa[..., 3:5], delta)
-    out[..., 3] = -(xa[..., 3] - s)
-    out[..., 4] = -xa[..., 4]
+    if leader_model == "decaying":
+        out[..., 3] = -(xa[..., 3] - s)
+        out[..., 4] = -xa[..., 4]
+    else:
+        out[..., 3:5] = 0.0
     return out
 
 
@@ -100,8 +134,38 @@ def equilibrium(x_star: np.ndarray, s: float, delta: float) -> tuple[np.ndarray,
     return xa, u
 
 
+#: the largest |sin x3| :func:`steady_formation` returns (|x3| <= 64 deg): beyond it no steady turn
+#: holds the slot with a forward-moving follower, and the law aims at the nearest one that does
+STEADY_SIN_LIMIT = 0.9
+
+
+def steady_formation(
+    x_star: np.ndarray, v_l: np.ndarray, w_l: np.ndarray, delta: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(x3_ss, u_ss)``: the exact rest point of the corrected eq. 19 at the slot for a leader
+    moving with *constant* ``(v_l, w_l)`` (a steady turn of the whole formation).
+
+    Setting eq. 19 to zero with ``(x1, x2) = x*``: row 3 gives ``w_f = w_l``, row 2
+    ``v_l sin x3 = (x1* + delta) w_l`` and row 1 ``v_f = v_l cos x3 + x2* w_l``.  So
+    ``x3_ss = asin((x1* + delta) w_l / v_l)`` and ``u_ss = (v_l cos x3_ss + x2* w_l, w_l)``.  Its
+    linearisation about ``(v_l, w_l) = (s, 0)`` is :func:`regulator_equations`' ``(Pi, Gamma)``; the
+    exact form also holds for a leader speed far from the design speed ``s`` and in tight turns,
+    where the linear feed-forward leaves a steady error (``docs/baselines.md``).  The sine is clipped
+    to ``+-STEADY_SIN_LIMIT`` (and ``v_l`` to at least 1e-3 m/s in magnitude, keeping its sign).
+    Shapes broadcast: ``x_star`` ``(..., 2)``, ``v_l`` and ``w_l`` ``(...)``; returns ``(...)`` and
+    ``(..., 2)``.
+    """
+    x_star = np.asarray(x_star, dtype=float)
+    v_l, w_l = np.asarray(v_l, dtype=float), np.asarray(w_l, dtype=float)
+    v_safe = np.where(v_l >= 0.0, np.maximum(v_l, 1e-3), np.minimum(v_l, -1e-3))
+    sin3 = np.clip((x_star[..., 0] + delta) * w_l / v_safe, -STEADY_SIN_LIMIT, STEADY_SIN_LIMIT)
+    x3 = np.arcsin(sin3)
+    u = np.stack(np.broadcast_arrays(v_l * np.cos(x3) + x_star[..., 1] * w_l, w_l), axis=-1)
+    return x3, u
+
+
 def linearize(
-    x_star: np.ndarray, s: float, delta: float
+    x_star: np.ndarray, s: float, delta: float, leader_model: str = "decaying", measure_phi: bool = False
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(A, B, C) = (D_x f~, D_u f~, D_x h~)`` at :func:`equilibrium` (eqs. 29-30), analytic.
 
@@ -109,26 +173,30 @@ def linearize(
     ``d x3'/d x5 = 1`` (all other state derivatives of rows 1-3 carry a factor ``w_f* = 0`` or
     ``sin x3* = 0``), and ``D_u`` of rows 1-3 is ``f(x*) = [[-1, x2*], [0, -(x1* + delta)],
     [0, -1]]``; see the module docstring for the matrices.  At ``delta = 0`` this is ERRATA's
-    ``A, B``.  Shapes ``(..., 5, 5)``, ``(..., 5, 2)``, ``(..., 2, 5)`` over the broadcast leading
-    axes of ``x_star`` ``(..., 2)`` and ``s``.  ``s = 0`` is allowed here (the design helpers
-    refuse it).
+    ``A, B``.  ``leader_model="random_walk"`` sets ``A[3, 3] = A[4, 4] = 0``; ``measure_phi=True``
+    adds the output row ``x3`` (``C = [I_3, 0]``).  Shapes ``(..., 5, 5)``, ``(..., 5, 2)``,
+    ``(..., 2 or 3, 5)`` over the broadcast leading axes of ``x_star`` ``(..., 2)`` and ``s``.
+    ``s = 0`` is allowed here (the design helpers refuse it).
     """
+    _check_leader_model(leader_model)
     xa, _ = equilibrium(x_star, s, delta)
     shape = xa.shape[:-1]
     A = np.zeros(shape + (5, 5))
     A[..., 0, 3] = 1.0
     A[..., 1, 2] = xa[..., 3]
     A[..., 2, 4] = 1.0
-    A[..., 3, 3] = -1.0
-    A[..., 4, 4] = -1.0
+    if leader_model == "decaying":
+        A[..., 3, 3] = -1.0
+        A[..., 4, 4] = -1.0
     B = np.zeros(shape + (5, 2))
     B[..., 0, 0] = -1.0
     B[..., 0, 1] = xa[..., 1]
     B[..., 1, 1] = -(xa[..., 0] + delta)
     B[..., 2, 1] = -1.0
-    C = np.zeros(shape + (2, 5))
-    C[..., 0, 0] = 1.0
-    C[..., 1, 1] = 1.0
+    n_out = 3 if measure_phi else 2
+    C = np.zeros(shape + (n_out, 5))
+    for i in range(n_out):
+        C[..., i, i] = 1.0
     return A, B, C
 
 
@@ -188,15 +256,16 @@ def state_feedback_gain(
     """Gain ``K = [K_c, K_12]`` (shape ``(2, 5)``) for ``u~ = -K x~`` on the model (30).
 
     ``A, B`` must have the Kalman controllable form of eq. 30 (as :func:`linearize` returns):
-    ``A = [[A_c, A_12], [0, -I_2]]``, ``B = [[B_c], [0]]`` with the 3-state block
-    ``(x1, x2, x3)`` controllable when ``s = A[1, 2] != 0``.  The leader modes at -1 are
-    uncontrollable, so ``K_c`` is designed on ``(A_c, B_c)`` alone:
+    ``A = [[A_c, A_12], [0, A_22]]``, ``B = [[B_c], [0]]`` with the 3-state block
+    ``(x1, x2, x3)`` controllable when ``s = A[1, 2] != 0`` (``A_22 = -I_2`` for the decaying leader
+    model, ``0`` for the random walk).  The leader modes are uncontrollable (an exogenous block), so
+    ``K_c`` is designed on ``(A_c, B_c)`` alone:
 
     - ``method="place"``: ``eig(A_c - B_c K_c) = poles`` (3 values, ``scipy.signal.place_poles``);
     - ``method="lqr"``: ``K_c = R^-1 B_c^T P`` with ``P`` from ``solve_continuous_are(A_c, B_c,
       Q, R)``; defaults ``Q = I_3``, ``R = I_2``.
 
-    ``eig(A - B K)`` is then ``eig(A_c - B_c K_c)`` plus ``{-1, -1}`` whatever ``K_12`` is.
+    ``eig(A - B K)`` is then ``eig(A_c - B_c K_c)`` plus ``eig(A_22)`` whatever ``K_12`` is.
     ``K_12`` is a feed-forward of the leader-velocity deviations ``w = (v_l - s, w_l)``.  With
     ``feedforward=True`` it solves the regulator (Francis) equations for *constant* ``w``::
 
@@ -214,8 +283,6 @@ def state_feedback_gain(
     wrong-length ``poles``, or an unknown ``method``.
     """
     A, B = _eq30_form(A, B)
-    if not is_stabilizable(A, B):
-        raise ValueError("(A, B) is not stabilisable")
     A_c, B_c = A[:_N_C, :_N_C], B[:_N_C]
     if method == "place":
         _check_pole_count(poles)
@@ -236,6 +303,8 @@ def _eq30_form(A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     n, m = A.shape[0], B.shape[-1]
     if B.shape != (n, m) or np.any(A[_N_C:, :_N_C] != 0.0) or np.any(B[_N_C:] != 0.0):
         raise ValueError("A, B are not in the Kalman controllable form of eq. 30")
+    if not is_stabilizable(A[:_N_C, :_N_C], B[:_N_C]):
+        raise ValueError("the block (A_c, B_c) of (x1, x2, x3) is not stabilisable")
     return A, B
 
 
@@ -466,27 +535,51 @@ def sampled_closed_loop(
     return np.block([[Ad, -Bd @ K], [L @ C @ Ad, Ad - Bd @ K - L @ C @ Ad]])
 
 
+def loop_radius(
+    A: np.ndarray, B: np.ndarray, C: np.ndarray, K: np.ndarray, L: np.ndarray, dt: float
+) -> float:
+    """Spectral radius of the sampled loop's own modes: ``eig(Ad_c - Bd_c K_c)`` (the regulated block
+    ``(x1, x2, x3)``) and ``eig(Ad - L C Ad)`` (the observer error).
+
+    By the separation principle these and the leader block's ``eig(e^{A_22 dt})`` are the eigenvalues
+    of :func:`sampled_closed_loop`; the leader block is exogenous (at ``e^{-dt}`` for the decaying
+    model, exactly 1 for the random walk, whatever the gains), so the loop is stable iff this radius
+    is < 1.
+    """
+    _check_dt(dt)
+    A, B = _eq30_form(A, B)
+    K, L, C = np.asarray(K, dtype=float), np.asarray(L, dtype=float), np.asarray(C, dtype=float)
+    Ad_c, Bd_c = zoh_discretize(A[:_N_C, :_N_C], B[:_N_C], dt)
+    Ad = scipy.linalg.expm(A * dt)
+    regulated = np.linalg.eigvals(Ad_c - Bd_c @ K[:, :_N_C])
+    observer = np.linalg.eigvals(Ad - L @ C @ Ad)
+    return float(np.max(np.abs(np.r_[regulated, observer])))
+
+
 def augmented_step(
-    xa: np.ndarray, u: np.ndarray, s: float, delta: float, dt: float, substeps: int = 4
+    xa: np.ndarray, u: np.ndarray, s: float, delta: float, dt: float, substeps: int = 4,
+    leader_model: str = "decaying",
 ) -> np.ndarray:
     """``xa`` after holding ``u`` for ``dt`` on the nonlinear model :func:`augmented_dynamics`.
 
     Classical fourth-order Runge-Kutta with ``substeps`` equal steps (local error
     ``O((dt / substeps)^5)``); the prediction step of a nonlinear-model observer.  While the
     leader model rests at ``(x4, x5) = (s, 0)`` this is the exact relative motion of two unicycles
-    to within the integration error.  ``xa`` is ``(..., 5)``, ``u`` ``(..., 2)``; returns
-    ``(..., 5)``.  Raises ``ValueError`` unless ``dt > 0`` and ``substeps >= 1``.
+    to within the integration error (with ``leader_model="random_walk"`` while ``(x4, x5)`` are the
+    leader's constant velocities).  ``xa`` is ``(..., 5)``, ``u`` ``(..., 2)``; returns ``(..., 5)``.
+    Raises ``ValueError`` unless ``dt > 0`` and ``substeps >= 1``.
     """
     _check_dt(dt)
+    _check_leader_model(leader_model)
     if int(substeps) != substeps or substeps < 1:
         raise ValueError(f"substeps = {substeps!r} must be an integer >= 1")
     x = np.asarray(xa, dtype=float)
     u = np.asarray(u, dtype=float)
     h = dt / int(substeps)
     for _ in range(int(substeps)):
-        k1 = augmented_dynamics(x, u, s, delta)
-        k2 = augmented_dynamics(x + 0.5 * h * k1, u, s, delta)
-        k3 = augmented_dynamics(x + 0.5 * h * k2, u, s, delta)
-        k4 = augmented_dynamics(x + h * k3, u, s, delta)
+        k1 = augmented_dynamics(x, u, s, delta, leader_model)
+        k2 = augmented_dynamics(x + 0.5 * h * k1, u, s, delta, leader_model)
+        k3 = augmented_dynamics(x + 0.5 * h * k2, u, s, delta, leader_model)
+        k4 = augmented_dynamics(x + h * k3, u, s, delta, leader_model)
         x = x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
     return x
