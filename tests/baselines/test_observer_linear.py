@@ -1,4 +1,5 @@
-"""Controller 2 (Sec. IV-B): designed poles, refusals, state handling, and Sec. V."""
+"""Controller 2 (Sec. IV-B): the LQR/Kalman default and the pole-placement alternative, refusals,
+state handling, leader models, slow leaders and Sec. V."""
 
 from __future__ import annotations
 
@@ -9,7 +10,11 @@ import scipy.linalg
 
 from baselines import ObserverLinearPolicy
 from baselines.observer_linear import DEFAULT_OBSERVER_POLES, DEFAULT_POLES, STATE_SIZE
+from vfl_env import FollowTheLeaderVectorEnv
 from vfl_env.sim.linearization import zoh_discretize
+from vfl_env.sim.maneuvers import Circle, Paper
+
+PLACE = {"method": "place", "observer_method": "place", "leader_model": "decaying"}
 
 ENV_ID = "vfl_env/FollowTheLeader-v0"
 
@@ -24,7 +29,7 @@ def _sorted(z):
 @pytest.mark.parametrize("delta", [0.2, 0.0, -0.2])
 @pytest.mark.parametrize("slot", [(1.5, 1.0), (2.0, -0.5)])
 def test_closed_loop_eigenvalues_are_the_designed_poles(slot, delta, dt):
-    policy = ObserverLinearPolicy(delta=delta, dt=dt, slots=(slot,))
+    policy = ObserverLinearPolicy(delta=delta, dt=dt, slots=(slot,), **PLACE)
     d = policy.design(np.array(slot))
     Ad_c, Bd_c = zoh_discretize(d.A[:3, :3], d.B[:3], dt)
     z_k = np.linalg.eigvals(Ad_c - Bd_c @ d.K[:, :3])
@@ -37,10 +42,32 @@ def test_closed_loop_eigenvalues_are_the_designed_poles(slot, delta, dt):
     assert radius == pytest.approx(np.exp(-dt), abs=1e-9)
 
 
-def test_lqr_lqe_designs_are_stable():
-    policy = ObserverLinearPolicy(method="lqr", observer_method="lqe", dt=0.05)
-    d = policy.design(np.array([1.5, 1.0]))
-    assert np.abs(np.linalg.eigvals(d.closed_loop(0.05))).max() < 1.0
+@pytest.mark.parametrize("leader_model", ["random_walk", "decaying"])
+@pytest.mark.parametrize("use_phi", [True, False])
+def test_default_lqr_design_is_stable_with_bounded_gains_for_any_speed_and_dt(leader_model, use_phi):
+    for s in (0.2, 0.5, 1.0, 2.0):
+        for dt in (0.01, 0.05, 0.1):
+            policy = ObserverLinearPolicy(s=s, dt=dt, leader_model=leader_model, use_phi=use_phi,
+                                          sensing="pose", slots=((1.5, 1.0), (2.5, -1.5)))
+            for slot in ((1.5, 1.0), (2.5, -1.5)):
+                d = policy.design(np.array(slot))
+                assert d.radius(dt) < 1.0
+                # the feedback gains stay bounded as the leader slows down (fixed poles do not)
+                assert np.abs(d.K[:, :3]).max() < 12.0
+            if leader_model == "decaying":  # the whole loop, leader modes at exp(-dt) included
+                assert np.abs(np.linalg.eigvals(d.closed_loop(dt))).max() < 1.0
+            else:  # the random-walk leader block is exogenous: eigenvalue exactly 1, not in the loop
+                assert np.abs(np.linalg.eigvals(d.closed_loop(dt))).max() == pytest.approx(1.0, abs=1e-9)
+
+
+def test_fixed_poles_need_a_heading_gain_like_one_over_s():
+    gains = {}
+    for s in (0.3, 1.0):
+        place = ObserverLinearPolicy(s=s, dt=0.05, **PLACE).design(np.array([1.5, 1.0]))
+        lqr = ObserverLinearPolicy(s=s, dt=0.05).design(np.array([1.5, 1.0]))
+        gains[s] = (np.abs(place.K[1, 2]), np.abs(lqr.K[1, 2]))
+    assert gains[0.3][0] > 2.5 * gains[1.0][0]  # fixed poles: |K_w,x3| grows as s falls
+    assert gains[0.3][1] < gains[1.0][1]  # the LQR lets the slow direction slow down instead
 
 
 # ------------------------------------------------------------------------------------ refusals
@@ -60,11 +87,21 @@ def test_other_refusals():
     with pytest.raises(ValueError, match="observer_model"):
         ObserverLinearPolicy(observer_model="kalman")
     with pytest.raises(ValueError, match="poles"):
-        ObserverLinearPolicy(poles=(-1.0, -2.0))
+        ObserverLinearPolicy(method="place", poles=(-1.0, -2.0))
     with pytest.raises(ValueError, match="unstable"):
-        ObserverLinearPolicy(poles=(1.0, -1.5, -2.0))
+        ObserverLinearPolicy(method="place", poles=(1.0, -1.5, -2.0))
     with pytest.raises(ValueError, match="dt"):
         ObserverLinearPolicy(dt=0.0)
+    with pytest.raises(ValueError, match="leader_model"):
+        ObserverLinearPolicy(leader_model="constant")
+    with pytest.raises(ValueError, match="feedforward"):
+        ObserverLinearPolicy(feedforward=True)
+    with pytest.raises(ValueError, match="use_phi"):
+        ObserverLinearPolicy(sensing="position", use_phi=True)
+    with pytest.raises(ValueError, match="Q must be 3"):
+        ObserverLinearPolicy(Q=(1.0, 1.0))
+    with pytest.raises(ValueError, match="semi-definite"):
+        ObserverLinearPolicy(W=(1.0, 1.0, 1.0, -1.0, 1.0))
 
 
 def test_from_env_reads_the_config():
@@ -95,12 +132,22 @@ def test_state_layout_and_episode_start():
         policy.predict(batch, np.zeros((3, STATE_SIZE)))
 
 
-def test_pose_sensing_gives_the_same_run_as_position(make_sec_v_env, rollout):
+def test_pose_sensing_without_phi_gives_the_same_run_as_position(make_sec_v_env, rollout):
     runs = []
     for sensing in ("position", "pose"):
         env = make_sec_v_env(dt=0.05, seconds=12.0, sensing=sensing)
-        runs.append(rollout(env, ObserverLinearPolicy.from_env(env)))
+        runs.append(rollout(env, ObserverLinearPolicy.from_env(env, use_phi=False)))
     np.testing.assert_allclose(runs[0]["error"], runs[1]["error"], atol=1e-6)
+
+
+def test_phi_is_used_when_measured():
+    env = gym.make(ENV_ID, sensing="pose")
+    policy = ObserverLinearPolicy.from_env(env)
+    assert policy.use_phi and policy.design(np.array([1.5, 1.0])).C.shape == (3, 5)
+    obs, _ = env.reset(seed=1, options={"relative_state": (2.0, 0.5, 0.4)})
+    _, state = policy.predict(obs)
+    assert state[2] == pytest.approx(obs[2])  # the heading estimate starts at the measured phi
+    assert not ObserverLinearPolicy.from_env(gym.make(ENV_ID, sensing="position")).use_phi
 
 
 # ------------------------------------------------------------------------------------ Sec. V
@@ -113,7 +160,9 @@ def test_sec_v_converges(dt, make_sec_v_env, rollout):
     # the estimate has converged to the truth: x3, and the leader's (v, w) = (1, 0)
     np.testing.assert_allclose(run["state"][:3], run["rel"][-1], atol=1e-3)
     np.testing.assert_allclose(run["state"][3:5], [1.0, 0.0], atol=1e-3)
-    assert np.abs(run["velocity"]).max() < 2.0  # no saturation with the default poles
+    # the 0.75 m start offset saturates the commands for at most the first second, never later
+    saturated = np.any(np.abs(run["velocity"]) >= 2.0 - 1e-9, axis=-1)
+    assert not saturated[round(1.0 / dt):].any()
 
 
 def test_linear_observer_model_also_converges(make_sec_v_env, rollout):
@@ -125,6 +174,48 @@ def test_linear_observer_model_also_converges(make_sec_v_env, rollout):
 def test_observer_refuses_bad_poles_and_non_finite_observations():
     env = gym.make("vfl_env/FollowTheLeader-v0", sensing="position")
     with pytest.raises(ValueError, match="poles"):
-        ObserverLinearPolicy.from_env(env, poles=(-1.0, -1.0, -1.0))
+        ObserverLinearPolicy.from_env(env, method="place", poles=(-1.0, -1.0, -1.0))
     with pytest.raises(ValueError, match="finite"):
         ObserverLinearPolicy.from_env(env).predict(np.full(4, np.nan))
+
+
+# ------------------------------------------------------------------------- leader models, slow leaders
+def _vector_run(maneuver, noise_std: float, seeds=(0, 1, 2, 3, 4), dt: float = 0.05, seconds: float = 30.0,
+                start=None, **options):
+    env = FollowTheLeaderVectorEnv(num_envs=len(seeds), maneuver=maneuver, noise_std=noise_std, dt=dt,
+                                   max_steps=round(seconds / dt))
+    policy = ObserverLinearPolicy.from_env(env, **options)
+    obs, info = env.reset(seed=list(seeds), options=None if start is None else {"relative_state": start})
+    state, errors, ended = None, [info["formation_error"]], np.zeros(len(seeds), dtype=bool)
+    lost = np.zeros(len(seeds), dtype=bool)
+    for _ in range(env.config.horizon):
+        action, state = policy.predict(obs, state)
+        obs, _, terminated, truncated, info = env.step(action)
+        errors.append(np.where(ended, np.nan, info["formation_error"]))
+        lost |= terminated & ~ended
+        ended |= terminated | truncated
+    return np.array(errors), lost, state
+
+
+def test_slow_leader_with_pixel_noise_keeps_sight_and_an_error_like_at_1_m_per_s():
+    slow, lost_slow, _ = _vector_run(Paper(speed=0.3), 1.0)
+    fast, lost_fast, _ = _vector_run(Paper(speed=1.0), 1.0)
+    assert not lost_slow.any() and not lost_fast.any()
+    rms_slow = np.sqrt(np.nanmean(slow**2, axis=0)).mean()
+    rms_fast = np.sqrt(np.nanmean(fast**2, axis=0)).mean()
+    assert rms_slow < 2.0 * rms_fast and rms_slow < 0.06
+
+
+def test_random_walk_model_has_no_steady_turn_bias_where_the_decaying_one_has():
+    circle = Circle(speed=1.0, turn_rate=0.3)
+    start = (1.5, 1.0, 0.0)
+    walk, _, walk_state = _vector_run(circle, 0.0, seeds=(0,), seconds=40.0, start=start)
+    decay, _, decay_state = _vector_run(circle, 0.0, seeds=(0,), seconds=40.0, start=start,
+                                        leader_model="decaying")
+    old, _, _ = _vector_run(circle, 0.0, seeds=(0,), seconds=40.0, start=start, feedforward="linear",
+                            use_phi=False, **PLACE)
+    late = slice(-200, None)  # the last 10 s
+    assert walk[late].max() < 0.002 and walk_state[0, 4] == pytest.approx(0.3, abs=1e-3)
+    assert decay_state[0, 4] < 0.25  # the decaying model underestimates the turn rate ...
+    assert decay[late].mean() > 2.0 * walk[late].mean()  # ... and leaves a steady error
+    assert old[late].mean() > 0.1  # the paper's design (fixed poles, linear feed-forward): ~0.15 m
