@@ -327,6 +327,7 @@ def write_json(path: Path, payload: dict[str, Any]) -> None:
         with os.fdopen(fd, "w") as fh:
             json.dump(payload, fh, indent=1, sort_keys=True)
             fh.write("\n")
+        os.chmod(tmp, 0o644)  # mkstemp makes it private; this is a shipped file
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
