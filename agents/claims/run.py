@@ -29,7 +29,7 @@ def settings_for(claim: str, quick: bool = False) -> Any:
 
 def _steps(claim: str, s: Any) -> int:
     if claim == "string":
-        return len(s.controllers) * len(s.geometries) * s.steps
+        return (len(s.controllers) + len(s.wide_controllers)) * len(s.geometries) * s.steps
     if claim == "sensitivity":
         return s.total_steps()
     return len(s.controllers) * s.steps
@@ -92,15 +92,17 @@ def _string(s: string_stability.StringSettings, out: Path, bar: Any, plots: bool
     runs: dict = {}
     records = string_stability.string_records(s, bar, runs)
     summary = string_stability.string_summary(records)
+    wide = string_stability.wide_records(s, bar)
     figures = _figures(out, plots, {
         "Peak error of every follower (solid: image error, dashed: slot error) and the ratio to the "
         "follower ahead": lambda: P.plot_string(records, out / "string_stability.png"),
         "Every follower's image error over time": lambda: P.plot_string_series(
             runs, s.turn, out / "string_stability_series.png"),
     })
-    (out / CLAIMS["string"]).write_text(string_stability.markdown(s, records, summary, figures))
-    return {"records": records, "summary": summary, "files": [CLAIMS["string"], *figures.values()],
-            "verdict": string_stability.verdict(records, summary, CLAIMS["string"], list(figures.values()))}
+    (out / CLAIMS["string"]).write_text(string_stability.markdown(s, records, summary, figures, wide))
+    return {"records": records + wide, "summary": summary, "files": [CLAIMS["string"], *figures.values()],
+            "verdict": string_stability.verdict(records, summary, CLAIMS["string"], list(figures.values()),
+                                                wide, s.wide_limits[1])}
 
 
 def _lfs(s: lfs.LFSSettings, out: Path, bar: Any, plots: bool) -> dict[str, Any]:

@@ -22,6 +22,11 @@ unannounced turn).  One policy instance predicts for the dict of all agents.  Pe
   rate was saturated at ``w_max`` (``w_saturated``);
 - amplification ``peak_{i+1} / peak_i`` (and the same for the other two).  String stable: every
   ratio <= 1 (a ratio above ``1 + TOLERANCE`` counts as amplification).
+
+The env's actuator limits (``v_max``, ``w_max`` = 2 m/s, 2 rad/s) cap what a follower can do, and so
+what it passes down the chain.  :func:`wide_records` reruns ``wide_controllers`` with ``wide_limits``
+(100 m/s, 100 rad/s: no limit is reached) and records each follower's peak turn rate and its ratio to
+the follower ahead (``amp_max_abs_w``), to show whether the law itself amplifies.
 """
 
 from __future__ import annotations
@@ -35,7 +40,7 @@ import numpy as np
 from agents.claims.rollout import CONTROLLERS, env_keywords, slot_error
 from vfl_env.sim.maneuvers import Paper
 
-__all__ = ["StringSettings", "run_chain", "string_records", "string_summary", "TOLERANCE"]
+__all__ = ["StringSettings", "run_chain", "string_records", "string_summary", "wide_records", "TOLERANCE"]
 
 #: a ratio above 1 + TOLERANCE counts as amplification (below it: equal within rounding)
 TOLERANCE = 0.005
@@ -55,6 +60,9 @@ class StringSettings:
                                                                ("column", (1.5, 0.0)))
     settle: float = 5.0
     controllers: tuple[str, ...] = CONTROLLERS
+    #: (v_max, w_max) of the rerun without effective actuator limits, and who is rerun
+    wide_limits: tuple[float, float] = (100.0, 100.0)
+    wide_controllers: tuple[str, ...] = ("fl-full",)
 
     @classmethod
     def quick(cls) -> StringSettings:
@@ -80,18 +88,18 @@ class StringSettings:
 
 
 def run_chain(spec: str, slot: tuple[float, float], settings: StringSettings,
-              progress: Any = None) -> dict[str, np.ndarray]:
+              progress: Any = None, **limits: float) -> dict[str, np.ndarray]:
     """One chain run: ``t`` ``(T+1,)``, ``error`` ``(T+1, N)`` (``info["formation_error"]``),
     ``relative_state`` ``(T+1, N, 3)`` (exact x1, x2, x3 of each follower to its parent),
     ``applied`` ``(T+1, N, 2)`` (the (v, w) held over the step ending at each sample; NaN at 0 and
-    after a follower ended) and ``end_reason`` ``(N,)``."""
+    after a follower ended) and ``end_reason`` ``(N,)``.  ``limits``: ``v_max``, ``w_max`` env keywords."""
     from agents.policies import make_policy
     from vfl_env import formation_v0
 
     s = settings
     env = formation_v0.parallel_env(n_followers=s.n_followers, formation="chain", desired=slot,
                                     maneuver=s.maneuver, dt=s.dt, max_cycles=s.steps,
-                                    noise_std=0.0, dropout=0.0, **env_keywords(spec))
+                                    noise_std=0.0, dropout=0.0, **env_keywords(spec), **limits)
     policy = make_policy(spec, env)
     agents = list(env.possible_agents)
     start = [(slot[0] * env.config.zeta, slot[1] * env.config.zeta, 0.0)] * s.n_followers
@@ -169,7 +177,7 @@ def chain_records(spec: str, geometry: str, slot: tuple[float, float], run: dict
                                      ~np.isnan(run["applied"][1:, i, 1])),
             "end_reason": str(run["end_reason"][i]) or "truncated",
         }
-        for key in PEAKS:
+        for key in (*PEAKS, "max_abs_w"):
             rec[f"amp_{key}"] = rec[key] / out[-1][key] if out and out[-1][key] > 0 else math.nan
         out.append(rec)
     return out
@@ -187,6 +195,36 @@ def string_records(settings: StringSettings, progress: Any = None,
                 runs[(spec, geometry)] = run
             records += chain_records(spec, geometry, slot, run, settings)
     return records
+
+
+def wide_records(settings: StringSettings, progress: Any = None) -> list[dict[str, Any]]:
+    """``wide_controllers`` on every geometry with ``v_max, w_max = wide_limits``: per-follower records
+    as :func:`chain_records` (``limits`` = the pair)."""
+    v_max, w_max = settings.wide_limits
+    records = []
+    for spec in settings.wide_controllers:
+        for geometry, slot in settings.geometries:
+            run = run_chain(spec, slot, settings, progress, v_max=v_max, w_max=w_max)
+            for rec in chain_records(spec, geometry, slot, run, settings):
+                records.append({**rec, "limits": [v_max, w_max]})
+    return records
+
+
+def turn_rate_growth(records: list[dict[str, Any]], w_limit: float) -> list[tuple[float, bool]]:
+    """Per link, ``max|w_f|`` of follower i+1 over follower i, and whether follower i+1 reached
+    ``w_limit`` (then the ratio is a lower bound); links after the first follower at the limit are
+    left out."""
+    out = []
+    for rec in records[1:]:
+        capped = rec["max_abs_w"] >= 0.999 * w_limit
+        out.append((rec["amp_max_abs_w"], capped))
+        if capped:
+            break
+    return out
+
+
+def _growth_text(growth: list[tuple[float, bool]]) -> str:
+    return ", ".join(f"{'>= ' if capped else ''}x{ratio:.1f}" for ratio, capped in growth)
 
 
 def string_summary(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -230,7 +268,7 @@ def feasibility(settings: StringSettings) -> list[str]:
 
 
 def markdown(settings: StringSettings, records: list[dict], summary: list[dict],
-             figures: dict[str, str]) -> str:
+             figures: dict[str, str], wide: list[dict] | None = None) -> str:
     from agents.claims.report import HEADER_NOTE, apply, fmt
 
     lines = [
@@ -275,7 +313,22 @@ def markdown(settings: StringSettings, records: list[dict], summary: list[dict],
         ("max abs w_f (rad/s)", lambda r: fmt(r["max_abs_w"], 2)),
         ("w saturated", lambda r: f"{100 * r['w_saturated']:.1f}%"), ("end", lambda r: r["end_reason"]),
     ])
-    lines += ["", "## Findings", "", *findings(records, summary), "", "## Figures", ""]
+    if wide:
+        v_max, w_max = settings.wide_limits
+        title = f"## Without effective actuator limits (v_max = {v_max:g} m/s, w_max = {w_max:g} rad/s)"
+        lines += ["", title, "", "The same chains rerun with limits no follower reaches, to see whether "
+                  "the law itself or the env's w_max = 2 rad/s bounds what is passed down the chain.", ""]
+        lines += apply(wide, [
+            ("controller", lambda r: f"`{r['controller']}`"), ("geometry", lambda r: r["geometry"]),
+            ("i", lambda r: str(r["follower"])),
+            ("max abs w_f (rad/s)", lambda r: fmt(r["max_abs_w"], 2)),
+            ("ratio", lambda r: fmt(r["amp_max_abs_w"], 2)),
+            (f"peak e, t >= {settings.settle:g} s (m)", lambda r: fmt(r["peak"])),
+            ("ratio", lambda r: fmt(r["amp_peak"], 2)),
+            ("min v_f (m/s)", lambda r: fmt(r["min_v"], 2)), ("end", lambda r: r["end_reason"]),
+        ])
+    lines += ["", "## Findings", "", *findings(records, summary), *wide_findings(settings, wide or []), "",
+              "## Figures", ""]
     for caption, name in figures.items():
         lines += [f"{caption}", "", f"![{caption}]({name})", ""]
     return "\n".join(lines).rstrip() + "\n"
@@ -316,7 +369,41 @@ def findings(records: list[dict], summary: list[dict]) -> list[str]:
     return out
 
 
-def verdict(records: list[dict], summary: list[dict], page: str, figures: list[str]):
+def settings_geometry(wide: list[dict], spec: str) -> str:
+    """The first geometry of ``spec``'s wide-limits records."""
+    return next(r["geometry"] for r in wide if r["controller"] == spec)
+
+
+def wide_findings(settings: StringSettings, wide: list[dict]) -> list[str]:
+    """One line per (controller, geometry) of the wide-limits rerun."""
+    from agents.claims.report import by
+
+    out = []
+    for spec in dict.fromkeys(r["controller"] for r in wide):
+        parts = []
+        for geometry, _ in settings.geometries:
+            rs = by(wide, controller=spec, geometry=geometry)
+            if not rs:
+                continue
+            lost = [r for r in rs if r["end_reason"] not in ("truncated", "parent_lost")]
+            growth = turn_rate_growth(rs, settings.wide_limits[1])
+            parts.append(
+                f"{geometry}: peak turn rate per link {_growth_text(growth)} (follower 1 "
+                f"{rs[0]['max_abs_w']:.2f} rad/s, follower {len(growth) + 1} "
+                f"{rs[len(growth)]['max_abs_w']:.1f} rad/s"
+                + (", at the wide limit" if growth and growth[-1][1] else "") + ")"
+                + (", " + ", ".join(f"follower {r['follower']} {r['end_reason']}" for r in lost) if lost else
+                   ", no follower lost"))
+        v_max, w_max = settings.wide_limits
+        out.append(f"- `{spec}` without effective limits (v_max = {v_max:g}, w_max = {w_max:g}): "
+                   + "; ".join(parts) + ". The amplification measured above at the env's limits is capped by "
+                   "w_max = 2 rad/s, not bounded by the law: without that cap the peak turn rate multiplies "
+                   "down the chain.")
+    return out
+
+
+def verdict(records: list[dict], summary: list[dict], page: str, figures: list[str],
+            wide: list[dict] | None = None, w_limit: float = math.inf):
     from agents.claims.report import Verdict, by, join
 
     fl = [r for r in summary if r["controller"].startswith("fl-")]
@@ -335,6 +422,14 @@ def verdict(records: list[dict], summary: list[dict], page: str, figures: list[s
         lost = [r for r in fl if not r["all_survived"]]
         if lost:
             bits[-1] += "; followers lost in " + join([f"`{r['controller']}` {r['geometry']}" for r in lost])
+        for spec in dict.fromkeys(r["controller"] for r in wide or []):
+            rs = by(wide, controller=spec, geometry=settings_geometry(wide, spec))
+            gone = [r for r in rs if r["end_reason"] not in ("truncated", "parent_lost")]
+            growth = _growth_text(turn_rate_growth(rs, w_limit))
+            bits[-1] += (f"; without actuator limits `{spec}`'s peak turn rate grows {growth} "
+                         f"per link ({rs[0]['geometry']})"
+                         + (f" and follower {gone[0]['follower']} ends {gone[0]['end_reason']}"
+                            if gone else ""))
     if obs:
         bits.append("controller 2 (`observer`, not claimed): " + join([
             f"{r['geometry']} {'string stable' if r['string_stable'] else 'amplifies'} "

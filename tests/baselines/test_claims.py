@@ -117,6 +117,17 @@ def test_chain_records_of_a_real_run():
             assert r["amp_peak"] == pytest.approx(r["peak"] / recs[i - 1]["peak"])
 
 
+def test_without_actuator_limits_fl_full_multiplies_the_turn_rate_down_the_chain():
+    s = dataclasses.replace(string_stability.StringSettings.quick(), geometries=(("echelon", (1.5, 1.0)),))
+    wide = string_stability.wide_records(s)
+    assert [r["limits"] for r in wide] == [list(s.wide_limits)] * s.n_followers
+    assert wide[0]["max_abs_w"] > 2.0  # follower 1 already exceeds the env's w_max
+    growth = string_stability.turn_rate_growth(wide, s.wide_limits[1])
+    assert growth[0][0] > 3.0  # the first link multiplies the peak turn rate
+    lines = string_stability.wide_findings(s, wide)
+    assert len(lines) == 1 and "capped by w_max = 2 rad/s" in lines[0]
+
+
 # ---------------------------------------------------------------------------------------- LFS
 def test_lfs_full_feedforward_is_exact_when_the_leader_only_changes_speed():
     s = dataclasses.replace(lfs.LFSSettings.quick(), controllers=("fl-full", "fl-none"), turn_rates=(0.3,))
