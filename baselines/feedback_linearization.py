@@ -58,10 +58,19 @@ class FeedbackLinearizationPolicy:
     the two differ: with ``(r, psi) = z*`` the follower's heading lags the leader's by the
     internal-dynamics equilibrium ``x3 != 0``, which rotates the leader's image by ``x3``.
 
-    Defaults ``k1 = 2``, ``k2 = 1``, ``gain = 3``: at the default slot ``(1.5, 1.0)`` the linearised
-    rates of ``(r, psi)`` are about ``4.2`` and ``3`` 1/s, well below the sampling rate at
-    ``dt <= 0.05`` and large enough for the ``"none"`` variant to keep its bound inside the annulus
-    in Sec. V.  The policy is stateless: ``state`` is passed through unchanged.
+    Defaults ``k1 = 2``, ``k2 = 1``, ``gain = 3`` (reviewed against measurements and kept; numbers from
+    ``python -m agents.baseline_report``, ``docs/baselines.md``): at the default slot ``(1.5, 1.0)`` the
+    linearised rates of ``(r, psi)`` are about ``4.2`` and ``3`` 1/s, at most 0.26 per control period
+    at the slowest training ``dt = 0.0625``; the internal dynamics ``x3' = -(s / delta) x3`` stay
+    stable for every ``s > 0`` (1.5 1/s at 0.3 m/s).  Noise-free these gains hold the bearing best
+    (paper maneuver, ``dt = 0.05``, from 5 s: bearing RMS 0.044 rad against 0.087 with a bearing gain of
+    1.5) with the turn rate at ``w_max`` on 1 % of the steps.  The price is noise: ``phi``'s noise
+    (about 0.1 rad at 1 px) enters the bearing directly and ``F^-1`` scales the bearing command by
+    ``r / delta``, so at 1 px the turn rate sits at ``w_max`` on about a third of the steps (14 % with
+    a bearing gain of 2, 4 % with 1.5).  The image-plane error, which the env scores, moves the other
+    way (a looser bearing loop lets the heading lag less in a turn); ``fl-tuned`` (``vfl tune
+    --policy fl``) is the trade-off chosen on the training distribution for that score.  The policy is
+    stateless: ``state`` is passed through unchanged.
 
     Construct with :meth:`from_env` (reads the config of any vfl_env env kind) or with explicit
     parameters (units and defaults as :class:`~vfl_env.sim.config.WorldConfig`; ``s`` is the

@@ -21,8 +21,9 @@ error, ``steady`` = mean error over the last 5 s, the same for the slot error in
 frame (:func:`~agents.claims.rollout.slot_error`, what controller 1 regulates), the leader's actual
 peak ``|v_l|, |w_l|``, its peak ``|v_l'|, |w_l'|`` (finite differences of its commands; a step in
 ``w_l`` shows as ``|jump| / dt``) and the peak of eq. 26's disturbance ``a = (v_l' + v_l - s,
-w_l' + w_l)``, the "leader acceleration" of the observer's leader model (a leader driving at
-``v_l != s`` or turning steadily is a constant ``a != 0`` there).
+w_l' + w_l)``, the "leader acceleration" of the paper's leader model (a leader driving at
+``v_l != s`` or turning steadily is a constant ``a != 0`` there; the default observer's random-walk
+model sees ``a = (v_l', w_l')`` instead).
 """
 
 from __future__ import annotations
@@ -201,7 +202,9 @@ def markdown(settings: LFSSettings, records: list[dict], summary: list[dict],
         "error is the follower's offset from its slot in the leader's frame (controller 1's separation "
         "and bearing, in metres). Eq. 26 models the leader's velocity as x4' = -(x4 - s) + a1, "
         "x5' = -x5 + a2, so its \"acceleration\" is a = (v_l' + v_l - s, w_l' + w_l): a leader slower "
-        "than s, or turning steadily, is a constant a != 0 to the observer's model.", "",
+        "than s, or turning steadily, is a constant a != 0 to that model. The `observer` measured here "
+        "uses the random-walk leader model by default (`leader_model=\"random_walk\"`: x4' = a1, "
+        "x5' = a2), for which a steady turn or speed is a = 0 (`docs/baselines.md`).", "",
         "## (a) Paper maneuver, turn rate swept: bound (final error), m", "",
     ]
     rates = sorted({r["value"] for r in by(records, family="paper")})
