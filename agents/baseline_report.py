@@ -5,7 +5,8 @@ Prints markdown tables (about 8 minutes on 2 shared cores; ``--quick``: 2 seeds,
 1. controller 2's gains against the leader speed ``s`` (fixed poles against the LQR), ``dt = 0.05``;
 2. controller 2 on the held-out maneuvers at every held-out slot, noise-free and 1 px: the paper's
    design (fixed poles, decaying leader model, linear feed-forward, no ``phi``), the new default and
-   ``observer-tuned`` (:func:`agents.evaluate.run`, seeds 0-4);
+   ``observer-tuned`` (:func:`agents.evaluate.run`, seeds 0-4), and ``fl-speed`` against ``fl-tuned``;
+   the tuned settings' own scores on the training distribution (from their JSON files);
 3. a slow leader (0.3 m/s) with 1 px of noise: RMS error, lost episodes, share of steps with the turn
    rate at ``w_max``;
 4. a steady 0.3 rad/s circle: the late error and the turn-rate estimate per leader model;
@@ -50,10 +51,11 @@ def gains_table(speeds=(0.2, 0.3, 0.5, 1.0, 2.0), dt: float = 0.05) -> list[dict
     return rows
 
 
-def held_out_table(seeds, slots) -> list[dict[str, Any]]:
+def held_out_table(seeds, slots, policies=None) -> list[dict[str, Any]]:
     from agents.evaluate import run
 
-    policies = [("paper design", _observer(**PAPER_DESIGN)), "observer", "observer-tuned"]
+    if policies is None:
+        policies = [("paper design", _observer(**PAPER_DESIGN)), "observer", "observer-tuned"]
     rows = []
     for slot in slots:
         bench = run(policies, HELD_OUT_MANEUVERS, seeds=seeds, desired=slot, progress=False)
@@ -63,6 +65,19 @@ def held_out_table(seeds, slots) -> list[dict[str, Any]]:
             rows.append({"slot": list(slot), "policy": r["policy"], "noise_std": r["noise_std"],
                          "rms": r["mean"], "action_rate": float(np.mean([x["action_rate"] for x in recs])),
                          "lost": int(sum(not x["success"] for x in recs)), "episodes": len(recs)})
+    return rows
+
+
+def training_table() -> list[dict[str, Any]]:
+    import json
+
+    from agents.tune import PRETRAINED_DIR
+
+    rows = []
+    for policy in ("observer", "fl"):
+        d = json.loads((PRETRAINED_DIR / f"{policy}-tuned.json").read_text())
+        rows.append({"policy": f"{policy}-tuned", "score": d["score"], "default_score": d["default_score"],
+                     "env_steps": d["env_steps"], "command": f"`{d['command']}`"})
     return rows
 
 
@@ -173,12 +188,17 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     args = parser.parse_args(argv)
     seeds = [0, 1] if args.quick else [0, 1, 2, 3, 4]
     slots = HELD_OUT_SLOTS[:2] if args.quick else HELD_OUT_SLOTS
-    out = {"gains": gains_table(), "held_out": held_out_table(seeds, slots), "slow": slow_table(seeds),
-           "circle": circle_table(), "fl": fl_table(seeds)}
+    out = {"gains": gains_table(), "held_out": held_out_table(seeds, slots),
+           "held_out_fl": held_out_table(seeds, slots, ["fl-speed", "fl-tuned"]),
+           "training": training_table(), "slow": slow_table(seeds), "circle": circle_table(),
+           "fl": fl_table(seeds)}
     print("## Controller 2 gains against s (slot (1.5, 1), dt 0.05)\n")
     print(_md(out["gains"], list(out["gains"][0])))
     print("\n## Controller 2 on the held-out maneuvers (mean over maneuvers and seeds)\n")
     print(_md(out["held_out"], ["slot", "policy", "noise_std", "rms", "action_rate", "lost", "episodes"]))
+    print(_md(out["held_out_fl"], ["slot", "policy", "noise_std", "rms", "action_rate", "lost", "episodes"]))
+    print("\n## Tuned settings on the training distribution (validation scenarios of vfl tune)\n")
+    print(_md(out["training"], ["policy", "score", "default_score", "env_steps", "command"]))
     print("\n## A slow leader, 1 px\n")
     print(_md(out["slow"], ["maneuver", "policy", "rms", "lost", "episodes", "w_saturated"]))
     print("\n## Steady 0.3 rad/s circle at 1 m/s, dt 0.05, last 10 s of 40\n")

@@ -64,7 +64,7 @@ class FeedbackLinearizationPolicy:
     at the slowest training ``dt = 0.0625``; the internal dynamics ``x3' = -(s / delta) x3`` stay
     stable for every ``s > 0`` (1.5 1/s at 0.3 m/s).  Noise-free these gains hold the bearing best
     (paper maneuver, ``dt = 0.05``, from 5 s: bearing RMS 0.044 rad against 0.087 with a bearing gain of
-    1.5) with the turn rate at ``w_max`` on 1 % of the steps.  The price is noise: ``phi``'s noise
+    1.5) with the turn rate at ``w_max`` on under 1 % of the steps.  The price is noise: ``phi``'s noise
     (about 0.1 rad at 1 px) enters the bearing directly and ``F^-1`` scales the bearing command by
     ``r / delta``, so at 1 px the turn rate sits at ``w_max`` on about a third of the steps (14 % with
     a bearing gain of 2, 4 % with 1.5).  The image-plane error, which the env scores, moves the other
