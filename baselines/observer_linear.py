@@ -100,8 +100,10 @@ class ObserverLinearPolicy:
     - ``"random_walk"`` (default): ``v_l, w_l`` constant plus process noise, i.e. integrators in the
       observer.  A steady turn or a speed different from ``s`` is then estimated without bias;
     - ``"decaying"``: the paper's eq. 26 with ``a = 0`` (``v_l -> s``, ``w_l -> 0`` at rate 1), which
-      biases the estimate in a steady turn: in a 0.3 rad/s circle the observer settles at
-      ``w_l^ ~ 0.12`` rad/s and a steady error of ~0.15 m (``docs/baselines.md``).
+      biases the estimate in a steady turn: in a 0.3 rad/s circle at ``dt = 0.05`` the estimate settles
+      at ``w_l^ = 0.18`` rad/s with the default gains (0.008 m of steady error; 0.12 rad/s and 0.15 m
+      with the paper's fixed poles and linear feed-forward), where the random walk gives 0.300 and no
+      error (``docs/baselines.md``).
 
     The measurement is ``y = (x1, x2) = zeta (p1, p2)``, plus ``x3 = phi`` when the env measures it
     (``sensing="pose"``) and ``use_phi`` is true (the default then); a reported leader velocity is
