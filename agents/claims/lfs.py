@@ -327,9 +327,8 @@ def verdict(records: list[dict], summary: list[dict], page: str, figures: list[s
         bits.append(f"the observer's stop-and-go bound hardly depends on the leader's acceleration "
                     f"({min(r['bound'] for r in sg):.2f}-{max(r['bound'] for r in sg):.2f} m for peak "
                     f"|v_l'| {min(r['peak_dv_l'] for r in sg):.2f}-{max(r['peak_dv_l'] for r in sg):.2f} "
-                    "m/s^2): its "
-                    "eq. 26 input a contains v_l - s, so a slow leader is as large a disturbance as a "
-                    "braking one")
+                    "m/s^2): with its default random-walk leader model a speed different from s is "
+                    "estimated, not a disturbance (eq. 26's decaying model would see v_l - s as one)")
     return Verdict(
         claim="Leader-to-formation stability: a bounded error that grows with the leader's input "
               "(controller 1 without feed-forward; controller 2 with bounded leader acceleration), "

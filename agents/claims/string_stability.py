@@ -262,7 +262,7 @@ def feasibility(settings: StringSettings) -> list[str]:
             f"camera, which is delta = {c.delta:g} m ahead of the child's axle (axle to axle "
             f"{math.hypot(slot[0] * c.zeta + c.delta, slot[1] * c.zeta):.2f} m). Controller 1's det F = "
             f"delta / r = {c.delta / (r * c.zeta):.3f} != 0; the observer's linearisation there is "
-            "checked stabilisable and observable when the policy is built."
+            "checked (regulated block controllable, observable, loop modes stable) when the policy is built."
         )
     return out
 
