@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import functools
+import warnings
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -12,6 +14,7 @@ from vfl_env.envs.spaces import action_space, observation_space
 from vfl_env.sim.actions import check_action
 from vfl_env.sim.config import make_config
 from vfl_env.sim.kernel import T_REWARD
+from vfl_env.sim.validate import ResetNeeded, check_seed, check_steps
 from vfl_env.sim.world import World, observation_names, reset_options
 
 
@@ -72,7 +75,8 @@ class FormationParallelEnv(ParallelEnv):
         self.render_mode = self.config.render_mode
         self.possible_agents = [f"follower_{i}" for i in range(self.config.n_followers)]
         self.agents: list[str] = []
-        self.max_cycles = self.config.horizon if max_cycles is None else int(max_cycles)
+        max_cycles = check_steps(max_cycles, "max_cycles")
+        self.max_cycles = self.config.horizon if max_cycles is None else max_cycles
         self.observation_names = observation_names(self.config)
         self.world = World(self.config, batch=1)
         self._row = np.zeros(1, dtype=np.int64)
@@ -91,6 +95,7 @@ class FormationParallelEnv(ParallelEnv):
         return self._act_space
 
     def reset(self, seed: int | None = None, options: dict | None = None):
+        seed = check_seed(seed)
         if seed is not None:
             self._rng, _ = _np_random(seed)
         self.world.seed(self._row, (seed,), self._rng)
@@ -107,6 +112,9 @@ class FormationParallelEnv(ParallelEnv):
         """The live agents' actions as one ``(n_live, 2)`` array; checked in one go, and agent by
         agent only to say what is wrong."""
         agents = self.agents
+        if not isinstance(actions, Mapping):
+            raise ValueError(f"actions must be a dict {{agent: action}} over env.agents {agents}, "
+                             f"got {type(actions).__name__} {actions!r}")
         if len(actions) == len(agents):
             try:
                 arr = np.asarray([actions[a] for a in agents], dtype=float)
@@ -123,6 +131,13 @@ class FormationParallelEnv(ParallelEnv):
         return np.array([check_action(actions[a], (2,), name=f"actions[{a!r}]") for a in agents])
 
     def step(self, actions: dict[str, Any]):
+        if not self.agents:  # never reset (an error), or every agent has ended (PettingZoo: warn)
+            if (self.world.episodes < 0).any():
+                raise ResetNeeded("FormationParallelEnv.step() called before reset(): call reset() first")
+            warnings.warn("step() called after all agents are terminated or truncated; call reset() "
+                          "first (nothing moves)", stacklevel=2)
+            return {}, {}, {}, {}, {}
+        check_steps(self.max_cycles, "max_cycles")  # a mutable attribute (PettingZoo's API test sets it)
         arr = self._actions(actions)
         world, agents, live = self.world, self.agents, self._live
         world.action[0, live] = arr

@@ -11,7 +11,8 @@ from gymnasium.vector.utils import batch_space
 from vfl_env.envs.spaces import action_space, observation_space
 from vfl_env.sim.actions import check_action
 from vfl_env.sim.config import make_config
-from vfl_env.sim.world import World, info_arrays, observation_names, reset_options
+from vfl_env.sim.validate import check_agents, check_options, check_seeds
+from vfl_env.sim.world import RESET_OPTIONS, World, info_arrays, observation_names, reset_options
 
 
 class FormationVectorEnv(VectorEnv):
@@ -130,6 +131,7 @@ class FormationVectorEnv(VectorEnv):
     ):
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        check_agents(n_followers, num_envs)  # before the batched spaces are allocated
         try:
             mode = AutoresetMode(autoreset_mode)
         except ValueError as exc:
@@ -182,17 +184,10 @@ class FormationVectorEnv(VectorEnv):
         self.agent_mask[rows] = True
 
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
-        super().reset(seed=seed if isinstance(seed, int) else None)
-        options = dict(options or {})
+        seeds = check_seeds(seed, self.num_envs)
+        super().reset(seed=seeds[0] if seed is not None and not isinstance(seed, (list, tuple)) else None)
+        options = dict(check_options(options, RESET_OPTIONS + ("reset_mask",)))
         mask = options.pop("reset_mask", None)
-        if seed is None:
-            seeds = [None] * self.num_envs
-        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
-            seeds = [int(seed) + i for i in range(self.num_envs)]
-        else:
-            seeds = list(seed)
-            if len(seeds) != self.num_envs:
-                raise ValueError(f"seed list must have num_envs={self.num_envs} entries, got {len(seeds)}")
         if mask is None:
             mask = np.ones(self.num_envs, dtype=bool)
         else:

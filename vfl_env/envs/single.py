@@ -10,7 +10,9 @@ import numpy as np
 from vfl_env.envs.spaces import action_space, observation_space
 from vfl_env.sim.actions import check_action
 from vfl_env.sim.config import make_config
+from vfl_env.sim.end_reason import EndReason
 from vfl_env.sim.kernel import T_REWARD
+from vfl_env.sim.validate import ResetNeeded, check_seed
 from vfl_env.sim.world import World, observation_names, reset_options
 
 
@@ -135,16 +137,21 @@ class FollowTheLeaderEnv(gym.Env):
         self.world = World(self.config, batch=1)
         self._row = np.zeros(1, dtype=np.int64)
         self._action = self.world.action[0, 0]
+        self._ended = -1  # -1 never reset, 0 running, else the EndReason code of the ending step
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        seed = check_seed(seed)
         super().reset(seed=seed)
         self.world.seed(self._row, (seed,), self.np_random)
         self.world.reset(self._row, **reset_options(options))
+        self._ended = 0
         if self.render_mode == "human":
             self.render()
         return self.world.obs[0, 0].copy(), self.world.info()
 
     def step(self, action):
+        if self._ended:
+            raise ResetNeeded(_ended_message(self._ended))
         if type(action) is np.ndarray and action.shape == (2,) and action.dtype.kind == "f":
             self._action[:] = action
         else:
@@ -155,6 +162,7 @@ class FollowTheLeaderEnv(gym.Env):
         except ValueError:
             raise ValueError(f"action must be finite (no NaN or inf), got {action!r}") from None
         reason = int(world.reason[0, 0])
+        self._ended = reason
         info = self.world.info()
         if self.render_mode == "human":
             self.render()
@@ -173,3 +181,10 @@ class FollowTheLeaderEnv(gym.Env):
 
             close_env(self)
 
+
+
+def _ended_message(code: int) -> str:
+    if code < 0:
+        return "FollowTheLeaderEnv.step() called before reset(): call reset() first"
+    return (f"FollowTheLeaderEnv.step() called after the episode ended (end_reason={code}, "
+            f"{EndReason(code).name}): call reset() to start the next one")

@@ -12,7 +12,8 @@ from vfl_env.envs.spaces import action_space, observation_space
 from vfl_env.sim.actions import check_action
 from vfl_env.sim.config import make_config
 from vfl_env.sim.kernel import T_REWARD
-from vfl_env.sim.world import World, info_arrays, observation_names, reset_options
+from vfl_env.sim.validate import check_agents, check_options, check_seeds
+from vfl_env.sim.world import RESET_OPTIONS, World, info_arrays, observation_names, reset_options
 
 
 class FollowTheLeaderVectorEnv(VectorEnv):
@@ -53,6 +54,7 @@ class FollowTheLeaderVectorEnv(VectorEnv):
     ):
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        check_agents(1, num_envs)  # before the batched spaces are allocated
         if config.get("n_followers", 1) != 1:
             raise ValueError(f"n_followers must be 1 for FollowTheLeader-v0, got {config['n_followers']!r}")
         try:
@@ -89,17 +91,10 @@ class FollowTheLeaderVectorEnv(VectorEnv):
         return self
 
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
-        super().reset(seed=seed if isinstance(seed, int) else None)
-        options = dict(options or {})
+        seeds = check_seeds(seed, self.num_envs)
+        super().reset(seed=seeds[0] if seed is not None and not isinstance(seed, (list, tuple)) else None)
+        options = dict(check_options(options, RESET_OPTIONS + ("reset_mask",)))
         mask = options.pop("reset_mask", None)
-        if seed is None:
-            seeds = [None] * self.num_envs
-        elif isinstance(seed, (int, np.integer)):
-            seeds = [int(seed) + i for i in range(self.num_envs)]
-        else:
-            seeds = list(seed)
-            if len(seeds) != self.num_envs:
-                raise ValueError(f"seed list must have num_envs={self.num_envs} entries, got {len(seeds)}")
         if mask is None:
             mask = np.ones(self.num_envs, dtype=bool)
         else:

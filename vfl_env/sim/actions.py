@@ -30,9 +30,12 @@ def check_action(action: object, shape: tuple[int, ...], name: str = "action") -
     A batch of one (``(1,) + shape``, what SB3's ``predict`` returns for one observation) is accepted.
     """
     try:
-        a = np.asarray(action, dtype=float)
+        a = np.asarray(action)
+        if a.dtype.kind == "c":  # a cast to float would drop the imaginary part silently
+            raise TypeError("complex action")
+        a = a.astype(float, copy=False)
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be numeric of shape {shape}, got {action!r}") from exc
+        raise ValueError(f"{name} must be real numbers of shape {shape}, got {action!r}") from exc
     if a.shape == (1,) + tuple(shape):  # a batch of one, as SB3's predict returns for one obs
         a = a[0]
     if a.shape != shape:

@@ -16,6 +16,7 @@ import numpy as np
 
 from vfl_env.sim.formation import default_slots, resolve_parents, topological_order
 from vfl_env.sim.maneuvers import Maneuver, make_maneuver
+from vfl_env.sim.validate import check_agents
 
 __all__ = ["WorldConfig", "make_config", "SENSING_MODES", "LEADER_VELOCITY_MODES"]
 
@@ -81,6 +82,7 @@ class WorldConfig:
     _slots: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
+        check_agents(self.n_followers)  # before the formation's tuples are built
         def number(name: str, lo: float = -math.inf, hi: float = math.inf, lo_open=False,
                    hi_open=False, allowed: str = "") -> None:
             value = getattr(self, name)

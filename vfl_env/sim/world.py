@@ -39,6 +39,7 @@ from vfl_env.sim.config import WorldConfig
 from vfl_env.sim.end_reason import EndReason
 from vfl_env.sim.jit import ENABLED as JIT_ENABLED
 from vfl_env.sim.maneuvers import MANEUVERS
+from vfl_env.sim.validate import ResetNeeded, as_floats, check_agents, check_options, check_pose
 
 __all__ = ["World", "observation_names", "observation_bounds", "info_arrays", "reset_options",
            "RESET_OPTIONS", "INFO_KEYS"]
@@ -57,7 +58,7 @@ def reset_options(options: dict | None) -> dict:
     ``relative_state``: exact start ``(x1, x2, x3)`` (metres, radians) of every follower (one row
     for all, or N rows); ``leader_pose``: the leader's world ``(x, y, theta)``, default ``(0, 0, 0)``.
     """
-    options = {} if options is None else options
+    options = check_options(options, RESET_OPTIONS)
     unknown = sorted(map(str, set(options) - set(RESET_OPTIONS)))
     if unknown:
         warnings.warn(f"reset option(s) {unknown} ignored; known: {list(RESET_OPTIONS)}", stacklevel=3)
@@ -106,6 +107,7 @@ class World:
     def __init__(self, config: WorldConfig, batch: int = 1):
         if isinstance(batch, bool) or not isinstance(batch, (int, np.integer)) or batch < 1:
             raise ValueError(f"batch must be an integer >= 1, got {batch!r}")
+        check_agents(config.n_followers, batch)  # before any allocation
         c = config
         self.config = c
         self.batch = b = int(batch)
@@ -150,6 +152,7 @@ class World:
         self.stream_keys = np.zeros(b, dtype=np.uint64)  # per env, from its seed
         self.episodes = np.full(b, -1, dtype=np.int64)  # the episode counter of each stream
         self._keyed = np.zeros(b, dtype=bool)
+        self._ready = False  # every env reset at least once (step() refuses to run before)
         self._no_rel = np.zeros((0, n, 3))
         self._quiet = contextlib.nullcontext if JIT_ENABLED else _quiet_overflow
 
@@ -195,10 +198,7 @@ class World:
         rel = self._no_rel if relative_state is None else self._check_relative_state(relative_state, r)
         leader = np.zeros((r, 3))
         if leader_pose is not None:
-            pose = np.asarray(leader_pose, dtype=float)
-            if pose.shape not in ((3,), (r, 3)) or not np.all(np.isfinite(pose)):
-                raise ValueError(f"options['leader_pose'] must be finite (x, y, theta), got {leader_pose!r}")
-            leader[:] = pose
+            leader[:] = check_pose(leader_pose, "options['leader_pose']", ((3,), (r, 3)))
         episode_keys = np.empty(r, dtype=np.uint64)
         u = np.empty((r, self._draws.size))
         with self._quiet():
@@ -220,10 +220,11 @@ class World:
                          self.velocity, self.steps, self.params, self.keys, self.raw, self.seen,
                          self.alive, self.cmd, self._topo, self.slots, self._static, self.truth,
                          self.reason, self.obs, self._kind, self._sensing, self._known, True)
+        self._ready = self._ready or bool((self.episodes >= 0).all())
 
     def _check_relative_state(self, value, r: int) -> np.ndarray:
         c, n = self.config, self.config.n_followers
-        rel = np.asarray(value, dtype=float)
+        rel = as_floats(value, "options['relative_state']", f"finite (x1, x2, x3) or {n} such rows")
         if rel.shape not in ((3,), (n, 3), (r, n, 3)) or not np.all(np.isfinite(rel)):
             raise ValueError(f"options['relative_state'] must be finite (x1, x2, x3) or {n} such rows, "
                              f"got {value!r}")
@@ -251,6 +252,9 @@ class World:
         Results are in ``reason``, ``truth`` (see the properties) and ``obs``.  A NaN or inf
         action raises ``ValueError`` and changes nothing.
         """
+        if not self._ready:
+            never = np.flatnonzero(self.episodes < 0).tolist()
+            raise ResetNeeded(f"step() called before reset(): call reset() first (envs never reset: {never})")
         if action is not None:
             self.action[...] = action
         with self._quiet():
