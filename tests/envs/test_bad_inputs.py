@@ -90,6 +90,12 @@ def _set_max_cycles_then_step():
     env.step({a: np.zeros(2) for a in env.agents})
 
 
+def _set_formvec_max_cycles_then_step():
+    env = _formvec()
+    env.max_cycles = -1
+    env.step(np.zeros((2, 3, 2)))
+
+
 def _bad_env_var():
     import os
 
@@ -217,6 +223,8 @@ CATALOGUE: list[Bad] = [
         _set_max_cycles_then_step, ValueError, ("max_cycles", "0", ">= 1")),
     Bad("formvec-max-cycles-zero", "`FormationVectorEnv(max_cycles=0)`",
         lambda: FormationVectorEnv(num_envs=2, max_cycles=0), ValueError, ("max_cycles", "0", ">= 1")),
+    Bad("formvec-max-cycles-set-negative", "formation vector `env.max_cycles = -1`, then `step`",
+        _set_formvec_max_cycles_then_step, ValueError, ("max_cycles", "-1", ">= 1")),
     # --- sizes (refused before anything is allocated)
     Bad("n-followers-huge", "`parallel_env(n_followers=10**7)`",
         lambda: formation_v0.parallel_env(n_followers=BIG), ValueError,

@@ -11,7 +11,7 @@ from gymnasium.vector.utils import batch_space
 from vfl_env.envs.spaces import action_space, observation_space
 from vfl_env.sim.actions import check_action
 from vfl_env.sim.config import make_config
-from vfl_env.sim.validate import check_agents, check_options, check_seeds
+from vfl_env.sim.validate import check_agents, check_options, check_seeds, check_steps
 from vfl_env.sim.world import RESET_OPTIONS, World, info_arrays, observation_names, reset_options
 
 
@@ -208,6 +208,7 @@ class FormationVectorEnv(VectorEnv):
         return self.world.obs.copy(), infos
 
     def step(self, actions):
+        check_steps(self.max_cycles, "max_cycles")  # a mutable attribute, as in the ParallelEnv
         b, n = self.num_envs, self.n_followers
         world = self.world
         if type(actions) is np.ndarray and actions.shape == (b, n, 2) and actions.dtype.kind == "f":
