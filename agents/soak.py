@@ -88,14 +88,15 @@ def _chunk(s: dict, num_envs: int, steps: int, seed: int) -> dict:
     policy = CONTROLLERS[s["controller"]].from_env(env)
     low, high = env.single_observation_space.low, env.single_observation_space.high
     obs, info = env.reset(seed=seed, options=_start_options(env, s["start"]))
-    delta = env.config.delta
+    delta, zeta = env.config.delta, env.config.zeta
     shape = obs.shape[:-1]  # (B,) or (B, N)
     dim = obs.shape[-1]
     state, starts = None, np.ones(int(np.prod(shape)), dtype=bool)
     prev_done = np.zeros_like(starts)
     streak = np.zeros(shape, dtype=np.int64)
     rec = {"drift": 0.0, "obs_abs": 0.0, "obs_frac": 0.0, "nonfinite": 0, "out_of_bounds": 0,
-           "bad_controller": 0, "streak": 0, "ends": {r.name: 0 for r in EndReason if r}, "steps": 0}
+           "bad_controller": 0, "streak": 0, "sep_min": np.inf, "sep_max": 0.0,
+           "ends": {r.name: 0 for r in EndReason if r}, "steps": 0}
     for _ in range(steps):
         flat = obs.reshape(-1, dim)
         action, state = policy.predict(flat, state=state, episode_start=starts)
@@ -111,6 +112,11 @@ def _chunk(s: dict, num_envs: int, steps: int, seed: int) -> dict:
         diff = np.abs(rel - info["relative_state"])
         diff[..., 2] = np.abs(wrap_angle(rel[..., 2] - info["relative_state"][..., 2]))
         rec["drift"] = max(rec["drift"], float(np.max(diff)))
+        live = info["agent_mask"] | (info["end_reason"] != 0) if "agent_mask" in info else slice(None)
+        sep = np.hypot(info["relative_state"][..., 0], info["relative_state"][..., 1])[live] / zeta
+        if sep.size:
+            rec["sep_min"] = min(rec["sep_min"], float(sep.min()))
+            rec["sep_max"] = max(rec["sep_max"], float(sep.max()))
         streak = np.where(info["visible"], 0, streak + 1)
         rec["streak"] = max(rec["streak"], int(streak.max()))
         codes, counts = np.unique(info["end_reason"], return_counts=True)
@@ -125,7 +131,7 @@ def _chunk(s: dict, num_envs: int, steps: int, seed: int) -> dict:
         starts, prev_done = done.reshape(-1) | prev_done, done.reshape(-1)
         streak[done.reshape(shape)] = 0
     env.close()
-    return {**s, "seed": seed, **rec}
+    return {**s, "seed": seed, "r_min": env.config.r_min, "r_max": env.config.r_max, **rec}
 
 
 def run_soak(steps: int, out: str | Path, num_envs: int = 32, chunk: int = 250, seed: int = 0,
@@ -162,6 +168,7 @@ def run_soak(steps: int, out: str | Path, num_envs: int = 32, chunk: int = 250, 
         "drift_tol": DRIFT_TOL,
         "max_abs_obs": max(c["obs_abs"] for c in chunks),
         "max_obs_over_bound": max(c["obs_frac"] for c in chunks),
+        "separation_range": [min(c["sep_min"] for c in chunks), max(c["sep_max"] for c in chunks)],
         "nonfinite_steps": sum(c["nonfinite"] for c in chunks),
         "out_of_bounds_steps": sum(c["out_of_bounds"] for c in chunks),
         "bad_controller_steps": sum(c["bad_controller"] for c in chunks),
@@ -176,11 +183,19 @@ def run_soak(steps: int, out: str | Path, num_envs: int = 32, chunk: int = 250, 
     return summary
 
 
+def _readable(tmp: str) -> None:
+    """mkstemp makes 0600 files; give the result the usual mode (0666 less the umask)."""
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)
+
+
 def _write_text(path: Path, text: str) -> None:
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
     try:
         with os.fdopen(fd, "w") as fh:
             fh.write(text)
+        _readable(tmp)
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
@@ -204,11 +219,16 @@ def _write_figure(path: Path, summary: dict) -> None:
     ax.legend(fontsize=8)
     ax = axes[0, 1]
     for ctrl, mark in zip(CONTROLLERS, "ox"):
-        sel = [(xi, c["obs_frac"]) for xi, c in zip(x, chunks) if c["controller"] == ctrl]
-        ax.plot(*zip(*sel), mark, ms=3, label=ctrl)
-    ax.axhline(1.0, color="r", lw=1, label="observation bound")
-    ax.set_title("max |obs| / bound per chunk", fontsize=9)
-    ax.legend(fontsize=8)
+        sel = [(xi, c["sep_min"], c["sep_max"]) for xi, c in zip(x, chunks) if c["controller"] == ctrl]
+        xs, lo, hi = zip(*sel)
+        line = ax.plot(xs, lo, mark, ms=3, label=f"{ctrl}: min, max")[0]
+        ax.plot(xs, hi, mark, ms=3, color=line.get_color())
+    r_min, r_max = chunks[0]["r_min"], chunks[0]["r_max"]
+    ax.axhline(r_min, color="r", lw=1, label=f"r_min={r_min}, r_max={r_max}")
+    ax.axhline(r_max, color="r", lw=1)
+    ax.set_ylim(0, 1.5 * r_max)
+    ax.set_title("exact separation |(x1, x2)| / zeta of live followers per chunk", fontsize=9)
+    ax.legend(fontsize=7)
     ax = axes[1, 0]
     names = list(summary["ends"])
     ax.bar(names, [summary["ends"][n] for n in names])
@@ -227,12 +247,15 @@ def _write_figure(path: Path, summary: dict) -> None:
         a.grid(alpha=0.3)
     fig.suptitle(f"soak: {summary['env_steps']} env steps, {summary['chunks']} chunks, "
                  f"{summary['wall_s']} s, max drift {summary['max_drift']:.1e}, "
-                 f"non-finite steps {summary['nonfinite_steps']}, ok={summary['ok']}", fontsize=10)
+                 f"non-finite steps {summary['nonfinite_steps']}, observations out of bounds "
+                 f"{summary['out_of_bounds_steps']}, bad controller outputs "
+                 f"{summary['bad_controller_steps']}, ok={summary['ok']}", fontsize=9)
     fig.tight_layout()
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".png")
     os.close(fd)
     try:
         fig.savefig(tmp, format="png", dpi=90)
+        _readable(tmp)
         os.replace(tmp, path)
     finally:
         plt.close(fig)
@@ -247,7 +270,12 @@ def main(argv=None) -> int:
     parser.add_argument("--num-envs", type=int, default=32, help="envs per batch")
     parser.add_argument("--chunk", type=int, default=250, help="batched steps per setting")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--replot", action="store_true", help="only redraw soak.png from --out's soak.json")
     args = parser.parse_args(argv)
+    if args.replot:
+        summary = json.loads((Path(args.out) / "soak.json").read_text())
+        _write_figure(Path(args.out) / "soak.png", summary)
+        return 0 if summary["ok"] else 1
     if args.seed < 0:
         parser.error(f"--seed must be >= 0, got {args.seed}")
     out = Path(args.out)
