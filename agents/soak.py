@@ -220,6 +220,8 @@ def _write_figure(path: Path, summary: dict) -> None:
     ax = axes[0, 1]
     for ctrl, mark in zip(CONTROLLERS, "ox"):
         sel = [(xi, c["sep_min"], c["sep_max"]) for xi, c in zip(x, chunks) if c["controller"] == ctrl]
+        if not sel:  # a short run may not reach both controllers
+            continue
         xs, lo, hi = zip(*sel)
         line = ax.plot(xs, lo, mark, ms=3, label=f"{ctrl}: min, max")[0]
         ax.plot(xs, hi, mark, ms=3, color=line.get_color())
