@@ -6,7 +6,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup evaluate test test-oldest lint clean
+.PHONY: setup evaluate test test-oldest test-rllib lint clean
 
 setup: $(STAMP)
 
@@ -37,9 +37,23 @@ test-oldest:
 	$(OLD)/bin/python -c "import gymnasium; assert gymnasium.__version__ == '1.2.2', gymnasium.__version__"
 	$(OLD)/bin/python -m pytest tests/sim tests/envs tests/render tests/baselines
 
+# the Ray RLlib backend (agents/rllib, tests/rllib) in a venv of its own: ray[rllib] pins gymnasium==1.2.2
+RLLIB := .venv-rllib
+RLLIB_STAMP := $(RLLIB)/.installed
+$(RLLIB_STAMP): pyproject.toml
+	$(PYTHON) -m venv $(RLLIB)
+	$(RLLIB)/bin/python -m pip install -q --upgrade pip
+	$(RLLIB)/bin/python -m pip install -q "torch==2.13.0"
+	$(RLLIB)/bin/python -m pip install -q -e ".[train,dev,rllib]" "gymnasium==1.2.2"
+	$(RLLIB)/bin/python -c "import gymnasium; assert gymnasium.__version__ == '1.2.2', gymnasium.__version__"
+	touch $(RLLIB_STAMP)
+
+test-rllib: $(RLLIB_STAMP)
+	$(RLLIB)/bin/python -m pytest tests/rllib
+
 lint: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/codespell vfl_env baselines agents tests README.md docs
 
 clean:
-	rm -rf $(VENV) $(OLD) .pytest_cache .ruff_cache
+	rm -rf $(VENV) $(OLD) $(RLLIB) .pytest_cache .ruff_cache

@@ -9,7 +9,9 @@ Specs (see :data:`POLICY_SPECS`):
 - ``observer``: controller 2 (:class:`baselines.ObserverLinearPolicy`);
 - ``pretrained``: the shipped learned follower in ``agents/pretrained/`` (see its MODEL_CARD.md);
 - ``sb3:PATH``: a Stable-Baselines3 model saved by ``vfl train`` (run directory or ``.zip``), or any
-  SB3 model whose observation matches the env (:class:`agents.sb3_policy.SB3Policy`).
+  SB3 model whose observation matches the env (:class:`agents.sb3_policy.SB3Policy`);
+- ``rllib:PATH``: an RLlib checkpoint of ``vfl train --backend rllib`` (run directory or checkpoint
+  directory; :class:`agents.rllib.policy.RLlibPolicy`, needs the ``rllib`` extra).
 
 To add a spec, add a builder ``env -> policy`` to :data:`_BUILDERS` and a line to
 :data:`POLICY_SPECS`; a spec with an argument (such as ``sb3:PATH``) goes in :data:`_PREFIXES`
@@ -58,7 +60,8 @@ _BUILDERS: dict[str, Callable[[Any], Any]] = {
 }
 
 #: specs of the form ``prefix:ARGUMENT`` -> builder ``(argument, env) -> policy``
-_PREFIXES: dict[str, Callable[[str, Any], Any]] = {"sb3": lambda path, env: _sb3_policy(path, env)}
+_PREFIXES: dict[str, Callable[[str, Any], Any]] = {"sb3": lambda path, env: _sb3_policy(path, env),
+                                                   "rllib": lambda path, env: _rllib_policy(path, env)}
 
 
 def _sb3_policy(path: str | None, env: Any) -> Any:
@@ -68,6 +71,19 @@ def _sb3_policy(path: str | None, env: Any) -> Any:
     if path == "":
         raise ValueError("policy spec 'sb3:PATH' needs a PATH (a vfl train run directory or a model .zip)")
     return load_policy(PRETRAINED_DIR if path is None else path, env)
+
+
+def _rllib_policy(path: str, env: Any) -> Any:
+    """An RLlib checkpoint of ``vfl train --backend rllib`` (needs the ``rllib`` extra)."""
+    try:
+        import ray.rllib  # noqa: F401
+    except ImportError as exc:
+        raise ValueError(f"policy spec 'rllib:{path}' needs Ray RLlib, which is not installed ({exc}); "
+                         "install the 'rllib' extra in a venv of its own (ray[rllib] pins "
+                         "gymnasium==1.2.2): make test-rllib builds one in .venv-rllib") from exc
+    from agents.rllib.policy import load_policy
+
+    return load_policy(path, env)
 
 
 #: env keywords each spec needs (a harness may pass them when it builds the env for that spec)

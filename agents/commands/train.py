@@ -70,9 +70,20 @@ def add_parser(sub) -> None:
                    help="algorithm keyword overrides as a JSON object, e.g. '{\"learning_rate\": 0.001}'")
     p.add_argument("--verbose", type=int, default=d.verbose, help="SB3 verbosity (default %(default)s)")
     p.add_argument("--json", metavar="PATH", help="also write the run summary as JSON")
+    # --- Ray RLlib backend (agents/rllib): the flag and its own argument group
+    p.add_argument("--backend", choices=("sb3", "rllib"), default="sb3",
+                   help="sb3: Stable-Baselines3 (the flags above); rllib: Ray RLlib PPO, one machine or a "
+                        "cluster (the group below) (default %(default)s)")
+    from agents.rllib.cli import add_arguments as add_rllib_arguments
+
+    add_rllib_arguments(p)
 
 
 def run(args) -> int:
+    if args.backend == "rllib":  # Ray RLlib backend (agents/rllib)
+        from agents.rllib.cli import run as run_rllib
+
+        return run_rllib(args, _overrides(args.set))
     from agents.train import TrainArgs, main
 
     fields = {f.name for f in dataclasses.fields(TrainArgs)}

@@ -1,0 +1,127 @@
+"""The vfl formations as RLlib multi-agent envs, registered so that remote env runners find them.
+
+:func:`register` (called by the training code on the driver; RLlib ships the registry to every env
+runner, local or remote) registers two names with ``ray.tune.registry.register_env``:
+
+- :data:`PETTINGZOO_ENV` (``"vfl_formation"``): :class:`FormationPettingZooEnv`, RLlib's
+  ``ParallelPettingZooEnv`` over one ``formation_v0.parallel_env``;
+- :data:`VECTOR_ENV` (``"vfl_formation_vector"``): :class:`FormationVectorMultiAgentEnv`, B
+  formations of one :class:`vfl_env.FormationVectorEnv` batch as one multi-agent env (when that
+  class exists in the installed ``vfl_env``).
+
+Both creators import ``vfl_env`` themselves, so a runner process that has never imported it (a
+remote runner on another machine) builds the env from the registered name alone.  The single env
+needs no registration: ``"vfl_env:vfl_env/FollowTheLeader-v0"`` makes Gymnasium import ``vfl_env``
+first (a bare ``"vfl_env/FollowTheLeader-v0"`` fails there with ``NamespaceNotFound``).
+
+The training distribution is that of the SB3 backend (:data:`agents.train.TRAIN_GROUPS`): env j of
+the whole run (runner ``w``, its k-th env) joins group ``j mod 8``, ``j = (w - 1) * K + k`` for K
+envs per runner (``w = 0``, the driver's own runner, counts as 1), so 8 or more envs in all use every
+group.  The held-out maneuvers never appear.
+"""
+
+from __future__ import annotations
+
+import itertools
+from typing import Any
+
+__all__ = ["PETTINGZOO_ENV", "VECTOR_ENV", "SINGLE_ENV", "ENV_KINDS", "register", "env_config",
+           "make_pettingzoo_env", "make_vector_env", "vector_env_available", "FormationPettingZooEnv"]
+
+PETTINGZOO_ENV = "vfl_formation"
+VECTOR_ENV = "vfl_formation_vector"
+#: the single-follower env by id, in the form remote runners can resolve
+SINGLE_ENV = "vfl_env:vfl_env/FollowTheLeader-v0"
+#: ``--rllib-env`` choices -> registered name
+ENV_KINDS = {"pettingzoo": PETTINGZOO_ENV, "vector": VECTOR_ENV}
+
+#: envs made so far in this process (the k of the module docstring)
+_made = itertools.count()
+
+
+def env_config(*, n_followers: int, formation: str, sensing: str, leader_velocity: str,
+               envs_per_runner: int = 1, copies: int = 1, train: bool = True, **extra: Any) -> dict:
+    """The ``env_config`` dict the creators read (plain values only: it travels to remote runners)."""
+    return {"n_followers": int(n_followers), "formation": formation, "sensing": sensing,
+            "leader_velocity": leader_velocity, "envs_per_runner": int(envs_per_runner),
+            "copies": int(copies), "train": bool(train), **extra}
+
+
+def _group(env_ctx: Any) -> int:
+    """Which training group (index into TRAIN_GROUPS) the next env of this process joins."""
+    from agents.train import TRAIN_GROUPS
+
+    worker = max(int(getattr(env_ctx, "worker_index", 0) or 0), 1)
+    per = max(int(env_ctx.get("envs_per_runner", 1)), 1)
+    return ((worker - 1) * per + next(_made) % per) % len(TRAIN_GROUPS)
+
+
+def _formation_kwargs(env_ctx: Any, group: int) -> dict[str, Any]:
+    from agents.train import TRAIN_GROUPS
+
+    keys = ("n_followers", "formation", "sensing", "leader_velocity")
+    kwargs = {k: env_ctx[k] for k in keys}
+    kwargs.update(env_ctx.get("config", {}) or {})
+    if env_ctx.get("train", True):
+        maneuver, _slot, noise = TRAIN_GROUPS[group]
+        kwargs.update(maneuver=maneuver, noise_std=noise)
+    return kwargs
+
+
+def _pettingzoo_base():
+    from ray.rllib.env.wrappers.pettingzoo_env import ParallelPettingZooEnv
+
+    return ParallelPettingZooEnv
+
+
+class FormationPettingZooEnv(_pettingzoo_base()):
+    """RLlib's ``ParallelPettingZooEnv`` with the episode end taken from the env's live agents.
+
+    The stock wrapper sets ``terminateds["__all__"]`` only when every agent of the step terminated
+    and ``truncateds["__all__"]`` only when every one was truncated; a last step in which one
+    follower collides while the others reach the time limit sets neither, and the episode would go
+    on with no agent left.  Here ``"__all__"`` is True in both dicts' sense as soon as
+    ``par_env.agents`` is empty (terminated if any agent of that step terminated, else truncated).
+    """
+
+    def step(self, action_dict):
+        obs, rewards, terminateds, truncateds, infos = self.par_env.step(action_dict)
+        over = not self.par_env.agents
+        any_term = any(terminateds.values())
+        terminateds["__all__"] = over and any_term
+        truncateds["__all__"] = over and not any_term
+        return obs, rewards, terminateds, truncateds, infos
+
+    def render(self):
+        # the stock wrapper calls render(mode); PettingZoo's render takes no argument
+        return self.par_env.render()
+
+
+def make_pettingzoo_env(env_ctx: Any) -> FormationPettingZooEnv:
+    """Creator of :data:`PETTINGZOO_ENV`: one formation, its group dealt as the module says."""
+    from vfl_env import formation_v0
+
+    return FormationPettingZooEnv(formation_v0.parallel_env(**_formation_kwargs(env_ctx, _group(env_ctx))))
+
+
+def vector_env_available() -> bool:
+    """Whether the installed ``vfl_env`` has ``FormationVectorEnv``."""
+    import vfl_env
+
+    return hasattr(vfl_env, "FormationVectorEnv")
+
+
+def make_vector_env(env_ctx: Any):
+    """Creator of :data:`VECTOR_ENV`: ``copies`` formations of one group in one batch."""
+    from agents.rllib.vector_env import FormationVectorMultiAgentEnv
+
+    return FormationVectorMultiAgentEnv(int(env_ctx.get("copies", 1)),
+                                        **_formation_kwargs(env_ctx, _group(env_ctx)))
+
+
+def register() -> None:
+    """Register :data:`PETTINGZOO_ENV` and :data:`VECTOR_ENV` with Ray Tune's registry."""
+    from ray.tune.registry import register_env
+
+    register_env(PETTINGZOO_ENV, make_pettingzoo_env)
+    register_env(VECTOR_ENV, make_vector_env)
