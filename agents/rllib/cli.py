@@ -18,9 +18,10 @@ def add_arguments(parser) -> None:
         "PPO, one policy shared by the followers. Also read: --total-timesteps (follower steps), --seed, "
         "--save-dir, --sensing, --leader-velocity, --n-followers, --formation, --threads, --set "
         "(PPOConfig.training keywords), --no-progress-bar, --json; --env is replaced by --rllib-env.")
-    g.add_argument("--rllib-env", choices=("pettingzoo", "vector", "single"), default=d.rllib_env,
+    g.add_argument("--rllib-env", choices=("auto", "pettingzoo", "vector", "single"), default=d.rllib_env,
                    help="ParallelPettingZooEnv over formation_v0, FormationVectorEnv copies as one "
-                        "multi-agent env, or the single-follower env (default %(default)s)")
+                        "multi-agent env, auto: vector where vfl_env has it (faster), else pettingzoo; "
+                        "or the single-follower env (default %(default)s)")
     g.add_argument("--copies", type=int, default=d.copies,
                    help="formations per env with --rllib-env vector (default %(default)s)")
     g.add_argument("--env-runners", type=int, default=d.env_runners,
@@ -35,7 +36,8 @@ def add_arguments(parser) -> None:
     g.add_argument("--iterations", type=int, default=None,
                    help="PPO iterations (default: until --total-timesteps)")
     g.add_argument("--train-batch", type=int, default=None,
-                   help="env steps per iteration (default: n_steps * n_envs of ppo.yml)")
+                   help="env steps per iteration; one env step of --rllib-env vector moves COPIES "
+                        "formations (default: n_steps * n_envs of ppo.yml formation steps)")
     g.add_argument("--resume", metavar="CHECKPOINT", default=None,
                    help="continue from this checkpoint or run directory")
     g.add_argument("--checkpoint-iterations", type=int, default=d.checkpoint_freq,

@@ -40,8 +40,10 @@ from typing import Any
 
 __all__ = ["RLlibTrainArgs", "main", "build_config", "RLLIB_ENVS"]
 
-#: ``rllib_env`` choices: RLlib's PettingZoo wrapper, or B formations of FormationVectorEnv per env
-RLLIB_ENVS = ("pettingzoo", "vector")
+#: ``rllib_env`` choices: RLlib's PettingZoo wrapper, B formations of FormationVectorEnv per env, or
+#: ``auto``: ``vector`` where vfl_env has FormationVectorEnv (2-3x the follower steps/s of
+#: ``pettingzoo`` in PPO here, docs/rllib.md), else ``pettingzoo``
+RLLIB_ENVS = ("auto", "pettingzoo", "vector")
 
 
 @dataclass
@@ -50,8 +52,9 @@ class RLlibTrainArgs:
 
     env: str = "formation"
     """``formation`` (N followers, one shared policy) or ``single`` (one follower)."""
-    rllib_env: str = "pettingzoo"
-    """Formation env kind: ``pettingzoo`` (ParallelPettingZooEnv) or ``vector`` (FormationVectorEnv)."""
+    rllib_env: str = "auto"
+    """Formation env kind: ``pettingzoo`` (ParallelPettingZooEnv), ``vector`` (FormationVectorEnv) or
+    ``auto`` (``vector`` if vfl_env has it, else ``pettingzoo``)."""
     copies: int = 8
     """Formations per env with ``rllib_env="vector"``."""
     n_followers: int = 3
@@ -77,7 +80,8 @@ class RLlibTrainArgs:
     ``iterations`` None: the hyperparameter file's ``n_timesteps``."""
     train_batch: int | None = None
     """Env steps per iteration (RLlib's ``train_batch_size_per_learner``; one env step moves every
-    live follower of the env); None: the file's ``n_steps * n_envs``."""
+    live follower of the env, of all ``copies`` with ``rllib_env="vector"``); None: the file's
+    ``n_steps * n_envs`` formation steps (divided by ``copies`` for ``vector``)."""
     seed: int = 0
     """Seeds RLlib (module weights, env resets) and the evaluation."""
     save_dir: str = "runs/rllib"
@@ -127,6 +131,15 @@ def _check(args: RLlibTrainArgs) -> None:
                              "does not have; use rllib_env='pettingzoo'")
 
 
+def resolve_env(args: RLlibTrainArgs) -> RLlibTrainArgs:
+    """``args`` with ``rllib_env="auto"`` replaced by the kind it means here."""
+    if args.rllib_env != "auto":
+        return args
+    from agents.rllib.env import vector_env_available
+
+    return dataclasses.replace(args, rllib_env="vector" if vector_env_available() else "pettingzoo")
+
+
 def _hyperparams() -> dict[str, Any]:
     from agents.train import load_hyperparams
 
@@ -140,10 +153,12 @@ def build_config(args: RLlibTrainArgs):
 
     from agents.rllib import env as renv
 
+    args = resolve_env(args)
     renv.register()
     hp = _hyperparams()
     net = hp.get("policy_kwargs", {}) or {}
-    batch = args.train_batch or int(hp["n_steps"]) * int(hp["n_envs"])
+    # default: n_steps * n_envs formation steps per iteration, whichever env kind carries them
+    batch = args.train_batch or max(int(hp["n_steps"]) * int(hp["n_envs"]) // _copies_per_env(args), 1)
     training = {
         "train_batch_size_per_learner": batch,
         "minibatch_size": min(int(hp["batch_size"]), batch),
@@ -235,12 +250,16 @@ def _save(algo, target: Path, meta: dict[str, Any]) -> Path:
 def _steps(result: dict[str, Any]) -> tuple[int, int]:
     """(env steps, follower steps) sampled in this iteration."""
     runners = result.get("env_runners", {})
-    env_steps = int(runners.get("num_env_steps_sampled", 0))
+    env_steps = _count(runners.get("num_env_steps_sampled", 0))
     agents = runners.get("num_agent_steps_sampled", env_steps)
-    agent_steps = int(sum(agents.values())) if isinstance(agents, dict) else int(agents)
-    if "num_env_steps_sampled" in runners and env_steps and not agent_steps:
-        agent_steps = env_steps
-    return env_steps, agent_steps
+    # per agent id; ids of a restored run that this env does not have report NaN
+    agent_steps = sum(_count(v) for v in agents.values()) if isinstance(agents, dict) else _count(agents)
+    return env_steps, agent_steps or env_steps
+
+
+def _count(value: Any) -> int:
+    v = float(value)
+    return int(v) if math.isfinite(v) else 0
 
 
 def _copies_per_env(args: RLlibTrainArgs) -> int:
@@ -250,6 +269,7 @@ def _copies_per_env(args: RLlibTrainArgs) -> int:
 def main(args: RLlibTrainArgs) -> dict[str, Any]:
     """Train, checkpoint and evaluate; returns the summary (also in ``save_dir/train_summary.json``)."""
     _check(args)
+    args = resolve_env(args)
     import ray
     import torch
 

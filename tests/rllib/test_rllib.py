@@ -30,8 +30,9 @@ def ray_two_cpus():
 def run_dir(tmp_path_factory, ray_two_cpus):
     """Two PPO iterations with one remote env runner (it must find the registered env by name)."""
     save = tmp_path_factory.mktemp("rllib") / "run"
-    args = RLlibTrainArgs(env_runners=1, iterations=2, train_batch=300, save_dir=str(save), eval_seeds=1,
-                          eval_noise=(0.0,), eval_max_steps=40, progress_bar=False, overrides=TINY)
+    args = RLlibTrainArgs(rllib_env="pettingzoo", env_runners=1, iterations=2, train_batch=300,
+                          save_dir=str(save), eval_seeds=1, eval_noise=(0.0,), eval_max_steps=40,
+                          progress_bar=False, overrides=TINY)
     summary = main(args)
     return save, summary
 
@@ -60,7 +61,8 @@ def _module_state(module) -> dict[str, np.ndarray]:
 def test_resume_restores_the_saved_weights(run_dir):
     save, _ = run_dir
     saved = RLlibPolicy.load(save)
-    args = RLlibTrainArgs(env_runners=0, train_batch=300, overrides=TINY, save_dir=str(save))
+    args = RLlibTrainArgs(rllib_env="pettingzoo", env_runners=0, train_batch=300, overrides=TINY,
+                          save_dir=str(save))
     algo = build_config(args).build_algo()
     try:
         fresh = _module_state(algo.get_module("shared"))
