@@ -120,8 +120,17 @@ def make_vector_env(env_ctx: Any):
 
 
 def register() -> None:
-    """Register :data:`PETTINGZOO_ENV` and :data:`VECTOR_ENV` with Ray Tune's registry."""
+    """Register :data:`PETTINGZOO_ENV` and :data:`VECTOR_ENV` with Ray Tune's registry (after ``ray.init``).
+
+    Ray keys the registry by the id of the first job that used it in this process; a later job of
+    the same process (``ray.shutdown()`` then ``ray.init(address=...)`` to a running cluster) would
+    write under the old id, and its env runners, which look under the new one, would not find the
+    envs.  So the cached id is dropped first.
+    """
+    from ray.tune import registry
     from ray.tune.registry import register_env
 
+    if hasattr(registry._global_registry, "_prefix"):  # Ray 2.58-2.61: the cached job id
+        registry._global_registry._prefix = None
     register_env(PETTINGZOO_ENV, make_pettingzoo_env)
     register_env(VECTOR_ENV, make_vector_env)

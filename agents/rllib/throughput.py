@@ -53,8 +53,10 @@ def ppo_rows(runners: int, iterations: int, rllib_env: str, copies: int, envs_pe
         args = RLlibTrainArgs(env_runners=runners, envs_per_runner=envs_per_runner, iterations=iterations,
                               rllib_env=rllib_env, copies=copies, address=address, seed=seed,
                               save_dir=tmp, eval_seeds=0, progress_bar=False)
-        main(args)
+        summary = main(args)
         rows = [json.loads(line) for line in open(f"{tmp}/progress.jsonl")]
+    for row in rows:
+        row.update(ray_nodes=summary["ray_nodes"], env_runner_nodes=summary["env_runner_nodes"])
     ray.shutdown()
     return rows
 
@@ -96,8 +98,8 @@ def main(argv: list[str] | None = None) -> int:
             out.append({"env": kind, "copies": copies, "follower_steps_per_s": r})
     else:
         print("| env runners | follower steps/s (median) | env steps/s | sample s/iter | learn s/iter | "
-              "iterations |")
-        print("|---:|---:|---:|---:|---:|---:|")
+              "iterations | Ray nodes | nodes with runners |")
+        print("|---:|---:|---:|---:|---:|---:|---:|---:|")
         for runners in args.env_runners:
             rows = []
             for rep in range(args.repeats):
@@ -106,7 +108,8 @@ def main(argv: list[str] | None = None) -> int:
             med = {k: _median([r[k] for r in rows]) for k in
                    ("follower_steps_per_s", "env_steps_per_s", "sample_s", "learn_s")}
             print(f"| {runners} | {med['follower_steps_per_s']:.0f} | {med['env_steps_per_s']:.0f} | "
-                  f"{med['sample_s']:.2f} | {med['learn_s']:.2f} | {len(rows)} |", flush=True)
+                  f"{med['sample_s']:.2f} | {med['learn_s']:.2f} | {len(rows)} | {rows[0]['ray_nodes']} | "
+                  f"{max(r['env_runner_nodes'] for r in rows)} |", flush=True)
             out.append({"env_runners": runners, "median": med, "rows": rows})
     if args.json:
         from agents.rllib.train import _write_text

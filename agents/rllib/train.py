@@ -206,7 +206,8 @@ def _init_ray(args: RLlibTrainArgs) -> None:
         ray.init(address=args.address, **{k: v for k, v in quiet.items() if k != "include_dashboard"})
         return
     need = args.env_runners + args.learners
-    ray.init(num_cpus=max(os.cpu_count() or 1, need, 1), **quiet)
+    # address="local": always a new private instance, never a cluster that `ray start` left running here
+    ray.init(address="local", num_cpus=max(os.cpu_count() or 1, need, 1), **quiet)
 
 
 def _meta(args: RLlibTrainArgs) -> dict[str, Any]:
@@ -324,6 +325,8 @@ def main(args: RLlibTrainArgs) -> dict[str, Any]:
                 _save(algo, save / "checkpoints" / f"iter_{row['iteration']:04d}", meta)
         wall_total = time.perf_counter() - start
         ckpt = _save(algo, save / "checkpoint", meta)
+        runner_nodes = sorted(set(algo.env_runner_group.foreach_env_runner(
+            _node_id, local_env_runner=False))) if args.env_runners else []
     finally:
         algo.stop()
     summary = {
@@ -336,12 +339,19 @@ def main(args: RLlibTrainArgs) -> dict[str, Any]:
         "env_runners": args.env_runners, "envs_per_runner": args.envs_per_runner, "learners": args.learners,
         "ray_address": args.address or "local",
         "ray_nodes": len([n for n in ray.nodes() if n.get("Alive")]),
+        "env_runner_nodes": len(runner_nodes),
     }
     if args.eval_seeds:
         summary["evaluation"] = _evaluate(args, ckpt, save)
     _write_text(save / "train_summary.json", json.dumps(
         {"args": _jsonable(dataclasses.asdict(args)), "summary": summary}, indent=2) + "\n")
     return summary
+
+
+def _node_id(runner) -> str:
+    import ray
+
+    return ray.get_runtime_context().get_node_id()
 
 
 def _evaluate(args: RLlibTrainArgs, ckpt: Path, save: Path) -> dict[str, Any]:
