@@ -14,10 +14,12 @@ remote runner on another machine) builds the env from the registered name alone.
 needs no registration: ``"vfl_env:vfl_env/FollowTheLeader-v0"`` makes Gymnasium import ``vfl_env``
 first (a bare ``"vfl_env/FollowTheLeader-v0"`` fails there with ``NamespaceNotFound``).
 
-The training distribution is that of the SB3 backend (:data:`agents.train.TRAIN_GROUPS`): env j of
-the whole run (runner ``w``, its k-th env) joins group ``j mod 8``, ``j = (w - 1) * K + k`` for K
-envs per runner (``w = 0``, the driver's own runner, counts as 1), so 8 or more envs in all use every
-group.  The held-out maneuvers never appear.
+The training distribution is that of the SB3 backend (:data:`agents.train.TRAIN_GROUPS`, eight
+groups of leader maneuver ranges and pixel noise).  Every env holds one formation env per group and
+plays them in turn, one episode each: episode e of env j (runner ``w``, its k-th env,
+``j = (w - 1) * K + k`` for K envs per runner; ``w = 0``, the driver's own runner, counts as 1)
+uses group ``(j + e) mod 8``, so any number of runners and envs sees every group.  A seeded
+``reset(seed=s)`` seeds group g's env with ``s + 100003 g``.  The held-out maneuvers never appear.
 """
 
 from __future__ import annotations
@@ -47,25 +49,37 @@ def env_config(*, n_followers: int, formation: str, sensing: str, leader_velocit
             "copies": int(copies), "train": bool(train), **extra}
 
 
-def _group(env_ctx: Any) -> int:
-    """Which training group (index into TRAIN_GROUPS) the next env of this process joins."""
-    from agents.train import TRAIN_GROUPS
+#: seed offset between the groups' envs of one env
+GROUP_SEED_STRIDE = 100_003
 
+
+def _env_index(env_ctx: Any) -> int:
+    """The j of the module docstring for the next env this process makes."""
     worker = max(int(getattr(env_ctx, "worker_index", 0) or 0), 1)
     per = max(int(env_ctx.get("envs_per_runner", 1)), 1)
-    return ((worker - 1) * per + next(_made) % per) % len(TRAIN_GROUPS)
+    return (worker - 1) * per + next(_made) % per
 
 
-def _formation_kwargs(env_ctx: Any, group: int) -> dict[str, Any]:
-    from agents.train import TRAIN_GROUPS
-
+def _base_kwargs(env_ctx: Any) -> dict[str, Any]:
     keys = ("n_followers", "formation", "sensing", "leader_velocity")
     kwargs = {k: env_ctx[k] for k in keys}
     kwargs.update(env_ctx.get("config", {}) or {})
-    if env_ctx.get("train", True):
-        maneuver, _slot, noise = TRAIN_GROUPS[group]
-        kwargs.update(maneuver=maneuver, noise_std=noise)
     return kwargs
+
+
+def _groups(env_ctx: Any) -> list[dict[str, Any]]:
+    """Per training group, the env keywords it changes (one empty dict when ``train`` is off)."""
+    from agents.train import TRAIN_GROUPS
+
+    if not env_ctx.get("train", True):
+        return [{}]
+    return [{"maneuver": maneuver, "noise_std": noise} for maneuver, _slot, noise in TRAIN_GROUPS]
+
+
+def _seed_groups(envs: list, seed: int | None) -> None:
+    if seed is not None:
+        for g, env in enumerate(envs):
+            env.reset(seed=int(seed) + GROUP_SEED_STRIDE * g)
 
 
 def _pettingzoo_base():
@@ -75,7 +89,8 @@ def _pettingzoo_base():
 
 
 class FormationPettingZooEnv(_pettingzoo_base()):
-    """RLlib's ``ParallelPettingZooEnv`` with the episode end taken from the env's live agents.
+    """RLlib's ``ParallelPettingZooEnv`` with the episode end taken from the env's live agents, over
+    one or more ParallelEnvs with the same spaces, played in turn, one episode each.
 
     The stock wrapper sets ``terminateds["__all__"]`` only when every agent of the step terminated
     and ``truncateds["__all__"]`` only when every one was truncated; a last step in which one
@@ -83,6 +98,19 @@ class FormationPettingZooEnv(_pettingzoo_base()):
     on with no agent left.  Here ``"__all__"`` is True in both dicts' sense as soon as
     ``par_env.agents`` is empty (terminated if any agent of that step terminated, else truncated).
     """
+
+    def __init__(self, env: Any, *more: Any, offset: int = 0):
+        super().__init__(env)
+        self.envs = [env, *more]
+        self._next = int(offset)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """The next group's env (see the module docstring), reset."""
+        _seed_groups(self.envs, seed)
+        self.par_env = self.envs[self._next % len(self.envs)]
+        self._next += 1
+        obs, info = self.par_env.reset(seed=seed if len(self.envs) == 1 else None, options=options)
+        return obs, info or {}
 
     def step(self, action_dict):
         obs, rewards, terminateds, truncateds, infos = self.par_env.step(action_dict)
@@ -98,10 +126,12 @@ class FormationPettingZooEnv(_pettingzoo_base()):
 
 
 def make_pettingzoo_env(env_ctx: Any) -> FormationPettingZooEnv:
-    """Creator of :data:`PETTINGZOO_ENV`: one formation, its group dealt as the module says."""
+    """Creator of :data:`PETTINGZOO_ENV`: one formation per training group, played in turn."""
     from vfl_env import formation_v0
 
-    return FormationPettingZooEnv(formation_v0.parallel_env(**_formation_kwargs(env_ctx, _group(env_ctx))))
+    base = _base_kwargs(env_ctx)
+    envs = [formation_v0.parallel_env(**{**base, **group}) for group in _groups(env_ctx)]
+    return FormationPettingZooEnv(*envs, offset=_env_index(env_ctx))
 
 
 def vector_env_available() -> bool:
@@ -112,11 +142,11 @@ def vector_env_available() -> bool:
 
 
 def make_vector_env(env_ctx: Any):
-    """Creator of :data:`VECTOR_ENV`: ``copies`` formations of one group in one batch."""
+    """Creator of :data:`VECTOR_ENV`: ``copies`` formations in one batch, one training group per episode."""
     from agents.rllib.vector_env import FormationVectorMultiAgentEnv
 
-    return FormationVectorMultiAgentEnv(int(env_ctx.get("copies", 1)),
-                                        **_formation_kwargs(env_ctx, _group(env_ctx)))
+    return FormationVectorMultiAgentEnv(int(env_ctx.get("copies", 1)), groups=_groups(env_ctx),
+                                        offset=_env_index(env_ctx), **_base_kwargs(env_ctx))
 
 
 def register() -> None:

@@ -8,10 +8,16 @@ what it does until the others end is not reported), and the episode ends, ``"__a
 follower of any copy is left; RLlib's next ``reset`` restarts all copies.  Step ``info`` dicts are
 empty (the ground truth is in the PettingZoo wrapper's infos); observations, rewards and endings are
 the vector env's, i.e. those of ``formation_v0.parallel_env`` copy for copy.
+
+``groups`` (dicts of env keywords over ``config``, e.g. the training groups of
+:mod:`agents.rllib.env`) gives one vector env per group, played in turn, one episode each, starting
+at group ``offset``; a seeded ``reset(seed=s)`` seeds group g's vector env with
+``s + GROUP_SEED_STRIDE * g``.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -24,13 +30,19 @@ __all__ = ["FormationVectorMultiAgentEnv"]
 class FormationVectorMultiAgentEnv(MultiAgentEnv):
     """``copies`` formations of ``n_followers`` each (``config``: the env keywords) as one episode."""
 
-    def __init__(self, copies: int = 8, n_followers: int = 3, **config: Any):
+    def __init__(self, copies: int = 8, n_followers: int = 3, *, groups: Sequence[dict] = ({},),
+                 offset: int = 0, **config: Any):
         super().__init__()
         from vfl_env import FormationVectorEnv
 
         if isinstance(copies, bool) or not isinstance(copies, int) or copies < 1:
             raise ValueError(f"copies must be an integer >= 1, got {copies!r}")
-        self.venv = FormationVectorEnv(num_envs=copies, n_followers=n_followers, **config)
+        if not groups:
+            raise ValueError("groups must hold at least one dict of env keywords, got an empty sequence")
+        self.venvs = [FormationVectorEnv(num_envs=copies, n_followers=n_followers, **{**config, **g})
+                      for g in groups]
+        self.venv = self.venvs[0]
+        self._next = int(offset)
         self.copies, self.n = copies, self.venv.config.n_followers
         self.possible_agents = [f"copy{c}_follower_{k}" for c in range(copies) for k in range(self.n)]
         self._ids = np.array(self.possible_agents, dtype=object).reshape(copies, self.n)
@@ -46,6 +58,14 @@ class FormationVectorMultiAgentEnv(MultiAgentEnv):
         self._u = np.zeros((copies, self.n, 2), dtype=np.float32)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        from agents.rllib.env import GROUP_SEED_STRIDE
+
+        if seed is not None and len(self.venvs) > 1:
+            for g, venv in enumerate(self.venvs):
+                venv.reset(seed=int(seed) + GROUP_SEED_STRIDE * g)
+            seed = None
+        self.venv = self.venvs[self._next % len(self.venvs)]
+        self._next += 1
         obs, _ = self.venv.reset(seed=seed, options=options)
         self._live[:] = True
         self.agents = list(self.possible_agents)
@@ -76,4 +96,5 @@ class FormationVectorMultiAgentEnv(MultiAgentEnv):
         return observations, rewards, terminateds, truncateds, {a: {} for a in ids}
 
     def close(self):
-        self.venv.close()
+        for venv in self.venvs:
+            venv.close()

@@ -24,9 +24,35 @@ def test_collision_in_the_truncation_step_ends_the_episode():
     assert not env.agents
 
 
-def test_the_creator_builds_a_training_group_env():
-    env = make_pettingzoo_env(env_config(n_followers=3, formation="chain", sensing="pose",
-                                         leader_velocity="hidden"))
-    obs, _ = env.reset(seed=0)
-    assert sorted(obs) == ["follower_0", "follower_1", "follower_2"]
-    assert type(env.par_env.config.maneuver).__name__ == "RandomManeuver"
+def _config(**extra):
+    return env_config(n_followers=3, formation="chain", sensing="pose", leader_velocity="hidden", **extra)
+
+
+def test_the_creator_plays_every_training_group_in_turn():
+    from agents.train import TRAIN_GROUPS
+
+    env = make_pettingzoo_env(_config())
+    seen = []
+    for e in range(len(TRAIN_GROUPS) + 1):
+        obs, _ = env.reset(seed=0 if e == 0 else None)
+        assert sorted(obs) == ["follower_0", "follower_1", "follower_2"]
+        seen.append((env.par_env.config.maneuver, env.par_env.config.noise_std))
+    assert seen[:-1] == [(m, noise) for m, _slot, noise in TRAIN_GROUPS]
+    assert seen[-1] == seen[0]
+
+
+def test_the_creator_is_reproducible_from_the_seed():
+    import numpy as np
+
+    first = []
+    for _ in range(2):
+        env = make_pettingzoo_env(_config())
+        runs = [env.reset(seed=5 if e == 0 else None)[0]["follower_0"] for e in range(3)]
+        first.append(np.stack(runs))
+    np.testing.assert_array_equal(first[0], first[1])
+    assert not np.array_equal(first[0][0], first[0][1])  # another episode, another start
+
+
+def test_evaluation_config_has_one_group():
+    env = make_pettingzoo_env(_config(train=False, config={"maneuver": "paper"}))
+    assert len(env.envs) == 1 and env.par_env.config.maneuver is not None

@@ -71,3 +71,15 @@ def test_ppo_trains_on_the_vector_env_with_a_remote_runner(tmp_path):
     assert summary["rllib_env"] == "vector"  # auto picks it where FormationVectorEnv exists
     assert summary["follower_steps"] > summary["env_steps"]  # 4 formations x 3 followers per env step
     assert read_meta(tmp_path)["rllib_env"] == "vector"
+
+
+def test_groups_are_played_in_turn_from_the_offset():
+    env = FormationVectorMultiAgentEnv(2, n_followers=2, groups=[{"noise_std": 0.0}, {"noise_std": 1.0},
+                                                                  {"noise_std": 2.0}], offset=1)
+    noise = []
+    for e in range(4):
+        env.reset(seed=3 if e == 0 else None)
+        noise.append(env.venv.config.noise_std)
+    assert noise == [1.0, 2.0, 0.0, 1.0]
+    with pytest.raises(ValueError, match="groups must hold at least one"):
+        FormationVectorMultiAgentEnv(2, groups=[])
