@@ -215,7 +215,8 @@ def _meta(args: RLlibTrainArgs) -> dict[str, Any]:
     from vfl_env.sim.world import observation_names
 
     names = observation_names(make_config(sensing=args.sensing, leader_velocity=args.leader_velocity))
-    return {"format": 1, "backend": "rllib", "algo": "ppo", "env": args.env, "rllib_env": args.rllib_env,
+    return {"format": 1, "backend": "rllib", "algo": "ppo", "env": args.env,
+            "rllib_env": args.rllib_env if args.env == "formation" else None,
             "module_id": "shared" if args.env == "formation" else "default_policy",
             "observation_names": list(names), "history": 0, "sensing": args.sensing,
             "leader_velocity": args.leader_velocity, "n_followers": args.n_followers,
@@ -331,7 +332,7 @@ def main(args: RLlibTrainArgs) -> dict[str, Any]:
         algo.stop()
     summary = {
         "backend": "rllib", "checkpoint": str(ckpt), "policy_spec": f"rllib:{ckpt}",
-        "env": args.env, "rllib_env": args.rllib_env, "seed": args.seed,
+        "env": args.env, "rllib_env": args.rllib_env if args.env == "formation" else None, "seed": args.seed,
         "iterations": len(rows), "env_steps": env_total, "follower_steps": agent_total,
         "wall_time_s": round(wall_total, 1),
         "follower_steps_per_s_median": _median([r["follower_steps_per_s"] for r in rows]),

@@ -142,6 +142,17 @@ def test_loader_refuses_a_mismatched_env_and_bad_paths(run_dir, tmp_path):
         policy.predict(np.zeros(4, dtype=np.float32))
 
 
+def test_single_env_by_id_on_a_remote_runner(ray_two_cpus, tmp_path):
+    """The "vfl_env:vfl_env/FollowTheLeader-v0" form: the runner imports vfl_env itself."""
+    summary = main(RLlibTrainArgs(env="single", env_runners=1, iterations=1, train_batch=200,
+                                  save_dir=str(tmp_path), eval_seeds=1, eval_noise=(0.0,), eval_max_steps=20,
+                                  progress_bar=False, overrides={"minibatch_size": 100, "num_epochs": 1}))
+    assert summary["env_runner_nodes"] == 1 and summary["env_steps"] == summary["follower_steps"] >= 200
+    assert RLlibPolicy.load(tmp_path).meta["module_id"] == "default_policy"
+    records = json.loads((tmp_path / "evaluation.json").read_text())["records"]
+    assert {r["follower"] for r in records} == {0} and len(records) == 4
+
+
 def test_bad_settings_are_refused():
     with pytest.raises(ValueError, match="env_runners must be an integer >= 0, got -1"):
         main(RLlibTrainArgs(env_runners=-1))
