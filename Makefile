@@ -6,7 +6,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup evaluate test test-nojit test-oldest lint clean
+.PHONY: setup evaluate test test-nojit test-oldest test-rllib lint clean
 
 setup: $(STAMP)
 
@@ -31,19 +31,27 @@ test: $(STAMP)
 test-nojit: $(STAMP)
 	VFL_ENV_JIT=0 $(BIN)/python -m pytest tests/sim tests/envs
 
-# the oldest gymnasium we support (the one Ray RLlib pins), in a venv of its own
-OLD := .venv-gym122
-test-oldest:
-	$(PYTHON) -m venv $(OLD)
-	$(OLD)/bin/python -m pip install -q --upgrade pip
-	$(OLD)/bin/python -m pip install -q "torch==2.13.0"
-	$(OLD)/bin/python -m pip install -q -e ".[train,render,dev]" "gymnasium==1.2.2"
-	$(OLD)/bin/python -c "import gymnasium; assert gymnasium.__version__ == '1.2.2', gymnasium.__version__"
-	$(OLD)/bin/python -m pytest tests/sim tests/envs tests/render tests/baselines
+# gymnasium 1.2.2, the oldest we support and the one Ray RLlib pins: one venv of its own serves both the
+# env tests on that gymnasium (test-oldest) and the RLlib backend's tests (test-rllib)
+RLLIB := .venv-rllib
+RLLIB_STAMP := $(RLLIB)/.installed
+$(RLLIB_STAMP): pyproject.toml
+	$(PYTHON) -m venv $(RLLIB)
+	$(RLLIB)/bin/python -m pip install -q --upgrade pip
+	$(RLLIB)/bin/python -m pip install -q "torch==2.13.0"
+	$(RLLIB)/bin/python -m pip install -q -e ".[train,render,dev,rllib]" "gymnasium==1.2.2"
+	$(RLLIB)/bin/python -c "import gymnasium; assert gymnasium.__version__ == '1.2.2', gymnasium.__version__"
+	touch $(RLLIB_STAMP)
+
+test-oldest: $(RLLIB_STAMP)
+	$(RLLIB)/bin/python -m pytest tests/sim tests/envs tests/render tests/baselines
+
+test-rllib: $(RLLIB_STAMP)
+	$(RLLIB)/bin/python -m pytest tests/rllib
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/codespell vfl_env baselines agents tests README.md docs
 
 clean:
-	rm -rf $(VENV) $(OLD) .pytest_cache .ruff_cache
+	rm -rf $(VENV) $(RLLIB) .pytest_cache .ruff_cache

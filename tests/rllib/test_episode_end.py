@@ -1,0 +1,58 @@
+"""The PettingZoo wrapper ends an episode when no follower is left, however the last ones ended."""
+
+from __future__ import annotations
+
+import pytest
+
+pytest.importorskip("ray.rllib", reason="Ray RLlib is not installed (the rllib extra: make test-rllib)")
+
+from agents.rllib.env import FormationPettingZooEnv, env_config, make_pettingzoo_env  # noqa: E402
+from vfl_env import formation_v0  # noqa: E402
+
+
+def test_collision_in_the_truncation_step_ends_the_episode():
+    env = formation_v0.parallel_env(n_followers=2, formation="wedge", max_cycles=1)
+    wrapped = FormationPettingZooEnv(env)
+    z, r_min = env.config.zeta, env.config.r_min
+    # follower_0 starts just behind the leader and drives at it at full speed: it collides in step 1,
+    # the step in which follower_1 reaches max_cycles=1
+    start = [[1.02 * r_min * z, 0.0, 0.0], [1.5 * z, 1.0 * z, 0.0]]
+    wrapped.reset(seed=0, options={"relative_state": start})
+    _, _, term, trunc, _ = wrapped.step({"follower_0": [1.0, 0.0], "follower_1": [0.0, 0.0]})
+    assert term["follower_0"] and not term["follower_1"] and trunc["follower_1"]
+    assert term["__all__"] and not trunc["__all__"]  # the stock wrapper sets neither here
+    assert not env.agents
+
+
+def _config(**extra):
+    return env_config(n_followers=3, formation="chain", sensing="pose", leader_velocity="hidden", **extra)
+
+
+def test_the_creator_plays_every_training_group_in_turn():
+    from agents.train import TRAIN_GROUPS
+
+    env = make_pettingzoo_env(_config())
+    seen = []
+    for e in range(len(TRAIN_GROUPS) + 1):
+        obs, _ = env.reset(seed=0 if e == 0 else None)
+        assert sorted(obs) == ["follower_0", "follower_1", "follower_2"]
+        seen.append((env.par_env.config.maneuver, env.par_env.config.noise_std))
+    assert seen[:-1] == [(m, noise) for m, _slot, noise in TRAIN_GROUPS]
+    assert seen[-1] == seen[0]
+
+
+def test_the_creator_is_reproducible_from_the_seed():
+    import numpy as np
+
+    first = []
+    for _ in range(2):
+        env = make_pettingzoo_env(_config())
+        runs = [env.reset(seed=5 if e == 0 else None)[0]["follower_0"] for e in range(3)]
+        first.append(np.stack(runs))
+    np.testing.assert_array_equal(first[0], first[1])
+    assert not np.array_equal(first[0][0], first[0][1])  # another episode, another start
+
+
+def test_evaluation_config_has_one_group():
+    env = make_pettingzoo_env(_config(train=False, config={"maneuver": "paper"}))
+    assert len(env.envs) == 1 and env.par_env.config.maneuver is not None
