@@ -152,7 +152,7 @@ def _compiled(name):
         return fn  # the JIT is off: the plain function
     import numba
 
-    return numba.njit(lambda *args: fn(*args))
+    return numba.njit(error_model="numpy")(fn.py_func)  # the same source, compiled with a wrapper
 
 
 def test_arc_is_exact_and_finite_as_w_goes_to_zero():

@@ -34,8 +34,12 @@ def jit(fn):
 
 def jit_helper(fn):
     """As :func:`jit`, for a helper called only from compiled code: numba builds no CPython wrapper
-    for it (less to compile at the first call).  From Python, call ``fn.py_func`` (or, with the JIT
-    off, ``fn``)."""
+    for it, and inlines it into its callers at the numba IR level (``inline="always"``).
+
+    Without the inlining each helper stays a separate function that LLVM cannot inline (numba
+    links it after optimising the caller), and a call passes every array as its unpacked struct:
+    at B = 1024 the step kernel took about 1.6x as long (docs/bench/PROFILE.md).  From Python,
+    call ``fn.py_func`` (or, with the JIT off, ``fn``)."""
     if ENABLED:
-        return numba.njit(cache=True, error_model="numpy", no_cpython_wrapper=True)(fn)
+        return numba.njit(cache=True, error_model="numpy", no_cpython_wrapper=True, inline="always")(fn)
     return fn
