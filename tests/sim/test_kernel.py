@@ -160,12 +160,32 @@ def test_arc_is_exact_and_finite_as_w_goes_to_zero():
 
     arc = _compiled("arc")
     for w in (0.0, 1e-12, 1e-6, 0.3, -2.0, 50.0):
-        poses = np.array([[[0.3, -0.2, 3.1]]])
-        cs = np.zeros((1, 2))
-        arc(poses, 0, 0, 1.2, w, 0.05, cs)
-        assert np.allclose(poses[0, 0], unicycle_step(np.array([0.3, -0.2, 3.1]), 1.2, w, 0.05), rtol=0,
-                           atol=1e-14)
-        assert np.allclose(cs[0], (np.cos(poses[0, 0, 2]), np.sin(poses[0, 0, 2])), rtol=0, atol=1e-15)
+        for exact in (False, True):
+            poses = np.array([[[0.3, -0.2, 3.1]]])
+            heading = np.array([[[np.cos(3.1), np.sin(3.1)]]])
+            arc(poses, heading, 0, 0, 1.2, w, 0.05, exact)
+            assert np.allclose(poses[0, 0], unicycle_step(np.array([0.3, -0.2, 3.1]), 1.2, w, 0.05), rtol=0,
+                               atol=1e-14)
+            assert np.allclose(heading[0, 0], (np.cos(poses[0, 0, 2]), np.sin(poses[0, 0, 2])), rtol=0,
+                               atol=1e-15)
+
+
+def test_rotated_headings_stay_on_the_exact_ones_over_a_long_episode():
+    """The kernel rotates each heading's (cos, sin) by the arc's angle and recomputes it with libm
+    every RESYNC steps: the rounding of the rotations stays at a few ulp."""
+    world = World(make_config(maneuver="random", max_steps=10**6), 4)
+    world.seed(range(4), range(4))
+    world.reset(range(4))
+    rng = np.random.default_rng(0)
+    worst = 0.0
+    for t in range(3 * kernel.RESYNC + 5):
+        world.step(rng.uniform(-1, 1, (4, 1, 2)))
+        th = world.poses[..., 2]
+        err = np.abs(world.heading - np.stack([np.cos(th), np.sin(th)], -1)).max()
+        worst = max(worst, err)
+        if world.steps[0] % kernel.RESYNC == 0:
+            assert err <= 4e-16, (t, err)  # recomputed exactly (libm, up to its own last bit)
+    assert worst < 1e-14
 
 
 @pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")  # plain Python: wraps on purpose

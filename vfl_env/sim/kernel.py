@@ -9,7 +9,7 @@ inverse, :mod:`~vfl_env.sim.camera`), sensing with noise and dropout (:mod:`~vfl
 counter-based random numbers (:mod:`~vfl_env.sim.noise`) and the relative state of eq. 19.
 
 State arrays (``b`` env, ``i`` follower, robot ``k = i + 1``, robot 0 the leader):
-``poses (B, N+1, 3)``, ``velocity (B, N+1, 2)`` (held over the last step), ``steps (B,)``,
+``poses (B, N+1, 3)``, ``heading (B, N+1, 2)`` (cos and sin of each pose's heading), ``velocity (B, N+1, 2)`` (held over the last step), ``steps (B,)``,
 ``params (B, P)`` (maneuver), ``keys (B,)`` uint64 (noise key of the episode), ``raw (B, N, 2, 2)``
 (measured raw image of both markers), ``seen (B, N)``, ``alive (B, N)``, ``cmd (B, 2)`` (the
 leader's command at the current time).  Outputs: ``truth (B, N, T_SIZE)`` (ground truth, columns
@@ -36,6 +36,7 @@ C_DT, C_DELTA, C_BASELINE, C_ZETA, C_XI, C_NOISE, C_DROPOUT = 0, 1, 2, 3, 4, 5, 
 C_RMIN, C_RMAX, C_VMAX, C_WMAX, C_ESCALE, C_EFFORT, C_LIMIT = 7, 8, 9, 10, 11, 12, 13
 C_SX, C_SY, C_STH = 14, 15, 16  # start_spread
 M_BASE = 20  # maneuver constants start here
+RESYNC = 64  # every RESYNC-th step recomputes the headings' (cos, sin) with libm (see ``arc``)
 T_PARENT, T_POSE, T_PVEL, T_APPLIED, T_REL, T_ERROR, T_REWARD, T_SIZE = 0, 3, 6, 8, 10, 13, 14, 15
 
 #: maneuver kind codes evaluated here; -1: any other maneuver, evaluated in Python (``cmd`` given)
@@ -147,29 +148,38 @@ def sin_cos_small(h):
 
 
 @jit_helper
-def arc(poses, b, k, v, w, dt, cs):
+def arc(poses, heading, b, k, v, w, dt, exact):
     """Move robot ``k`` of env ``b`` on its exact arc for ``dt``: the chord ``v dt sinc(w dt / 2)``
-    along ``theta + w dt / 2`` (finite as w -> 0).  ``cs[k]`` gets the new heading's (cos, sin)."""
+    along ``theta + w dt / 2`` (finite as w -> 0).
+
+    ``heading[b, k]`` holds the (cos, sin) of the robot's heading: rotated here by the arc's angle
+    ``w dt`` (from the half angle's sin and cos, which the chord needs anyway: no libm call while
+    ``|w dt| < 0.2``), or with ``exact`` recomputed from the new heading (the step kernel does that
+    every ``RESYNC`` steps, so the rotations' rounding cannot build up).
+    """
     half = 0.5 * w * dt
     th = wrap(poses[b, k, 2] + w * dt)
-    c, s = math.cos(th), math.sin(th)
-    cs[k, 0], cs[k, 1] = c, s
+    c, s = heading[b, k, 0], heading[b, k, 1]
     if half == 0.0:
         chord, cm, sm = v * dt, c, s
     else:
         sh, ch = sin_cos_small(half)
         chord = v * dt * (sh / half)
-        cm, sm = c * ch + s * sh, s * ch - c * sh  # the heading at mid-step, th - half
+        cm, sm = c * ch - s * sh, s * ch + c * sh  # the heading at mid-step, theta + half
+        c, s = cm * ch - sm * sh, sm * ch + cm * sh  # the new heading, theta + 2 half
+    if exact:
+        c, s = math.cos(th), math.sin(th)
+    heading[b, k, 0], heading[b, k, 1] = c, s
     poses[b, k, 0] += chord * cm
     poses[b, k, 1] += chord * sm
     poses[b, k, 2] = th
 
 
 @jit_helper
-def headings(poses, b, cs):
-    """``cs[k]`` = (cos, sin) of robot ``k``'s heading in env ``b`` (at reset)."""
-    for k in range(cs.shape[0]):
-        cs[k, 0], cs[k, 1] = math.cos(poses[b, k, 2]), math.sin(poses[b, k, 2])
+def headings(poses, heading, b):
+    """``heading[b, k]`` = (cos, sin) of robot ``k``'s heading in env ``b``, from libm (at reset)."""
+    for k in range(heading.shape[1]):
+        heading[b, k, 0], heading[b, k, 1] = math.cos(poses[b, k, 2]), math.sin(poses[b, k, 2])
 
 
 @jit_helper
@@ -188,17 +198,16 @@ def unwarp(px, py, xi):
 
 
 @jit_helper
-def _measure(b, i, k, n, poses, velocity, raw, seen, keys, parent_row, slots, static, truth, first, cs):
+def _measure(b, i, k, n, poses, heading, velocity, raw, seen, keys, parent_row, slots, static, truth, first):
     """Follower ``i`` of env ``b`` at step ``k``: its camera's measurement of its parent (robot
     ``parent_row``: raw image of both markers, noise, dropout, clipping) into ``raw`` and
-    ``seen``, and its ground truth into ``truth``; returns the exact image separation ``|p|``.
-    ``cs``: (cos, sin) of every robot's heading."""
+    ``seen``, and its ground truth into ``truth``; returns the exact image separation ``|p|``."""
     lx, ly, lth = poses[b, parent_row, 0], poses[b, parent_row, 1], poses[b, parent_row, 2]
     fx, fy, fth = poses[b, i + 1, 0], poses[b, i + 1, 1], poses[b, i + 1, 2]
     delta, base = static[C_DELTA], static[C_BASELINE]
     zeta, xi = static[C_ZETA], static[C_XI]
-    cf, sf = cs[i + 1, 0], cs[i + 1, 1]
-    cl, sl = cs[parent_row, 0], cs[parent_row, 1]
+    cf, sf = heading[b, i + 1, 0], heading[b, i + 1, 1]
+    cl, sl = heading[b, parent_row, 0], heading[b, parent_row, 1]
     dx, dy = lx - (fx + delta * cf), ly - (fy + delta * sf)
     x1, x2 = cf * dx + sf * dy, -sf * dx + cf * dy  # the leader's axle in the camera frame
     hx, hy = cf * cl + sf * sl, -sf * cl + cf * sl  # its heading in the camera frame
@@ -282,7 +291,7 @@ def next_episode(rows, stream_keys, episodes, draws, episode_keys, u):
 
 # --------------------------------------------------------------------------- step
 @jit
-def step(action, poses, velocity, steps, params, keys, raw, seen, alive, cmd, topo, slots, static,
+def step(action, poses, heading, velocity, steps, params, keys, raw, seen, alive, cmd, topo, slots, static,
          truth, reason, obs, kind, horizon, sensing, known, do_obs):
     """One step of every env: returns -1 (and changes nothing) if ``action`` has a NaN or inf.
 
@@ -299,10 +308,10 @@ def step(action, poses, velocity, steps, params, keys, raw, seen, alive, cmd, to
     vmax, wmax = static[C_VMAX], static[C_WMAX]
     rmin, rmax = static[C_RMIN], static[C_RMAX]
     escale, effort = static[C_ESCALE], static[C_EFFORT]
-    cs = np.empty((n + 1, 2))
     for b in range(nb):
+        exact = (steps[b] + 1) % RESYNC == 0
         velocity[b, 0, 0], velocity[b, 0, 1] = cmd[b, 0], cmd[b, 1]
-        arc(poses, b, 0, cmd[b, 0], cmd[b, 1], dt, cs)
+        arc(poses, heading, b, 0, cmd[b, 0], cmd[b, 1], dt, exact)
         for i in range(n):
             if alive[b, i]:
                 v = min(max(action[b, i, 0], -1.0), 1.0) * vmax
@@ -310,14 +319,14 @@ def step(action, poses, velocity, steps, params, keys, raw, seen, alive, cmd, to
             else:
                 v, w = 0.0, 0.0
             velocity[b, i + 1, 0], velocity[b, i + 1, 1] = v, w
-            arc(poses, b, i + 1, v, w, dt, cs)
+            arc(poses, heading, b, i + 1, v, w, dt, exact)
         steps[b] += 1
         k = steps[b]
         if kind >= 0:
             cmd[b, 0], cmd[b, 1] = leader_command(kind, static, k * dt, params, b)
         for i in range(n):
-            sep = _measure(b, i, k, n, poses, velocity, raw, seen, keys, topo[0, i] + 1, slots, static,
-                           truth, False, cs)
+            sep = _measure(b, i, k, n, poses, heading, velocity, raw, seen, keys, topo[0, i] + 1, slots,
+                           static, truth, False)
             if alive[b, i]:
                 av, aw = velocity[b, i + 1, 0] * (1.0 / vmax), velocity[b, i + 1, 1] * (1.0 / wmax)
                 effort_cost = effort * (av * av + aw * aw)
@@ -357,7 +366,7 @@ def observe(raw, velocity, cmd, topo, slots, static, sensing, known, obs):
 
 # -------------------------------------------------------------------------- reset
 @jit
-def reset(rows, episode_keys, use_rel, rel_in, leader_in, poses, velocity, steps, params, keys, raw,
+def reset(rows, episode_keys, use_rel, rel_in, leader_in, poses, heading, velocity, steps, params, keys, raw,
           seen, alive, cmd, topo, slots, static, truth, reason, obs, kind, sensing, known, do_obs):
     """Start a new episode in envs ``rows`` from their episode keys (see ``World.reset``).
 
@@ -368,7 +377,6 @@ def reset(rows, episode_keys, use_rel, rel_in, leader_in, poses, velocity, steps
     leader starts at ``leader_in (R, 3)``; the followers are placed in topological order.
     """
     n = alive.shape[1]
-    cs = np.empty((n + 1, 2))
     zeta, delta = static[C_ZETA], static[C_DELTA]
     rmin, rmax = static[C_RMIN], static[C_RMAX]
     for r in range(rows.shape[0]):
@@ -404,12 +412,12 @@ def reset(rows, episode_keys, use_rel, rel_in, leader_in, poses, velocity, steps
             velocity[b, k, 0], velocity[b, k, 1] = 0.0, 0.0
         if kind >= 0:
             cmd[b, 0], cmd[b, 1] = leader_command(kind, static, 0.0, params, b)
-        headings(poses, b, cs)
+        headings(poses, heading, b)
         for i in range(n):
             alive[b, i] = True
             reason[b, i] = R_NONE
-            _measure(b, i, 0, n, poses, velocity, raw, seen, keys, topo[0, i] + 1, slots, static, truth,
-                     True, cs)
+            _measure(b, i, 0, n, poses, heading, velocity, raw, seen, keys, topo[0, i] + 1, slots, static,
+                     truth, True)
             truth[b, i, T_REWARD] = 0.0
         if do_obs:
             _observe_row(b, n, raw, velocity, cmd, topo, slots, static, sensing, known, obs)

@@ -96,7 +96,7 @@ class World:
     """State of B envs with N followers each; see the module docstring for one step.
 
     Arrays (read them, do not resize them): ``poses (B, N+1, 3)`` (robot 0 the leader),
-    ``velocity (B, N+1, 2)`` (held over the last step), ``steps (B,)``, ``params (B, P)``,
+    ``heading (B, N+1, 2)`` (cos and sin of each pose's heading), ``velocity (B, N+1, 2)`` (held over the last step), ``steps (B,)``, ``params (B, P)``,
     ``keys (B,)`` (the episode's noise key), ``raw (B, N, 2, 2)`` (measured raw image of both
     markers), ``seen (B, N)``, ``alive (B, N)``, ``reason (B, N)`` (EndReason codes of the last
     step), ``truth (B, N, kernel.T_SIZE)`` and ``obs (B, N, D)``; ``action (B, N, 2)`` is the
@@ -135,6 +135,7 @@ class World:
         self._dim = len(observation_names(c))
         self._draws = 1 + 3 * n + np.arange(m.n_draws, dtype=np.int64)  # the maneuver's counters
         self.poses = np.zeros((b, n + 1, 3))
+        self.heading = np.zeros((b, n + 1, 2))  # (cos, sin) of each heading, kept by the kernel
         self.velocity = np.zeros((b, n + 1, 2))
         self.steps = np.zeros(b, dtype=np.int64)
         self.params = np.zeros((b, m.n_params))
@@ -217,8 +218,8 @@ class World:
             self._python_command(rows)
         with self._quiet():
             kernel.reset(rows, episode_keys, relative_state is not None, rel, leader, self.poses,
-                         self.velocity, self.steps, self.params, self.keys, self.raw, self.seen,
-                         self.alive, self.cmd, self._topo, self.slots, self._static, self.truth,
+                         self.heading, self.velocity, self.steps, self.params, self.keys, self.raw,
+                         self.seen, self.alive, self.cmd, self._topo, self.slots, self._static, self.truth,
                          self.reason, self.obs, self._kind, self._sensing, self._known, True)
 
     def _check_relative_state(self, value, r: int) -> np.ndarray:
@@ -254,8 +255,8 @@ class World:
         if action is not None:
             self.action[...] = action
         with self._quiet():
-            status = kernel.step(self.action, self.poses, self.velocity, self.steps, self.params,
-                                 self.keys, self.raw, self.seen, self.alive, self.cmd, self._topo,
+            status = kernel.step(self.action, self.poses, self.heading, self.velocity, self.steps,
+                                 self.params, self.keys, self.raw, self.seen, self.alive, self.cmd, self._topo,
                                  self.slots, self._static, self.truth, self.reason, self.obs, self._kind,
                                  self.horizon if horizon is None else int(horizon), self._sensing,
                                  self._known, self._kind >= 0)
