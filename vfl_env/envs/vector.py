@@ -114,7 +114,7 @@ class FollowTheLeaderVectorEnv(VectorEnv):
         self.world.seed(rows, [seeds[i] for i in rows], self.np_random)
         self.world.reset(rows, **reset_options(options))
         self._needs_reset[rows] = False
-        infos = _vector_info(info_arrays(self.world))
+        infos = _vector_info(info_arrays(self.world, 0))
         if self.render_mode == "human":
             self.render()
         return self.world.obs[:, 0].copy(), infos
@@ -130,14 +130,15 @@ class FollowTheLeaderVectorEnv(VectorEnv):
             world.step()
         except ValueError:
             raise ValueError(f"actions must be finite (no NaN or inf), got {actions!r}") from None
-        if self._needs_reset.any():  # NEXT_STEP: these envs restart now; their action is ignored
-            world.reset(np.flatnonzero(self._needs_reset))
+        restart = np.flatnonzero(self._needs_reset)
+        if restart.size:  # NEXT_STEP: these envs restart now; their action is ignored
+            world.reset(restart)
         reason = world.reason[:, 0]
         terminated = (reason > 0) & (reason < 4)
         truncated = reason == 4
         reward = world.truth[:, 0, T_REWARD].copy()
         obs = world.obs[:, 0].copy()
-        infos = _vector_info(info_arrays(world))
+        infos = _vector_info(info_arrays(world, 0))
         done = terminated | truncated
         if self.autoreset_mode == AutoresetMode.SAME_STEP:
             if done.any():
@@ -150,7 +151,7 @@ class FollowTheLeaderVectorEnv(VectorEnv):
                     if not k.startswith("_"):
                         final_info[k], final_info["_" + k] = v.copy(), done.copy()
                 world.reset(rows)
-                fresh = _vector_info(info_arrays(world))
+                fresh = _vector_info(info_arrays(world, 0))
                 for k in infos:
                     if not k.startswith("_"):
                         infos[k][rows] = fresh[k][rows]
@@ -180,10 +181,10 @@ class FollowTheLeaderVectorEnv(VectorEnv):
 
 
 def _vector_info(arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """Follower 0 of batched info arrays (fresh views), with Gymnasium's ``_key`` masks (all True)."""
+    """Batched info arrays ``(B, ...)`` (fresh) with Gymnasium's ``_key`` masks (all True)."""
     out: dict[str, np.ndarray] = {}
     masks = np.ones((len(arrays), len(arrays["visible"])), dtype=bool)  # one allocation, a row each
     for (k, v), mask in zip(arrays.items(), masks):
-        out[k] = v[:, 0]
+        out[k] = v
         out["_" + k] = mask
     return out

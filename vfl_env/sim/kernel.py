@@ -225,10 +225,12 @@ def _measure(b, i, k, n, poses, heading, velocity, raw, seen, keys, parent_row, 
             ex, ey = normal_pair(hash64(keys[b], counter + m))
             ux += noise * ex
             uy += noise * ey
-            rho = math.sqrt(ux * ux + uy * uy)
-            if rho > limit:
-                ux *= limit / max(rho, 1e-300)
-                uy *= limit / max(rho, 1e-300)
+            rho2 = ux * ux + uy * uy
+            if rho2 > limit * limit * (1.0 - 1e-12):  # the sqrt only near or past the limit
+                rho = math.sqrt(rho2)
+                if rho > limit:
+                    ux *= limit / max(rho, 1e-300)
+                    uy *= limit / max(rho, 1e-300)
         raw[b, i, m, 0] = ux
         raw[b, i, m, 1] = uy
     seen[b, i] = seen0 and seen1

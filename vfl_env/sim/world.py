@@ -336,18 +336,20 @@ class World:
         return vel[:, self.parent_index]
 
 
-def info_arrays(world: World) -> dict[str, np.ndarray]:
+def info_arrays(world: World, follower: int | None = None) -> dict[str, np.ndarray]:
     """Ground truth for metrics and tests, ``(B, N, ...)`` per key (never for policies): fresh
-    arrays (views of one copy of ``world.truth``).
+    arrays (views of one copy of ``world.truth``); with ``follower``, that follower's ``(B, ...)``
+    (only its part of the truth is copied).
 
     ``leader_pose`` is each follower's *parent* pose (the leader for the single-agent env);
     ``end_reason`` the :class:`~vfl_env.sim.end_reason.EndReason` code.
     """
-    t = world.truth.copy()
+    at = slice(None) if follower is None else follower
+    t = world.truth[:, at].copy()
     return {
         "leader_pose": t[..., 0:3], "follower_pose": t[..., 3:6], "leader_velocity": t[..., 6:8],
         "follower_velocity": t[..., 8:10], "relative_state": t[..., 10:13], "formation_error": t[..., 13],
-        "visible": world.seen.copy(), "end_reason": world.reason.copy(),
+        "visible": world.seen[:, at].copy(), "end_reason": world.reason[:, at].copy(),
     }
 
 
