@@ -3,6 +3,7 @@
     PYTHONPATH=. python docs/bench/profile_step.py            # us per step, then the profiles
     PYTHONPATH=. python docs/bench/profile_step.py --no-profile
     PYTHONPATH=. python docs/bench/profile_step.py --no-profile --kernel --scaling --warmup
+    PYTHONPATH=. python docs/bench/profile_step.py --vector-ratio   # VectorEnv B=1024 / CartPole only
 
 Numbers in docs/bench/PROFILE.md come from this script.
 """
@@ -154,6 +155,45 @@ def kernel_breakdown(b: int = 1024) -> None:
     print(f"  of which the observation pass (unwarp, atan2): {cpu(observe):.1f} us CPU")
 
 
+def vector_ratio(b: int = 1024, rounds: int = 15, steps: int = 100) -> None:
+    """VectorEnv at batch ``b`` (noise-free, and the ``vfl bench`` config: 1 px noise, 5 % dropout,
+    random actions) against CartPole-v1's vector env, in rounds that interleave the three loops;
+    min and median over the rounds of this process's CPU time and of the wall time per step."""
+    bank = np.random.default_rng(0).uniform(-1, 1, (16, b, 2)).astype(np.float32)
+
+    def ours(**config):
+        env = vfl_env.FollowTheLeaderVectorEnv(num_envs=b, **config)
+        env.reset(seed=0)
+        count = iter(range(10**12))
+        return lambda: env.step(bank[next(count) % 16])
+
+    cart = gym.make_vec("CartPole-v1", num_envs=b, vectorization_mode="vector_entry_point")
+    cart.reset(seed=0)
+    cart_bank = np.random.default_rng(0).integers(0, 2, (16, b))
+    cart_count = iter(range(10**12))
+    loops = {"CartPole-v1": lambda: cart.step(cart_bank[next(cart_count) % 16]), "noise-free": ours(),
+             "bench config": ours(noise_std=1.0, dropout=0.05)}
+    cpu = {k: [] for k in loops}
+    wall = {k: [] for k in loops}
+    for f in loops.values():
+        f()
+    for _ in range(rounds):
+        for k, f in loops.items():
+            t, c = time.perf_counter(), time.process_time()
+            for _ in range(steps):
+                f()
+            cpu[k].append((time.process_time() - c) / steps * 1e6)
+            wall[k].append((time.perf_counter() - t) / steps * 1e6)
+    for k in loops:
+        print(f"B={b} {k:13s} CPU {min(cpu[k]):6.1f} us (median {np.median(cpu[k]):6.1f}), "
+              f"wall {min(wall[k]):6.1f} us (median {np.median(wall[k]):6.1f})")
+    for k in ("noise-free", "bench config"):
+        ratios = [f(cpu["CartPole-v1"]) / f(cpu[k]) for f in (min, np.median)]
+        ratios += [f(wall["CartPole-v1"]) / f(wall[k]) for f in (min, np.median)]
+        print(f"VectorEnv {k} / CartPole-v1: CPU {ratios[0]:.2f}x (median {ratios[1]:.2f}x), "
+              f"wall {ratios[2]:.2f}x (median {ratios[3]:.2f}x)")
+
+
 def scaling() -> None:
     """Reset and step cost of a PettingZoo chain against N (linear: no N^2 left)."""
     for n in (2000, 4000, 8000, 16000):
@@ -190,7 +230,12 @@ def main() -> None:
     parser.add_argument("--kernel", action="store_true", help="World.step alone at B=1024")
     parser.add_argument("--scaling", action="store_true", help="reset/step cost against N")
     parser.add_argument("--warmup", action="store_true", help="JIT warm-up, cold and cached")
+    parser.add_argument("--vector-ratio", action="store_true",
+                        help="only VectorEnv B=1024 against CartPole-v1's vector env, interleaved")
     args = parser.parse_args()
+    if args.vector_ratio:
+        vector_ratio()
+        return
     cases = {
         "Pendulum-v1 raw (peer)": lambda: _pendulum(20000),
         "single env": lambda: _single(20000),

@@ -8,14 +8,14 @@ exact unicycle arcs (:func:`~vfl_env.sim.kinematics.unicycle_step`), the camera 
 inverse, :mod:`~vfl_env.sim.camera`), sensing with noise and dropout (:mod:`~vfl_env.sim.sensing`),
 counter-based random numbers (:mod:`~vfl_env.sim.noise`) and the relative state of eq. 19.
 
-State arrays (``b`` env, ``i`` follower, robot ``k = i + 1``, robot 0 the leader):
-``poses (B, N+1, 3)``, ``heading (B, N+1, 2)`` (cos and sin of each pose's heading), ``velocity (B, N+1, 2)`` (held over the last step), ``steps (B,)``,
-``params (B, P)`` (maneuver), ``keys (B,)`` uint64 (noise key of the episode), ``raw (B, N, 2, 2)``
-(measured raw image of both markers), ``seen (B, N)``, ``alive (B, N)``, ``cmd (B, 2)`` (the
-leader's command at the current time).  Outputs: ``truth (B, N, T_SIZE)`` (ground truth, columns
-``T_*``), ``reason (B, N)`` (:class:`~vfl_env.sim.end_reason.EndReason` codes) and ``obs (B, N, D)``.
-Static inputs: ``topo (2, N)`` (parents, -1 the leader; topological order), ``slots (N, 2)`` and
-``static`` (the ``C_*`` config entries, then the maneuver constants from ``M_BASE`` on).
+State arrays (``b`` env, ``i`` follower, robot ``k = i + 1``, robot 0 the leader): ``poses (B, N+1, 3)``,
+``heading (B, N+1, 2)`` (cos and sin of each pose's heading), ``velocity (B, N+1, 2)`` (held over the
+last step), ``steps (B,)``, ``params (B, P)`` (maneuver), ``keys (B,)`` uint64 (noise key of the
+episode), ``raw (B, N, 2, 2)`` (measured raw image of both markers), ``seen (B, N)``, ``alive (B, N)``,
+``cmd (B, 2)`` (the leader's command at the current time). Outputs: ``truth (B, N, T_SIZE)`` (ground
+truth, columns ``T_*``), ``reason (B, N)`` (:class:`~vfl_env.sim.end_reason.EndReason` codes) and ``obs
+(B, N, D)``. Static inputs: ``topo (2, N)`` (parents, -1 the leader; topological order), ``slots (N, 2)``
+and ``static`` (the ``C_*`` config entries, then the maneuver constants from ``M_BASE`` on).
 
 Noise stream: at step ``k`` (0 at reset) follower ``i`` uses counters ``c = (k N + i) 4 + m``:
 ``m = 0, 1`` one hash each, whose two 32-bit halves give the two uniforms of one Box-Muller pair,

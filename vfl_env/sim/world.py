@@ -96,7 +96,8 @@ class World:
     """State of B envs with N followers each; see the module docstring for one step.
 
     Arrays (read them, do not resize them): ``poses (B, N+1, 3)`` (robot 0 the leader),
-    ``heading (B, N+1, 2)`` (cos and sin of each pose's heading), ``velocity (B, N+1, 2)`` (held over the last step), ``steps (B,)``, ``params (B, P)``,
+    ``heading (B, N+1, 2)`` (cos and sin of each pose's heading), ``velocity (B, N+1, 2)`` (held
+    over the last step), ``steps (B,)``, ``params (B, P)``,
     ``keys (B,)`` (the episode's noise key), ``raw (B, N, 2, 2)`` (measured raw image of both
     markers), ``seen (B, N)``, ``alive (B, N)``, ``reason (B, N)`` (EndReason codes of the last
     step), ``truth (B, N, kernel.T_SIZE)`` and ``obs (B, N, D)``; ``action (B, N, 2)`` is the
@@ -256,10 +257,10 @@ class World:
             self.action[...] = action
         with self._quiet():
             status = kernel.step(self.action, self.poses, self.heading, self.velocity, self.steps,
-                                 self.params, self.keys, self.raw, self.seen, self.alive, self.cmd, self._topo,
-                                 self.slots, self._static, self.truth, self.reason, self.obs, self._kind,
-                                 self.horizon if horizon is None else int(horizon), self._sensing,
-                                 self._known, self._kind >= 0)
+                                 self.params, self.keys, self.raw, self.seen, self.alive, self.cmd,
+                                 self._topo, self.slots, self._static, self.truth, self.reason, self.obs,
+                                 self._kind, self.horizon if horizon is None else int(horizon),
+                                 self._sensing, self._known, self._kind >= 0)
         if status < 0:
             raise ValueError(f"actions must be finite (no NaN or inf), got {self.action!r}")
         if self._kind < 0:
