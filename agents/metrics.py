@@ -17,7 +17,8 @@ import math
 
 import numpy as np
 
-__all__ = ["window", "rms", "peak", "final", "settling_time", "peak_abs", "episode_metrics"]
+__all__ = ["window", "rms", "peak", "final", "settling_time", "peak_abs", "episode_metrics",
+           "separation_bearing_errors", "wrap_angle", "t_interval", "action_rate", "effort"]
 
 
 def window(t: np.ndarray, start: float | None = None, end: float | None = None,
@@ -106,3 +107,70 @@ def episode_metrics(
         out["peak_v"] = peak_abs(velocity[:, 0])
         out["peak_w"] = peak_abs(velocity[:, 1])
     return out
+
+
+def wrap_angle(x: np.ndarray) -> np.ndarray:
+    """Angles wrapped to ``[-pi, pi)``."""
+    return (np.asarray(x, dtype=float) + np.pi) % (2 * np.pi) - np.pi
+
+
+def separation_bearing_errors(relative_state: np.ndarray, slot: np.ndarray, zeta: float = 1.0
+                              ) -> tuple[np.ndarray, np.ndarray]:
+    """Controller 1's objective: the separation error ``|r - r*|`` (image plane) and the wrapped
+    bearing error ``psi - psi*`` (rad) from the exact relative states ``(..., 3)`` (x1, x2, x3 in
+    metres), with ``psi = atan2(x2, x1) - x3`` (the follower's bearing in the leader's frame,
+    ``docs/errata.md``) and the slot's ``(r*, psi*) = (|p*|, atan2(p2*, p1*))`` (at x3 = 0).
+
+    >>> sep, brg = separation_bearing_errors(np.array([[1.0, 1.0, 0.5]]), np.array([1.0, 1.0]))
+    >>> float(sep[0]), round(float(brg[0]), 4)
+    (0.0, -0.5)
+    """
+    rel = np.asarray(relative_state, dtype=float)
+    slot = np.asarray(slot, dtype=float)
+    p = rel[..., :2] / zeta
+    sep = np.abs(np.hypot(p[..., 0], p[..., 1]) - np.hypot(slot[..., 0], slot[..., 1]))
+    psi = np.arctan2(rel[..., 1], rel[..., 0]) - rel[..., 2]
+    return sep, wrap_angle(psi - np.arctan2(slot[..., 1], slot[..., 0]))
+
+
+def effort(actions: np.ndarray) -> float:
+    """Mean of ``|a|^2`` over the steps of ``(T, 2)`` normalised actions (the reward's effort term)."""
+    a = np.asarray(actions, dtype=float)
+    return float(np.mean(np.sum(a * a, axis=-1))) if len(a) else math.nan
+
+
+def action_rate(actions: np.ndarray, dt: float) -> float:
+    """RMS of ``|a_k - a_{k-1}| / dt`` (1/s) over ``(T, 2)`` actions: how much the commands chatter.
+
+    >>> action_rate(np.array([[0.0, 0.0], [0.1, 0.0], [0.1, 0.0]]), 0.05)
+    1.4142135623730951
+    """
+    a = np.asarray(actions, dtype=float)
+    if len(a) < 2:
+        return math.nan
+    return float(np.sqrt(np.mean(np.sum(np.diff(a, axis=0) ** 2, axis=-1)))) / dt
+
+
+def t_interval(values, level: float = 0.95) -> tuple[float, float, float]:
+    """``(mean, low, high)``: Student-t confidence interval of the mean of ``values`` (one per
+    seed); ``low = high = NaN`` with fewer than two finite values, all ``inf`` if any is ``inf``.
+
+    >>> m, lo, hi = t_interval([1.0, 2.0, 3.0])
+    >>> m, round(lo, 4), round(hi, 4)
+    (2.0, -0.4841, 4.4841)
+    """
+    from scipy import stats
+
+    if not 0 < level < 1:
+        raise ValueError(f"level must be in (0, 1), got {level!r}")
+    x = np.asarray(values, dtype=float)
+    if np.any(np.isinf(x)):
+        return math.inf, math.inf, math.inf
+    x = x[~np.isnan(x)]
+    if x.size == 0:
+        return math.nan, math.nan, math.nan
+    mean = float(x.mean())
+    if x.size < 2:
+        return mean, math.nan, math.nan
+    half = float(stats.t.ppf(0.5 + level / 2, x.size - 1) * x.std(ddof=1) / math.sqrt(x.size))
+    return mean, mean - half, mean + half

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from agents.features import add_features, feature_names
 from agents.history import History
 
 __all__ = ["SB3Policy", "load_policy", "read_meta", "PRETRAINED_DIR"]
@@ -89,16 +90,22 @@ class SB3Policy:
         self.history_length = int(meta.get("history", 0))
         self.observation_names = tuple(meta["observation_names"]) if "observation_names" in meta else None
         self.model_shape = tuple(model.observation_space.shape)
+        self.features = meta.get("features")
+        if self.features is not None and self.observation_names is None:
+            raise ValueError(f"model {path!r}: vfl_meta has features={self.features!r} "
+                             "but no observation_names")
+        frame = (len(feature_names(self.observation_names, self.features))
+                 if self.observation_names is not None else None)
         if self.history_length:
             self.obs_dim = len(self.observation_names)
             self.act_dim = int(np.prod(model.action_space.shape))
-            self._history = History(self.history_length, self.obs_dim, self.act_dim)
+            self._history = History(self.history_length, frame, self.act_dim)
             if self._history.dim != self.model_shape[0]:
                 raise ValueError(f"model {path!r}: vfl_meta says history {self.history_length} of "
-                                 f"{self.obs_dim} entries + actions ({self._history.dim} inputs), but its "
+                                 f"{frame} entries + actions ({self._history.dim} inputs), but its "
                                  f"observation space has shape {self.model_shape}")
         else:
-            self.obs_dim = self.model_shape[0]
+            self.obs_dim = self.model_shape[0] if frame is None else len(self.observation_names)
             self._history = None
 
     @classmethod
@@ -156,6 +163,8 @@ class SB3Policy:
         if obs.ndim != 2 or obs.shape[1] != self.obs_dim:
             raise ValueError(f"model {self.path!r} expects {self.expects}, got an observation of shape "
                              f"{np.shape(observation)}")
+        if self.features is not None:
+            obs = add_features(obs, self.observation_names, self.features)
         if self._history is None:
             action, _ = self.model.predict(self._normalize(obs), deterministic=deterministic)
             return (action[0] if single else action), state

@@ -1,20 +1,26 @@
 """Train a learned follower with Stable-Baselines3 (PPO, SAC, TD3): ``vfl train``, ``main(TrainArgs())``.
 
-Single follower (``env="single"``): several :class:`vfl_env.FollowTheLeaderVectorEnv` with different
-configs (the training distribution :data:`TRAIN_GROUPS`), SAME_STEP autoreset, concatenated by
-:class:`agents.sb3_vec.VectorEnvAdapter`.  N followers (``env="formation"``): copies of
-``formation_v0.parallel_env`` with parameter sharing through :class:`agents.sb3_vec.ParallelEnvAdapter`.
+Single follower (``env="single"``): :class:`agents.scenario_env.ScenarioVecEnv`, groups of
+:class:`vfl_env.FollowTheLeaderVectorEnv`, each group one scenario of the training distribution
+(:func:`agents.distribution.sample_scenarios`: random leaders, slots over the annulus, ``dt``,
+noise, dropout), re-drawn every ``redraw_every`` rollouts (hyperparameter block ``scenarios``).
+N followers (``env="formation"``): copies of ``formation_v0.parallel_env`` with parameter sharing
+through :class:`agents.sb3_vec.ParallelEnvAdapter`.
 
 Wrappers, bottom to top: adapter -> ``VecMonitor`` (raw episode returns) ->
-:class:`agents.history.VecHistory` (the last ``history`` observations and actions) -> ``VecNormalize``
-(of that history vector; rewards too unless the hyperparameters say otherwise; outermost, so that
+:class:`agents.shaping.VecRewardShaping` (hyperparameters ``action_rate_weight`` and
+``failure_penalty``; none in eval envs) -> :class:`agents.features.VecFeatures` (hyperparameter
+``features``) -> :class:`agents.history.VecHistory` (the last ``history`` observations and actions)
+-> ``VecNormalize`` (of that history vector; rewards too unless the hyperparameters say otherwise; outermost, so that
 off-policy replay buffers store the raw vectors).  Hyperparameters come from RL-Zoo-style files
 ``agents/hyperparams/{algo}.yml`` keyed by env id.
 
 The training distribution uses only :class:`~vfl_env.sim.maneuvers.RandomManeuver` leaders; the named
-maneuvers :data:`HELD_OUT` (``paper``, ``weave``, ``figure_eight``, ``stop_and_go``) are never seen in
-training.  The eval callback scores them for monitoring only: the model saved is the last one, not
-the best on the held-out set.
+maneuvers :data:`HELD_OUT` (``paper``, ``weave``, ``figure_eight``, ``stop_and_go``) and the held-out
+slots (:data:`agents.distribution.HELD_OUT_SLOTS`) are never seen in training
+(:func:`agents.distribution.check_training` guards every training config).  The eval callback
+scores the held-out maneuvers for monitoring only: the model saved is the last one, not the best on
+the held-out set.
 
 Output in ``save_dir``: ``model.zip`` (it carries ``vfl_meta``: observation names, history length and
 the settings an env must match), ``vecnormalize.pkl``, ``train_args.json``, ``checkpoints/`` and
@@ -45,7 +51,8 @@ ENV_IDS = {"single": "vfl_env/FollowTheLeader-v0", "formation": "vfl_env/formati
 #: the named maneuvers kept out of training (evaluation only)
 HELD_OUT = ("paper", "weave", "figure_eight", "stop_and_go")
 
-#: The training distribution: (leader maneuver, desired slot, pixel noise std) per group.  Envs are
+#: The formation path's training groups: (leader maneuver, desired slot, pixel noise std) per group
+#: (the single follower draws from :func:`agents.distribution.sample_scenarios` instead).  Envs are
 #: dealt to the groups in turn (env j joins group j mod 8), so ``n_envs >= 8`` uses all of them.
 #: Speeds 0.2-1.6 m/s, turn rates up to 0.8 rad/s, slots on both sides and behind, noise 0-2 px.
 TRAIN_GROUPS: tuple[tuple[RandomManeuver, tuple[float, float], float], ...] = (
@@ -60,7 +67,8 @@ TRAIN_GROUPS: tuple[tuple[RandomManeuver, tuple[float, float], float], ...] = (
 )
 
 #: hyperparameter-file keys that are not keyword arguments of the algorithm
-_ZOO_KEYS = ("n_timesteps", "policy", "n_envs", "normalize", "history")
+_ZOO_KEYS = ("n_timesteps", "policy", "n_envs", "normalize", "history", "scenarios", "features",
+             "action_rate_weight", "failure_penalty")
 
 
 @dataclass
@@ -167,21 +175,30 @@ def _deal(n_envs: int, n_groups: int) -> list[int]:
     return [n_envs // n_groups + (g < n_envs % n_groups) for g in range(n_groups)]
 
 
-def make_train_env(args: TrainArgs, n_envs: int):
-    """The raw SB3 VecEnv of the training distribution (no Monitor/Normalize/History yet)."""
-    from gymnasium.vector import AutoresetMode
+def scenario_layout(hp: dict[str, Any], n_envs: int) -> tuple[int, int, int]:
+    """``(groups, envs_per_group, redraw_every)`` of the single-follower training env: ``n_envs`` envs
+    in groups of the hyperparameter block ``scenarios.envs_per_group`` (fewer if ``n_envs`` is smaller)."""
+    block = dict(hp.get("scenarios") or {})
+    unknown = set(block) - {"envs_per_group", "redraw_every"}
+    if unknown:
+        raise ValueError(f"hyperparameter block 'scenarios' takes envs_per_group and redraw_every, "
+                         f"got {sorted(unknown)}")
+    per = min(int(block.get("envs_per_group", 1)), n_envs)
+    if per < 1 or n_envs % per:
+        raise ValueError(f"n_envs ({n_envs}) must be a multiple of scenarios.envs_per_group ({per})")
+    return n_envs // per, per, int(block.get("redraw_every", 0))
 
-    from agents.sb3_vec import ParallelEnvAdapter, VectorEnvAdapter
-    from vfl_env import FollowTheLeaderVectorEnv, formation_v0
+
+def make_train_env(args: TrainArgs, n_envs: int, hp: dict[str, Any] | None = None):
+    """The raw SB3 VecEnv of the training distribution (no Monitor/Normalize/History yet)."""
+    from agents.sb3_vec import ParallelEnvAdapter
+    from agents.scenario_env import ScenarioVecEnv
+    from vfl_env import formation_v0
 
     counts = _deal(n_envs, len(TRAIN_GROUPS))
     if args.env == "single":
-        envs = [
-            FollowTheLeaderVectorEnv(num_envs=k, autoreset_mode=AutoresetMode.SAME_STEP, maneuver=m,
-                                     desired=slot, noise_std=noise, **obs_config(args))
-            for (m, slot, noise), k in zip(TRAIN_GROUPS, counts) if k > 0
-        ]
-        return VectorEnvAdapter(envs)
+        groups, per, _ = scenario_layout(hp or {}, n_envs)
+        return ScenarioVecEnv(groups, per, seed=args.seed, obs_config=obs_config(args))
     copies = []
     for (m, _slot, noise), k in zip(TRAIN_GROUPS, counts):
         copies += [formation_v0.parallel_env(n_followers=args.n_followers, formation=args.formation,
@@ -215,14 +232,23 @@ def _observation_names(args: TrainArgs) -> tuple[str, ...]:
     return observation_names(make_config(**obs_config(args)))
 
 
-def _wrap(venv, hp: dict[str, Any], history: int, gamma: float, training: bool = True):
+def _wrap(venv, hp: dict[str, Any], history: int, gamma: float, training: bool = True,
+          names: tuple[str, ...] | None = None):
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
+    from agents.features import VecFeatures
     from agents.history import VecHistory
+    from agents.shaping import VecRewardShaping
 
     norm = hp.get("normalize", True)
     norm = {} if norm is True else (dict(norm) if isinstance(norm, dict) else None)
-    venv = VecHistory(VecMonitor(venv), length=history)
+    venv = VecMonitor(venv)
+    weight, fail = float(hp.get("action_rate_weight", 0.0)), float(hp.get("failure_penalty", 0.0))
+    if weight > 0 or fail > 0:  # eval envs: no shaping, same chain (SB3 syncs VecNormalize along it)
+        venv = VecRewardShaping(venv, weight, fail) if training else VecRewardShaping(venv)
+    if hp.get("features") is not None:
+        venv = VecFeatures(venv, names, hp["features"])
+    venv = VecHistory(venv, length=history)
     if norm is None:
         return venv
     if training:
@@ -265,7 +291,9 @@ def main(args: TrainArgs) -> dict[str, Any]:
     save = Path(args.save_dir)
     save.mkdir(parents=True, exist_ok=True)
 
-    venv = _wrap(make_train_env(args, n_envs), hp, history, gamma)
+    names = _observation_names(args)
+    raw = make_train_env(args, n_envs, hp)
+    venv = _wrap(raw, hp, history, gamma, names=names)
     n_slots = venv.num_envs
     algo_cls = {"ppo": PPO, "sac": SAC, "td3": TD3}[args.algo]
     model = algo_cls(hp.get("policy", "MlpPolicy"), venv, seed=args.seed, device="cpu",
@@ -275,21 +303,30 @@ def main(args: TrainArgs) -> dict[str, Any]:
         "format": 1,
         "algo": args.algo,
         "env": args.env,
-        "observation_names": list(_observation_names(args)),
+        "observation_names": list(names),
         "history": history,
+        "features": hp.get("features"),
+        "action_rate_weight": float(hp.get("action_rate_weight", 0.0)),
+        "failure_penalty": float(hp.get("failure_penalty", 0.0)),
+        "scenarios": dict(hp.get("scenarios") or {}) if args.env == "single" else None,
         "sensing": args.sensing,
         "leader_velocity": args.leader_velocity,
         "normalize": "vecnormalize.pkl" if hp.get("normalize", True) else None,
     }
 
     callbacks = []
+    redraw_every = scenario_layout(hp, n_envs)[2] if args.env == "single" else 0
+    if redraw_every:
+        from agents.scenario_env import RedrawCallback
+
+        callbacks.append(RedrawCallback(raw, redraw_every))
     if args.checkpoint_freq:
         callbacks.append(CheckpointCallback(save_freq=max(args.checkpoint_freq // n_slots, 1),
                                             save_path=str(save / "checkpoints"), name_prefix="model",
                                             save_vecnormalize=True))
     eval_env = None
     if args.eval_freq:
-        eval_env = _wrap(make_eval_env(args), hp, history, gamma, training=False)
+        eval_env = _wrap(make_eval_env(args), hp, history, gamma, training=False, names=names)
         eval_env.seed(args.seed + 100_000)
         callbacks.append(EvalCallback(eval_env, n_eval_episodes=args.eval_episodes,
                                       eval_freq=max(args.eval_freq // n_slots, 1),

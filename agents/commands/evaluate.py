@@ -1,9 +1,14 @@
-"""``vfl evaluate``: policies x maneuvers x noise levels x seeds, with common random numbers.
+"""``vfl evaluate``: policies x maneuvers x slots x noise levels x seeds, common random numbers.
 
 Every policy meets the same leader trajectory, start and pixel-noise sequence.  Defaults: the
 shipped learned follower and the paper's controllers (fl-full, which needs the leader's velocity,
-as a reference row; fl-speed, fl-none and the observer see only the camera), on the paper's
-maneuver and the held-out ones, 5 seeds, noise-free and with 1 px of pixel noise.
+as a reference row; fl-speed, fl-none and the observer see only the camera), on the held-out
+maneuvers (paper, weave, figure_eight, stop_and_go) at each held-out slot ((1.5, 1) the paper's,
+(1, -1), (2.5, 1.5), (2, -0.5)), 5 seeds, noise-free and with 1 px of pixel noise.
+
+Reports a ranking (mean RMS image error over all scenarios, 95 % t-interval over seeds), the
+separation and bearing errors in the leader's frame, action rate and effort, RMS by slot and by
+maneuver; with --n-followers 3 or 5, per-follower late peaks and per-link amplification.
 
 Policies: pretrained, fl-full, fl-speed, fl-none, observer, random, sb3:PATH (a ``vfl train``
 run directory or model zip).  Maneuvers: paper, straight, circle, weave, figure_eight, stop_and_go,
@@ -18,8 +23,22 @@ import argparse
 import sys
 
 
+def _slot(text: str) -> tuple[float, float]:
+    try:
+        a, b = (float(x) for x in text.strip("()").split(","))
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"a slot is X1,X2 (two numbers), got {text!r}") from exc
+    return a, b
+
+
 def add_parser(sub) -> None:
-    from agents.evaluate import DEFAULT_MANEUVERS, DEFAULT_NOISE, DEFAULT_POLICIES, DEFAULT_SEEDS
+    from agents.evaluate import (
+        DEFAULT_MANEUVERS,
+        DEFAULT_NOISE,
+        DEFAULT_POLICIES,
+        DEFAULT_SEEDS,
+        DEFAULT_SLOTS,
+    )
 
     p = sub.add_parser("evaluate", help="benchmark policies on maneuvers x seeds (common random numbers)",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -27,6 +46,9 @@ def add_parser(sub) -> None:
                    help="policy specs (default: %(default)s)")
     p.add_argument("--maneuvers", nargs="+", default=list(DEFAULT_MANEUVERS), metavar="NAME",
                    help="maneuver names or module:function (default: %(default)s)")
+    p.add_argument("--slots", nargs="+", type=_slot, default=list(DEFAULT_SLOTS), metavar="X1,X2",
+                   help="desired image-plane slots, one scenario column each "
+                        "(default: the held-out slots %(default)s)")
     p.add_argument("--seeds", type=int, default=len(DEFAULT_SEEDS),
                    help="number of seeds 0..N-1 (default %(default)s)")
     p.add_argument("--seed-offset", type=int, default=0, help="first seed (default %(default)s)")
@@ -43,7 +65,12 @@ def add_parser(sub) -> None:
     p.add_argument("--csv", metavar="PATH", help="write one row per episode and follower as CSV")
     p.add_argument("--summary-csv", metavar="PATH", help="write the summary table as CSV")
     p.add_argument("--json", metavar="PATH", help="write everything as JSON")
-    p.add_argument("--out", metavar="DIR", help="write PNG plots (error vs time, paths) here")
+    p.add_argument("--out", metavar="DIR", help="write PNG plots (error vs time, paths; first slot) here")
+    p.add_argument("--readme", metavar="PATH",
+                   help="write the ranking and pivot tables into PATH between <!-- begin: SECTION --> "
+                        "and <!-- end: SECTION -->")
+    p.add_argument("--readme-section", default="evaluate", metavar="SECTION",
+                   help="section name for --readme (default %(default)s)")
     p.add_argument("--no-progress-bar", "--no-progress", dest="no_progress_bar",
                    action="store_true", help="no progress bar")
 
@@ -59,7 +86,8 @@ def run(args) -> int:
               if v is not None}
     try:
         seeds = range(args.seed_offset, args.seed_offset + args.seeds)
-        bench = run_eval(args.policies, args.maneuvers, seeds, args.noise, n_followers=args.n_followers,
+        bench = run_eval(args.policies, args.maneuvers, seeds, args.noise, slots=args.slots,
+                         n_followers=args.n_followers,
                          formation=args.formation, start=args.start,
                          progress=not args.no_progress_bar, **config)
     except ValueError as exc:
@@ -74,4 +102,11 @@ def run(args) -> int:
     if args.out:
         for path in bench.plot(args.out):
             print(f"wrote {path}", file=sys.stderr)
+    if args.readme:
+        from agents.readme import write_section
+
+        try:
+            write_section(args.readme, args.readme_section, bench.markdown(full=False))
+        except ValueError as exc:
+            raise SystemExit(f"vfl evaluate: {exc}") from exc
     return 0

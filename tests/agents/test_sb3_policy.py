@@ -8,6 +8,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import VecNormalize
 
 import vfl_env  # noqa: F401
+from agents.features import VecFeatures
 from agents.history import History, VecHistory
 from agents.policies import make_policy
 from agents.sb3_policy import SB3Policy
@@ -47,12 +48,16 @@ def test_missing_model_is_a_clear_error(tmp_path):
 
 
 def test_policy_sees_what_the_training_wrappers_built(tiny_run):
-    """SB3Policy.predict == model.predict on the VecHistory + VecNormalize(training=False) obs."""
+    """SB3Policy.predict == model.predict on the VecFeatures + VecHistory + VecNormalize(training=False)
+    obs."""
     save, _ = tiny_run
     policy = SB3Policy.load(save)
+    assert policy.features == "slot_error"
     raw = FollowTheLeaderVectorEnv(num_envs=2, autoreset_mode=AutoresetMode.SAME_STEP, max_steps=12,
                                    noise_std=1.0)
-    venv = VecNormalize.load(str(save / "vecnormalize.pkl"), VecHistory(VectorEnvAdapter(raw), 4))
+    names = ("p1", "p2", "phi", "p1_star", "p2_star")
+    venv = VecNormalize.load(str(save / "vecnormalize.pkl"),
+                             VecHistory(VecFeatures(VectorEnvAdapter(raw), names), 4))
     venv.training = False
     venv.seed(7)
     wrapped = venv.reset()

@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from agents.sb3_policy import SB3Policy, read_meta
-from agents.train import ALGOS, HELD_OUT, TRAIN_GROUPS, TrainArgs, load_hyperparams, main
+from agents.train import ALGOS, HELD_OUT, TrainArgs, load_hyperparams, main
 
 
 def test_tiny_run_saves_loads_and_evaluates(tiny_run):
@@ -22,7 +22,7 @@ def test_tiny_run_saves_loads_and_evaluates(tiny_run):
     from agents.evaluate import run
 
     bench = run([f"sb3:{save}", "fl-speed"], ["paper"], seeds=[0, 1], noise_levels=[0.0], max_steps=30,
-                progress=False)
+                slots=[(1.0, -1.0)], progress=False)
     assert {r["policy"] for r in bench.records} == {f"sb3:{save}", "fl-speed"}
     assert all(np.isfinite(r["rms"]) for r in bench.records)
 
@@ -52,8 +52,8 @@ def test_formation_training_with_parameter_sharing(tmp_path, tiny_args):
     assert summary["env"] == "formation"
     from agents.evaluate import run
 
-    bench = run([f"sb3:{tmp_path}"], ["paper"], seeds=[0], noise_levels=[0.0], n_followers=2,
-                max_steps=20, progress=False)
+    bench = run([f"sb3:{tmp_path}"], ["paper"], seeds=[0], noise_levels=[0.0], slots=[(1.5, 1.0)],
+                n_followers=2, max_steps=20, progress=False)
     assert [r["follower"] for r in bench.records] == [0, 1]
     assert "amplification" in bench.summary()[0]
 
@@ -74,12 +74,30 @@ def test_bad_arguments_are_refused(tmp_path):
         main(TrainArgs(hyperparams=str(bad), save_dir=str(tmp_path)))
 
 
-def test_training_distribution_holds_out_the_named_maneuvers():
-    from vfl_env.sim.maneuvers import RandomManeuver
+def test_single_follower_trains_on_the_distribution_and_redraws_scenarios(tmp_path, tiny_args, monkeypatch):
+    """Every training config passes the held-out guard, and the groups are re-drawn during training."""
+    import agents.scenario_env as scenario_env
+    from agents.distribution import check_training
 
-    assert all(isinstance(m, RandomManeuver) for m, _, _ in TRAIN_GROUPS)
+    checked = []
+
+    def guard(config):
+        check_training(config)
+        checked.append(config["desired"])
+
+    monkeypatch.setattr(scenario_env, "check_training", guard)
     assert set(HELD_OUT) == {"paper", "weave", "figure_eight", "stop_and_go"}
-    assert len({noise for _, _, noise in TRAIN_GROUPS}) > 1 and len({s for _, s, _ in TRAIN_GROUPS}) > 1
+    main(tiny_args(tmp_path, n_envs=4, total_timesteps=4 * 64 * 4,
+                   overrides={**TINY_OVERRIDES}, hyperparams=None))
+    meta = read_meta(tmp_path)
+    assert meta["features"] == "slot_error" and meta["action_rate_weight"] > 0
+    redraw = meta["scenarios"]["redraw_every"]
+    groups = 4 // min(4, meta["scenarios"]["envs_per_group"])
+    assert len(checked) == groups * (1 + 4 // redraw)  # 4 rollouts: the first draw and the re-draws
+    assert len(set(checked)) == len(checked)
+
+
+TINY_OVERRIDES = {"n_steps": 64, "batch_size": 64, "n_epochs": 1}
 
 
 def test_checkpoints_eval_callback_and_tensorboard(tmp_path, tiny_args):

@@ -1,0 +1,318 @@
+"""Results of ``vfl evaluate``: the :class:`Benchmark` (records, summary, ranking with confidence
+intervals, markdown, CSV, JSON).
+
+The ranking orders policies by their mean RMS image error over every scenario (maneuver x slot) of
+a noise level; its 95 % interval is a Student-t interval over seeds of the per-seed means over the
+scenarios (every policy meets the same seeds: common random numbers), see
+:func:`agents.metrics.t_interval`.  JSON writes ``inf`` and ``NaN`` as ``null``.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agents import metrics
+
+__all__ = ["Benchmark", "METRICS", "slot_label", "jsonable", "atomic_write", "plural"]
+
+METRICS = ("rms", "rms_sep", "rms_bearing", "peak", "peak_late", "final", "settling_time", "effort",
+           "action_rate", "collision", "lost_sight", "success")
+
+
+def slot_label(slot) -> str:
+    """``(1.5, 1.0)`` -> ``"(1.5, 1)"``: a slot as a scenario label."""
+    return f"({float(slot[0]):g}, {float(slot[1]):g})"
+
+
+def plural(n: int, word: str) -> str:
+    """``plural(1, "seed")`` -> ``"1 seed"``; ``plural(5, "seed")`` -> ``"5 seeds"``."""
+    return f"{n} {word}" if n == 1 else f"{n} {word}s"
+
+
+def atomic_write(path: str | Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temp file in the same folder and ``os.replace``."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", newline="") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _mean(values) -> float:
+    vals = [float(v) for v in values]
+    if any(math.isinf(v) for v in vals):
+        return math.inf
+    vals = [v for v in vals if not math.isnan(v)]
+    return float(np.mean(vals)) if vals else math.nan
+
+
+def _ratio(a: float, b: float) -> float:
+    return a / b if b >= 1e-3 and math.isfinite(a) and math.isfinite(b) else math.nan
+
+
+@dataclass
+class Benchmark:
+    """Results of :func:`agents.evaluate.run`: tidy ``records`` and time ``series`` keyed by
+    ``(policy, maneuver, slot, noise)``."""
+
+    n_followers: int = 1
+    formation: str = "chain"
+    settings: dict[str, Any] = field(default_factory=dict)
+    records: list[dict[str, Any]] = field(default_factory=list)
+    series: dict[tuple[str, str, str, float], dict[str, np.ndarray]] = field(default_factory=dict)
+
+    def _distinct(self, key: str) -> list:
+        return list(dict.fromkeys(r[key] for r in self.records))
+
+    @property
+    def policies(self) -> list[str]:
+        return self._distinct("policy")
+
+    @property
+    def maneuvers(self) -> list[str]:
+        return self._distinct("maneuver")
+
+    @property
+    def slots(self) -> list[str]:
+        return self._distinct("slot")
+
+    @property
+    def noise_levels(self) -> list[float]:
+        return self._distinct("noise_std")
+
+    @property
+    def seeds(self) -> list[int]:
+        return self._distinct("seed")
+
+    def _select(self, **match) -> list[dict[str, Any]]:
+        return [r for r in self.records if all(r[k] == v for k, v in match.items())]
+
+    def summary(self) -> list[dict[str, Any]]:
+        """One row per (policy, maneuver, slot, noise): metric means over seeds (and followers),
+        rates for the booleans; chains add ``peak_f<i>``, ``amp_f<i>`` and ``amplification``."""
+        rows = []
+        for noise in self.noise_levels:
+            for slot in self.slots:
+                for man in self.maneuvers:
+                    for pol in self.policies:
+                        recs = self._select(policy=pol, maneuver=man, slot=slot, noise_std=noise)
+                        if recs:
+                            rows.append(self._row(recs, pol, man, slot, noise))
+        return rows
+
+    def _row(self, recs, pol, man, slot, noise) -> dict[str, Any]:
+        row = {"policy": pol, "maneuver": man, "slot": slot, "noise_std": noise, "episodes": len(recs)}
+        for m in METRICS:
+            vals = [r[m] for r in recs]
+            row[m] = float(np.mean(vals)) if isinstance(vals[0], (bool, np.bool_)) else _mean(vals)
+        if self.n_followers > 1:
+            peaks = [_mean([r["peak_late"] for r in recs if r["follower"] == i])
+                     for i in range(self.n_followers)]
+            for i, p in enumerate(peaks):
+                row[f"peak_f{i}"] = p
+            for i in range(1, self.n_followers):
+                row[f"amp_f{i}"] = _ratio(peaks[i], peaks[i - 1])
+            row["amplification"] = _ratio(peaks[-1], peaks[0])
+        return row
+
+    def _per_seed(self, pol: str, noise: float, metric: str) -> list[float]:
+        """Per seed, the mean of ``metric`` over every scenario (and follower)."""
+        return [_mean([r[metric] for r in self._select(policy=pol, noise_std=noise, seed=s)])
+                for s in self.seeds]
+
+    def ranking(self, level: float = 0.95) -> list[dict[str, Any]]:
+        """Per noise level, policies ranked by mean RMS over all scenarios, with ``rms_lo``/``rms_hi``
+        (t-interval over seeds of the per-seed scenario means), the worst scenario's mean RMS, the
+        means of the other errors, action rate and effort, and the episodes lost."""
+        summary = self.summary()
+        out = []
+        for noise in self.noise_levels:
+            rows = []
+            for pol in self.policies:
+                mean, lo, hi = metrics.t_interval(self._per_seed(pol, noise, "rms"), level)
+                scen = [r for r in summary if r["policy"] == pol and r["noise_std"] == noise]
+                recs = self._select(policy=pol, noise_std=noise)
+                row = {"policy": pol, "noise_std": noise, "rms": mean, "rms_lo": lo, "rms_hi": hi,
+                       "worst_rms": max((r["rms"] for r in scen), default=math.nan)}
+                for m in ("rms_sep", "rms_bearing", "action_rate", "effort"):
+                    row[m] = _mean([r[m] for r in recs])
+                row["lost"] = sum(not r["success"] for r in recs)
+                row["episodes"] = len(recs)
+                rows.append(row)
+            rows.sort(key=lambda r: (math.isnan(r["rms"]), r["rms"]))
+            for k, r in enumerate(rows, 1):
+                r["rank"] = k
+            out += rows
+        return out
+
+    def pivot(self, by: str, metric: str = "rms") -> list[dict[str, Any]]:
+        """Mean ``metric`` per (policy, noise) and ``by`` (``"maneuver"``, ``"slot"`` or ``"scenario"``:
+        maneuver @ slot), averaged over the other axis, with the mean over all."""
+        if by not in ("maneuver", "slot", "scenario"):
+            raise ValueError(f"by must be 'maneuver', 'slot' or 'scenario', got {by!r}")
+        summary = self.summary()
+        out = []
+        for noise in self.noise_levels:
+            for pol in self.policies:
+                row = {"policy": pol, "noise_std": noise}
+                mine = [r for r in summary if r["policy"] == pol and r["noise_std"] == noise]
+                for col in self.columns(by):
+                    row[col] = _mean([r[metric] for r in mine if _column(r, by) == col])
+                row["mean"] = _mean([r[metric] for r in mine])
+                out.append(row)
+        return out
+
+    def columns(self, by: str) -> list[str]:
+        if by == "scenario":
+            return [f"{m} @ {s}" for s in self.slots for m in self.maneuvers]
+        return self.maneuvers if by == "maneuver" else self.slots
+
+    # --------------------------------------------------------------------------- output
+    def markdown(self, full: bool = True) -> str:
+        """Ranking, RMS by slot and by maneuver (and with ``full`` the summary of every scenario)."""
+        seeds = plural(len(self.seeds), "seed")
+        n_scen = len(self.slots) * len(self.maneuvers)
+        lines = [f"Ranking by mean RMS image error |p - p*| over {plural(n_scen, 'scenario')} "
+                 f"({len(self.maneuvers)} maneuvers x {plural(len(self.slots), 'slot')}), {seeds}; "
+                 "95 % CI: t-interval over seeds; sep: |r - r*|, bearing: psi - psi* (rad) in the "
+                 "leader's frame; rate: action rate (1/s); lost: episodes that ended early:", ""]
+        rows = [{**r, "ci": _ci(r)} for r in self.ranking()]
+        lines += _md_table(rows, ["rank", "policy", "noise_std", "rms", "ci", "worst_rms", "rms_sep",
+                                  "rms_bearing", "action_rate", "effort", "lost"],
+                           {"rms": "mean RMS", "ci": "95 % CI", "worst_rms": "worst scenario",
+                            "rms_sep": "sep", "rms_bearing": "bearing", "action_rate": "rate"})
+        for by in ("slot", "maneuver"):
+            other = "maneuvers" if by == "slot" else "slots"
+            lines += ["", f"RMS image error by {by} (mean over {seeds} and the {other}):", ""]
+            lines += _md_table(self.pivot(by), ["policy", "noise_std", *self.columns(by), "mean"])
+        if self.n_followers > 1:
+            late = self.settings.get("late", 5.0)
+            lines += ["", f"Chain of {self.n_followers}: late peaks (from {late:g} s) per follower and "
+                      "per-link amplification (mean over the scenarios):", ""]
+            lines += _md_table(self.chain_table(), self._chain_cols())
+        if full:
+            lines += ["", f"All metrics (means over {seeds}; collision, lost_sight and success are "
+                      "rates):", ""]
+            cols = ["policy", "maneuver", "slot", "noise_std", *METRICS]
+            if self.n_followers > 1:
+                cols += self._chain_cols()[2:]
+            lines += _md_table(self.summary(), cols)
+        return "\n".join(lines) + "\n"
+
+    def _chain_cols(self) -> list[str]:
+        n = self.n_followers
+        return (["policy", "noise_std"] + [f"peak_f{i}" for i in range(n)]
+                + [f"amp_f{i}" for i in range(1, n)] + ["amplification"])
+
+    def chain_table(self) -> list[dict[str, Any]]:
+        """Per (policy, noise), the chain columns averaged over the scenarios."""
+        summary = self.summary()
+        out = []
+        for noise in self.noise_levels:
+            for pol in self.policies:
+                mine = [r for r in summary if r["policy"] == pol and r["noise_std"] == noise]
+                out.append({"policy": pol, "noise_std": noise,
+                            **{c: _mean([r[c] for r in mine]) for c in self._chain_cols()[2:]}})
+        return out
+
+    def write_csv(self, path: str | Path, summary: bool = False) -> None:
+        """The records (or the summary) as CSV."""
+        import io
+
+        rows = self.summary() if summary else self.records
+        if not rows:
+            raise ValueError("no results to write")
+        buf = io.StringIO()
+        writer = csv.DictWriter(buf, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+        atomic_write(path, buf.getvalue())
+
+    def to_dict(self) -> dict[str, Any]:
+        return jsonable({"n_followers": self.n_followers, "formation": self.formation,
+                         "settings": self.settings, "ranking": self.ranking(), "summary": self.summary(),
+                         "rms_by_slot": self.pivot("slot"), "rms_by_maneuver": self.pivot("maneuver"),
+                         "records": self.records})
+
+    def write_json(self, path: str | Path) -> None:
+        atomic_write(path, json.dumps(self.to_dict(), indent=1, allow_nan=False) + "\n")
+
+    def plot(self, out_dir: str | Path, slot: str | None = None) -> list[Path]:
+        """PNGs for one slot (default the first): error vs time per policy, and trajectories, one of
+        each per noise level."""
+        from agents.evaluate_plots import plot_errors, plot_trajectories
+
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        slot = self.slots[0] if slot is None else slot
+        files = []
+        for noise in self.noise_levels:
+            tag = f"noise{noise:g}px".replace(".", "p")
+            files.append(plot_errors(self, noise, out / f"error_{tag}.png", slot))
+            files.append(plot_trajectories(self, noise, out / f"trajectories_{tag}.png", slot))
+        return files
+
+
+def _column(row: dict[str, Any], by: str) -> str:
+    return f"{row['maneuver']} @ {row['slot']}" if by == "scenario" else row[by]
+
+
+def _ci(row: dict[str, Any]) -> str:
+    lo, hi = row["rms_lo"], row["rms_hi"]
+    return "-" if not (math.isfinite(lo) and math.isfinite(hi)) else f"{lo:.3f} - {hi:.3f}"
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float):
+        if math.isinf(v):
+            return "inf"
+        if math.isnan(v):
+            return "-"
+        return f"{v:.3f}" if abs(v) < 100 else f"{v:.1f}"
+    return str(v)
+
+
+def _md_table(rows: list[dict[str, Any]], cols: list[str],
+              headers: dict[str, str] | None = None) -> list[str]:
+    headers = headers or {}
+    text_cols = ("policy", "maneuver", "slot", "ci")
+    out = ["| " + " | ".join(headers.get(c, c) for c in cols) + " |",
+           "|" + "|".join("---" if c in text_cols else "---:" for c in cols) + "|"]
+    for r in rows:
+        out.append("| " + " | ".join(f"{r[c]:g}" if c == "noise_std" else _fmt(r.get(c, ""))
+                                     for c in cols) + " |")
+    return out
+
+
+def jsonable(value: Any) -> Any:
+    """``value`` with numpy scalars as Python numbers, tuples as lists and ``inf``/``NaN`` as None."""
+    if isinstance(value, dict):
+        return {str(k): jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [jsonable(v) for v in value]
+    if isinstance(value, (np.bool_, bool)):
+        return bool(value)
+    if isinstance(value, (np.floating, float)):
+        v = float(value)
+        return v if math.isfinite(v) else None
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, (str, int)) or value is None:
+        return value
+    if isinstance(value, np.ndarray):
+        return jsonable(value.tolist())
+    return repr(value)
