@@ -11,9 +11,9 @@ Wrappers, bottom to top: adapter -> ``VecMonitor`` (raw episode returns) ->
 :class:`agents.shaping.VecRewardShaping` (hyperparameters ``action_rate_weight`` and
 ``failure_penalty``; none in eval envs) -> :class:`agents.features.VecFeatures` (hyperparameter
 ``features``) -> :class:`agents.history.VecHistory` (the last ``history`` observations and actions)
--> ``VecNormalize`` (of that history vector; rewards too unless the hyperparameters say otherwise; outermost, so that
-off-policy replay buffers store the raw vectors).  Hyperparameters come from RL-Zoo-style files
-``agents/hyperparams/{algo}.yml`` keyed by env id.
+-> ``VecNormalize`` (of that history vector; rewards too unless the hyperparameters say otherwise;
+outermost, so that off-policy replay buffers store the raw vectors).  Hyperparameters come from
+RL-Zoo-style files ``agents/hyperparams/{algo}.yml`` keyed by env id.
 
 The training distribution uses only :class:`~vfl_env.sim.maneuvers.RandomManeuver` leaders; the named
 maneuvers :data:`HELD_OUT` (``paper``, ``weave``, ``figure_eight``, ``stop_and_go``) and the held-out
