@@ -181,9 +181,45 @@ class Benchmark:
             return [f"{m} @ {s}" for s in self.slots for m in self.maneuvers]
         return self.maneuvers if by == "maneuver" else self.slots
 
+    def comparison(self, policy: str, against: list[str] | None = None) -> list[dict[str, Any]]:
+        """``policy`` against the best of ``against`` (default: every other policy), per noise level:
+        its mean RMS and the best baseline's (the one with the lowest mean), the largest and the mean
+        per-scenario ratio to the best baseline *in that scenario*, the scenarios where it is worse
+        than that, its action rate over the lowest of ``against``, and its episodes lost."""
+        against = [p for p in (against or self.policies) if p != policy]
+        missing = [p for p in [policy, *against] if p not in self.policies]
+        if missing or not against:
+            raise ValueError(f"comparison needs {policy!r} and at least one other policy among "
+                             f"{self.policies}; missing {missing or against}")
+        summary = self.summary()
+        ranking = self.ranking()
+        out = []
+        for noise in self.noise_levels:
+            rank = {r["policy"]: r for r in ranking if r["noise_std"] == noise}
+            best = min(against, key=lambda p: rank[p]["rms"])
+            ratios, worse = [], []
+            for slot in self.slots:
+                for man in self.maneuvers:
+                    cell = {r["policy"]: r["rms"] for r in summary
+                            if r["noise_std"] == noise and r["slot"] == slot and r["maneuver"] == man}
+                    base = min(cell[p] for p in against)
+                    ratio = cell[policy] / base if base > 0 else math.inf
+                    ratios.append(ratio)
+                    if ratio > 1:
+                        worse.append(f"{man} @ {slot} ({ratio:.2f}x)")
+            rates = [rank[p]["action_rate"] for p in against]
+            out.append({"policy": policy, "noise_std": noise, "rms": rank[policy]["rms"],
+                        "best_baseline": best, "best_rms": rank[best]["rms"],
+                        "max_ratio": max(ratios), "mean_ratio": _mean(ratios),
+                        "rate_ratio": _ratio(rank[policy]["action_rate"], min(rates)),
+                        "lost": rank[policy]["lost"], "worse_in": worse})
+        return out
+
     # --------------------------------------------------------------------------- output
-    def markdown(self, full: bool = True) -> str:
-        """Ranking, RMS by slot and by maneuver (and with ``full`` the summary of every scenario)."""
+    def markdown(self, full: bool = True, compare: str | None = None,
+                 against: list[str] | None = None) -> str:
+        """Ranking, RMS by slot and by maneuver, with ``compare`` the :meth:`comparison` of that
+        policy (and with ``full`` the summary of every scenario)."""
         seeds = plural(len(self.seeds), "seed")
         n_scen = len(self.slots) * len(self.maneuvers)
         lines = [f"Ranking by mean RMS image error |p - p*| over {plural(n_scen, 'scenario')} "
@@ -195,6 +231,17 @@ class Benchmark:
                                   "rms_bearing", "action_rate", "effort", "lost"],
                            {"rms": "mean RMS", "ci": "95 % CI", "worst_rms": "worst scenario",
                             "rms_sep": "sep", "rms_bearing": "bearing", "action_rate": "rate"})
+        if compare is not None:
+            rows = self.comparison(compare, against)
+            names = ", ".join(against) if against else "every other policy"
+            lines += ["", f"{compare} against the best of {names} (mean RMS; per-scenario ratio to the best "
+                      "of them in that scenario; action rate over their lowest):", ""]
+            lines += _md_table([{**r, "worse_in": "; ".join(r["worse_in"]) or "none"} for r in rows],
+                               ["policy", "noise_std", "rms", "best_baseline", "best_rms", "max_ratio",
+                                "mean_ratio", "rate_ratio", "lost", "worse_in"],
+                               {"rms": "mean RMS", "best_baseline": "best baseline", "best_rms": "its RMS",
+                                "max_ratio": "worst ratio", "mean_ratio": "mean ratio",
+                                "rate_ratio": "rate ratio", "worse_in": "scenarios where it is worse"})
         for by in ("slot", "maneuver"):
             other = "maneuvers" if by == "slot" else "slots"
             lines += ["", f"RMS image error by {by} (mean over {seeds} and the {other}):", ""]
@@ -289,7 +336,7 @@ def _fmt(v: Any) -> str:
 def _md_table(rows: list[dict[str, Any]], cols: list[str],
               headers: dict[str, str] | None = None) -> list[str]:
     headers = headers or {}
-    text_cols = ("policy", "maneuver", "slot", "ci")
+    text_cols = ("policy", "maneuver", "slot", "ci", "best_baseline", "worse_in")
     out = ["| " + " | ".join(headers.get(c, c) for c in cols) + " |",
            "|" + "|".join("---" if c in text_cols else "---:" for c in cols) + "|"]
     for r in rows:

@@ -71,6 +71,10 @@ def add_parser(sub) -> None:
                         "and <!-- end: SECTION -->")
     p.add_argument("--readme-section", default="evaluate", metavar="SECTION",
                    help="section name for --readme (default %(default)s)")
+    p.add_argument("--compare", metavar="POLICY", default=None,
+                   help="add a table of POLICY against the best of --against per scenario")
+    p.add_argument("--against", nargs="+", metavar="POLICY", default=None,
+                   help="baselines for --compare (default: every other policy)")
     p.add_argument("--no-progress-bar", "--no-progress", dest="no_progress_bar",
                    action="store_true", help="no progress bar")
 
@@ -82,6 +86,10 @@ def run(args) -> int:
         raise SystemExit(f"--seeds must be >= 1, got {args.seeds}")
     if args.n_followers < 1:
         raise SystemExit(f"--n-followers must be >= 1, got {args.n_followers}")
+    for name in ([args.compare] if args.compare else []) + list(args.against or []):
+        if name not in args.policies:
+            raise SystemExit(f"vfl evaluate: --compare/--against {name!r} is not one of --policies "
+                             f"{args.policies}")
     config = {k: v for k, v in (("dt", args.dt), ("max_steps", args.max_steps), ("dropout", args.dropout))
               if v is not None}
     try:
@@ -92,7 +100,10 @@ def run(args) -> int:
                          progress=not args.no_progress_bar, **config)
     except ValueError as exc:
         raise SystemExit(f"vfl evaluate: {exc}") from exc
-    sys.stdout.write(bench.markdown())
+    try:
+        sys.stdout.write(bench.markdown(compare=args.compare, against=args.against))
+    except ValueError as exc:
+        raise SystemExit(f"vfl evaluate: {exc}") from exc
     if args.csv:
         bench.write_csv(args.csv)
     if args.summary_csv:
@@ -106,7 +117,8 @@ def run(args) -> int:
         from agents.readme import write_section
 
         try:
-            write_section(args.readme, args.readme_section, bench.markdown(full=False))
+            write_section(args.readme, args.readme_section,
+                          bench.markdown(full=False, compare=args.compare, against=args.against))
         except ValueError as exc:
             raise SystemExit(f"vfl evaluate: {exc}") from exc
     return 0

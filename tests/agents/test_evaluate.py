@@ -151,6 +151,23 @@ def test_ranking_orders_by_mean_rms_with_t_intervals_over_seeds():
     assert plural(1, "seed") == "1 seed" and plural(2, "slot") == "2 slots"
 
 
+def test_comparison_against_the_best_baseline_per_scenario():
+    bench = Benchmark(settings={"seeds": [0, 1]})
+    for seed in (0, 1):
+        bench.records += [_fake("L", seed, 0.02), _fake("L", seed, 0.06, maneuver="weave"),
+                          _fake("X", seed, 0.03), _fake("X", seed, 0.04, maneuver="weave"),
+                          _fake("Y", seed, 0.01), _fake("Y", seed, 0.09, maneuver="weave")]
+    row = bench.comparison("L", ["X", "Y"])[0]
+    assert row["best_baseline"] == "X" and row["best_rms"] == pytest.approx(0.035)
+    assert row["rms"] == pytest.approx(0.04)
+    assert row["max_ratio"] == pytest.approx(2.0)  # paper: 0.02 vs Y's 0.01
+    assert row["mean_ratio"] == pytest.approx((2.0 + 1.5) / 2)  # weave: 0.06 vs X's 0.04
+    assert row["worse_in"] == ["paper @ (1.5, 1) (2.00x)", "weave @ (1.5, 1) (1.50x)"]
+    assert "L against the best of X, Y" in bench.markdown(compare="L", against=["X", "Y"])
+    with pytest.raises(ValueError, match="missing"):
+        bench.comparison("L", ["Z"])
+
+
 def test_json_writes_inf_and_nan_as_null(tmp_path):
     rec = _fake("A", 0, 0.1)
     rec.update(settling_time=float("inf"), final=float("nan"))
