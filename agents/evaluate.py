@@ -62,8 +62,9 @@ from agents.evaluate_tables import METRICS, Benchmark, jsonable, slot_label
 __all__ = ["run", "Benchmark", "DEFAULT_POLICIES", "DEFAULT_MANEUVERS", "DEFAULT_SLOTS", "DEFAULT_SEEDS",
            "DEFAULT_NOISE", "METRICS", "resolve_maneuver", "policy_env_keywords", "end_reason_name"]
 
-#: the shipped learned follower, and the baselines (fl-full runs with leader_velocity="known")
-DEFAULT_POLICIES = ("pretrained", "fl-full", "fl-speed", "fl-none", "observer")
+#: the shipped learned follower, the tuned baselines (``vfl tune``), and the baselines at their
+#: defaults (fl-full runs with leader_velocity="known": a reference row)
+DEFAULT_POLICIES = ("pretrained", "observer-tuned", "fl-tuned", "observer", "fl-full", "fl-speed", "fl-none")
 #: the held-out maneuvers (never seen in training or tuning); the paper's is the first
 DEFAULT_MANEUVERS = HELD_OUT_MANEUVERS
 #: the held-out slots: the paper's (1.5, 1.0) and three never trained on

@@ -1,8 +1,9 @@
 """``vfl evaluate``: policies x maneuvers x slots x noise levels x seeds, common random numbers.
 
 Every policy meets the same leader trajectory, start and pixel-noise sequence.  Defaults: the
-shipped learned follower and the paper's controllers (fl-full, which needs the leader's velocity,
-as a reference row; fl-speed, fl-none and the observer see only the camera), on the held-out
+shipped learned follower, the tuned baselines (observer-tuned, fl-tuned) and the paper's
+controllers at their defaults (fl-full, which needs the leader's velocity, as a reference row;
+the others see only the camera), on the held-out
 maneuvers (paper, weave, figure_eight, stop_and_go) at each held-out slot ((1.5, 1) the paper's,
 (1, -1), (2.5, 1.5), (2, -0.5)), 5 seeds, noise-free and with 1 px of pixel noise.
 
@@ -10,9 +11,9 @@ Reports a ranking (mean RMS image error over all scenarios, 95 % t-interval over
 separation and bearing errors in the leader's frame, action rate and effort, RMS by slot and by
 maneuver; with --n-followers 3 or 5, per-follower late peaks and per-link amplification.
 
-Policies: pretrained, fl-full, fl-speed, fl-none, observer, random, sb3:PATH (a ``vfl train``
-run directory or model zip).  Maneuvers: paper, straight, circle, weave, figure_eight, stop_and_go,
-random, or module:function for your own ``t -> (v, w)``.
+Policies: pretrained, observer-tuned, fl-tuned, observer, fl-full, fl-speed, fl-none, random,
+sb3:PATH (a ``vfl train`` run directory or model zip).  Maneuvers: paper, straight, circle, weave,
+figure_eight, stop_and_go, random, or module:function for your own ``t -> (v, w)``.
 
 Prints markdown tables; --csv, --json and --out (PNG plots) save the results.
 """
