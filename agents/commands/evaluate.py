@@ -67,9 +67,9 @@ def add_parser(sub) -> None:
     p.add_argument("--summary-csv", metavar="PATH", help="write the summary table as CSV")
     p.add_argument("--json", metavar="PATH", help="write everything as JSON")
     p.add_argument("--out", metavar="DIR", help="write PNG plots (error vs time, paths; first slot) here")
-    p.add_argument("--readme", metavar="PATH",
-                   help="write the ranking and pivot tables into PATH between <!-- begin: SECTION --> "
-                        "and <!-- end: SECTION -->")
+    p.add_argument("--readme", metavar="PATH", nargs="+",
+                   help="write the ranking and pivot tables into each PATH between "
+                        "<!-- begin: SECTION --> and <!-- end: SECTION -->")
     p.add_argument("--readme-section", default="evaluate", metavar="SECTION",
                    help="section name for --readme (default %(default)s)")
     p.add_argument("--compare", metavar="POLICY", default=None,
@@ -91,6 +91,18 @@ def run(args) -> int:
         if name not in args.policies:
             raise SystemExit(f"vfl evaluate: --compare/--against {name!r} is not one of --policies "
                              f"{args.policies}")
+    if args.readme:  # refuse a file without the markers before the (long) run
+        from pathlib import Path
+
+        from agents.readme import replace_section
+
+        for path in args.readme:
+            try:
+                if not Path(path).is_file():
+                    raise ValueError(f"no file {path!r} to write section {args.readme_section!r} into")
+                replace_section(Path(path).read_text(), args.readme_section, "")
+            except ValueError as exc:
+                raise SystemExit(f"vfl evaluate: --readme: {exc}") from exc
     config = {k: v for k, v in (("dt", args.dt), ("max_steps", args.max_steps), ("dropout", args.dropout))
               if v is not None}
     try:
@@ -117,9 +129,10 @@ def run(args) -> int:
     if args.readme:
         from agents.readme import write_section
 
+        text = bench.markdown(full=False, compare=args.compare, against=args.against)
         try:
-            write_section(args.readme, args.readme_section,
-                          bench.markdown(full=False, compare=args.compare, against=args.against))
+            for path in args.readme:
+                write_section(path, args.readme_section, text)
         except ValueError as exc:
             raise SystemExit(f"vfl evaluate: {exc}") from exc
     return 0
