@@ -1,10 +1,13 @@
 # PPO hyperparameters, RL-Zoo style: one entry per env id.
 # Keys beyond the algorithm's keyword arguments: n_timesteps, policy, n_envs, normalize (true, false,
-# or VecNormalize keywords), history (frames of observation + action history the policy sees).
+# or VecNormalize keywords), history (frames of observation + action history the policy sees), and for
+# the single follower scenarios (agents.scenario_env), features (agents.features), action_rate_weight
+# and failure_penalty (agents.shaping).
 # Schedules: "lin_<x>" decays linearly from x to 0.  policy_kwargs.activation_fn: tanh, relu, elu.
 
 vfl_env/FollowTheLeader-v0:
-  n_timesteps: !!float 2e6
+  # 6e5 (74 rollouts): the same run continued to 2e6 got worse on the held-out set (model card)
+  n_timesteps: !!float 6e5
   policy: MlpPolicy
   n_envs: 64
   # 16 groups of 4 envs, each group one scenario of agents.distribution, re-drawn every 3 rollouts

@@ -83,3 +83,16 @@ def test_history_layout():
     np.testing.assert_allclose(v[0], [5, 6, 3, 4, 1, 2, 0.1, 0.2, 0.5, -0.5, 0, 0])
     with pytest.raises(ValueError, match="history length"):
         History(length=0, obs_dim=2)
+
+
+def test_the_shipped_follower_loads_and_holds_a_held_out_slot():
+    """agents/pretrained: its metadata matches the training recipe, and it keeps a held-out slot."""
+    from agents.evaluate import run
+    from agents.sb3_policy import PRETRAINED_DIR, read_meta
+
+    meta = read_meta(PRETRAINED_DIR)
+    assert meta["features"] == "slot_error" and meta["history"] >= 1 and meta["failure_penalty"] > 0
+    bench = run(["pretrained"], ["weave"], seeds=[0], noise_levels=[1.0], slots=[(1.0, -1.0)],
+                max_steps=300, progress=False)
+    rec = bench.records[0]
+    assert rec["success"] and rec["peak_late"] < 0.15
