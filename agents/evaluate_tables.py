@@ -148,7 +148,7 @@ class Benchmark:
                 recs = self._select(policy=pol, noise_std=noise)
                 row = {"policy": pol, "noise_std": noise, "rms": mean, "rms_lo": lo, "rms_hi": hi,
                        "worst_rms": max((r["rms"] for r in scen), default=math.nan)}
-                for m in ("rms_sep", "rms_bearing", "action_rate", "effort"):
+                for m in ("peak_late", "rms_sep", "rms_bearing", "action_rate", "effort"):
                     row[m] = _mean([r[m] for r in recs])
                 row["lost"] = sum(not r["success"] for r in recs)
                 row["episodes"] = len(recs)
@@ -224,12 +224,15 @@ class Benchmark:
         n_scen = len(self.slots) * len(self.maneuvers)
         lines = [f"Ranking by mean RMS image error |p - p*| over {plural(n_scen, 'scenario')} "
                  f"({len(self.maneuvers)} maneuvers x {plural(len(self.slots), 'slot')}), {seeds}; "
-                 "95 % CI: t-interval over seeds; sep: |r - r*|, bearing: psi - psi* (rad) in the "
-                 "leader's frame; rate: action rate (1/s); lost: episodes that ended early:", ""]
+                 "95 % CI: t-interval over seeds; late peak: mean of the largest error after "
+                 f"{self.settings.get('late', 5.0):g} s (the maneuver, not the start); sep: |r - r*|, "
+                 "bearing: psi - psi* (rad) in the leader's frame; rate: action rate (1/s); lost: "
+                 "episodes that ended early:", ""]
         rows = [{**r, "ci": _ci(r)} for r in self.ranking()]
-        lines += _md_table(rows, ["rank", "policy", "noise_std", "rms", "ci", "worst_rms", "rms_sep",
-                                  "rms_bearing", "action_rate", "effort", "lost"],
+        lines += _md_table(rows, ["rank", "policy", "noise_std", "rms", "ci", "worst_rms", "peak_late",
+                                  "rms_sep", "rms_bearing", "action_rate", "effort", "lost"],
                            {"rms": "mean RMS", "ci": "95 % CI", "worst_rms": "worst scenario",
+                            "peak_late": "late peak",
                             "rms_sep": "sep", "rms_bearing": "bearing", "action_rate": "rate"})
         if compare is not None:
             rows = self.comparison(compare, against)
