@@ -223,7 +223,7 @@ class Benchmark:
         seeds = plural(len(self.seeds), "seed")
         n_scen = len(self.slots) * len(self.maneuvers)
         lines = [f"Ranking by mean RMS image error |p - p*| over {plural(n_scen, 'scenario')} "
-                 f"({len(self.maneuvers)} maneuvers x {plural(len(self.slots), 'slot')}), {seeds}; "
+                 f"({plural(len(self.maneuvers), 'maneuver')} x {plural(len(self.slots), 'slot')}), {seeds}; "
                  "95 % CI: t-interval over seeds; late peak: mean of the largest error after "
                  f"{self.settings.get('late', 5.0):g} s (the maneuver, not the start); sep: |r - r*|, "
                  "bearing: psi - psi* (rad) in the leader's frame; rate: action rate (1/s); lost: "
