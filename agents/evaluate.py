@@ -301,7 +301,7 @@ def run(
     seeds: Sequence[int] = DEFAULT_SEEDS,
     noise_levels: Sequence[float] = DEFAULT_NOISE,
     *,
-    slots: Sequence[tuple[float, float]] = DEFAULT_SLOTS,
+    slots: Sequence[tuple[float, float]] | None = None,
     n_followers: int = 1,
     formation: str = "chain",
     start: str = "random",
@@ -316,9 +316,10 @@ def run(
     ``fl-full``, ...) or ``(name, env -> policy)`` pairs.  ``maneuvers``: names, ``"module:function"``,
     Maneuver objects, callables ``t -> (v, w)`` or ``(name, maneuver)`` pairs.  ``slots``: the
     desired image-plane slots (one scenario column each; for a formation every follower keeps that
-    slot behind its parent).  ``start``: ``"random"`` (the env's seeded start) or ``"slot"``
-    (exactly at the desired slot, heading aligned).  Other keywords are env config (``dt``,
-    ``max_steps``, ``dropout``, ...; the slot goes in ``slots``, not ``desired``).
+    slot behind its parent); None: :data:`DEFAULT_SLOTS`, or ``[desired]`` when the env keyword
+    ``desired`` is given (one slot; giving both is an error).  ``start``: ``"random"`` (the env's
+    seeded start) or ``"slot"`` (exactly at the desired slot, heading aligned).  Other keywords are env config (``dt``,
+    ``max_steps``, ``dropout``, ...).
     """
     from tqdm.auto import tqdm
 
@@ -327,8 +328,11 @@ def run(
     if not seeds:
         raise ValueError("seeds must not be empty")
     if "desired" in config:
-        raise ValueError(f"give the slot as slots=[{config['desired']!r}], not desired=")
-    slot_list = _resolve_slots(slots)
+        desired = config.pop("desired")
+        if slots is not None:
+            raise ValueError(f"give the slot either as slots={slots!r} or as desired={desired!r}, not both")
+        slots = [desired]
+    slot_list = _resolve_slots(DEFAULT_SLOTS if slots is None else slots)
     entries = [_policy_entry(p) for p in policies]
     scen = [resolve_maneuver(m) for m in maneuvers]
     names = [e[0] for e in entries]

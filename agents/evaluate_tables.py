@@ -176,6 +176,11 @@ class Benchmark:
                 out.append(row)
         return out
 
+    def rms_table(self) -> list[dict[str, Any]]:
+        """Mean RMS per (policy, noise) and maneuver, averaged over the slots, with the mean over all
+        (:meth:`pivot` by maneuver)."""
+        return self.pivot("maneuver")
+
     def columns(self, by: str) -> list[str]:
         if by == "scenario":
             return [f"{m} @ {s}" for s in self.slots for m in self.maneuvers]

@@ -104,8 +104,11 @@ def test_slots_are_separate_scenarios_with_both_errors():
         assert np.linalg.norm(s["image_xy"][0, 0, 0] - slot) < 0.6
     for r in bench.records:
         assert np.isfinite(r["rms_sep"]) and np.isfinite(r["rms_bearing"]) and r["rms_sep"] <= r["rms"] + 1e-9
-    with pytest.raises(ValueError, match="slots="):
-        run(["observer"], ["paper"], seeds=[0], desired=(1.5, 1.0), progress=False)
+    with pytest.raises(ValueError, match="not both"):
+        run(["observer"], ["paper"], seeds=[0], slots=slots, desired=(1.5, 1.0), progress=False)
+    one = run(["observer"], ["paper"], seeds=[0], noise_levels=[0.0], desired=(1.0, -1.0), max_steps=20,
+              progress=False)
+    assert one.slots == ["(1, -1)"] and one.rms_table()[0]["mean"] == one.records[0]["rms"]
 
 
 def test_separation_and_bearing_error_from_the_exact_relative_state():
