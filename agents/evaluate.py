@@ -318,8 +318,8 @@ def run(
     desired image-plane slots (one scenario column each; for a formation every follower keeps that
     slot behind its parent); None: :data:`DEFAULT_SLOTS`, or ``[desired]`` when the env keyword
     ``desired`` is given (one slot; giving both is an error).  ``start``: ``"random"`` (the env's
-    seeded start) or ``"slot"`` (exactly at the desired slot, heading aligned).  Other keywords are env config (``dt``,
-    ``max_steps``, ``dropout``, ...).
+    seeded start) or ``"slot"`` (exactly at the desired slot, heading aligned).  Other keywords are
+    env config (``dt``, ``max_steps``, ``dropout``, ...).
     """
     from tqdm.auto import tqdm
 
