@@ -8,6 +8,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import VecNormalize
 
 import vfl_env  # noqa: F401
+from agents.features import VecFeatures
 from agents.history import History, VecHistory
 from agents.policies import make_policy
 from agents.sb3_policy import SB3Policy
@@ -47,12 +48,16 @@ def test_missing_model_is_a_clear_error(tmp_path):
 
 
 def test_policy_sees_what_the_training_wrappers_built(tiny_run):
-    """SB3Policy.predict == model.predict on the VecHistory + VecNormalize(training=False) obs."""
+    """SB3Policy.predict == model.predict on the VecFeatures + VecHistory + VecNormalize(training=False)
+    obs."""
     save, _ = tiny_run
     policy = SB3Policy.load(save)
+    assert policy.features == "slot_error"
     raw = FollowTheLeaderVectorEnv(num_envs=2, autoreset_mode=AutoresetMode.SAME_STEP, max_steps=12,
                                    noise_std=1.0)
-    venv = VecNormalize.load(str(save / "vecnormalize.pkl"), VecHistory(VectorEnvAdapter(raw), 4))
+    names = ("p1", "p2", "phi", "p1_star", "p2_star")
+    venv = VecNormalize.load(str(save / "vecnormalize.pkl"),
+                             VecHistory(VecFeatures(VectorEnvAdapter(raw), names), 4))
     venv.training = False
     venv.seed(7)
     wrapped = venv.reset()
@@ -78,3 +83,16 @@ def test_history_layout():
     np.testing.assert_allclose(v[0], [5, 6, 3, 4, 1, 2, 0.1, 0.2, 0.5, -0.5, 0, 0])
     with pytest.raises(ValueError, match="history length"):
         History(length=0, obs_dim=2)
+
+
+def test_the_shipped_follower_loads_and_holds_a_held_out_slot():
+    """agents/pretrained: its metadata matches the training recipe, and it keeps a held-out slot."""
+    from agents.evaluate import run
+    from agents.sb3_policy import PRETRAINED_DIR, read_meta
+
+    meta = read_meta(PRETRAINED_DIR)
+    assert meta["features"] == "slot_error" and meta["history"] >= 1 and meta["failure_penalty"] > 0
+    bench = run(["pretrained"], ["weave"], seeds=[0], noise_levels=[1.0], slots=[(1.0, -1.0)],
+                max_steps=300, progress=False)
+    rec = bench.records[0]
+    assert rec["success"] and rec["peak_late"] < 0.15
