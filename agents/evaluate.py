@@ -185,7 +185,7 @@ def _rollout_vector(build, env_kwargs: dict, seeds: Sequence[int], start: str) -
 
     record(0, np.arange(s))
     steps = np.zeros(s, dtype=int)
-    reason = np.zeros(s, dtype=np.int64)
+    reason = np.full(s, "", dtype=object)
     live = np.ones(s, dtype=bool)
     state, first = None, True
     for k in range(horizon):
