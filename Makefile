@@ -6,7 +6,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup evaluate test test-oldest lint clean
+.PHONY: setup evaluate test test-oldest test-clients lint clean
 
 setup: $(STAMP)
 
@@ -37,9 +37,24 @@ test-oldest:
 	$(OLD)/bin/python -c "import gymnasium; assert gymnasium.__version__ == '1.2.2', gymnasium.__version__"
 	$(OLD)/bin/python -m pytest tests/sim tests/envs tests/render tests/baselines
 
+# every client of tests/clients (TorchRL, BenchMARL, RL Zoo, sb3-contrib, SuperSuit), pinned, in a venv of
+# its own; the torch check fails the build if a client pulled another torch
+CLIENTS ?= .venv-clients
+CLIENTS_STAMP := $(CLIENTS)/.installed
+$(CLIENTS_STAMP): pyproject.toml tests/clients/requirements.txt
+	$(PYTHON) -m venv $(CLIENTS)
+	$(CLIENTS)/bin/python -m pip install -q --upgrade pip
+	$(CLIENTS)/bin/python -m pip install -q "torch==2.13.0"
+	$(CLIENTS)/bin/python -m pip install -q -e ".[train,render,dev]" -r tests/clients/requirements.txt
+	$(CLIENTS)/bin/python -c "import torch; assert torch.__version__.split('+')[0] == '2.13.0', torch.__version__"
+	touch $(CLIENTS_STAMP)
+
+test-clients: $(CLIENTS_STAMP)
+	$(CLIENTS)/bin/python -m pytest tests/clients
+
 lint: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/codespell vfl_env baselines agents tests README.md docs
 
 clean:
-	rm -rf $(VENV) $(OLD) .pytest_cache .ruff_cache
+	rm -rf $(VENV) $(OLD) $(CLIENTS) .pytest_cache .ruff_cache
