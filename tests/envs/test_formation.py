@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test
 
-from vfl_env import formation_v0, parallel_env
+from vfl_env import EndReason, formation_v0, parallel_env
 
 
 @pytest.mark.filterwarnings("ignore:reset option")
@@ -44,8 +44,8 @@ def test_a_lost_follower_takes_its_subtree_with_it():
         _, _, term, trunc, infos = env.step(actions)
         if term.get("follower_1"):
             break
-    assert term["follower_1"] and infos["follower_1"]["end_reason"] == "collision"
-    assert term["follower_2"] and infos["follower_2"]["end_reason"] == "parent_lost"
+    assert term["follower_1"] and infos["follower_1"]["end_reason"] == EndReason.COLLISION
+    assert term["follower_2"] and infos["follower_2"]["end_reason"] == EndReason.PARENT_LOST
     assert not term["follower_0"]
     assert env.agents == ["follower_0"]
 
@@ -74,3 +74,22 @@ def test_every_live_agent_needs_an_action():
     env.reset(seed=0)
     with pytest.raises(ValueError, match="missing.*follower_1"):
         env.step({"follower_0": np.zeros(2, np.float32)})
+
+
+def test_a_4000_follower_chain_builds_steps_and_ends_together():
+    n = 4000
+    env = formation_v0.parallel_env(n_followers=n, formation="chain", desired=(1.5, 1.0), r_max=3.0)
+    obs, _ = env.reset(seed=0, options={"relative_state": (1.5, 1.0, 0.0)})
+    assert len(obs) == n
+    hold = np.array([0.5, 0.0], np.float32)
+    _, _, term, trunc, _ = env.step({a: hold for a in env.agents})
+    assert len(env.agents) == n and not any(term.values())
+    actions = {a: hold for a in env.agents}
+    actions["follower_0"] = np.array([-1.0, 0.0], np.float32)  # back away until the leader is lost
+    for _ in range(100):
+        _, _, term, _, infos = env.step(actions)
+        if term["follower_0"]:
+            break
+    assert infos["follower_0"]["end_reason"] == EndReason.LOST_SIGHT
+    assert all(infos[f"follower_{i}"]["end_reason"] == EndReason.PARENT_LOST for i in range(1, n))
+    assert all(term.values()) and env.agents == []
