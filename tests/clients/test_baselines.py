@@ -18,7 +18,7 @@ def _gym_vector(mode: str):
 
 
 def _sb3_vector(kind: str):
-    pytest.importorskip("stable_baselines3", reason="Stable-Baselines3 is not installed (pip install .[train])")
+    pytest.importorskip("stable_baselines3", reason="Stable-Baselines3 is not installed (.[train])")
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 

@@ -89,9 +89,35 @@ def test_vector_record_video_with_its_defaults(tmp_path, mode):
 def test_vector_entry_point_reads_its_own_keywords_as_plain_kwargs():
     """``vector_entry_point`` refuses ``vector_kwargs``: the vector env's own keywords are plain ones."""
     venv = gym.make_vec(ENV_ID, num_envs=3, vectorization_mode="vector_entry_point",
-                        autoreset_mode=AutoresetMode.SAME_STEP, render_env_index=None, render_mode="rgb_array")
+                        autoreset_mode=AutoresetMode.SAME_STEP, render_env_index=None,
+                        render_mode="rgb_array")
     assert venv.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
     venv.reset(seed=0)
     frames = venv.render()
     assert len(frames) == 3 and all(f.dtype == np.uint8 and f.ndim == 3 for f in frames)
     venv.close()
+
+
+def test_setting_max_cycles_as_parallel_api_test_does_moves_the_horizon():
+    env = FORMATION.parallel_env(n_followers=2, **HOLD_CONFIG)
+    env.max_cycles = 7
+    assert env.unwrapped.config.horizon == 7
+    obs, _ = env.reset(seed=0, options={"relative_state": [HOLD_START["relative_state"]] * 2})
+    ended = None
+    for t in range(1, 20):
+        obs, _, terms, truncs, _ = env.step({a: hold_action(o) for a, o in obs.items()})
+        if any(truncs.values()) or any(terms.values()):
+            ended = t
+            break
+    assert ended == 7 and all(truncs.values())
+
+
+@pytest.mark.parametrize("make", [
+    lambda: gym.make_vec(ENV_ID, num_envs=2, vectorization_mode="vector_entry_point", max_steps=50,
+                         max_episode_steps=60),
+    lambda: FORMATION.parallel_env(n_followers=2, max_steps=50, max_cycles=60),
+    lambda: vfl_env.FormationVectorEnv(num_envs=2, max_cycles=50, max_episode_steps=60),
+])
+def test_episode_lengths_that_disagree_are_refused_in_every_path(make):
+    with pytest.raises(ValueError, match="disagree"):
+        make()

@@ -25,7 +25,8 @@ EVAL = {"sensing": "pose", "maneuver": "paper", "dt": 0.05, "max_steps": 200}
 
 
 def _episode_returns(model, venv, n: int) -> list[float]:
-    returns, _ = evaluate_policy(model, venv, n_eval_episodes=n, deterministic=True, return_episode_rewards=True)
+    returns, _ = evaluate_policy(model, venv, n_eval_episodes=n, deterministic=True,
+                                 return_episode_rewards=True)
     return sorted(returns)
 
 

@@ -215,7 +215,8 @@ def test_bad_input():
 
 def test_render_copy_zero_is_the_parallel_envs_frame():
     pytest.importorskip("PIL")
-    env = FormationVectorEnv(num_envs=2, n_followers=2, render_mode="rgb_array", render_agent=1)
+    env = FormationVectorEnv(num_envs=2, n_followers=2, render_mode="rgb_array", render_agent=1,
+                             render_env_index=0)
     par = formation_v0.parallel_env(n_followers=2, render_mode="rgb_array")
     par.render_agent = 1
     env.reset(seed=4)

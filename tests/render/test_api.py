@@ -51,6 +51,9 @@ def test_every_env_kind_declares_and_renders_both_modes(kind):
         assert env.metadata["render_modes"] == ["rgb_array", "human"]
         env.reset(seed=0)
         out = env.render()
+        if kind == "vector" and mode == "rgb_array":  # a tuple of every env's frame, as SyncVectorEnv
+            assert isinstance(out, tuple) and len(out) == 3
+            out = out[0]
         assert _is_frame(out) if mode == "rgb_array" else out is None
         if mode == "rgb_array":
             assert out.shape == (480, 640, 3)
@@ -90,7 +93,7 @@ def test_frames_are_fresh_arrays():
 
 def test_vector_env_renders_the_chosen_env_or_all():
     kw = dict(num_envs=3, render_mode="rgb_array", maneuver="random")
-    env = FollowTheLeaderVectorEnv(**kw)
+    env = FollowTheLeaderVectorEnv(render_env_index=0, **kw)
     env.reset(seed=0)
     first = env.render()
     assert _is_frame(first)
@@ -110,8 +113,7 @@ def test_vector_env_render_works_with_gymnasium_vector_record_video(tmp_path):
     pytest.importorskip("moviepy")
     from gymnasium.wrappers.vector import RecordVideo
 
-    env = RecordVideo(FollowTheLeaderVectorEnv(num_envs=2, render_mode="rgb_array", render_env_index=None),
-                      str(tmp_path))
+    env = RecordVideo(FollowTheLeaderVectorEnv(num_envs=2, render_mode="rgb_array"), str(tmp_path))
     env.reset(seed=0)
     env.step(env.action_space.sample())
     env.close()

@@ -37,6 +37,9 @@ def test_bad_config_names_the_argument(kwargs, name):
 def test_unknown_keyword_lists_the_known_ones():
     with pytest.raises(TypeError, match="known:.*noise_std"):
         make_config(noise=1.0)
+    # Python's own wording, which TorchRL's GymEnv matches to retry without its frameskip keyword
+    with pytest.raises(TypeError, match=r"got an unexpected keyword argument 'frameskip' \(and 'foo'\)"):
+        make_config(frameskip=4, foo=1)
 
 
 def test_config_is_frozen_and_derives_values():

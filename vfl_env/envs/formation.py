@@ -8,14 +8,15 @@ from typing import Any
 import numpy as np
 from pettingzoo import ParallelEnv
 
+from vfl_env.envs.limits import MaxCycles
 from vfl_env.envs.spaces import action_space, observation_space
 from vfl_env.sim.actions import check_action
-from vfl_env.sim.config import make_config
+from vfl_env.sim.config import make_config, with_episode_limit
 from vfl_env.sim.kernel import T_REWARD
 from vfl_env.sim.world import World, observation_names, reset_options
 
 
-class FormationParallelEnv(ParallelEnv):
+class FormationParallelEnv(MaxCycles, ParallelEnv):
     """N unicycle followers in a formation behind a scripted leader, each with its own camera.
 
     | Import             | ``from vfl_env import formation_v0``                          |
@@ -68,11 +69,11 @@ class FormationParallelEnv(ParallelEnv):
     """The follower (index or name) whose camera image render() shows in its inset."""
 
     def __init__(self, n_followers: int = 3, max_cycles: int | None = None, **config: Any):
+        config = with_episode_limit(config, max_cycles=max_cycles)
         self.config = make_config(n_followers=n_followers, **config)
         self.render_mode = self.config.render_mode
         self.possible_agents = [f"follower_{i}" for i in range(self.config.n_followers)]
         self.agents: list[str] = []
-        self.max_cycles = self.config.horizon if max_cycles is None else int(max_cycles)
         self.observation_names = observation_names(self.config)
         self.world = World(self.config, batch=1)
         self._row = np.zeros(1, dtype=np.int64)

@@ -8,13 +8,14 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from vfl_env.envs.limits import MaxCycles
 from vfl_env.envs.spaces import action_space, observation_space
 from vfl_env.sim.actions import check_action
-from vfl_env.sim.config import make_config
+from vfl_env.sim.config import make_config, with_episode_limit
 from vfl_env.sim.world import World, info_arrays, observation_names, reset_options
 
 
-class FormationVectorEnv(VectorEnv):
+class FormationVectorEnv(MaxCycles, VectorEnv):
     """B independent copies of the ``formation_v0`` formation (N followers each) in one batch.
 
     | Import             | ``from vfl_env import FormationVectorEnv``                              |
@@ -93,7 +94,8 @@ class FormationVectorEnv(VectorEnv):
 
     ``num_envs`` (B >= 1), ``n_followers`` (N >= 1, default 3), ``autoreset_mode``, ``max_cycles``
     (episode length in steps, a mutable attribute as in the ParallelEnv), ``max_episode_steps``,
-    ``render_env_index`` (the copy ``render()`` shows, or None for all), ``render_agent`` (the
+    ``render_env_index`` (None, the default: ``render()`` gives a tuple of every copy's frame, as
+    Gymnasium's vector wrappers expect; an index: that copy's frame only), ``render_agent`` (the
     follower whose camera image the frame shows), and every field of
     :class:`vfl_env.sim.WorldConfig`.
 
@@ -124,7 +126,7 @@ class FormationVectorEnv(VectorEnv):
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         max_cycles: int | None = None,
         max_episode_steps: int | None = None,
-        render_env_index: int | None = 0,
+        render_env_index: int | None = None,
         render_agent: int | str = 0,
         **config: Any,
     ):
@@ -138,12 +140,7 @@ class FormationVectorEnv(VectorEnv):
             ) from exc
         if mode == AutoresetMode.DISABLED:
             raise ValueError("autoreset_mode must be NEXT_STEP or SAME_STEP, got DISABLED")
-        for name, value in (("max_cycles", max_cycles), ("max_episode_steps", max_episode_steps)):
-            if value is not None and (isinstance(value, bool) or not isinstance(value, (int, np.integer))
-                                      or value < 1):
-                raise ValueError(f"{name} must be None or an integer >= 1, got {value!r}")
-        if max_episode_steps is not None and config.get("max_steps") is None:
-            config["max_steps"] = int(max_episode_steps)
+        config = with_episode_limit(config, max_cycles=max_cycles, max_episode_steps=max_episode_steps)
         self.config = make_config(n_followers=n_followers, **config)
         self.num_envs = int(num_envs)
         self.n_followers = self.config.n_followers
@@ -162,7 +159,6 @@ class FormationVectorEnv(VectorEnv):
             raise ValueError(f"render_agent must be a follower index in 0..{self.n_followers - 1} or one of "
                              f"{self.possible_agents}, got {render_agent!r}")
         self.render_agent = render_agent
-        self.max_cycles = self.config.horizon if max_cycles is None else int(max_cycles)
         self.single_observation_space = observation_space(self.config)
         self.single_action_space = action_space()
         b, n = self.num_envs, self.n_followers
@@ -270,9 +266,10 @@ class FormationVectorEnv(VectorEnv):
         return out
 
     def render(self):
-        """``"rgb_array"``: the frame of copy ``render_env_index`` (default 0), the whole formation
-        from above with follower ``render_agent``'s camera image, ``(480, 640, 3)`` uint8, or with
-        ``render_env_index=None`` a tuple of every copy's frame; ``"human"``: that copy's frame (copy 0
+        """``"rgb_array"``: a tuple of every copy's frame (``render_env_index=None``, the default, as
+        Gymnasium's vector ``RecordVideo`` expects), or with ``render_env_index=i`` copy i's frame
+        only, the whole formation from above with follower ``render_agent``'s camera image,
+        ``(480, 640, 3)`` uint8; ``"human"``: that copy's frame (copy 0
         for None) in a pygame window, returns None."""
         from vfl_env.render import agent_index, render_env
 

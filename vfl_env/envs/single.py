@@ -7,9 +7,10 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from vfl_env.envs.limits import make_limit
 from vfl_env.envs.spaces import action_space, observation_space
 from vfl_env.sim.actions import check_action
-from vfl_env.sim.config import make_config
+from vfl_env.sim.config import make_config, with_episode_limit
 from vfl_env.sim.kernel import T_REWARD
 from vfl_env.sim.world import World, observation_names, reset_options
 
@@ -119,6 +120,7 @@ class FollowTheLeaderEnv(gym.Env):
     """
 
     metadata: dict[str, Any] = {"render_modes": ["rgb_array", "human"], "render_fps": 20}
+    _spec = None
     _renderer = None  # made by the first render() (vfl_env.render is imported only then)
 
     def __init__(self, **config: Any):
@@ -135,6 +137,22 @@ class FollowTheLeaderEnv(gym.Env):
         self.world = World(self.config, batch=1)
         self._row = np.zeros(1, dtype=np.int64)
         self._action = self.world.action[0, 0]
+
+    @property
+    def spec(self):
+        return self._spec
+
+    @spec.setter
+    def spec(self, value) -> None:
+        # gym.make assigns the spec right after building the env: the moment to adopt its
+        # max_episode_steps, which gymnasium gives only to the TimeLimit wrapper (vfl_env.envs.limits)
+        self._spec = value
+        limit = make_limit()
+        if limit is not None and limit != self.config.horizon:
+            kwargs = {**self.config.as_kwargs(), "max_steps": self.config.max_steps}
+            self.config = make_config(**with_episode_limit(kwargs, max_episode_steps=limit))
+            self.world = World(self.config, batch=1)
+            self._action = self.world.action[0, 0]
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)

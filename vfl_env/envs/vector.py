@@ -10,7 +10,7 @@ from gymnasium.vector.utils import batch_space
 
 from vfl_env.envs.spaces import action_space, observation_space
 from vfl_env.sim.actions import check_action
-from vfl_env.sim.config import make_config
+from vfl_env.sim.config import make_config, with_episode_limit
 from vfl_env.sim.kernel import T_REWARD
 from vfl_env.sim.world import World, info_arrays, observation_names, reset_options
 
@@ -48,7 +48,7 @@ class FollowTheLeaderVectorEnv(VectorEnv):
         num_envs: int = 1,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         max_episode_steps: int | None = None,
-        render_env_index: int | None = 0,
+        render_env_index: int | None = None,
         **config: Any,
     ):
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
@@ -63,9 +63,7 @@ class FollowTheLeaderVectorEnv(VectorEnv):
             ) from exc
         if mode == AutoresetMode.DISABLED:
             raise ValueError("autoreset_mode must be NEXT_STEP or SAME_STEP, got DISABLED")
-        if max_episode_steps is not None and config.get("max_steps") is None:
-            config["max_steps"] = max_episode_steps
-        self.config = make_config(**config)
+        self.config = make_config(**with_episode_limit(config, max_episode_steps=max_episode_steps))
         self.num_envs = int(num_envs)
         self.autoreset_mode = mode
         self.metadata = {**self.metadata, "autoreset_mode": mode}
@@ -164,10 +162,16 @@ class FollowTheLeaderVectorEnv(VectorEnv):
         return obs, reward, terminated, truncated, infos
 
     def render(self):
-        """``"rgb_array"``: the frame of env ``render_env_index`` (default 0), ``(480, 640, 3)``
-        uint8, or with ``render_env_index=None`` a tuple of every env's frame (what Gymnasium's
-        vector ``RecordVideo`` / ``HumanRendering`` wrappers expect); ``"human"``: that env's frame
-        (env 0 for None) in a pygame window, returns None."""
+        """``"rgb_array"``: by default (``render_env_index=None``) a tuple of every env's frame, each
+        ``(480, 640, 3)`` uint8, as Gymnasium's ``SyncVectorEnv`` returns and its vector
+        ``RecordVideo`` / ``HumanRendering`` wrappers expect; with ``render_env_index=i`` (a
+        constructor keyword and attribute) only env i's frame, one array (cheaper for large B, but
+        not what those wrappers take).  ``"human"``: that env's frame (env 0 for None) in a pygame
+        window, returns None.
+
+        Through ``gym.make_vec``, ``render_env_index`` (like ``autoreset_mode``) is a plain keyword in
+        ``vector_entry_point`` mode, which refuses ``vector_kwargs``; ``sync`` / ``async`` pass plain
+        keywords to each single env, which has no such keyword."""
         from vfl_env.render import render_env
 
         return render_env(self, self.render_env_index)

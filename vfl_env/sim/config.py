@@ -17,7 +17,7 @@ import numpy as np
 from vfl_env.sim.formation import default_slots, resolve_parents, topological_order
 from vfl_env.sim.maneuvers import Maneuver, make_maneuver
 
-__all__ = ["WorldConfig", "make_config", "SENSING_MODES", "LEADER_VELOCITY_MODES"]
+__all__ = ["WorldConfig", "make_config", "with_episode_limit", "SENSING_MODES", "LEADER_VELOCITY_MODES"]
 
 SENSING_MODES = ("pose", "position", "panoramic")
 LEADER_VELOCITY_MODES = ("hidden", "known")
@@ -195,8 +195,45 @@ _FIELDS = tuple(f.name for f in dataclasses.fields(WorldConfig) if f.init)
 
 
 def make_config(**kwargs) -> WorldConfig:
-    """Build a :class:`WorldConfig`; an unknown keyword raises ``TypeError`` listing the known ones."""
-    unknown = sorted(set(kwargs) - set(_FIELDS))
+    """Build a :class:`WorldConfig`; an unknown keyword raises ``TypeError`` listing the known ones.
+
+    The message starts in Python's own wording ("... got an unexpected keyword argument 'x'"), which
+    clients match on: TorchRL's ``GymEnv`` passes ``frameskip`` and retries without it on that text.
+    """
+    unknown = [k for k in kwargs if k not in _FIELDS]
     if unknown:
-        raise TypeError(f"unknown config keyword(s) {unknown}; known: {', '.join(_FIELDS)}")
+        others = f" (and {', '.join(map(repr, unknown[1:]))})" if len(unknown) > 1 else ""
+        raise TypeError(f"WorldConfig.__init__() got an unexpected keyword argument {unknown[0]!r}{others}; "
+                        f"known: {', '.join(_FIELDS)}")
     return WorldConfig(**kwargs)
+
+
+def with_episode_limit(config: dict, **limits: int | None) -> dict:
+    """The config keywords ``config`` with ``max_steps`` set from a client's episode limit.
+
+    ``limits`` are the clients' names for the episode length: ``max_episode_steps`` (Gymnasium's
+    ``gym.make`` / ``make_vec``), ``max_cycles`` (PettingZoo).  Each given one (not None) must be
+    an integer >= 1, and all given ones, ``max_steps`` included, must agree: the config's
+    ``horizon`` is then the one episode length of every creation path.  ``config`` is not changed.
+
+    >>> with_episode_limit({"dt": 0.1}, max_episode_steps=1000)
+    {'dt': 0.1, 'max_steps': 1000}
+    >>> with_episode_limit({"max_steps": 300}, max_cycles=400)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    ValueError: max_steps=300 and max_cycles=400 disagree: both set the episode length in steps; ...
+    """
+    given = {"max_steps": config.get("max_steps")} if config.get("max_steps") is not None else {}
+    for name, value in limits.items():
+        if value is None:
+            continue
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+            raise ValueError(f"{name} must be None or an integer >= 1, got {value!r}")
+        for other, known in given.items():
+            if known != value:
+                raise ValueError(f"{other}={known} and {name}={value} disagree: both set the episode "
+                                 "length in steps; give one of them")
+        given[name] = int(value)
+    if not given:
+        return dict(config)
+    return {**config, "max_steps": next(iter(given.values()))}
