@@ -57,3 +57,13 @@ def test_long_chains_and_deep_trees_resolve():
         resolve_parents([n - 1] + list(range(n - 1)), n)  # a ring through every follower
     deep = [-1] + [i - 1 for i in range(1, n)]  # the same chain as an explicit list
     assert resolve_parents(deep, n) == parents
+
+
+def test_default_wedge_fits_inside_r_max_for_any_n_or_says_how_many_fit():
+    for n in range(1, 15):
+        sep = np.linalg.norm(default_slots((-1,) * n, r_min=0.5, r_max=4.0), axis=-1)
+        assert sep.max() < 4.0 and sep.min() > 0.5
+    # up to 4 behind one robot the slots are the uncompressed echelon / V
+    assert np.allclose(default_slots((-1,) * 4, r_min=0.5, r_max=4.0), default_slots((-1,) * 4))
+    with pytest.raises(ValueError, match=r"n_followers=15: .*at most 14 .*desired="):
+        default_slots((-1,) * 15, r_min=0.5, r_max=4.0)

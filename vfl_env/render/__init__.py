@@ -1,7 +1,7 @@
 """The one renderer of every env kind: a top-down world view and a follower's panoramic image.
 
 Imported by the envs only when ``render()`` is first called.  It draws with Pillow; the ``"human"``
-mode shows frames with pygame.  Install both with ``pip install "vfl-env[render]"``.
+mode shows frames with pygame.  Both are dependencies of vfl-env (a plain install renders both modes).
 
 >>> import vfl_env
 >>> from vfl_env.render import configure
@@ -22,7 +22,7 @@ try:
     import PIL  # noqa: F401
 except ImportError as exc:  # pragma: no cover - exercised only without pillow
     raise DependencyNotInstalled(
-        'pillow is needed to render vfl-env frames; run pip install "vfl-env[render]"'
+        'pillow is needed to render vfl-env frames (a dependency of vfl-env); run pip install pillow'
     ) from exc
 
 from vfl_env.render.frame import Renderer

@@ -23,7 +23,7 @@ class Window:
             import pygame
         except ImportError as exc:
             raise DependencyNotInstalled(
-                'pygame is needed for render_mode="human"; run pip install "vfl-env[render]"'
+                'pygame is needed for render_mode="human" (a dependency of vfl-env); run pip install pygame'
             ) from exc
         self._pg = pygame
         self.fps = float(fps)

@@ -140,7 +140,7 @@ class WorldConfig:
             object.__setattr__(self, "desired", tuple(map(float, d)) if d.ndim == 1
                                else tuple(tuple(map(float, row)) for row in d))
         if self.desired is None:
-            slots = default_slots(self._parents)
+            slots = default_slots(self._parents, r_min=self.r_min, r_max=self.r_max)
         else:
             slots = np.broadcast_to(np.asarray(self.desired, dtype=float), (self.n_followers, 2)).copy()
         slots.setflags(write=False)

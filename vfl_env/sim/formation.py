@@ -93,17 +93,44 @@ def subtree(parents: Sequence[int], root: int) -> set[int]:
     return out
 
 
-def default_slots(parents: Sequence[int], base: Sequence[float] = DEFAULT_SLOT) -> np.ndarray:
+#: the default slots' outermost separation, as a fraction of r_max (room to correct before losing sight)
+FIT = 0.9
+
+
+def default_slots(parents: Sequence[int], base: Sequence[float] = DEFAULT_SLOT,
+                  r_min: float | None = None, r_max: float | None = None) -> np.ndarray:
     """Default desired image-plane slots ``(N, 2)``.
 
-    The k-th child of a parent (k = 0, 1, 2, ...) sits at ``base * (k // 2 + 1)``, mirrored to the
-    other side (``x2 -> -x2``) for odd k: an echelon for a chain, a V for a wedge.
+    The k-th child of a parent (k = 0, 1, 2, ...) sits at ``base * s * (k // 2 + 1)``, mirrored to
+    the other side (``x2 -> -x2``) for odd k: an echelon for a chain, a V for a wedge.  ``s = 1``
+    unless the parent's outermost child would then lie at or beyond ``r_max``: then ``s`` shrinks
+    that parent's arms so that it lies at ``FIT * r_max`` (so a wedge of any N fits).  With
+    ``r_min`` too, a parent with so many children that its innermost slot falls inside ``r_min``
+    raises ``ValueError`` saying how many fit.
+
+    >>> default_slots((-1, -1, -1, -1, -1), r_max=4.0)[-1].round(3)  # 5 behind the leader: compressed
+    array([2.995, 1.997])
     """
+    parents = tuple(parents)
+    length = float(np.hypot(*base))
+    per = {p: (parents.count(p) + 1) // 2 for p in set(parents)}  # arm length (ranks) of each parent
+    scale = dict.fromkeys(per, 1.0)
+    if r_max is not None:
+        for p, ranks in per.items():
+            if length * ranks >= r_max:  # the plain echelon / V would not fit: shrink it to FIT r_max
+                scale[p] = FIT * r_max / (length * ranks)
+            if r_min is not None and length * scale[p] <= r_min:
+                most = 2 * max(1, int(np.ceil(FIT * r_max / r_min)) - 1)
+                raise ValueError(
+                    f"n_followers={len(parents)}: the default slots fit at most {most} followers behind "
+                    f"one robot with r_min={r_min}, r_max={r_max} ({parents.count(p)} follow "
+                    f"{'the leader' if p < 0 else f'follower {p}'}); pass desired=[(x1*, x2*), ...] "
+                    "(one slot per follower), or widen r_min..r_max")
     slots = np.zeros((len(parents), 2))
     count: dict[int, int] = {}
     for i, p in enumerate(parents):
         k = count.get(p, 0)
         count[p] = k + 1
-        scale = k // 2 + 1
-        slots[i] = (base[0] * scale, base[1] * scale * (1 if k % 2 == 0 else -1))
+        rank = (k // 2 + 1) * scale[p]
+        slots[i] = (base[0] * rank, base[1] * rank * (1 if k % 2 == 0 else -1))
     return slots
