@@ -27,3 +27,14 @@ def test_default_slots_fit_the_annulus_or_the_error_says_which_n(formation, n):
         return
     sep = np.linalg.norm(config.slots, axis=-1)
     assert np.all((sep > config.r_min) & (sep < config.r_max))
+
+
+def test_the_readme_wedge_command_runs(capsys):
+    pytest.importorskip("stable_baselines3", reason="vfl evaluate needs the train extra")
+    from agents.cli import main
+
+    code = main(["evaluate", "--n-followers", "5", "--formation", "wedge", "--policies", "observer",
+                 "--maneuvers", "paper", "--seeds", "1", "--noise", "0", "--max-steps", "60",
+                 "--no-progress-bar"])
+    assert code == 0
+    assert "| observer | 0 |" in capsys.readouterr().out
