@@ -13,7 +13,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 BLOCKS = re.findall(r"```python\n(.*?)```", (ROOT / "docs" / "clients.md").read_text(), flags=re.S)
 #: a block whose client is missing here is skipped: the package it imports, and where it is installed
-CLIENTS = {"ray": "make test-rllib", "torchrl": "make test-clients",
+CLIENTS = {"ray": "make test-rllib", "torchrl": "make test-clients", "benchmarl": "make test-clients",
            "stable_baselines3": "pip install .[train]", "moviepy": "pip install moviepy, for RecordVideo"}
 
 

@@ -39,12 +39,3 @@ def test_pettingzoo_wrapper_on_the_formation():
     torchrl_envs.check_env_specs(env)
     rollout = env.rollout(10)
     assert rollout.batch_size[0] == 10
-
-
-def test_benchmarl_imports_with_this_torchrl():
-    """BenchMARL drives TorchRL's ``PettingZooWrapper``; this checks only that it installs and imports
-    next to the project (no BenchMARL task for the formation is shipped)."""
-    benchmarl = pytest.importorskip("benchmarl", reason="BenchMARL is not installed (make test-clients)")
-    from benchmarl.environments import Task  # noqa: F401
-
-    assert benchmarl.__version__
