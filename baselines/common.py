@@ -86,18 +86,24 @@ def config_of(env: Any) -> WorldConfig:
     """The :class:`WorldConfig` behind ``env``.
 
     Accepts a ``WorldConfig`` itself, the Gymnasium env (bare or wrapped: ``gym.make``, ``Monitor``),
-    the vector env, the PettingZoo ParallelEnv or AEC env (through ``unwrapped``), and a
-    Stable-Baselines3 ``VecEnv`` (through ``get_attr``).  Raises ``ValueError`` otherwise.
+    the project's vector envs, the PettingZoo ParallelEnv or AEC env (through ``unwrapped``), a
+    Gymnasium ``SyncVectorEnv`` / ``AsyncVectorEnv`` of vfl_env envs (wrapped or not) and a
+    Stable-Baselines3 ``VecEnv`` (both through ``get_attr``: the first sub-env's config).  Raises
+    ``ValueError`` otherwise.
     """
     if isinstance(env, WorldConfig):
         return env
-    config = getattr(getattr(env, "unwrapped", None), "config", None)
+    base = getattr(env, "unwrapped", env)
+    config = getattr(base, "config", None)
     if isinstance(config, WorldConfig):
         return config
-    get_attr = getattr(env, "get_attr", None)
-    if callable(get_attr):  # an SB3 VecEnv: ask the first sub-env
+    get_attr = getattr(base, "get_attr", None)
+    if callable(get_attr):
+        # Gymnasium's vector envs (they have single_observation_space) take the name only and answer
+        # for every sub-env; SB3's VecEnvs take indices too
+        gymnasium_vector = hasattr(base, "single_observation_space")
         try:
-            config = get_attr("config", [0])[0]
+            config = get_attr("config")[0] if gymnasium_vector else get_attr("config", [0])[0]
         except (AttributeError, IndexError):
             config = None
         if isinstance(config, WorldConfig):

@@ -155,7 +155,7 @@ def test_missing_pillow_raises_dependency_not_installed_with_install_hint(monkey
     monkeypatch.setitem(sys.modules, "PIL", None)  # makes `import PIL` fail
     env = vfl_env.FollowTheLeaderEnv(render_mode="rgb_array")
     env.reset(seed=0)
-    with pytest.raises(gym.error.DependencyNotInstalled, match=r'pip install "vfl-env\[render\]"'):
+    with pytest.raises(gym.error.DependencyNotInstalled, match=r"run pip install pillow"):
         env.render()
 
 
