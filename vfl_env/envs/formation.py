@@ -38,7 +38,8 @@ class FormationParallelEnv(MaxCycles, ParallelEnv):
     (``|p| > r_max``) is terminated and leaves ``agents`` in that step; it then stands still.
     Every follower below it in the tree loses its leader in the same step: it is terminated too,
     with ``info["end_reason"] = EndReason.PARENT_LOST``.  All remaining agents are truncated after
-    ``max_cycles`` steps (default ``max_steps``, i.e. 30 s), with ``EndReason.TIME_LIMIT``.
+    ``max_cycles`` steps (default ``max_steps``, i.e. 30 s), with ``EndReason.TIME_LIMIT``;
+    ``max_cycles`` is ``config.horizon`` (giving or setting it sets ``max_steps``).
     ``info["end_reason"]`` is an integer code of :class:`vfl_env.EndReason`:
 
     ====  ===============  ======================================================

@@ -74,7 +74,10 @@ class FollowTheLeaderEnv(gym.Env):
     ## Episode End
 
     Terminates on collision (``|p| < r_min``) or loss of sight (``|p| > r_max``); truncates after
-    ``max_steps`` steps (default 30 s of simulated time).  ``info["end_reason"]`` says which, as
+    ``max_steps`` steps (default 30 s of simulated time; ``gym.make(id, max_episode_steps=K)`` and
+    ``make_vec`` in every mode set ``max_steps = K``, and a ``max_steps`` that disagrees is a
+    ``ValueError``: one episode length, see :mod:`vfl_env.envs.limits`).  ``info["end_reason"]``
+    says which, as
     an integer code of :class:`vfl_env.EndReason` (``EndReason(code).name`` is its name):
 
     ====  ===============  ==============================================
