@@ -16,6 +16,7 @@ import numpy as np
 
 from vfl_env.sim.formation import default_slots, resolve_parents, topological_order
 from vfl_env.sim.maneuvers import Maneuver, make_maneuver
+from vfl_env.sim.validate import check_agents, check_steps
 
 __all__ = ["WorldConfig", "make_config", "with_episode_limit", "SENSING_MODES", "LEADER_VELOCITY_MODES"]
 
@@ -81,6 +82,7 @@ class WorldConfig:
     _slots: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
+        check_agents(self.n_followers)  # before the formation's tuples are built
         def number(name: str, lo: float = -math.inf, hi: float = math.inf, lo_open=False,
                    hi_open=False, allowed: str = "") -> None:
             value = getattr(self, name)
@@ -225,10 +227,9 @@ def with_episode_limit(config: dict, **limits: int | None) -> dict:
     """
     given = {"max_steps": config.get("max_steps")} if config.get("max_steps") is not None else {}
     for name, value in limits.items():
+        value = check_steps(value, name)
         if value is None:
             continue
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-            raise ValueError(f"{name} must be None or an integer >= 1, got {value!r}")
         for other, known in given.items():
             if known != value:
                 raise ValueError(f"{other}={known} and {name}={value} disagree: both set the episode "
