@@ -30,9 +30,18 @@ def _episode_returns(model, venv, n: int) -> list[float]:
     return sorted(returns)
 
 
+def policy_input(env):
+    """The shipped follower's input, as its model card writes it: the wrappers its ``vfl_meta`` names."""
+    meta = PPO.load(str(PRETRAINED / "model.zip"), device="cpu").vfl_meta
+    if meta.get("features") is not None:
+        from agents.wrappers import FeatureObservation
+
+        env = FeatureObservation(env, features=meta["features"])
+    return HistoryObservation(env, length=meta["history"])
+
+
 def test_ppo_load_and_evaluate_policy_with_the_public_wrapper():
-    venv = make_vec_env(ENV_ID, n_envs=2, seed=0, env_kwargs=EVAL,
-                        wrapper_class=HistoryObservation, wrapper_kwargs={"length": 4})
+    venv = make_vec_env(ENV_ID, n_envs=2, seed=0, env_kwargs=EVAL, wrapper_class=policy_input)
     venv = VecNormalize.load(str(PRETRAINED / "vecnormalize.pkl"), venv)
     venv.training, venv.norm_reward = False, False
     model = PPO.load(str(PRETRAINED / "model.zip"), device="cpu")
