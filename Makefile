@@ -6,7 +6,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup evaluate test test-nojit test-oldest test-clients lint clean
+.PHONY: setup evaluate test test-nojit test-oldest test-rllib test-clients lint clean
 
 setup: $(STAMP)
 
@@ -31,15 +31,23 @@ test: $(STAMP)
 test-nojit: $(STAMP)
 	VFL_ENV_JIT=0 $(BIN)/python -m pytest tests/sim tests/envs
 
-# the oldest gymnasium we support (the one Ray RLlib pins), in a venv of its own
-OLD := .venv-gym122
-test-oldest:
-	$(PYTHON) -m venv $(OLD)
-	$(OLD)/bin/python -m pip install -q --upgrade pip
-	$(OLD)/bin/python -m pip install -q "torch==2.13.0"
-	$(OLD)/bin/python -m pip install -q -e ".[train,render,dev]" "gymnasium==1.2.2"
-	$(OLD)/bin/python -c "import gymnasium; assert gymnasium.__version__ == '1.2.2', gymnasium.__version__"
-	$(OLD)/bin/python -m pytest tests/sim tests/envs tests/render tests/baselines
+# gymnasium 1.2.2, the oldest we support and the one Ray RLlib pins: one venv of its own serves both the
+# env tests on that gymnasium (test-oldest) and the RLlib backend's tests (test-rllib)
+RLLIB := .venv-rllib
+RLLIB_STAMP := $(RLLIB)/.installed
+$(RLLIB_STAMP): pyproject.toml
+	$(PYTHON) -m venv $(RLLIB)
+	$(RLLIB)/bin/python -m pip install -q --upgrade pip
+	$(RLLIB)/bin/python -m pip install -q "torch==2.13.0"
+	$(RLLIB)/bin/python -m pip install -q -e ".[train,render,dev,rllib]" "gymnasium==1.2.2"
+	$(RLLIB)/bin/python -c "import gymnasium; assert gymnasium.__version__ == '1.2.2', gymnasium.__version__"
+	touch $(RLLIB_STAMP)
+
+test-oldest: $(RLLIB_STAMP)
+	$(RLLIB)/bin/python -m pytest tests/sim tests/envs tests/render tests/baselines
+
+test-rllib: $(RLLIB_STAMP)
+	$(RLLIB)/bin/python -m pytest tests/rllib
 
 # every client of tests/clients (TorchRL, BenchMARL, RL Zoo, sb3-contrib, SuperSuit), pinned, in a venv of
 # its own; the torch check fails the build if a client pulled another torch
@@ -61,4 +69,4 @@ lint: $(STAMP)
 	$(BIN)/codespell vfl_env baselines agents tests README.md docs
 
 clean:
-	rm -rf $(VENV) $(OLD) $(CLIENTS) .pytest_cache .ruff_cache
+	rm -rf $(VENV) $(RLLIB) $(CLIENTS) .pytest_cache .ruff_cache

@@ -97,7 +97,8 @@ class World:
     """State of B envs with N followers each; see the module docstring for one step.
 
     Arrays (read them, do not resize them): ``poses (B, N+1, 3)`` (robot 0 the leader),
-    ``velocity (B, N+1, 2)`` (held over the last step), ``steps (B,)``, ``params (B, P)``,
+    ``heading (B, N+1, 2)`` (cos and sin of each pose's heading), ``velocity (B, N+1, 2)`` (held
+    over the last step), ``steps (B,)``, ``params (B, P)``,
     ``keys (B,)`` (the episode's noise key), ``raw (B, N, 2, 2)`` (measured raw image of both
     markers), ``seen (B, N)``, ``alive (B, N)``, ``reason (B, N)`` (EndReason codes of the last
     step), ``truth (B, N, kernel.T_SIZE)`` and ``obs (B, N, D)``; ``action (B, N, 2)`` is the
@@ -137,6 +138,7 @@ class World:
         self._dim = len(observation_names(c))
         self._draws = 1 + 3 * n + np.arange(m.n_draws, dtype=np.int64)  # the maneuver's counters
         self.poses = np.zeros((b, n + 1, 3))
+        self.heading = np.zeros((b, n + 1, 2))  # (cos, sin) of each heading, kept by the kernel
         self.velocity = np.zeros((b, n + 1, 2))
         self.steps = np.zeros(b, dtype=np.int64)
         self.params = np.zeros((b, m.n_params))
@@ -217,8 +219,8 @@ class World:
             self._python_command(rows)
         with self._quiet():
             kernel.reset(rows, episode_keys, relative_state is not None, rel, leader, self.poses,
-                         self.velocity, self.steps, self.params, self.keys, self.raw, self.seen,
-                         self.alive, self.cmd, self._topo, self.slots, self._static, self.truth,
+                         self.heading, self.velocity, self.steps, self.params, self.keys, self.raw,
+                         self.seen, self.alive, self.cmd, self._topo, self.slots, self._static, self.truth,
                          self.reason, self.obs, self._kind, self._sensing, self._known, True)
         self._ready = self._ready or bool((self.episodes >= 0).all())
 
@@ -258,11 +260,11 @@ class World:
         if action is not None:
             self.action[...] = action
         with self._quiet():
-            status = kernel.step(self.action, self.poses, self.velocity, self.steps, self.params,
-                                 self.keys, self.raw, self.seen, self.alive, self.cmd, self._topo,
-                                 self.slots, self._static, self.truth, self.reason, self.obs, self._kind,
-                                 self.horizon if horizon is None else int(horizon), self._sensing,
-                                 self._known, self._kind >= 0)
+            status = kernel.step(self.action, self.poses, self.heading, self.velocity, self.steps,
+                                 self.params, self.keys, self.raw, self.seen, self.alive, self.cmd,
+                                 self._topo, self.slots, self._static, self.truth, self.reason, self.obs,
+                                 self._kind, self.horizon if horizon is None else int(horizon),
+                                 self._sensing, self._known, self._kind >= 0)
         if status < 0:
             raise ValueError(f"actions must be finite (no NaN or inf), got {self.action!r}")
         if self._kind < 0:
@@ -339,18 +341,20 @@ class World:
         return vel[:, self.parent_index]
 
 
-def info_arrays(world: World) -> dict[str, np.ndarray]:
+def info_arrays(world: World, follower: int | None = None) -> dict[str, np.ndarray]:
     """Ground truth for metrics and tests, ``(B, N, ...)`` per key (never for policies): fresh
-    arrays (views of one copy of ``world.truth``).
+    arrays (views of one copy of ``world.truth``); with ``follower``, that follower's ``(B, ...)``
+    (only its part of the truth is copied).
 
     ``leader_pose`` is each follower's *parent* pose (the leader for the single-agent env);
     ``end_reason`` the :class:`~vfl_env.sim.end_reason.EndReason` code.
     """
-    t = world.truth.copy()
+    at = slice(None) if follower is None else follower
+    t = world.truth[:, at].copy()
     return {
         "leader_pose": t[..., 0:3], "follower_pose": t[..., 3:6], "leader_velocity": t[..., 6:8],
         "follower_velocity": t[..., 8:10], "relative_state": t[..., 10:13], "formation_error": t[..., 13],
-        "visible": world.seen.copy(), "end_reason": world.reason.copy(),
+        "visible": world.seen[:, at].copy(), "end_reason": world.reason[:, at].copy(),
     }
 
 
