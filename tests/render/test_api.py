@@ -51,6 +51,9 @@ def test_every_env_kind_declares_and_renders_both_modes(kind):
         assert env.metadata["render_modes"] == ["rgb_array", "human"]
         env.reset(seed=0)
         out = env.render()
+        if kind == "vector" and mode == "rgb_array":  # a tuple of every env's frame, as SyncVectorEnv
+            assert isinstance(out, tuple) and len(out) == 3
+            out = out[0]
         assert _is_frame(out) if mode == "rgb_array" else out is None
         if mode == "rgb_array":
             assert out.shape == (480, 640, 3)
@@ -90,7 +93,7 @@ def test_frames_are_fresh_arrays():
 
 def test_vector_env_renders_the_chosen_env_or_all():
     kw = dict(num_envs=3, render_mode="rgb_array", maneuver="random")
-    env = FollowTheLeaderVectorEnv(**kw)
+    env = FollowTheLeaderVectorEnv(render_env_index=0, **kw)
     env.reset(seed=0)
     first = env.render()
     assert _is_frame(first)
@@ -110,8 +113,7 @@ def test_vector_env_render_works_with_gymnasium_vector_record_video(tmp_path):
     pytest.importorskip("moviepy")
     from gymnasium.wrappers.vector import RecordVideo
 
-    env = RecordVideo(FollowTheLeaderVectorEnv(num_envs=2, render_mode="rgb_array", render_env_index=None),
-                      str(tmp_path))
+    env = RecordVideo(FollowTheLeaderVectorEnv(num_envs=2, render_mode="rgb_array"), str(tmp_path))
     env.reset(seed=0)
     env.step(env.action_space.sample())
     env.close()
@@ -153,7 +155,7 @@ def test_missing_pillow_raises_dependency_not_installed_with_install_hint(monkey
     monkeypatch.setitem(sys.modules, "PIL", None)  # makes `import PIL` fail
     env = vfl_env.FollowTheLeaderEnv(render_mode="rgb_array")
     env.reset(seed=0)
-    with pytest.raises(gym.error.DependencyNotInstalled, match=r'pip install "vfl-env\[render\]"'):
+    with pytest.raises(gym.error.DependencyNotInstalled, match=r"run pip install pillow"):
         env.render()
 
 

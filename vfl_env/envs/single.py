@@ -7,9 +7,10 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from vfl_env.envs.limits import make_limit
 from vfl_env.envs.spaces import action_space, observation_space
 from vfl_env.sim.actions import check_action
-from vfl_env.sim.config import make_config
+from vfl_env.sim.config import make_config, with_episode_limit
 from vfl_env.sim.end_reason import EndReason
 from vfl_env.sim.kernel import T_REWARD
 from vfl_env.sim.validate import ResetNeeded, check_seed
@@ -75,7 +76,10 @@ class FollowTheLeaderEnv(gym.Env):
     ## Episode End
 
     Terminates on collision (``|p| < r_min``) or loss of sight (``|p| > r_max``); truncates after
-    ``max_steps`` steps (default 30 s of simulated time).  ``info["end_reason"]`` says which, as
+    ``max_steps`` steps (default 30 s of simulated time; ``gym.make(id, max_episode_steps=K)`` and
+    ``make_vec`` in every mode set ``max_steps = K``, and a ``max_steps`` that disagrees is a
+    ``ValueError``: one episode length, see :mod:`vfl_env.envs.limits`).  ``info["end_reason"]``
+    says which, as
     an integer code of :class:`vfl_env.EndReason` (``EndReason(code).name`` is its name):
 
     ====  ===============  ==============================================
@@ -121,6 +125,7 @@ class FollowTheLeaderEnv(gym.Env):
     """
 
     metadata: dict[str, Any] = {"render_modes": ["rgb_array", "human"], "render_fps": 20}
+    _spec = None
     _renderer = None  # made by the first render() (vfl_env.render is imported only then)
 
     def __init__(self, **config: Any):
@@ -138,6 +143,22 @@ class FollowTheLeaderEnv(gym.Env):
         self._row = np.zeros(1, dtype=np.int64)
         self._action = self.world.action[0, 0]
         self._ended = -1  # -1 never reset, 0 running, else the EndReason code of the ending step
+
+    @property
+    def spec(self):
+        return self._spec
+
+    @spec.setter
+    def spec(self, value) -> None:
+        # gym.make assigns the spec right after building the env: the moment to adopt its
+        # max_episode_steps, which gymnasium gives only to the TimeLimit wrapper (vfl_env.envs.limits)
+        self._spec = value
+        limit = make_limit()
+        if limit is not None and limit != self.config.horizon:
+            kwargs = {**self.config.as_kwargs(), "max_steps": self.config.max_steps}
+            self.config = make_config(**with_episode_limit(kwargs, max_episode_steps=limit))
+            self.world = World(self.config, batch=1)
+            self._action = self.world.action[0, 0]
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         seed = check_seed(seed)
