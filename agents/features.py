@@ -27,7 +27,7 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvStepReturn, VecEnvWrapper
 
-__all__ = ["FEATURE_KINDS", "feature_names", "add_features", "VecFeatures"]
+__all__ = ["FEATURE_KINDS", "feature_names", "add_features", "feature_space", "VecFeatures"]
 
 #: ``None`` (the raw observation) or ``"slot_error"``
 FEATURE_KINDS = (None, "slot_error")
@@ -63,6 +63,16 @@ def add_features(obs: np.ndarray, names: Sequence[str], kind: str | None) -> np.
     return np.concatenate([obs, e, sep[:, None], bearing[:, None]], axis=1).astype(np.float32)
 
 
+def feature_space(space: spaces.Box, names: Sequence[str], kind: str | None) -> spaces.Box:
+    """The Box of :func:`add_features`' output for observations in ``space`` with entries ``names``."""
+    extra = len(feature_names(names, kind)) - len(names)
+    bound = np.float32(np.hypot(space.high[list(names).index("p1")], space.high[list(names).index("p2")])
+                       if kind else 0.0)
+    high = np.concatenate([space.high, np.full(extra, bound, dtype=np.float32)])
+    low = np.concatenate([space.low, -np.full(extra, bound, dtype=np.float32)])
+    return spaces.Box(low, high, dtype=np.float32)
+
+
 class VecFeatures(VecEnvWrapper):
     """SB3 wrapper: every observation (and ``terminal_observation``) gets the features of ``kind``."""
 
@@ -72,12 +82,7 @@ class VecFeatures(VecEnvWrapper):
             raise ValueError(f"VecFeatures needs a flat Box of {len(names)} entries {tuple(names)}, "
                              f"got {space}")
         self.names, self.kind = tuple(names), kind
-        extra = len(feature_names(names, kind)) - len(names)
-        bound = np.float32(np.hypot(space.high[list(names).index("p1")], space.high[list(names).index("p2")])
-                           if kind else 0.0)
-        high = np.concatenate([space.high, np.full(extra, bound, dtype=np.float32)])
-        low = np.concatenate([space.low, -np.full(extra, bound, dtype=np.float32)])
-        super().__init__(venv, observation_space=spaces.Box(low, high, dtype=np.float32))
+        super().__init__(venv, observation_space=feature_space(space, names, kind))
 
     def reset(self) -> np.ndarray:
         return add_features(self.venv.reset(), self.names, self.kind)

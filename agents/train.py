@@ -41,6 +41,7 @@ from typing import Any
 
 import numpy as np
 
+from agents.zoo import read_entry
 from vfl_env.sim.maneuvers import RandomManeuver
 
 __all__ = ["TrainArgs", "main", "TRAIN_GROUPS", "HELD_OUT", "ENV_IDS", "ALGOS", "load_hyperparams",
@@ -124,7 +125,8 @@ def default_hyperparams_path(algo: str) -> Path:
 
 
 def load_hyperparams(algo: str, env: str = "single", path: str | Path | None = None) -> dict[str, Any]:
-    """The hyperparameters for ``algo`` on ``env`` from an RL-Zoo-style YAML file (a copy)."""
+    """The hyperparameters for ``algo`` on ``env`` from an RL Zoo hyperparameter file, as the flat keys
+    this module builds from (:func:`agents.zoo.read_entry`; the file's ``vfl_train`` block adds ours)."""
     import yaml
 
     path = Path(path) if path is not None else default_hyperparams_path(algo)
@@ -134,7 +136,7 @@ def load_hyperparams(algo: str, env: str = "single", path: str | Path | None = N
     key = ENV_IDS[env]
     if key not in table:
         raise ValueError(f"hyperparams file {str(path)!r} has no entry {key!r}; it has {sorted(table)}")
-    return dict(table[key])
+    return read_entry(table[key], (table.get("vfl_train") or {}).get(key))
 
 
 def _schedule(value: Any) -> Any:

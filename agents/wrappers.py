@@ -37,9 +37,10 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from agents.features import VecFeatures, add_features, feature_space
 from agents.history import History, VecHistory, history_space
 
-__all__ = ["HistoryObservation", "VecHistory"]
+__all__ = ["FeatureObservation", "HistoryObservation", "VecFeatures", "VecHistory"]
 
 
 class HistoryObservation(gym.Wrapper):
@@ -73,3 +74,19 @@ class HistoryObservation(gym.Wrapper):
         obs, reward, terminated, truncated, info = self.env.step(action)
         value = self.history.push(np.asarray(obs)[None], np.asarray(action, dtype=np.float32)[None])
         return value[0], reward, terminated, truncated, info
+
+
+class FeatureObservation(gym.ObservationWrapper):
+    """Gymnasium wrapper: each observation gets the features of ``features`` appended
+    (:func:`agents.features.add_features`; ``"slot_error"``: ``e1, e2, e_sep, e_bearing``).
+    The entries are named by the env's ``observation_names``.  Put it inside
+    :class:`HistoryObservation`, as ``vfl train`` does (features of each frame, then the history)."""
+
+    def __init__(self, env: gym.Env, features: str | None = "slot_error"):
+        super().__init__(env)
+        self.names = tuple(env.unwrapped.observation_names)
+        self.kind = features
+        self.observation_space = feature_space(env.observation_space, self.names, features)
+
+    def observation(self, observation):
+        return add_features(np.asarray(observation)[None], self.names, self.kind)[0]

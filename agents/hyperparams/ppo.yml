@@ -1,22 +1,30 @@
-# PPO hyperparameters, RL-Zoo style: one entry per env id.
-# Keys beyond the algorithm's keyword arguments: n_timesteps, policy, n_envs, normalize (true, false,
-# or VecNormalize keywords), history (frames of observation + action history the policy sees), and for
-# the single follower scenarios (agents.scenario_env), features (agents.features), action_rate_weight
-# and failure_penalty (agents.shaping).
-# Schedules: "lin_<x>" decays linearly from x to 0.  policy_kwargs.activation_fn: tanh, relu, elu.
+# PPO hyperparameters in RL Zoo's form, one entry per env id; read as they are by
+#   python -m rl_zoo3.train --algo ppo --env vfl_env/FollowTheLeader-v0 --gym-packages vfl_env \
+#       --conf-file agents/hyperparams/ppo.yml
+# and by vfl train (agents.zoo.read_entry).  Zoo keys: n_timesteps, policy, n_envs, normalize (a bool
+# or a "dict(...)" of VecNormalize keywords), policy_kwargs (a string the zoo evaluates, nn = torch.nn),
+# env_wrapper (the policy input, inside each env: agents.wrappers.FeatureObservation, then
+# HistoryObservation: the last `length` observations and actions), vec_env_wrapper (reward shaping:
+# agents.shaping.VecRewardShaping).  Schedules: "lin_<x>" decays linearly from x to 0.
+# The vfl_train block (the zoo reads only env ids) holds what only vfl train builds.
+
+vfl_train:
+  vfl_env/FollowTheLeader-v0:
+    # 16 groups of 4 envs, each group one scenario of agents.distribution, re-drawn every 3 rollouts
+    scenarios: {envs_per_group: 4, redraw_every: 3}
 
 vfl_env/FollowTheLeader-v0:
   # 6e5 (74 rollouts): the same run continued to 2e6 got worse on the held-out set (model card)
   n_timesteps: !!float 6e5
   policy: MlpPolicy
   n_envs: 64
-  # 16 groups of 4 envs, each group one scenario of agents.distribution, re-drawn every 3 rollouts
-  scenarios: {envs_per_group: 4, redraw_every: 3}
-  features: slot_error          # append p - p*, |p| - |p*| and the bearing error (agents.features)
-  action_rate_weight: 0.005     # reward -= w |da/dt|^2 (agents.shaping), s^2
-  failure_penalty: 25.0         # reward -= 25 when an episode ends in collision or loss of sight
-  history: 4
-  normalize: {norm_obs: true, norm_reward: true}
+  env_wrapper:
+    - agents.wrappers.FeatureObservation: {features: slot_error}  # p - p*, |p| - |p*|, bearing error
+    - agents.wrappers.HistoryObservation: {length: 4}
+  vec_env_wrapper:
+    # reward -= 0.005 |da/dt|^2 (s^2), and -= 25 when an episode ends in collision or loss of sight
+    - agents.shaping.VecRewardShaping: {action_rate_weight: 0.005, failure_penalty: 25.0}
+  normalize: "dict(norm_obs=True, norm_reward=True)"
   n_steps: 128
   batch_size: 1024
   n_epochs: 10
@@ -26,17 +34,15 @@ vfl_env/FollowTheLeader-v0:
   clip_range: 0.2
   ent_coef: 0.0
   max_grad_norm: 0.5
-  policy_kwargs:
-    net_arch: [128, 128]
-    activation_fn: tanh
-    log_std_init: -1.0
+  policy_kwargs: "dict(net_arch=[128, 128], activation_fn=nn.Tanh, log_std_init=-1.0)"
 
 vfl_env/formation_v0:
   n_timesteps: !!float 1e6
   policy: MlpPolicy
   n_envs: 8            # copies; each holds n_followers slots
-  history: 4
-  normalize: {norm_obs: true, norm_reward: true}
+  env_wrapper:
+    - agents.wrappers.HistoryObservation: {length: 4}
+  normalize: "dict(norm_obs=True, norm_reward=True)"
   n_steps: 256
   batch_size: 512
   n_epochs: 10
@@ -46,7 +52,4 @@ vfl_env/formation_v0:
   clip_range: 0.2
   ent_coef: 0.0
   max_grad_norm: 0.5
-  policy_kwargs:
-    net_arch: [64, 64]
-    activation_fn: tanh
-    log_std_init: -1.0
+  policy_kwargs: "dict(net_arch=[64, 64], activation_fn=nn.Tanh, log_std_init=-1.0)"

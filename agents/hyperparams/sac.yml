@@ -1,11 +1,12 @@
-# SAC hyperparameters, RL-Zoo style: one entry per env id (extra keys: see ppo.yml).
+# SAC hyperparameters, in RL Zoo's form (see ppo.yml), one entry per env id.
 
 vfl_env/FollowTheLeader-v0:
   n_timesteps: !!float 2e5
   policy: MlpPolicy
   n_envs: 8
-  history: 4
-  normalize: {norm_obs: true, norm_reward: false}
+  env_wrapper:
+    - agents.wrappers.HistoryObservation: {length: 4}
+  normalize: "dict(norm_obs=True, norm_reward=False)"
   learning_rate: !!float 7.3e-4
   buffer_size: 300000
   batch_size: 256
@@ -15,15 +16,15 @@ vfl_env/FollowTheLeader-v0:
   train_freq: 1
   gradient_steps: 2
   ent_coef: auto
-  policy_kwargs:
-    net_arch: [128, 128]
+  policy_kwargs: "dict(net_arch=[128, 128])"
 
 vfl_env/formation_v0:
   n_timesteps: !!float 2e5
   policy: MlpPolicy
   n_envs: 4
-  history: 4
-  normalize: {norm_obs: true, norm_reward: false}
+  env_wrapper:
+    - agents.wrappers.HistoryObservation: {length: 4}
+  normalize: "dict(norm_obs=True, norm_reward=False)"
   learning_rate: !!float 7.3e-4
   buffer_size: 300000
   batch_size: 256
@@ -33,5 +34,4 @@ vfl_env/formation_v0:
   train_freq: 1
   gradient_steps: 2
   ent_coef: auto
-  policy_kwargs:
-    net_arch: [128, 128]
+  policy_kwargs: "dict(net_arch=[128, 128])"

@@ -1,12 +1,12 @@
-# TD3 hyperparameters, RL-Zoo style: one entry per env id (extra keys: see ppo.yml).
-# action_noise_std: std of the Gaussian exploration noise on the normalised action.
+# TD3 hyperparameters, in RL Zoo's form (see ppo.yml), one entry per env id.
 
 vfl_env/FollowTheLeader-v0:
   n_timesteps: !!float 2e5
   policy: MlpPolicy
   n_envs: 8
-  history: 4
-  normalize: {norm_obs: true, norm_reward: false}
+  env_wrapper:
+    - agents.wrappers.HistoryObservation: {length: 4}
+  normalize: "dict(norm_obs=True, norm_reward=False)"
   learning_rate: !!float 1e-3
   buffer_size: 300000
   batch_size: 256
@@ -14,16 +14,17 @@ vfl_env/FollowTheLeader-v0:
   gamma: 0.98
   train_freq: 1
   gradient_steps: 2
-  action_noise_std: 0.1
-  policy_kwargs:
-    net_arch: [128, 128]
+  noise_type: normal     # Gaussian exploration noise on the normalised action
+  noise_std: 0.1
+  policy_kwargs: "dict(net_arch=[128, 128])"
 
 vfl_env/formation_v0:
   n_timesteps: !!float 2e5
   policy: MlpPolicy
   n_envs: 4
-  history: 4
-  normalize: {norm_obs: true, norm_reward: false}
+  env_wrapper:
+    - agents.wrappers.HistoryObservation: {length: 4}
+  normalize: "dict(norm_obs=True, norm_reward=False)"
   learning_rate: !!float 1e-3
   buffer_size: 300000
   batch_size: 256
@@ -31,6 +32,6 @@ vfl_env/formation_v0:
   gamma: 0.98
   train_freq: 1
   gradient_steps: 2
-  action_noise_std: 0.1
-  policy_kwargs:
-    net_arch: [128, 128]
+  noise_type: normal     # Gaussian exploration noise on the normalised action
+  noise_std: 0.1
+  policy_kwargs: "dict(net_arch=[128, 128])"
