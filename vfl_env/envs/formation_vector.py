@@ -8,16 +8,24 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from vfl_env.envs.batched import (
+    check_autoreset_mode,
+    check_batch,
+    check_render_env_index,
+    reset_rows,
+    same_step_finals,
+    vector_info,
+)
 from vfl_env.envs.limits import MaxCycles
 from vfl_env.envs.spaces import action_space, observation_space
 from vfl_env.sim.actions import check_action
 from vfl_env.sim.config import make_config, with_episode_limit
-from vfl_env.sim.validate import check_agents, check_options, check_seeds, check_steps
-from vfl_env.sim.world import RESET_OPTIONS, World, info_arrays, observation_names, reset_options
+from vfl_env.sim.validate import check_seeds, check_steps
+from vfl_env.sim.world import World, info_arrays, observation_names
 
 
 class FormationVectorEnv(MaxCycles, VectorEnv):
-    """B independent copies of the ``formation_v0`` formation (N followers each) in one batch.
+    """B independent copies of the ``formation_v1`` formation (N followers each) in one batch.
 
     | Import             | ``from vfl_env import FormationVectorEnv``                              |
     |--------------------|-------------------------------------------------------------------------|
@@ -25,12 +33,12 @@ class FormationVectorEnv(MaxCycles, VectorEnv):
     | Copies x agents    | ``num_envs`` = B formations of ``n_followers`` = N followers             |
     | Action shape       | ``(B, N, 2)`` in [-1, 1]: each follower's normalised (v, w)              |
     | Observation shape  | ``(B, N, D)`` float32, D that of the single env for the same ``sensing`` |
-    | Equivalent to      | copy i = ``formation_v0.parallel_env(...)`` reset with ``seed + i``      |
+    | Equivalent to      | copy i = ``formation_v1.parallel_env(...)`` reset with ``seed + i``      |
 
     ## Description
 
     Copy ``i`` is, step for step and bit for bit, the PettingZoo ParallelEnv
-    ``formation_v0.parallel_env(n_followers=N, **config)`` reset with ``seed + i`` and given the same
+    ``formation_v1.parallel_env(n_followers=N, **config)`` reset with ``seed + i`` and given the same
     actions: every step is one call of the fused step kernel (:class:`vfl_env.sim.World`) over the
     whole ``(B, N)`` state, and the copies that end are reset in one vectorised, counter-based call
     (copy i's stream is seeded ``seed + i``): no Python loop over copies or followers.  Each
@@ -131,29 +139,15 @@ class FormationVectorEnv(MaxCycles, VectorEnv):
         render_agent: int | str = 0,
         **config: Any,
     ):
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
-        check_agents(n_followers, num_envs)  # before the batched spaces are allocated
-        try:
-            mode = AutoresetMode(autoreset_mode)
-        except ValueError as exc:
-            raise ValueError(
-                f"autoreset_mode must be AutoresetMode.NEXT_STEP or SAME_STEP, got {autoreset_mode!r}"
-            ) from exc
-        if mode == AutoresetMode.DISABLED:
-            raise ValueError("autoreset_mode must be NEXT_STEP or SAME_STEP, got DISABLED")
+        self.num_envs = check_batch(num_envs, n_followers)  # before the batched spaces are allocated
+        mode = check_autoreset_mode(autoreset_mode)
         config = with_episode_limit(config, max_cycles=max_cycles, max_episode_steps=max_episode_steps)
         self.config = make_config(n_followers=n_followers, **config)
-        self.num_envs = int(num_envs)
         self.n_followers = self.config.n_followers
         self.autoreset_mode = mode
         self.metadata = {**self.metadata, "autoreset_mode": mode}
         self.render_mode = self.config.render_mode
-        if render_env_index is not None and (isinstance(render_env_index, bool) or not isinstance(
-                render_env_index, (int, np.integer)) or not 0 <= render_env_index < self.num_envs):
-            raise ValueError(f"render_env_index must be None or a copy index in 0..{self.num_envs - 1}, "
-                             f"got {render_env_index!r}")
-        self.render_env_index = render_env_index
+        self.render_env_index = check_render_env_index(render_env_index, self.num_envs, "a copy")
         self.possible_agents = [f"follower_{i}" for i in range(self.n_followers)]
         index_ok = (isinstance(render_agent, (int, np.integer)) and not isinstance(render_agent, bool)
                     and 0 <= render_agent < self.n_followers)
@@ -175,28 +169,12 @@ class FormationVectorEnv(MaxCycles, VectorEnv):
     def unwrapped(self):
         return self
 
-    def _reset_rows(self, rows: np.ndarray, options: dict | None) -> None:
-        self.world.reset(rows, **reset_options(options))
-        self.agent_mask[rows] = True
-
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
         seeds = check_seeds(seed, self.num_envs)
         super().reset(seed=seeds[0] if seed is not None and not isinstance(seed, (list, tuple)) else None)
-        options = dict(check_options(options, RESET_OPTIONS + ("reset_mask",)))
-        mask = options.pop("reset_mask", None)
-        if mask is None:
-            mask = np.ones(self.num_envs, dtype=bool)
-        else:
-            mask = np.asarray(mask)
-            if mask.shape != (self.num_envs,) or mask.dtype != np.bool_ or not mask.any():
-                raise ValueError(
-                    f"options['reset_mask'] must be a bool array of shape ({self.num_envs},) with a "
-                    f"True entry, got {mask!r}"
-                )
-        rows = np.flatnonzero(mask)
         # as the ParallelEnv, a None seed keeps each copy's stream going (its next episode)
-        self.world.seed(rows, [seeds[i] for i in rows], self.np_random)
-        self._reset_rows(rows, options or None)
+        rows = reset_rows(self.world, self.np_random, seed, options)
+        self.agent_mask[rows] = True
         self._needs_reset[rows] = False
         infos = self._vector_info(info_arrays(self.world))
         if self.render_mode == "human":
@@ -217,7 +195,7 @@ class FormationVectorEnv(MaxCycles, VectorEnv):
         except ValueError:
             raise ValueError(f"actions must be finite (no NaN or inf), got {actions!r}") from None
         if self._needs_reset.any():  # NEXT_STEP: these copies restart now; their actions are ignored
-            self._reset_rows(np.flatnonzero(self._needs_reset), None)
+            world.reset(np.flatnonzero(self._needs_reset))
         reason = world.reason
         terminated = (reason > 0) & (reason < 4)  # the kernel ends only live followers
         truncated = reason == 4
@@ -229,22 +207,7 @@ class FormationVectorEnv(MaxCycles, VectorEnv):
         infos = self._vector_info(arrays)
         if self.autoreset_mode == AutoresetMode.SAME_STEP:
             if done.any():
-                rows = np.flatnonzero(done)
-                final_obs = np.full(b, None, dtype=object)
-                for i in rows:
-                    final_obs[i] = obs[i].copy()
-                final_info = {}
-                for k, v in infos.items():
-                    if not k.startswith("_"):
-                        final_info[k], final_info["_" + k] = v.copy(), done.copy()
-                self._reset_rows(rows, None)
-                fresh = self._vector_info(info_arrays(self.world))
-                for k in infos:
-                    if not k.startswith("_"):
-                        infos[k][rows] = fresh[k][rows]
-                infos.update(final_obs=final_obs, _final_obs=done.copy(),
-                             final_info=final_info, _final_info=done.copy())
-                obs[rows] = self.world.obs[rows]
+                same_step_finals(obs, infos, done, self._restart)
         else:
             self._needs_reset = done
         if self.render_mode == "human":
@@ -252,14 +215,13 @@ class FormationVectorEnv(MaxCycles, VectorEnv):
         return obs, reward, terminated, truncated, infos
 
     def _vector_info(self, arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        """Batched info arrays ``(B, N, ...)`` with Gymnasium's ``(B,)`` ``_key`` masks (all True)."""
-        out: dict[str, np.ndarray] = {}
-        arrays = {**arrays, "agent_mask": self.agent_mask.copy()}  # info_arrays' are fresh already
-        masks = np.ones((len(arrays), self.num_envs), dtype=bool)  # one allocation, a row each
-        for (k, v), mask in zip(arrays.items(), masks):
-            out[k] = v
-            out["_" + k] = mask
-        return out
+        """Batched info arrays ``(B, N, ...)`` and ``agent_mask``, with ``(B,)`` ``_key`` masks."""
+        return vector_info({**arrays, "agent_mask": self.agent_mask.copy()})  # info_arrays' are fresh
+
+    def _restart(self, rows: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        self.world.reset(rows)
+        self.agent_mask[rows] = True
+        return self.world.obs, self._vector_info(info_arrays(self.world))
 
     def render(self):
         """``"rgb_array"``: a tuple of every copy's frame (``render_env_index=None``, the default, as

@@ -8,18 +8,26 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from vfl_env.envs.batched import (
+    check_autoreset_mode,
+    check_batch,
+    check_render_env_index,
+    reset_rows,
+    same_step_finals,
+    vector_info,
+)
 from vfl_env.envs.spaces import action_space, observation_space
 from vfl_env.sim.actions import check_action
 from vfl_env.sim.config import make_config, with_episode_limit
 from vfl_env.sim.kernel import T_REWARD
-from vfl_env.sim.validate import check_agents, check_options, check_seeds
-from vfl_env.sim.world import RESET_OPTIONS, World, info_arrays, observation_names, reset_options
+from vfl_env.sim.validate import check_seeds
+from vfl_env.sim.world import World, info_arrays, observation_names
 
 
 class FollowTheLeaderVectorEnv(VectorEnv):
     """The numpy-batched vector version of :class:`~vfl_env.envs.single.FollowTheLeaderEnv`.
 
-    Made by ``gym.make_vec("vfl_env/FollowTheLeader-v0", num_envs=B,
+    Made by ``gym.make_vec("vfl_env/FollowTheLeader-v1", num_envs=B,
     vectorization_mode="vector_entry_point", **config)``, or directly.  Every step is one batched
     call of the step kernel through :class:`vfl_env.sim.World`, and resets of the envs that end are
     one vectorised call too (no Python loop over envs): their starts are counter-based draws of
@@ -52,29 +60,15 @@ class FollowTheLeaderVectorEnv(VectorEnv):
         render_env_index: int | None = None,
         **config: Any,
     ):
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
-        check_agents(1, num_envs)  # before the batched spaces are allocated
+        self.num_envs = check_batch(num_envs, 1)  # before the batched spaces are allocated
         if config.get("n_followers", 1) != 1:
-            raise ValueError(f"n_followers must be 1 for FollowTheLeader-v0, got {config['n_followers']!r}")
-        try:
-            mode = AutoresetMode(autoreset_mode)
-        except ValueError as exc:
-            raise ValueError(
-                f"autoreset_mode must be AutoresetMode.NEXT_STEP or SAME_STEP, got {autoreset_mode!r}"
-            ) from exc
-        if mode == AutoresetMode.DISABLED:
-            raise ValueError("autoreset_mode must be NEXT_STEP or SAME_STEP, got DISABLED")
+            raise ValueError(f"n_followers must be 1 for FollowTheLeader-v1, got {config['n_followers']!r}")
+        mode = check_autoreset_mode(autoreset_mode)
         self.config = make_config(**with_episode_limit(config, max_episode_steps=max_episode_steps))
-        self.num_envs = int(num_envs)
         self.autoreset_mode = mode
         self.metadata = {**self.metadata, "autoreset_mode": mode}
         self.render_mode = self.config.render_mode
-        if render_env_index is not None and (isinstance(render_env_index, bool) or not isinstance(
-                render_env_index, (int, np.integer)) or not 0 <= render_env_index < self.num_envs):
-            raise ValueError(f"render_env_index must be None or an env index in 0..{self.num_envs - 1}, "
-                             f"got {render_env_index!r}")
-        self.render_env_index = render_env_index
+        self.render_env_index = check_render_env_index(render_env_index, self.num_envs)
         self.single_observation_space = observation_space(self.config)
         self.single_action_space = action_space()
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
@@ -91,23 +85,9 @@ class FollowTheLeaderVectorEnv(VectorEnv):
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
         seeds = check_seeds(seed, self.num_envs)
         super().reset(seed=seeds[0] if seed is not None and not isinstance(seed, (list, tuple)) else None)
-        options = dict(check_options(options, RESET_OPTIONS + ("reset_mask",)))
-        mask = options.pop("reset_mask", None)
-        if mask is None:
-            mask = np.ones(self.num_envs, dtype=bool)
-        else:
-            mask = np.asarray(mask)
-            if mask.shape != (self.num_envs,) or mask.dtype != np.bool_ or not mask.any():
-                raise ValueError(
-                    f"options['reset_mask'] must be a bool array of shape ({self.num_envs},) with a "
-                    f"True entry, got {mask!r}"
-                )
-        rows = np.flatnonzero(mask)
-        # like gymnasium envs, a None seed keeps each env's stream going (its next episode)
-        self.world.seed(rows, [seeds[i] for i in rows], self.np_random)
-        self.world.reset(rows, **reset_options(options))
+        rows = reset_rows(self.world, self.np_random, seed, options)
         self._needs_reset[rows] = False
-        infos = _vector_info(info_arrays(self.world, 0))
+        infos = vector_info(info_arrays(self.world, 0))
         if self.render_mode == "human":
             self.render()
         return self.world.obs[:, 0].copy(), infos
@@ -131,31 +111,20 @@ class FollowTheLeaderVectorEnv(VectorEnv):
         truncated = reason == 4
         reward = world.truth[:, 0, T_REWARD].copy()
         obs = world.obs[:, 0].copy()
-        infos = _vector_info(info_arrays(world, 0))
+        infos = vector_info(info_arrays(world, 0))
         done = terminated | truncated
         if self.autoreset_mode == AutoresetMode.SAME_STEP:
             if done.any():
-                rows = np.flatnonzero(done)
-                final_obs = np.full(self.num_envs, None, dtype=object)
-                for i in rows:
-                    final_obs[i] = obs[i].copy()
-                final_info = {}
-                for k, v in infos.items():
-                    if not k.startswith("_"):
-                        final_info[k], final_info["_" + k] = v.copy(), done.copy()
-                world.reset(rows)
-                fresh = _vector_info(info_arrays(world, 0))
-                for k in infos:
-                    if not k.startswith("_"):
-                        infos[k][rows] = fresh[k][rows]
-                infos.update(final_obs=final_obs, _final_obs=done.copy(),
-                             final_info=final_info, _final_info=done.copy())
-                obs[rows] = world.obs[rows, 0]
+                same_step_finals(obs, infos, done, self._restart)
         else:
             self._needs_reset = done
         if self.render_mode == "human":
             self.render()
         return obs, reward, terminated, truncated, infos
+
+    def _restart(self, rows: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        self.world.reset(rows)
+        return self.world.obs[:, 0], vector_info(info_arrays(self.world, 0))
 
     def render(self):
         """``"rgb_array"``: by default (``render_env_index=None``) a tuple of every env's frame, each
@@ -177,13 +146,3 @@ class FollowTheLeaderVectorEnv(VectorEnv):
             from vfl_env.render import close_env
 
             close_env(self)
-
-
-def _vector_info(arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """Batched info arrays ``(B, ...)`` (fresh) with Gymnasium's ``_key`` masks (all True)."""
-    out: dict[str, np.ndarray] = {}
-    masks = np.ones((len(arrays), len(arrays["visible"])), dtype=bool)  # one allocation, a row each
-    for (k, v), mask in zip(arrays.items(), masks):
-        out[k] = v
-        out["_" + k] = mask
-    return out
