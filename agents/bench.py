@@ -3,8 +3,8 @@
 Ours (random actions from a fixed bank, ``noise_std = 1`` px and 5 % dropout so that the sensing path
 is fully exercised; episodes end and reset as they naturally do, about 60 steps under random actions):
 
-- ``single``: ``gym.make("vfl_env/FollowTheLeader-v0").unwrapped`` stepped in a Python loop;
-- ``pettingzoo``: ``formation_v0.parallel_env`` with N followers (agent-steps: one per live agent);
+- ``single``: ``gym.make("vfl_env/FollowTheLeader-v1").unwrapped`` stepped in a Python loop;
+- ``pettingzoo``: ``formation_v1.parallel_env`` with N followers (agent-steps: one per live agent);
 - ``vector``: ``FollowTheLeaderVectorEnv`` at each batch B (NEXT_STEP autoreset);
 - ``formation_vector``: ``FormationVectorEnv`` with B copies x N followers, at the main size and at
   every size of the sweep (the plot of cost per agent-step against B * N).
@@ -38,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-ENV_ID = "vfl_env/FollowTheLeader-v0"
+ENV_ID = "vfl_env/FollowTheLeader-v1"
 MIN_TRUSTED_S = 0.2
 """A timed run shorter than this (seconds) is too short to trust: it is flagged with a warning."""
 PEERS = ("pendulum", "cartpole", "mpe2", "vmas")
@@ -118,9 +118,9 @@ def _single(config: dict[str, Any], seed: int) -> Step:
 
 
 def _pettingzoo(n: int, config: dict[str, Any], seed: int) -> Step:
-    from vfl_env import formation_v0
+    from vfl_env import formation_v1
 
-    env = formation_v0.parallel_env(n_followers=n, **config)
+    env = formation_v1.parallel_env(n_followers=n, **config)
     env.reset(seed=seed)
     bank = np.random.default_rng(seed).uniform(-1, 1, (BANK, n, 2)).astype(np.float32)
     names = {a: k for k, a in enumerate(env.possible_agents)}

@@ -1,9 +1,9 @@
 """The formation as a BenchMARL task: ``VflTask.FORMATION.get_task(config={...})``.
 
 BenchMARL builds its environments from task enums; this one wraps
-``vfl_env.formation_v0.parallel_env(**config)`` in TorchRL's ``PettingZooWrapper`` (one group of
+``vfl_env.formation_v1.parallel_env(**config)`` in TorchRL's ``PettingZooWrapper`` (one group of
 followers, continuous actions, an agent mask for followers that have ended).  ``config`` holds
-``formation_v0.parallel_env`` keywords (``n_followers``, ``formation``, ``max_cycles``, any
+``formation_v1.parallel_env`` keywords (``n_followers``, ``formation``, ``max_cycles``, any
 :class:`vfl_env.sim.WorldConfig` field); ``max_cycles`` defaults to the config's horizon.
 
 Needs ``benchmarl`` (with ``torchrl < 0.12``; ``make test-clients`` installs it)::
@@ -45,10 +45,10 @@ class FormationTask(TaskClass):
     """The TaskClass of :class:`VflTask` members."""
 
     def get_env_fun(self, num_envs: int, continuous_actions: bool, seed: int | None, device: Any):
-        from vfl_env import formation_v0
+        from vfl_env import formation_v1
 
         config = copy.deepcopy(self.config)
-        return lambda: PettingZooWrapper(formation_v0.parallel_env(**config), use_mask=True,
+        return lambda: PettingZooWrapper(formation_v1.parallel_env(**config), use_mask=True,
                                          categorical_actions=False, seed=seed, device=device)
 
     def supports_continuous_actions(self) -> bool:
@@ -61,9 +61,9 @@ class FormationTask(TaskClass):
         return False
 
     def max_steps(self, env: EnvBase) -> int:
-        from vfl_env import formation_v0
+        from vfl_env import formation_v1
 
-        return int(formation_v0.parallel_env(**self.config).max_cycles)  # the config's horizon
+        return int(formation_v1.parallel_env(**self.config).max_cycles)  # the config's horizon
 
     def group_map(self, env: EnvBase) -> dict[str, list[str]]:
         return env.group_map

@@ -6,7 +6,7 @@ policy needs, e.g. ``leader_velocity="known"`` for ``fl-full``) and reset with t
 sim draws the start and the noise key from that seed alone, and its noise is counter-based, so what
 a policy does cannot change what the others see.  Single followers run all seeds at once in a
 :class:`vfl_env.FollowTheLeaderVectorEnv` (trajectory-identical to one ``gym.make`` env per seed);
-formations (``n_followers > 1``) run ``formation_v0.parallel_env`` per seed.
+formations (``n_followers > 1``) run ``formation_v1.parallel_env`` per seed.
 
 By default the scenarios are the held-out ones of :mod:`agents.distribution`: the maneuvers
 :data:`DEFAULT_MANEUVERS` (never seen in training or tuning) at each of the slots
@@ -220,11 +220,11 @@ def _record(run: dict, k: int, live: list, agents: list, infos: dict, parents) -
 
 def _rollout_formation(build, env_kwargs: dict, seeds: Sequence[int], start: str) -> dict[str, np.ndarray]:
     """Each seed in its own ParallelEnv run; the policy sees all N followers as a batch."""
-    from vfl_env import formation_v0
+    from vfl_env import formation_v1
 
     runs = []
     for seed in seeds:
-        env = formation_v0.parallel_env(**env_kwargs)
+        env = formation_v1.parallel_env(**env_kwargs)
         policy = build(env)
         cfg = env.config
         n, agents, horizon = cfg.n_followers, list(env.possible_agents), env.max_cycles

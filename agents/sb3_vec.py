@@ -33,8 +33,8 @@ and clones one instance into lockstep copies (``shared/PITFALLS.md``).
 
 >>> from gymnasium.vector import AutoresetMode
 >>> from agents.sb3_vec import FormationVectorAdapter, ParallelEnvAdapter
->>> from vfl_env import FormationVectorEnv, formation_v0
->>> venv = ParallelEnvAdapter([formation_v0.parallel_env(n_followers=2) for _ in range(2)])
+>>> from vfl_env import FormationVectorEnv, formation_v1
+>>> venv = ParallelEnvAdapter([formation_v1.parallel_env(n_followers=2) for _ in range(2)])
 >>> venv.seed(0)
 [0, 1]
 >>> venv.reset().shape

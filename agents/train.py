@@ -49,7 +49,7 @@ __all__ = ["TrainArgs", "main", "TRAIN_GROUPS", "HELD_OUT", "ENV_IDS", "ALGOS", 
 
 ALGOS = ("ppo", "sac", "td3")
 #: hyperparameter-file keys of the two env kinds
-ENV_IDS = {"single": "vfl_env/FollowTheLeader-v0", "formation": "vfl_env/formation_v0"}
+ENV_IDS = {"single": "vfl_env/FollowTheLeader-v1", "formation": "vfl_env/formation_v1"}
 #: the named maneuvers kept out of training (evaluation only)
 HELD_OUT = ("paper", "weave", "figure_eight", "stop_and_go")
 

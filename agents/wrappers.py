@@ -11,7 +11,7 @@ path works as it does for any env::
     from stable_baselines3.common.vec_env import VecNormalize
     from agents.wrappers import HistoryObservation
 
-    venv = make_vec_env("vfl_env/FollowTheLeader-v0", n_envs=4, seed=0,
+    venv = make_vec_env("vfl_env/FollowTheLeader-v1", n_envs=4, seed=0,
                         env_kwargs={"sensing": "pose"},
                         wrapper_class=HistoryObservation, wrapper_kwargs={"length": 4})
     venv = VecNormalize.load("agents/pretrained/vecnormalize.pkl", venv)
@@ -24,7 +24,7 @@ both fill the vector through :class:`agents.history.History`, the one implementa
 wrapped env, the VecEnv wrapper and :class:`agents.sb3_policy.SB3Policy` give the same input.
 
 >>> import gymnasium as gym, vfl_env
->>> env = HistoryObservation(gym.make("vfl_env/FollowTheLeader-v0", sensing="pose"), length=4)
+>>> env = HistoryObservation(gym.make("vfl_env/FollowTheLeader-v1", sensing="pose"), length=4)
 >>> env.observation_space.shape  # 4 frames of 5 entries + 4 actions of 2
 (28,)
 """

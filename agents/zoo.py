@@ -1,6 +1,6 @@
 """RL Zoo's hyperparameter-file conventions, read by ``vfl train`` too: one file for both.
 
-``python -m rl_zoo3.train --algo ppo --env vfl_env/FollowTheLeader-v0 --gym-packages vfl_env
+``python -m rl_zoo3.train --algo ppo --env vfl_env/FollowTheLeader-v1 --gym-packages vfl_env
 --conf-file agents/hyperparams/ppo.yml`` loads the project's files as they are, and
 :func:`read_entry` turns the same entry into the flat keys :mod:`agents.train` builds its envs from.
 An entry (one per env id) holds the algorithm's keyword arguments and the zoo's own keys:

@@ -11,7 +11,7 @@ parameters, and only import :mod:`vfl_env.sim`.
 
 >>> import gymnasium as gym, vfl_env
 >>> from baselines import ObserverLinearPolicy
->>> env = gym.make("vfl_env/FollowTheLeader-v0", maneuver="straight", sensing="position")
+>>> env = gym.make("vfl_env/FollowTheLeader-v1", maneuver="straight", sensing="position")
 >>> policy = ObserverLinearPolicy.from_env(env)
 >>> obs, info = env.reset(seed=0)
 >>> state = None

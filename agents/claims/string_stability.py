@@ -4,7 +4,7 @@ Sec. IV-A: *"consider a string of vision-based robots, each following the robot 
 Since the robots are kinematic unicycles, and each pair in the string is exponentially stable,
 one can see that the interconnected system is exponentially string stable."*
 
-Setup: the PettingZoo env (``vfl_env.formation_v0.parallel_env``), ``formation="chain"`` of N
+Setup: the PettingZoo env (``vfl_env.formation_v1.parallel_env``), ``formation="chain"`` of N
 followers, every follower at the same slot behind its parent (an *echelon* (1.5, 1.0) or a
 *column* (1.5, 0.0)), all started exactly on their slots (``reset(options={"relative_state":
 ...})`` with x3 = 0) so that the only excitation is the leader's maneuver (the paper's: 1 m/s, an
@@ -79,7 +79,7 @@ class StringSettings:
 
     def describe(self) -> str:
         m = self.maneuver
-        return (f"PettingZoo `formation_v0.parallel_env(n_followers={self.n_followers}, "
+        return (f"PettingZoo `formation_v1.parallel_env(n_followers={self.n_followers}, "
                 f"formation=\"chain\", desired=SLOT, maneuver=Paper(speed={m.speed:g}, "
                 f"turn_rate={m.turn_rate:g}, turn_start={m.turn_start:g}, turn_end={m.turn_end:g}), "
                 f"dt={self.dt:g}, max_cycles={self.steps})` plus each controller's env keywords; "
@@ -94,10 +94,10 @@ def run_chain(spec: str, slot: tuple[float, float], settings: StringSettings,
     ``applied`` ``(T+1, N, 2)`` (the (v, w) held over the step ending at each sample; NaN at 0 and
     after a follower ended) and ``end_reason`` ``(N,)``.  ``limits``: ``v_max``, ``w_max`` env keywords."""
     from agents.policies import make_policy
-    from vfl_env import formation_v0
+    from vfl_env import formation_v1
 
     s = settings
-    env = formation_v0.parallel_env(n_followers=s.n_followers, formation="chain", desired=slot,
+    env = formation_v1.parallel_env(n_followers=s.n_followers, formation="chain", desired=slot,
                                     maneuver=s.maneuver, dt=s.dt, max_cycles=s.steps,
                                     noise_std=0.0, dropout=0.0, **env_keywords(spec), **limits)
     policy = make_policy(spec, env)

@@ -8,8 +8,8 @@ Examples::
     vfl render --policy observer --n-followers 3 --seconds 20 --stride 4 --size 560x420 \
         --out docs/media/formation.gif                                  # the README GIF
 
-With one follower the Gymnasium env ``vfl_env/FollowTheLeader-v0`` runs; with more, the PettingZoo
-``formation_v0`` parallel env, where the policy gets every follower's observation stacked
+With one follower the Gymnasium env ``vfl_env/FollowTheLeader-v1`` runs; with more, the PettingZoo
+``formation_v1`` parallel env, where the policy gets every follower's observation stacked
 ``(N, D)`` and answers ``(N, 2)`` actions.  Episodes that end are reset (the seed's generator goes
 on), until the step budget is spent.  Env keywords that the policy spec needs
 (``agents.policies.ENV_REQUIREMENTS``, e.g. ``leader_velocity="known"``) are set unless ``--set``
@@ -125,7 +125,7 @@ class _Runner:
         config = {**needs, "maneuver": args.maneuver, **dict(args.set), "render_mode": render_mode}
         self.multi = args.n_followers > 1
         if self.multi:
-            self.env = vfl_env.formation_v0.parallel_env(
+            self.env = vfl_env.formation_v1.parallel_env(
                 n_followers=args.n_followers, formation=args.formation, **config)
             if not 0 <= args.agent < args.n_followers:
                 raise ValueError(f"--agent must be in 0..{args.n_followers - 1}, got {args.agent}")
@@ -133,7 +133,7 @@ class _Runner:
         else:
             if args.agent != 0:
                 raise ValueError(f"--agent must be 0 with one follower, got {args.agent}")
-            self.env = gym.make("vfl_env/FollowTheLeader-v0", **config)
+            self.env = gym.make("vfl_env/FollowTheLeader-v1", **config)
         self.world = self.env.unwrapped.world
         self.policy = policies.make_policy(args.policy, self.env)
         self.seed = args.seed

@@ -121,7 +121,7 @@ def simulate(spec: str, dt: float, seconds: float, start: tuple[float, float, fl
     from agents.policies import make_policy
 
     steps = max(1, round(seconds / dt))
-    env = gym.make("vfl_env/FollowTheLeader-v0", maneuver="paper", dt=dt, max_steps=steps,
+    env = gym.make("vfl_env/FollowTheLeader-v1", maneuver="paper", dt=dt, max_steps=steps,
                    desired=SLOT, noise_std=0.0, dropout=0.0, **RUNS[spec][1])
     policy = make_policy(spec, env)
     obs, info = env.reset(seed=0, options={"relative_state": tuple(start)})

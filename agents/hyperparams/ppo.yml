@@ -1,5 +1,5 @@
 # PPO hyperparameters in RL Zoo's form, one entry per env id; read as they are by
-#   python -m rl_zoo3.train --algo ppo --env vfl_env/FollowTheLeader-v0 --gym-packages vfl_env \
+#   python -m rl_zoo3.train --algo ppo --env vfl_env/FollowTheLeader-v1 --gym-packages vfl_env \
 #       --conf-file agents/hyperparams/ppo.yml
 # and by vfl train (agents.zoo.read_entry).  Zoo keys: n_timesteps, policy, n_envs, normalize (a bool
 # or a "dict(...)" of VecNormalize keywords), policy_kwargs (a string the zoo evaluates, nn = torch.nn),
@@ -9,11 +9,11 @@
 # The vfl_train block (the zoo reads only env ids) holds what only vfl train builds.
 
 vfl_train:
-  vfl_env/FollowTheLeader-v0:
+  vfl_env/FollowTheLeader-v1:
     # 16 groups of 4 envs, each group one scenario of agents.distribution, re-drawn every 3 rollouts
     scenarios: {envs_per_group: 4, redraw_every: 3}
 
-vfl_env/FollowTheLeader-v0:
+vfl_env/FollowTheLeader-v1:
   # 6e5 (74 rollouts): the same run continued to 2e6 got worse on the held-out set (model card)
   n_timesteps: !!float 6e5
   policy: MlpPolicy
@@ -36,7 +36,7 @@ vfl_env/FollowTheLeader-v0:
   max_grad_norm: 0.5
   policy_kwargs: "dict(net_arch=[128, 128], activation_fn=nn.Tanh, log_std_init=-1.0)"
 
-vfl_env/formation_v0:
+vfl_env/formation_v1:
   n_timesteps: !!float 1e6
   policy: MlpPolicy
   n_envs: 8            # copies; each holds n_followers slots

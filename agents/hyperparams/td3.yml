@@ -1,6 +1,6 @@
 # TD3 hyperparameters, in RL Zoo's form (see ppo.yml), one entry per env id.
 
-vfl_env/FollowTheLeader-v0:
+vfl_env/FollowTheLeader-v1:
   n_timesteps: !!float 2e5
   policy: MlpPolicy
   n_envs: 8
@@ -18,7 +18,7 @@ vfl_env/FollowTheLeader-v0:
   noise_std: 0.1
   policy_kwargs: "dict(net_arch=[128, 128])"
 
-vfl_env/formation_v0:
+vfl_env/formation_v1:
   n_timesteps: !!float 2e5
   policy: MlpPolicy
   n_envs: 4

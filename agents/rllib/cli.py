@@ -19,7 +19,7 @@ def add_arguments(parser) -> None:
         "--save-dir, --sensing, --leader-velocity, --n-followers, --formation, --threads, --set "
         "(PPOConfig.training keywords), --no-progress-bar, --json; --env is replaced by --rllib-env.")
     g.add_argument("--rllib-env", choices=("auto", "pettingzoo", "vector", "single"), default=d.rllib_env,
-                   help="ParallelPettingZooEnv over formation_v0, FormationVectorEnv copies as one "
+                   help="ParallelPettingZooEnv over formation_v1, FormationVectorEnv copies as one "
                         "multi-agent env, auto: vector where vfl_env has it (faster), else pettingzoo; "
                         "or the single-follower env (default %(default)s)")
     g.add_argument("--copies", type=int, default=d.copies,

@@ -4,15 +4,15 @@
 runner, local or remote) registers two names with ``ray.tune.registry.register_env``:
 
 - :data:`PETTINGZOO_ENV` (``"vfl_formation"``): :class:`FormationPettingZooEnv`, RLlib's
-  ``ParallelPettingZooEnv`` over one ``formation_v0.parallel_env``;
+  ``ParallelPettingZooEnv`` over one ``formation_v1.parallel_env``;
 - :data:`VECTOR_ENV` (``"vfl_formation_vector"``): :class:`FormationVectorMultiAgentEnv`, B
   formations of one :class:`vfl_env.FormationVectorEnv` batch as one multi-agent env (when that
   class exists in the installed ``vfl_env``).
 
 Both creators import ``vfl_env`` themselves, so a runner process that has never imported it (a
 remote runner on another machine) builds the env from the registered name alone.  The single env
-needs no registration: ``"vfl_env:vfl_env/FollowTheLeader-v0"`` makes Gymnasium import ``vfl_env``
-first (a bare ``"vfl_env/FollowTheLeader-v0"`` fails there with ``NamespaceNotFound``).
+needs no registration: ``"vfl_env:vfl_env/FollowTheLeader-v1"`` makes Gymnasium import ``vfl_env``
+first (a bare ``"vfl_env/FollowTheLeader-v1"`` fails there with ``NamespaceNotFound``).
 
 The training distribution is that of the SB3 backend (:data:`agents.train.TRAIN_GROUPS`, eight
 groups of leader maneuver ranges and pixel noise).  Every env holds one formation env per group and
@@ -33,7 +33,7 @@ __all__ = ["PETTINGZOO_ENV", "VECTOR_ENV", "SINGLE_ENV", "ENV_KINDS", "register"
 PETTINGZOO_ENV = "vfl_formation"
 VECTOR_ENV = "vfl_formation_vector"
 #: the single-follower env by id, in the form remote runners can resolve
-SINGLE_ENV = "vfl_env:vfl_env/FollowTheLeader-v0"
+SINGLE_ENV = "vfl_env:vfl_env/FollowTheLeader-v1"
 #: ``--rllib-env`` choices -> registered name
 ENV_KINDS = {"pettingzoo": PETTINGZOO_ENV, "vector": VECTOR_ENV}
 
@@ -127,10 +127,10 @@ class FormationPettingZooEnv(_pettingzoo_base()):
 
 def make_pettingzoo_env(env_ctx: Any) -> FormationPettingZooEnv:
     """Creator of :data:`PETTINGZOO_ENV`: one formation per training group, played in turn."""
-    from vfl_env import formation_v0
+    from vfl_env import formation_v1
 
     base = _base_kwargs(env_ctx)
-    envs = [formation_v0.parallel_env(**{**base, **group}) for group in _groups(env_ctx)]
+    envs = [formation_v1.parallel_env(**{**base, **group}) for group in _groups(env_ctx)]
     return FormationPettingZooEnv(*envs, offset=_env_index(env_ctx))
 
 

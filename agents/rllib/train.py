@@ -3,11 +3,11 @@
 One PPO policy (RLModule ``"shared"``) drives every follower of the formation env (parameter sharing,
 as the SB3 backend's ``--env formation``), on the SB3 backend's training distribution
 (:data:`agents.train.TRAIN_GROUPS`, dealt over the envs as :mod:`agents.rllib.env` says) and its PPO
-hyperparameters (``agents/hyperparams/ppo.yml``, entry ``vfl_env/formation_v0``: gamma, GAE lambda,
+hyperparameters (``agents/hyperparams/ppo.yml``, entry ``vfl_env/formation_v1``: gamma, GAE lambda,
 learning rate, clip range, epochs, minibatch, [64, 64] tanh network); ``overrides`` replaces any
 ``PPOConfig.training`` keyword.  Differences from the SB3 backend: the policy sees the current
 observation only (no history frames) and observations and rewards are not normalised.
-``env="single"`` trains one follower on ``"vfl_env:vfl_env/FollowTheLeader-v0"`` with the
+``env="single"`` trains one follower on ``"vfl_env:vfl_env/FollowTheLeader-v1"`` with the
 ``random`` maneuver (the id form cannot deal the eight groups), module ``"default_policy"``.
 
 Ray: ``address=None`` starts a private one-machine instance (CPUs: the machine's, at least one per

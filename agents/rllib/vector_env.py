@@ -7,7 +7,7 @@ a copy whose followers have all ended waits (the vector env's NEXT_STEP autorese
 what it does until the others end is not reported), and the episode ends, ``"__all__"``, when no
 follower of any copy is left; RLlib's next ``reset`` restarts all copies.  Step ``info`` dicts are
 empty (the ground truth is in the PettingZoo wrapper's infos); observations, rewards and endings are
-the vector env's, i.e. those of ``formation_v0.parallel_env`` copy for copy.
+the vector env's, i.e. those of ``formation_v1.parallel_env`` copy for copy.
 
 ``groups`` (dicts of env keywords over ``config``, e.g. the training groups of
 :mod:`agents.rllib.env`) gives one vector env per group, played in turn, one episode each, starting

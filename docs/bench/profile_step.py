@@ -24,11 +24,11 @@ import gymnasium as gym
 import numpy as np
 
 import vfl_env
-from vfl_env import formation_v0
+from vfl_env import formation_v1
 
 
 def _single(steps: int):
-    env = gym.make("vfl_env/FollowTheLeader-v0").unwrapped
+    env = gym.make("vfl_env/FollowTheLeader-v1").unwrapped
     env.reset(seed=0)
     a = np.zeros(2, dtype=np.float32)
 
@@ -52,7 +52,7 @@ def _vector(b: int, steps: int):
 
 
 def _formation(n: int, steps: int):
-    env = formation_v0.parallel_env(n_followers=n)
+    env = formation_v1.parallel_env(n_followers=n)
     env.reset(seed=0)
     a = np.zeros(2, dtype=np.float32)
 
@@ -197,7 +197,7 @@ def vector_ratio(b: int = 1024, rounds: int = 15, steps: int = 100) -> None:
 def scaling() -> None:
     """Reset and step cost of a PettingZoo chain against N (linear: no N^2 left)."""
     for n in (2000, 4000, 8000, 16000):
-        env = formation_v0.parallel_env(n_followers=n, formation="chain", r_max=1e9, desired=(1.5, 1.0))
+        env = formation_v1.parallel_env(n_followers=n, formation="chain", r_max=1e9, desired=(1.5, 1.0))
         env.reset(seed=0)
         t = time.perf_counter()
         env.reset(seed=1)

@@ -12,7 +12,7 @@ from agents.evaluate import end_reason_name, run
 from agents.evaluate_tables import Benchmark, plural
 from agents.policies import make_policy
 
-ENV_ID = "vfl_env/FollowTheLeader-v0"
+ENV_ID = "vfl_env/FollowTheLeader-v1"
 
 
 def _gym_loop(spec, seed, steps, **config):

@@ -15,7 +15,7 @@ from agents.sb3_policy import SB3Policy
 from agents.sb3_vec import VectorEnvAdapter
 from vfl_env import FollowTheLeaderVectorEnv
 
-ENV_ID = "vfl_env/FollowTheLeader-v0"
+ENV_ID = "vfl_env/FollowTheLeader-v1"
 
 
 def test_mismatched_observation_space_is_refused_with_both_shapes(tiny_run):

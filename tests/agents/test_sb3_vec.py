@@ -8,7 +8,7 @@ from stable_baselines3.common.utils import check_for_correct_spaces
 from stable_baselines3.common.vec_env import VecCheckNan, VecEnv
 
 from agents.sb3_vec import FormationVectorAdapter, ParallelEnvAdapter, VectorEnvAdapter
-from vfl_env import FollowTheLeaderVectorEnv, FormationVectorEnv, formation_v0
+from vfl_env import FollowTheLeaderVectorEnv, FormationVectorEnv, formation_v1
 from vfl_env.sim.end_reason import EndReason
 
 
@@ -95,7 +95,7 @@ def test_vector_adapter_seeds_each_sub_env():
 
 
 def _copies(n, **config):
-    return [formation_v0.parallel_env(n_followers=3, **config) for _ in range(n)]
+    return [formation_v1.parallel_env(n_followers=3, **config) for _ in range(n)]
 
 
 def test_parallel_adapter_passes_sb3_api_and_trains():
@@ -142,11 +142,11 @@ def test_parallel_adapter_copies_are_seeded_apart():
     assert venv.seed(0) == [0, 1]
     obs = venv.reset()
     assert not np.array_equal(obs[:3], obs[3:])  # copies do not run in lockstep
-    ref = formation_v0.parallel_env(n_followers=3)
+    ref = formation_v1.parallel_env(n_followers=3)
     ref_obs, _ = ref.reset(seed=1)
     np.testing.assert_array_equal(obs[3:], np.stack([ref_obs[a] for a in ref.possible_agents]))
     with pytest.raises(ValueError, match="distinct"):
-        env = formation_v0.parallel_env(n_followers=2)
+        env = formation_v1.parallel_env(n_followers=2)
         ParallelEnvAdapter([env, env])
 
 

@@ -8,7 +8,7 @@ import pytest
 
 import vfl_env  # noqa: F401  (registers the ids)
 
-ENV_ID = "vfl_env/FollowTheLeader-v0"
+ENV_ID = "vfl_env/FollowTheLeader-v1"
 SLOT = (1.5, 1.0)
 START = (2.0, 0.5, 0.2)
 

@@ -11,7 +11,7 @@ from vfl_env.sim.end_reason import EndReason
 from vfl_env.sim.navigation import navigation_gradient
 from vfl_env.sim.separation_bearing import separation_bearing
 
-ENV_ID = "vfl_env/FollowTheLeader-v0"
+ENV_ID = "vfl_env/FollowTheLeader-v1"
 
 
 # ------------------------------------------------------------------------------------ refusals

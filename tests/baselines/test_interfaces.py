@@ -12,9 +12,9 @@ import pytest
 import baselines
 from agents.policies import POLICY_SPECS, make_policy
 from baselines import FeedbackLinearizationPolicy, ObserverLinearPolicy
-from vfl_env import formation_v0
+from vfl_env import formation_v1
 
-ENV_ID = "vfl_env/FollowTheLeader-v0"
+ENV_ID = "vfl_env/FollowTheLeader-v1"
 BUILDERS = {
     "fl-speed": lambda env: FeedbackLinearizationPolicy.from_env(env, feedforward="speed"),
     "observer": lambda env: ObserverLinearPolicy.from_env(env),
@@ -51,7 +51,7 @@ def test_vector_env_batched_predict_equals_single_envs(name):
 
 @pytest.mark.parametrize("name", sorted(BUILDERS))
 def test_pettingzoo_chain_of_three_shares_one_policy(name):
-    env = formation_v0.parallel_env(n_followers=3, formation="chain", maneuver="paper", dt=0.05,
+    env = formation_v1.parallel_env(n_followers=3, formation="chain", maneuver="paper", dt=0.05,
                                     sensing="pose", desired=((1.5, 1.0), (1.5, -1.0), (1.2, 0.8)))
     policy = BUILDERS[name](env)
     observations, _ = env.reset(seed=0)
@@ -67,7 +67,7 @@ def test_pettingzoo_chain_of_three_shares_one_policy(name):
 
 
 def test_pettingzoo_agents_may_leave_the_state_dict():
-    env = formation_v0.parallel_env(n_followers=2, maneuver="straight", sensing="position", dt=0.05)
+    env = formation_v1.parallel_env(n_followers=2, maneuver="straight", sensing="position", dt=0.05)
     policy = ObserverLinearPolicy.from_env(env)
     obs, _ = env.reset(seed=0)
     _, state = policy.predict(obs)

@@ -17,7 +17,7 @@ from vfl_env.sim.maneuvers import Circle, Paper
 
 PLACE = {"method": "place", "observer_method": "place", "leader_model": "decaying"}
 
-ENV_ID = "vfl_env/FollowTheLeader-v0"
+ENV_ID = "vfl_env/FollowTheLeader-v1"
 
 
 def _sorted(z):
@@ -173,7 +173,7 @@ def test_linear_observer_model_also_converges(make_sec_v_env, rollout):
 
 
 def test_observer_refuses_bad_poles_and_non_finite_observations():
-    env = gym.make("vfl_env/FollowTheLeader-v0", sensing="position")
+    env = gym.make("vfl_env/FollowTheLeader-v1", sensing="position")
     with pytest.raises(ValueError, match="poles"):
         ObserverLinearPolicy.from_env(env, method="place", poles=(-1.0, -1.0, -1.0))
     with pytest.raises(ValueError, match="finite"):

@@ -15,8 +15,8 @@ import pytest
 import vfl_env
 
 #: the registered single-follower id and the PettingZoo module of the formation env
-ENV_ID = "vfl_env/FollowTheLeader-v0"
-FORMATION = vfl_env.formation_v0
+ENV_ID = "vfl_env/FollowTheLeader-v1"
+FORMATION = vfl_env.formation_v1
 
 #: a config in which :func:`hold_action` keeps the follower in its slot indefinitely: a straight
 #: leader whose command the follower sees, started exactly at the slot with the leader's heading

@@ -59,9 +59,9 @@ import vfl_env
 from pettingzoo.utils.conversions import aec_wrapper_fn
 from vfl_env.envs import FormationParallelEnv
 
-check_env(gym.make("vfl_env/FollowTheLeader-v0").unwrapped)
+check_env(gym.make("vfl_env/FollowTheLeader-v1").unwrapped)
 render_test(aec_wrapper_fn(FormationParallelEnv))
-print("plain install ok", gym.make("vfl_env/FollowTheLeader-v0").metadata["render_modes"])
+print("plain install ok", gym.make("vfl_env/FollowTheLeader-v1").metadata["render_modes"])
 """
 
 

@@ -3,7 +3,7 @@ import pytest
 
 import vfl_env  # noqa: F401  (registers the ids)
 
-ENV_ID = "vfl_env/FollowTheLeader-v0"
+ENV_ID = "vfl_env/FollowTheLeader-v1"
 
 
 @pytest.fixture

@@ -17,11 +17,11 @@ import numpy as np
 import pytest
 
 import vfl_env
-from vfl_env import FollowTheLeaderEnv, FollowTheLeaderVectorEnv, FormationVectorEnv, formation_v0
+from vfl_env import FollowTheLeaderEnv, FollowTheLeaderVectorEnv, FormationVectorEnv, formation_v1
 from vfl_env.sim import make_config
 from vfl_env.sim.validate import MAX_AGENTS, ResetNeeded
 
-ID = "vfl_env/FollowTheLeader-v0"
+ID = "vfl_env/FollowTheLeader-v1"
 
 
 @dataclass(frozen=True)
@@ -52,7 +52,7 @@ def _ended(truncate: bool, make=FollowTheLeaderEnv):
 
 
 def _parallel(**kw):
-    env = formation_v0.parallel_env(**kw)
+    env = formation_v1.parallel_env(**kw)
     env.reset(seed=0)
     return env
 
@@ -81,7 +81,7 @@ def _make_vec(n, **kw):
 
 
 def _aec_before_reset():
-    formation_v0.env().step(np.zeros(2))
+    formation_v1.env().step(np.zeros(2))
 
 
 def _set_max_cycles_then_step():
@@ -127,9 +127,9 @@ CATALOGUE: list[Bad] = [
     Bad("formvec-step-before-reset", "`FormationVectorEnv(num_envs=2).step(a)` before any reset",
         lambda: FormationVectorEnv(num_envs=2).step(np.zeros((2, 3, 2))), ResetNeeded,
         ("step()", "before reset()")),
-    Bad("parallel-step-before-reset", "`formation_v0.parallel_env().step({})` before any reset",
-        lambda: formation_v0.parallel_env().step({}), ResetNeeded, ("step()", "before reset()")),
-    Bad("aec-step-before-reset", "`formation_v0.env().step(a)` before any reset (PettingZoo's wrapper)",
+    Bad("parallel-step-before-reset", "`formation_v1.parallel_env().step({})` before any reset",
+        lambda: formation_v1.parallel_env().step({}), ResetNeeded, ("step()", "before reset()")),
+    Bad("aec-step-before-reset", "`formation_v1.env().step(a)` before any reset (PettingZoo's wrapper)",
         _aec_before_reset, AssertionError, ("reset()", "before step")),
     Bad("single-step-after-termination", "single env stepped after `terminated=True`",
         lambda: _ended(False).step(Z2), ResetNeeded, ("after the episode ended", "end_reason=")),
@@ -162,7 +162,7 @@ CATALOGUE: list[Bad] = [
         lambda: FollowTheLeaderVectorEnv(num_envs=2).reset(options=[1, 2]), ValueError,
         ("options", "[1, 2]", "dict")),
     Bad("options-int", "parallel `reset(options=3)`",
-        lambda: formation_v0.parallel_env().reset(options=3), ValueError, ("options", "3", "dict")),
+        lambda: formation_v1.parallel_env().reset(options=3), ValueError, ("options", "3", "dict")),
     Bad("options-int-formvec", "formation vector `reset(options=3)`",
         lambda: FormationVectorEnv(num_envs=2).reset(options=3), ValueError, ("options", "3", "dict")),
     Bad("relative-state-str", "`reset(options={\"relative_state\": \"abc\"})`",
@@ -178,7 +178,7 @@ CATALOGUE: list[Bad] = [
         lambda: FollowTheLeaderEnv().reset(options={"leader_pose": (1e300, 0.0, 0.0)}), ValueError,
         ("options['leader_pose']", "1e+300", "1e+06")),
     Bad("leader-pose-huge-heading", "`leader_pose=(0, 0, 1e300)` on the parallel env",
-        lambda: formation_v0.parallel_env().reset(options={"leader_pose": (0.0, 0.0, 1e300)}), ValueError,
+        lambda: formation_v1.parallel_env().reset(options={"leader_pose": (0.0, 0.0, 1e300)}), ValueError,
         ("options['leader_pose']", "1e+300", "1e+06")),
     Bad("leader-pose-str", "formation vector `leader_pose=\"abc\"`",
         lambda: FormationVectorEnv(num_envs=2).reset(options={"leader_pose": "abc"}), ValueError,
@@ -194,13 +194,13 @@ CATALOGUE: list[Bad] = [
     Bad("formvec-seed-float", "formation vector `reset(seed=1.5)`",
         lambda: FormationVectorEnv(num_envs=2).reset(seed=1.5), ValueError, ("seed", "1.5", ">= 0")),
     Bad("parallel-seed-float", "parallel `reset(seed=1.5)`",
-        lambda: formation_v0.parallel_env().reset(seed=1.5), ValueError, ("seed", "1.5", ">= 0")),
+        lambda: formation_v1.parallel_env().reset(seed=1.5), ValueError, ("seed", "1.5", ">= 0")),
     Bad("single-seed-negative", "single `reset(seed=-1)` (Gymnasium refuses it too)",
         lambda: FollowTheLeaderEnv().reset(seed=-1), ValueError, ("seed", "-1", ">= 0")),
     Bad("vector-seed-negative", "vector `reset(seed=-1)`",
         lambda: FollowTheLeaderVectorEnv(num_envs=2).reset(seed=-1), ValueError, ("seed", "-1", ">= 0")),
     Bad("parallel-seed-negative", "parallel `reset(seed=-3)`",
-        lambda: formation_v0.parallel_env().reset(seed=-3), ValueError, ("seed", "-3", ">= 0")),
+        lambda: formation_v1.parallel_env().reset(seed=-3), ValueError, ("seed", "-3", ">= 0")),
     Bad("vector-seed-bool", "vector `reset(seed=True)`",
         lambda: FollowTheLeaderVectorEnv(num_envs=2).reset(seed=True), ValueError, ("seed", "True")),
     Bad("vector-seed-list-entry", "vector `reset(seed=[0, 1.5])`",
@@ -212,13 +212,13 @@ CATALOGUE: list[Bad] = [
         lambda: FormationVectorEnv(num_envs=2).reset(seed="7"), ValueError, ("seed", "'7'")),
     # --- episode length
     Bad("max-cycles-zero", "`parallel_env(max_cycles=0)`",
-        lambda: formation_v0.parallel_env(max_cycles=0), ValueError, ("max_cycles", "0", ">= 1")),
+        lambda: formation_v1.parallel_env(max_cycles=0), ValueError, ("max_cycles", "0", ">= 1")),
     Bad("max-cycles-negative", "`parallel_env(max_cycles=-5)`",
-        lambda: formation_v0.parallel_env(max_cycles=-5), ValueError, ("max_cycles", "-5", ">= 1")),
+        lambda: formation_v1.parallel_env(max_cycles=-5), ValueError, ("max_cycles", "-5", ">= 1")),
     Bad("max-cycles-str", "`parallel_env(max_cycles=\"abc\")`",
-        lambda: formation_v0.parallel_env(max_cycles="abc"), ValueError, ("max_cycles", "'abc'", ">= 1")),
+        lambda: formation_v1.parallel_env(max_cycles="abc"), ValueError, ("max_cycles", "'abc'", ">= 1")),
     Bad("max-cycles-float", "`parallel_env(max_cycles=2.5)`",
-        lambda: formation_v0.parallel_env(max_cycles=2.5), ValueError, ("max_cycles", "2.5", "integer")),
+        lambda: formation_v1.parallel_env(max_cycles=2.5), ValueError, ("max_cycles", "2.5", "integer")),
     Bad("max-cycles-set-zero", "`env.max_cycles = 0` after construction, then `step`",
         _set_max_cycles_then_step, ValueError, ("max_cycles", "0", ">= 1")),
     Bad("formvec-max-cycles-zero", "`FormationVectorEnv(max_cycles=0)`",
@@ -227,7 +227,7 @@ CATALOGUE: list[Bad] = [
         _set_formvec_max_cycles_then_step, ValueError, ("max_cycles", "-1", ">= 1")),
     # --- sizes (refused before anything is allocated)
     Bad("n-followers-huge", "`parallel_env(n_followers=10**7)`",
-        lambda: formation_v0.parallel_env(n_followers=BIG), ValueError,
+        lambda: formation_v1.parallel_env(n_followers=BIG), ValueError,
         ("n_followers=10000000", str(MAX_AGENTS), "VFL_ENV_MAX_AGENTS")),
     Bad("config-n-followers-huge", "`make_config(n_followers=10**7)`",
         lambda: make_config(n_followers=BIG), ValueError, ("n_followers=10000000", "VFL_ENV_MAX_AGENTS")),
@@ -291,7 +291,7 @@ def test_numpy_integer_seeds_equal_python_ints():
     single = [FollowTheLeaderEnv().reset(seed=s)[0] for s in (3, np.int64(3))]
     vector = [FollowTheLeaderVectorEnv(num_envs=2).reset(seed=s)[0] for s in (3, np.int64(3), [3, 4])]
     vector.append(FollowTheLeaderVectorEnv(num_envs=2).reset(seed=[np.int64(3), np.uint8(4)])[0])
-    parallel = formation_v0.parallel_env(n_followers=1).reset(seed=np.int64(3))[0]["follower_0"]
+    parallel = formation_v1.parallel_env(n_followers=1).reset(seed=np.int64(3))[0]["follower_0"]
     np.testing.assert_array_equal(single[0], single[1])
     for v in vector:
         np.testing.assert_array_equal(v, vector[0])

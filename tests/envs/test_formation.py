@@ -2,30 +2,30 @@ import numpy as np
 import pytest
 from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test
 
-from vfl_env import EndReason, formation_v0, parallel_env
+from vfl_env import EndReason, formation_v1, parallel_env
 
 
 @pytest.mark.filterwarnings("ignore:reset option")
 @pytest.mark.parametrize("formation", ["chain", "wedge", [-1, 0, 0]])
 def test_parallel_api(formation):
-    parallel_api_test(formation_v0.parallel_env(n_followers=3, formation=formation), num_cycles=200)
+    parallel_api_test(formation_v1.parallel_env(n_followers=3, formation=formation), num_cycles=200)
 
 
 @pytest.mark.filterwarnings("ignore:reset option")
 def test_aec_api():
-    api_test(formation_v0.env(n_followers=3, noise_std=1.0), num_cycles=200)
+    api_test(formation_v1.env(n_followers=3, noise_std=1.0), num_cycles=200)
 
 
 def test_parallel_seed():
-    parallel_seed_test(lambda: formation_v0.parallel_env(n_followers=3, maneuver="random", noise_std=1.0))
+    parallel_seed_test(lambda: formation_v1.parallel_env(n_followers=3, maneuver="random", noise_std=1.0))
 
 
 def test_alias():
-    assert parallel_env is formation_v0.parallel_env
+    assert parallel_env is formation_v1.parallel_env
 
 
 def test_each_follower_sees_its_own_parent():
-    env = formation_v0.parallel_env(n_followers=3, formation="chain")
+    env = formation_v1.parallel_env(n_followers=3, formation="chain")
     obs, infos = env.reset(seed=0)
     for i, agent in enumerate(env.agents):
         parent = infos[f"follower_{i - 1}"]["follower_pose"] if i else infos[agent]["leader_pose"]
@@ -34,7 +34,7 @@ def test_each_follower_sees_its_own_parent():
 
 
 def test_a_lost_follower_takes_its_subtree_with_it():
-    env = formation_v0.parallel_env(n_followers=3, formation="chain")
+    env = formation_v1.parallel_env(n_followers=3, formation="chain")
     env.reset(seed=0, options={"relative_state": [(1.5, 1.0, 0.0), (0.6, 0.0, 0.0), (1.5, 1.0, 0.0)]})
     hold = np.array([0.5, 0.0], np.float32)
     for _ in range(20):
@@ -51,7 +51,7 @@ def test_a_lost_follower_takes_its_subtree_with_it():
 
 
 def test_max_cycles_truncates():
-    env = formation_v0.parallel_env(n_followers=2, max_cycles=5, maneuver="straight")
+    env = formation_v1.parallel_env(n_followers=2, max_cycles=5, maneuver="straight")
     env.reset(seed=0, options={"relative_state": (1.5, 1.0, 0.0)})
     for _ in range(5):
         _, _, term, trunc, _ = env.step({a: np.array([0.5, 0.0], np.float32) for a in env.agents})
@@ -60,17 +60,17 @@ def test_max_cycles_truncates():
 
 def test_bad_input():
     with pytest.raises(ValueError, match="n_followers"):
-        formation_v0.parallel_env(n_followers=0)
+        formation_v1.parallel_env(n_followers=0)
     with pytest.raises(ValueError, match="cycle"):
-        formation_v0.parallel_env(n_followers=2, formation=[1, 0])
-    env = formation_v0.parallel_env(n_followers=2)
+        formation_v1.parallel_env(n_followers=2, formation=[1, 0])
+    env = formation_v1.parallel_env(n_followers=2)
     env.reset(seed=0)
     with pytest.raises(ValueError, match="follower_0"):
         env.step({"follower_0": np.array([np.nan, 0.0]), "follower_1": np.zeros(2)})
 
 
 def test_every_live_agent_needs_an_action():
-    env = formation_v0.parallel_env(n_followers=2)
+    env = formation_v1.parallel_env(n_followers=2)
     env.reset(seed=0)
     with pytest.raises(ValueError, match="missing.*follower_1"):
         env.step({"follower_0": np.zeros(2, np.float32)})
@@ -78,7 +78,7 @@ def test_every_live_agent_needs_an_action():
 
 def test_a_4000_follower_chain_builds_steps_and_ends_together():
     n = 4000
-    env = formation_v0.parallel_env(n_followers=n, formation="chain", desired=(1.5, 1.0), r_max=3.0)
+    env = formation_v1.parallel_env(n_followers=n, formation="chain", desired=(1.5, 1.0), r_max=3.0)
     obs, _ = env.reset(seed=0, options={"relative_state": (1.5, 1.0, 0.0)})
     assert len(obs) == n
     hold = np.array([0.5, 0.0], np.float32)

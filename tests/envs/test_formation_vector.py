@@ -1,10 +1,10 @@
-"""FormationVectorEnv: copy i equals formation_v0.parallel_env reset with seed + i, step for step."""
+"""FormationVectorEnv: copy i equals formation_v1.parallel_env reset with seed + i, step for step."""
 
 import numpy as np
 import pytest
 from gymnasium.vector import AutoresetMode
 
-from vfl_env import FormationVectorEnv, formation_v0
+from vfl_env import FormationVectorEnv, formation_v1
 
 # noisy, with dropout and wide starts; one follower (with a subtree in chain and the parent list) backs
 # away from its parent, so that followers end at different times, before their copy does
@@ -18,7 +18,7 @@ TRUTH = ("leader_pose", "follower_pose", "leader_velocity", "follower_velocity",
 def _pair(b, n, formation, seed, autoreset_mode=AutoresetMode.NEXT_STEP, **kw):
     venv = FormationVectorEnv(num_envs=b, n_followers=n, formation=formation, autoreset_mode=autoreset_mode,
                               **{**KW, **kw})
-    pars = [formation_v0.parallel_env(n_followers=n, formation=formation, **{**KW, **kw}) for _ in range(b)]
+    pars = [formation_v1.parallel_env(n_followers=n, formation=formation, **{**KW, **kw}) for _ in range(b)]
     obs, info = venv.reset(seed=seed)
     for i, p in enumerate(pars):
         _assert_copy_equals(p, p.reset(seed=seed + i), obs, info, i)
@@ -152,7 +152,7 @@ def test_max_cycles_truncates_like_the_parallel_env():
 def test_a_parent_lost_ends_the_subtree_and_the_rest_stand_still():
     start = {"relative_state": [(1.5, 1.0, 0.0), (0.6, 0.0, 0.0), (1.5, 1.0, 0.0)]}
     env = FormationVectorEnv(num_envs=2, n_followers=3, formation="chain")
-    par = formation_v0.parallel_env(n_followers=3, formation="chain")
+    par = formation_v1.parallel_env(n_followers=3, formation="chain")
     env.reset(seed=0, options=start)
     par.reset(seed=0, options=start)
     act = np.tile(np.array([0.5, 0.0], np.float32), (2, 3, 1))
@@ -217,7 +217,7 @@ def test_render_copy_zero_is_the_parallel_envs_frame():
     pytest.importorskip("PIL")
     env = FormationVectorEnv(num_envs=2, n_followers=2, render_mode="rgb_array", render_agent=1,
                              render_env_index=0)
-    par = formation_v0.parallel_env(n_followers=2, render_mode="rgb_array")
+    par = formation_v1.parallel_env(n_followers=2, render_mode="rgb_array")
     par.render_agent = 1
     env.reset(seed=4)
     par.reset(seed=4)

@@ -133,9 +133,9 @@ def test_same_seed_same_episode(make_env):
 
 def test_bad_config_is_refused_by_gym_make():
     with pytest.raises(ValueError, match="xi"):
-        gym.make("vfl_env/FollowTheLeader-v0", xi=2.0)
+        gym.make("vfl_env/FollowTheLeader-v1", xi=2.0)
     with pytest.raises(ValueError, match="n_followers"):
-        gym.make("vfl_env/FollowTheLeader-v0", n_followers=3)
+        gym.make("vfl_env/FollowTheLeader-v1", n_followers=3)
 
 
 def test_config_is_exposed(make_env):

@@ -5,7 +5,7 @@ from gymnasium.vector import AutoresetMode
 
 from vfl_env import FollowTheLeaderVectorEnv
 
-ENV_ID = "vfl_env/FollowTheLeader-v0"
+ENV_ID = "vfl_env/FollowTheLeader-v1"
 
 KW = {"maneuver": "random", "noise_std": 1.5, "dropout": 0.1, "max_steps": 40,
       "start_spread": (0.8, 0.8, 1.0)}

@@ -13,7 +13,7 @@ from gymnasium.utils.env_checker import check_env
 from pettingzoo.test import render_test
 
 import vfl_env
-from vfl_env import formation_v0
+from vfl_env import formation_v1
 from vfl_env.envs.vector import FollowTheLeaderVectorEnv
 
 
@@ -22,7 +22,7 @@ def _is_frame(x) -> bool:
 
 
 def test_check_env_with_render_checks_passes_without_warnings():
-    env = gym.make("vfl_env/FollowTheLeader-v0", render_mode="rgb_array")
+    env = gym.make("vfl_env/FollowTheLeader-v1", render_mode="rgb_array")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         check_env(env.unwrapped)  # also makes a "human" env from the spec and renders it
@@ -31,20 +31,20 @@ def test_check_env_with_render_checks_passes_without_warnings():
 
 
 def test_pettingzoo_render_test_passes():
-    render_test(lambda render_mode=None: formation_v0.env(n_followers=3, render_mode=render_mode))
+    render_test(lambda render_mode=None: formation_v1.env(n_followers=3, render_mode=render_mode))
 
 
 @pytest.mark.parametrize("kind", ["single", "vector", "parallel", "aec"])
 def test_every_env_kind_declares_and_renders_both_modes(kind):
     def make(mode):
         if kind == "single":
-            return gym.make("vfl_env/FollowTheLeader-v0", render_mode=mode)
+            return gym.make("vfl_env/FollowTheLeader-v1", render_mode=mode)
         if kind == "vector":
-            return gym.make_vec("vfl_env/FollowTheLeader-v0", num_envs=3,
+            return gym.make_vec("vfl_env/FollowTheLeader-v1", num_envs=3,
                                 vectorization_mode="vector_entry_point", render_mode=mode)
         if kind == "parallel":
-            return formation_v0.parallel_env(n_followers=2, render_mode=mode)
-        return formation_v0.env(n_followers=2, render_mode=mode)
+            return formation_v1.parallel_env(n_followers=2, render_mode=mode)
+        return formation_v1.env(n_followers=2, render_mode=mode)
 
     for mode in ("rgb_array", "human"):
         env = make(mode)
@@ -126,7 +126,7 @@ def test_vector_env_rejects_a_bad_render_env_index(bad):
 
 
 def test_formation_render_agent_picks_the_inset_follower():
-    env = formation_v0.parallel_env(n_followers=3, render_mode="rgb_array")
+    env = formation_v1.parallel_env(n_followers=3, render_mode="rgb_array")
     env.reset(seed=0)
     frames = []
     for agent in (0, "follower_2"):
@@ -170,7 +170,7 @@ def test_human_mode_draws_every_step_without_a_render_call(kind):
         env.reset(seed=0)
         step = lambda: env.step(np.zeros((2, 2), np.float32))  # noqa: E731
     else:
-        env = formation_v0.parallel_env(n_followers=2, render_mode="human")
+        env = formation_v1.parallel_env(n_followers=2, render_mode="human")
         env.reset(seed=0)
         step = lambda: env.step({a: np.zeros(2, np.float32) for a in env.agents})  # noqa: E731
     assert env._renderer is not None  # reset drew the first frame

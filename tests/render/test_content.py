@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import vfl_env
-from vfl_env import formation_v0
+from vfl_env import formation_v1
 from vfl_env.render import configure, style
 from vfl_env.sim.sensing import raw_markers
 
@@ -67,7 +67,7 @@ def test_leader_is_drawn_where_its_pose_says_and_nowhere_far_away(leader_pose):
 
 
 def test_each_follower_is_drawn_at_its_pose_in_its_colour():
-    env = formation_v0.parallel_env(n_followers=3, render_mode="rgb_array", formation="wedge",
+    env = formation_v1.parallel_env(n_followers=3, render_mode="rgb_array", formation="wedge",
                                     desired=[(1.5, 1.2), (1.5, -1.2), (2.5, 0.0)])
     renderer = configure(env)
     env.reset(seed=3)
@@ -176,7 +176,7 @@ def test_trails_grow_per_step_and_restart_on_reset():
 
 
 def test_other_frame_sizes():
-    env = formation_v0.parallel_env(n_followers=4, render_mode="rgb_array")
+    env = formation_v1.parallel_env(n_followers=4, render_mode="rgb_array")
     configure(env, 320, 240)
     env.reset(seed=0)
     assert env.render().shape == (240, 320, 3)

@@ -7,11 +7,11 @@ import pytest
 pytest.importorskip("ray.rllib", reason="Ray RLlib is not installed (the rllib extra: make test-rllib)")
 
 from agents.rllib.env import FormationPettingZooEnv, env_config, make_pettingzoo_env  # noqa: E402
-from vfl_env import formation_v0  # noqa: E402
+from vfl_env import formation_v1  # noqa: E402
 
 
 def test_collision_in_the_truncation_step_ends_the_episode():
-    env = formation_v0.parallel_env(n_followers=2, formation="wedge", max_cycles=1)
+    env = formation_v1.parallel_env(n_followers=2, formation="wedge", max_cycles=1)
     wrapped = FormationPettingZooEnv(env)
     z, r_min = env.config.zeta, env.config.r_min
     # follower_0 starts just behind the leader and drives at it at full speed: it collides in step 1,

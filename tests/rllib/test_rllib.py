@@ -103,10 +103,10 @@ def test_vfl_evaluate_scores_the_checkpoint(run_dir, capsys):
 def test_predict_is_the_clipped_mean_on_a_batch(run_dir):
     import torch
 
-    from vfl_env import formation_v0
+    from vfl_env import formation_v1
 
     save, _ = run_dir
-    env = formation_v0.parallel_env(n_followers=3)
+    env = formation_v1.parallel_env(n_followers=3)
     policy = RLlibPolicy.load(save, env)
     obs = np.stack(list(env.reset(seed=3)[0].values()))
     obs = np.concatenate([obs, 50.0 * obs])  # far outside the training data: actions saturate
@@ -124,13 +124,13 @@ def test_predict_is_the_clipped_mean_on_a_batch(run_dir):
 
 def test_loader_refuses_a_mismatched_env_and_bad_paths(run_dir, tmp_path):
     from agents.policies import make_policy
-    from vfl_env import formation_v0
+    from vfl_env import formation_v1
 
     save, _ = run_dir
-    known = formation_v0.parallel_env(n_followers=2, leader_velocity="known")
+    known = formation_v1.parallel_env(n_followers=2, leader_velocity="known")
     with pytest.raises(ValueError, match="leader_velocity='hidden'"):
         make_policy(f"rllib:{save}", known)
-    env = formation_v0.parallel_env(n_followers=2)
+    env = formation_v1.parallel_env(n_followers=2)
     with pytest.raises(ValueError, match="does not exist"):
         make_policy(f"rllib:{tmp_path / 'nowhere'}", env)
     with pytest.raises(ValueError, match="not an RLlib checkpoint"):
@@ -143,7 +143,7 @@ def test_loader_refuses_a_mismatched_env_and_bad_paths(run_dir, tmp_path):
 
 
 def test_single_env_by_id_on_a_remote_runner(ray_two_cpus, tmp_path):
-    """The "vfl_env:vfl_env/FollowTheLeader-v0" form: the runner imports vfl_env itself."""
+    """The "vfl_env:vfl_env/FollowTheLeader-v1" form: the runner imports vfl_env itself."""
     summary = main(RLlibTrainArgs(env="single", env_runners=1, iterations=1, train_batch=200,
                                   save_dir=str(tmp_path), eval_seeds=1, eval_noise=(0.0,), eval_max_steps=20,
                                   progress_bar=False, overrides={"minibatch_size": 100, "num_epochs": 1}))

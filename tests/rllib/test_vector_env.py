@@ -21,7 +21,7 @@ def test_copies_match_pettingzoo_formations_until_the_episode_ends(formation):
     b, n, seed = 3, 3, 11
     kwargs = {"n_followers": n, "formation": formation, "noise_std": 1.0, "max_steps": 120}
     vec = FormationVectorMultiAgentEnv(b, **kwargs)
-    refs = [FormationPettingZooEnv(vfl_env.formation_v0.parallel_env(**kwargs)) for _ in range(b)]
+    refs = [FormationPettingZooEnv(vfl_env.formation_v1.parallel_env(**kwargs)) for _ in range(b)]
     obs, _ = vec.reset(seed=seed)
     ref_obs = [r.reset(seed=seed + c)[0] for c, r in enumerate(refs)]
     rng = np.random.default_rng(0)

@@ -12,10 +12,10 @@ if importlib.util.find_spec("ray") is not None:
 
 def test_rllib_spec_names_the_extra():
     from agents.policies import make_policy
-    from vfl_env import formation_v0
+    from vfl_env import formation_v1
 
     with pytest.raises(ValueError, match="'rllib' extra"):
-        make_policy("rllib:runs/rllib", formation_v0.parallel_env(n_followers=2))
+        make_policy("rllib:runs/rllib", formation_v1.parallel_env(n_followers=2))
 
 
 def test_rllib_backend_names_the_extra():

@@ -1,4 +1,4 @@
-"""The multi-follower PettingZoo ParallelEnv behind ``vfl_env.formation_v0``."""
+"""The multi-follower PettingZoo ParallelEnv behind ``vfl_env.formation_v1``."""
 
 from __future__ import annotations
 
@@ -22,10 +22,10 @@ from vfl_env.sim.world import World, observation_names, reset_options
 class FormationParallelEnv(MaxCycles, ParallelEnv):
     """N unicycle followers in a formation behind a scripted leader, each with its own camera.
 
-    | Import             | ``from vfl_env import formation_v0``                          |
+    | Import             | ``from vfl_env import formation_v1``                          |
     |--------------------|---------------------------------------------------------------|
     | Actions            | Continuous                                                    |
-    | Parallel API       | Yes (``formation_v0.parallel_env``); AEC via ``formation_v0.env`` |
+    | Parallel API       | Yes (``formation_v1.parallel_env``); AEC via ``formation_v1.env`` |
     | Agents             | ``agents = ['follower_0', ..., 'follower_{N-1}']``            |
     | Action shape       | (2,) in [-1, 1]: normalised (v, w), as the single env         |
     | Observation shape  | that of the single env for the same ``sensing``               |
@@ -60,13 +60,13 @@ class FormationParallelEnv(MaxCycles, ParallelEnv):
 
     Version History
 
-    * v1 (of the env, the PettingZoo name stays ``formation_v0`` until the coordinated rename):
+    * v1 (of the env, the PettingZoo name stays ``formation_v1`` until the coordinated rename):
       counter-based starts and a leaner noise stream, same distributions; observations for a given
       seed differ from v0.  ``info["end_reason"]`` is an integer code (v0: a string).
     * v0: initial release.
     """
 
-    metadata: dict[str, Any] = {"render_modes": ["rgb_array", "human"], "name": "formation_v0",
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array", "human"], "name": "formation_v1",
                                 "render_fps": 20, "is_parallelizable": True}
     _renderer = None  # made by the first render() (vfl_env.render is imported only then)
     render_agent: int | str = 0

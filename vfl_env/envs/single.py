@@ -1,4 +1,4 @@
-"""The single-follower Gymnasium env ``vfl_env/FollowTheLeader-v0``."""
+"""The single-follower Gymnasium env ``vfl_env/FollowTheLeader-v1``."""
 
 from __future__ import annotations
 
@@ -104,11 +104,11 @@ class FollowTheLeaderEnv(gym.Env):
     ## Arguments
 
     Every field of :class:`vfl_env.sim.WorldConfig` (defaults there), e.g.
-    ``gym.make("vfl_env/FollowTheLeader-v0", maneuver="weave", noise_std=1.0)``.  The validated
+    ``gym.make("vfl_env/FollowTheLeader-v1", maneuver="weave", noise_std=1.0)``.  The validated
     config is ``env.unwrapped.config``.
 
     >>> import gymnasium as gym, vfl_env
-    >>> env = gym.make("vfl_env/FollowTheLeader-v0", maneuver="paper", dt=0.05)
+    >>> env = gym.make("vfl_env/FollowTheLeader-v1", maneuver="paper", dt=0.05)
     >>> obs, info = env.reset(seed=0)
     >>> obs.shape, env.unwrapped.observation_names
     ((5,), ('p1', 'p2', 'phi', 'p1_star', 'p2_star'))
@@ -131,8 +131,8 @@ class FollowTheLeaderEnv(gym.Env):
     def __init__(self, **config: Any):
         if config.get("n_followers", 1) != 1:
             raise ValueError(
-                f"n_followers must be 1 for FollowTheLeader-v0, got {config['n_followers']!r}; "
-                "use vfl_env.formation_v0.parallel_env for several followers"
+                f"n_followers must be 1 for FollowTheLeader-v1, got {config['n_followers']!r}; "
+                "use vfl_env.formation_v1.parallel_env for several followers"
             )
         self.config = make_config(**config)
         self.render_mode = self.config.render_mode

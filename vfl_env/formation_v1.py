@@ -1,7 +1,7 @@
-"""``formation_v0``: N followers in a formation behind a leader (PettingZoo).
+"""``formation_v1``: N followers in a formation behind a leader (PettingZoo).
 
->>> from vfl_env import formation_v0
->>> env = formation_v0.parallel_env(n_followers=3, formation="chain")
+>>> from vfl_env import formation_v1
+>>> env = formation_v1.parallel_env(n_followers=3, formation="chain")
 >>> observations, infos = env.reset(seed=0)
 >>> env.agents
 ['follower_0', 'follower_1', 'follower_2']
