@@ -64,6 +64,40 @@ $(CLIENTS_STAMP): pyproject.toml tests/clients/requirements.txt
 test-clients: $(CLIENTS_STAMP)
 	$(CLIENTS)/bin/python -m pytest tests/clients
 
+# Every generated number in README.md and docs/ (about half an hour on 2 cores; run it on a quiet
+# machine). Its inputs are made by their own commands: the tuned baselines' settings by
+# `vfl tune --policy observer|fl --seed 0 --budget 1000000`, the shipped follower as its model card says.
+docs: docs-reproduce docs-evaluate docs-bench docs-readme
+
+docs-reproduce: $(STAMP)
+	$(BIN)/vfl reproduce --json docs/reproduce/results.json --no-progress
+
+docs-evaluate: $(STAMP)
+	$(BIN)/vfl evaluate --compare pretrained --against observer-tuned fl-tuned observer fl-speed fl-none \
+		--json docs/benchmark/results.json --summary-csv docs/benchmark/summary.csv \
+		--csv docs/benchmark/episodes.csv --out docs/benchmark --no-progress \
+		--readme docs/benchmark/README.md agents/pretrained/MODEL_CARD.md > docs/benchmark/table.md
+	$(BIN)/vfl evaluate --n-followers 3 --slots 1.5,1 1,-1 --policies pretrained observer-tuned observer fl-speed \
+		--seeds 3 --json docs/benchmark/chain3/results.json --readme docs/benchmark/README.md \
+		--readme-section chain3 --no-progress > docs/benchmark/chain3/table.md
+	$(BIN)/vfl evaluate --n-followers 5 --slots 1.5,1 1,-1 --policies pretrained observer-tuned observer fl-speed \
+		--seeds 3 --json docs/benchmark/chain5/results.json --readme docs/benchmark/README.md \
+		--readme-section chain5 --no-progress > docs/benchmark/chain5/table.md
+
+docs-bench: $(STAMP)
+	$(BIN)/vfl bench --repeats 5 --json docs/bench/results.json --table docs/bench/table.md \
+		--plot docs/bench/cost_per_agent_step.png --no-progress
+	$(BIN)/vfl bench --noise-std 0 --dropout 0 --sweep '' --ppo-steps 0 --repeats 5 \
+		--json docs/bench/results-noise-free.json --table docs/bench/table-noise-free.md --no-progress
+
+# the README's generated sections, from the files the commands above wrote
+docs-readme: $(STAMP)
+	sed -n '1,/^RMS image error by slot/p' docs/benchmark/table.md | sed '$$d' \
+		| $(BIN)/python -m agents.readme README.md evaluate
+	sed -n '/^| controller | spec/,/^$$/p' docs/reproduce/README.md | $(BIN)/python -m agents.readme README.md reproduce
+	$(BIN)/python -m agents.readme README.md bench --from docs/bench/table.md
+	$(BIN)/python -m agents.readme README.md bench-noise-free --from docs/bench/table-noise-free.md
+
 lint: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/codespell vfl_env baselines agents tests README.md docs
