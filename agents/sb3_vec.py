@@ -85,7 +85,42 @@ def _target_list(indices: VecEnvIndices, num_envs: int) -> list[int]:
     return list(indices)
 
 
-class VectorEnvAdapter(VecEnv):
+class _BatchedSlots:
+    """SB3's queries on sub-envs, for adapters whose slots ``offsets[j] ..`` belong to batched env
+    ``envs[j]``: a slot is addressed through the env that holds it, as a whole."""
+
+    envs: list
+    offsets: np.ndarray
+    num_envs: int
+
+    def close(self) -> None:
+        for env in self.envs:
+            env.close()
+
+    def _targets(self, indices: VecEnvIndices) -> list[int]:
+        return _target_list(indices, self.num_envs)
+
+    def _env_of(self, i: int) -> Any:
+        return self.envs[int(np.searchsorted(self.offsets, i, side="right") - 1)]
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        return [getattr(self._env_of(i), attr_name) for i in self._targets(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        for i in self._targets(indices):
+            setattr(self._env_of(i), attr_name, value)
+
+    def env_method(self, method_name: str, *args, indices: VecEnvIndices = None, **kwargs) -> list[Any]:
+        return [getattr(self._env_of(i), method_name)(*args, **kwargs) for i in self._targets(indices)]
+
+    def env_is_wrapped(self, wrapper_class, indices: VecEnvIndices = None) -> list[bool]:
+        return [False for _ in self._targets(indices)]
+
+    def get_images(self):
+        return [None for _ in range(self.num_envs)]
+
+
+class VectorEnvAdapter(_BatchedSlots, VecEnv):
     """Gymnasium ``VectorEnv`` (SAME_STEP autoreset) -> SB3 ``VecEnv``; several are concatenated.
 
     ``envs``: one vector env or a sequence of them, all with the same single observation and action
@@ -158,36 +193,10 @@ class VectorEnvAdapter(VecEnv):
         return (np.concatenate(obs_parts).astype(self.observation_space.dtype, copy=False),
                 np.concatenate(rewards), np.concatenate(dones), infos)
 
-    def close(self) -> None:
-        for env in self.envs:
-            env.close()
-
-    # SB3 queries these on sub-envs; the vector envs are addressed as a whole
-    def _targets(self, indices: VecEnvIndices) -> list[int]:
-        return _target_list(indices, self.num_envs)
-
-    def _env_of(self, i: int) -> VectorEnv:
-        return self.envs[int(np.searchsorted(self.offsets, i, side="right") - 1)]
-
-    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
-        return [getattr(self._env_of(i), attr_name) for i in self._targets(indices)]
-
-    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
-        for i in self._targets(indices):
-            setattr(self._env_of(i), attr_name, value)
-
-    def env_method(self, method_name: str, *args, indices: VecEnvIndices = None, **kwargs) -> list[Any]:
-        return [getattr(self._env_of(i), method_name)(*args, **kwargs) for i in self._targets(indices)]
-
-    def env_is_wrapped(self, wrapper_class, indices: VecEnvIndices = None) -> list[bool]:
-        return [False for _ in self._targets(indices)]
-
-    def get_images(self):
-        return [None for _ in range(self.num_envs)]
 
 
 
-class FormationVectorAdapter(VecEnv):
+class FormationVectorAdapter(_BatchedSlots, VecEnv):
     """:class:`vfl_env.FormationVectorEnv` (SAME_STEP autoreset) -> SB3 ``VecEnv``, one slot per
     (copy, follower); several envs are concatenated.
 
@@ -278,31 +287,6 @@ class FormationVectorAdapter(VecEnv):
         return (np.concatenate(obs_parts).astype(self.observation_space.dtype, copy=False),
                 np.concatenate(rewards), np.concatenate(dones), infos)
 
-    def close(self) -> None:
-        for env in self.envs:
-            env.close()
-
-    def _targets(self, indices: VecEnvIndices) -> list[int]:
-        return _target_list(indices, self.num_envs)
-
-    def _env_of(self, i: int) -> Any:
-        return self.envs[int(np.searchsorted(self.offsets, i, side="right") - 1)]
-
-    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
-        return [getattr(self._env_of(i), attr_name) for i in self._targets(indices)]
-
-    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
-        for i in self._targets(indices):
-            setattr(self._env_of(i), attr_name, value)
-
-    def env_method(self, method_name: str, *args, indices: VecEnvIndices = None, **kwargs) -> list[Any]:
-        return [getattr(self._env_of(i), method_name)(*args, **kwargs) for i in self._targets(indices)]
-
-    def env_is_wrapped(self, wrapper_class, indices: VecEnvIndices = None) -> list[bool]:
-        return [False for _ in self._targets(indices)]
-
-    def get_images(self):
-        return [None for _ in range(self.num_envs)]
 
 class ParallelEnvAdapter(VecEnv):
     """Copies of a PettingZoo ``ParallelEnv`` -> SB3 ``VecEnv``, one slot per (copy, agent).
