@@ -25,7 +25,9 @@ the held-out set.
 
 Output in ``save_dir``: ``model.zip`` (it carries ``vfl_meta``: observation names, history length and
 the settings an env must match), ``vecnormalize.pkl``, ``train_args.json``, ``checkpoints/`` and
-``eval/evaluations.npz`` when enabled, ``tb/`` with TensorBoard.  The same ``seed`` gives identical
+``eval/evaluations.npz`` when enabled, ``logs/progress.csv`` (SB3's logger), ``tb/`` with TensorBoard.
+An existing non-empty ``save_dir`` is refused unless ``overwrite``; the model, the normaliser and
+``train_args.json`` are written atomically (:mod:`agents.paths`).  The same ``seed`` gives identical
 parameters (CPU, same ``threads``).
 """
 
@@ -41,6 +43,7 @@ from typing import Any
 
 import numpy as np
 
+from agents.paths import atomic_path, check_output_dir, write_text
 from agents.zoo import read_entry
 from vfl_env.sim.maneuvers import RandomManeuver
 
@@ -117,6 +120,8 @@ class TrainArgs:
     """SB3 verbosity (0 silent, 1 info)."""
     overrides: dict[str, Any] = field(default_factory=dict)
     """Algorithm keyword arguments that replace the file's (e.g. ``{"learning_rate": 1e-3}``)."""
+    overwrite: bool = False
+    """Write into ``save_dir`` even if it exists and is not empty (otherwise refused before any work)."""
 
 
 # ----------------------------------------------------------------------------- hyperparameters
@@ -277,6 +282,22 @@ def _check(args: TrainArgs) -> None:
             raise ValueError(f"{name} must be None or an integer >= 1, got {value!r}")
     if args.threads < 1:
         raise ValueError(f"threads must be >= 1, got {args.threads!r}")
+    check_output_dir("--save-dir", args.save_dir, overwrite=args.overwrite)
+
+
+def _logger(save: Path, tensorboard: bool, verbose: int):
+    """SB3's logger writing into the run folder: ``logs/progress.csv``, ``tb/`` with TensorBoard, stdout
+    with ``verbose``.  (SB3's default with ``tensorboard_log=None`` makes an empty folder
+    ``SB3-<timestamp>`` in the system temp dir every run.)"""
+    from stable_baselines3.common.logger import Logger, make_output_format
+
+    (save / "logs").mkdir(parents=True, exist_ok=True)
+    formats = [make_output_format("csv", str(save / "logs"))]
+    if tensorboard:
+        formats.append(make_output_format("tensorboard", str(save / "tb")))
+    if verbose:
+        formats.append(make_output_format("stdout", str(save / "logs")))
+    return Logger(folder=str(save / "logs"), output_formats=formats)
 
 
 def main(args: TrainArgs) -> dict[str, Any]:
@@ -306,8 +327,8 @@ def main(args: TrainArgs) -> dict[str, Any]:
     n_slots = venv.num_envs
     algo_cls = {"ppo": PPO, "sac": SAC, "td3": TD3}[args.algo]
     model = algo_cls(hp.get("policy", "MlpPolicy"), venv, seed=args.seed, device="cpu",
-                     verbose=args.verbose, tensorboard_log=str(save / "tb") if args.tensorboard else None,
-                     **kwargs)
+                     verbose=args.verbose, **kwargs)
+    model.set_logger(_logger(save, args.tensorboard, args.verbose))
     model.vfl_meta = {
         "format": 1,
         "algo": args.algo,
@@ -345,10 +366,12 @@ def main(args: TrainArgs) -> dict[str, Any]:
     model.learn(total_timesteps=total, callback=callbacks or None, progress_bar=args.progress_bar)
     wall = time.perf_counter() - start
 
-    model.save(save / "model.zip")
+    with atomic_path(save / "model.zip") as tmp:
+        model.save(tmp)
     normalize = venv if hasattr(venv, "obs_rms") else None
     if normalize is not None:
-        normalize.save(str(save / "vecnormalize.pkl"))
+        with atomic_path(save / "vecnormalize.pkl") as tmp:
+            normalize.save(str(tmp))
     summary = {
         "model": str(save / "model.zip"),
         "vecnormalize": str(save / "vecnormalize.pkl") if normalize is not None else None,
@@ -361,7 +384,7 @@ def main(args: TrainArgs) -> dict[str, Any]:
         "wall_time_s": round(wall, 1),
         "torch_threads": args.threads,
     }
-    (save / "train_args.json").write_text(json.dumps(
+    write_text(save / "train_args.json", json.dumps(
         {"args": _jsonable(dataclasses.asdict(args)), "summary": summary}, indent=2) + "\n")
     venv.close()
     if eval_env is not None:

@@ -55,7 +55,10 @@ def add_parser(sub) -> None:
                    help="followers per copy with --env formation (default %(default)s)")
     p.add_argument("--formation", choices=("chain", "wedge"), default=d.formation,
                    help="formation with --env formation (default %(default)s)")
-    p.add_argument("--save-dir", default=d.save_dir, help="output directory (default %(default)s)")
+    p.add_argument("--save-dir", default=d.save_dir,
+                   help="output directory; an existing non-empty one is refused unless --overwrite "
+                        "(default %(default)s)")
+    p.add_argument("--overwrite", action="store_true", help="write into an existing non-empty --save-dir")
     p.add_argument("--checkpoint-freq", type=int, default=d.checkpoint_freq,
                    help="checkpoint every N env steps, 0: none (default %(default)s)")
     p.add_argument("--eval-freq", type=int, default=50_000,
@@ -84,8 +87,13 @@ def run(args) -> int:
         from agents.rllib.cli import run as run_rllib
 
         return run_rllib(args, _overrides(args.set))
+    from agents.paths import check_output_file, write_text
     from agents.train import TrainArgs, main
 
+    try:  # before any work: a bad --json would otherwise fail only after the whole run
+        check_output_file("--json", args.json)
+    except ValueError as exc:
+        raise SystemExit(f"vfl train: {exc}") from exc
     fields = {f.name for f in dataclasses.fields(TrainArgs)}
     values = {k: v for k, v in vars(args).items() if k in fields}
     values["progress_bar"] = not args.no_progress_bar
@@ -96,6 +104,5 @@ def run(args) -> int:
         raise SystemExit(f"vfl train: {exc}") from exc
     print(json.dumps(summary, indent=2))
     if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(summary, fh, indent=2)
+        write_text(args.json, json.dumps(summary, indent=2) + "\n")
     return 0

@@ -71,7 +71,7 @@ def test_bad_arguments_are_refused(tmp_path):
     with pytest.raises(ValueError, match="no entry"):
         bad = tmp_path / "hp.yml"
         bad.write_text("other/Env-v0: {n_envs: 1}\n")
-        main(TrainArgs(hyperparams=str(bad), save_dir=str(tmp_path)))
+        main(TrainArgs(hyperparams=str(bad), save_dir=str(tmp_path / "run")))
 
 
 def test_single_follower_trains_on_the_distribution_and_redraws_scenarios(tmp_path, tiny_args, monkeypatch):
@@ -117,3 +117,42 @@ def test_cli_refuses_an_unknown_algorithm_keyword_without_a_traceback(tmp_path):
     with pytest.raises(SystemExit, match="vfl train: .*bogus_kw"):
         cli(["train", "--set", '{"bogus_kw": 1}', "--total-timesteps", "64", "--n-envs", "1",
              "--save-dir", str(tmp_path / "run"), "--no-progress"])
+
+
+def test_run_folder_holds_the_logger_and_no_temp_files(tmp_path, tiny_args, monkeypatch):
+    import tempfile
+
+    systmp = tmp_path / "systmp"
+    systmp.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(systmp))  # SB3's default logger folder goes here
+    save = tmp_path / "run"
+    main(tiny_args(save, total_timesteps=128))
+    assert list(systmp.iterdir()) == []  # no empty SB3-<timestamp> folder
+    assert (save / "logs" / "progress.csv").stat().st_size > 0
+    assert sorted(p.name for p in save.iterdir()) == [
+        "logs", "model.zip", "train_args.json", "vecnormalize.pkl"]  # no leftover .tmp files
+    with pytest.raises(ValueError, match=r"--save-dir .*run.* exists and is not empty; pass --overwrite"):
+        main(tiny_args(save, total_timesteps=128))
+    before = (save / "model.zip").stat().st_mtime_ns
+    main(tiny_args(save, total_timesteps=128, overwrite=True))
+    assert (save / "model.zip").stat().st_mtime_ns != before
+
+
+def test_cli_refuses_bad_output_paths_before_training(tmp_path):
+    from agents.cli import main as cli
+
+    full = tmp_path / "full"
+    full.mkdir()
+    (full / "model.zip").write_text("keep")
+    base = ["train", "--total-timesteps", "64", "--n-envs", "1", "--no-progress"]
+    with pytest.raises(SystemExit, match=r"vfl train: --save-dir .*full.*--overwrite"):
+        cli(base + ["--save-dir", str(full)])
+    assert (full / "model.zip").read_text() == "keep"
+    (tmp_path / "afile").write_text("x")
+    with pytest.raises(SystemExit, match=r"--save-dir .*afile.* is a file"):
+        cli(base + ["--save-dir", str(tmp_path / "afile")])
+    with pytest.raises(SystemExit, match=r"--save-dir .*afile/run.*is a file, not a folder"):
+        cli(base + ["--save-dir", str(tmp_path / "afile" / "run")])
+    with pytest.raises(SystemExit, match=r"--json .* is a folder"):
+        cli(base + ["--save-dir", str(tmp_path / "new"), "--json", str(full)])
+    assert not (tmp_path / "new").exists()  # refused before any work
