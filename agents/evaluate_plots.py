@@ -20,15 +20,18 @@ def _save(fig, path: Path, dpi: int) -> None:
 
     import matplotlib.pyplot as plt
 
+    from agents.paths import atomic_path, save_figure
+
     try:
         from PIL import Image
     except ImportError:
-        fig.savefig(path, dpi=dpi)
+        save_figure(fig, path, dpi=dpi, format="png")
     else:
         buf = io.BytesIO()
         fig.savefig(buf, dpi=dpi, format="png")
         buf.seek(0)
-        Image.open(buf).convert("RGB").quantize(colors=96).save(path, optimize=True)
+        with atomic_path(path) as tmp:
+            Image.open(buf).convert("RGB").quantize(colors=96).save(tmp, format="PNG", optimize=True)
     plt.close(fig)
 
 

@@ -23,12 +23,12 @@ import argparse
 import json
 import os
 import sys
-import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
+from agents.paths import save_figure, write_text
 from baselines import FeedbackLinearizationPolicy, ObserverLinearPolicy
 from vfl_env import FollowTheLeaderVectorEnv, FormationVectorEnv
 from vfl_env.sim.end_reason import EndReason
@@ -183,23 +183,8 @@ def run_soak(steps: int, out: str | Path, num_envs: int = 32, chunk: int = 250, 
     return summary
 
 
-def _readable(tmp: str) -> None:
-    """mkstemp makes 0600 files; give the result the usual mode (0666 less the umask)."""
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)
-
-
 def _write_text(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-        _readable(tmp)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    write_text(path, text)
 
 
 def _write_figure(path: Path, summary: dict) -> None:
@@ -253,16 +238,10 @@ def _write_figure(path: Path, summary: dict) -> None:
                  f"{summary['out_of_bounds_steps']}, bad controller outputs "
                  f"{summary['bad_controller_steps']}, ok={summary['ok']}", fontsize=9)
     fig.tight_layout()
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".png")
-    os.close(fd)
     try:
-        fig.savefig(tmp, format="png", dpi=90)
-        _readable(tmp)
-        os.replace(tmp, path)
+        save_figure(fig, path, format="png", dpi=90)
     finally:
         plt.close(fig)
-        if os.path.exists(tmp):
-            os.unlink(tmp)
 
 
 def main(argv=None) -> int:

@@ -32,9 +32,7 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import shlex
-import tempfile
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -320,19 +318,9 @@ def _jsonable(value: Any) -> Any:
 
 def write_json(path: Path, payload: dict[str, Any]) -> None:
     """Write ``payload`` atomically (a temp file in the same folder, then ``os.replace``)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            json.dump(payload, fh, indent=1, sort_keys=True)
-            fh.write("\n")
-        os.chmod(tmp, 0o644)  # mkstemp makes it private; this is a shipped file
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    from agents.paths import write_text
+
+    write_text(path, json.dumps(payload, indent=1, sort_keys=True) + "\n")
 
 
 def load_tuned(policy: str, path: str | Path | None = None) -> dict[str, Any]:

@@ -31,10 +31,9 @@ def _figure(w: float, h: float):
 
 
 def _save(fig: Any, path: Path) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=DPI)
-    return path
+    from agents.paths import save_figure
+
+    return save_figure(fig, path, dpi=DPI)
 
 
 def _rows(records: list[dict], **match: Any) -> list[dict]:

@@ -10,7 +10,6 @@ frames per second on our envs and on Pendulum-v1.  See ``agents/bench.py`` and d
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from pathlib import Path
 
@@ -82,16 +81,14 @@ def _size(text: str, flag: str) -> tuple[int, int]:
 def _writable(path: str | None, flag: str, suffix: str | None = None) -> None:
     if path is None:
         return
-    p = Path(path)
-    if p.is_dir():
-        _fail(f"{flag} {path!r} is a directory; give a file path")
-    if suffix and p.suffix.lower() != suffix:
+    from agents.paths import check_output_file
+
+    if suffix and Path(path).suffix.lower() != suffix:
         _fail(f"{flag} must end in {suffix}, got {path!r}")
-    parent = p.parent if str(p.parent) else Path(".")
-    if not parent.is_dir():
-        _fail(f"{flag} {path!r}: folder {str(parent)!r} does not exist")
-    if not os.access(parent, os.W_OK) or (p.exists() and not os.access(p, os.W_OK)):
-        _fail(f"{flag} {path!r} is not writable")
+    try:
+        check_output_file(flag, path)
+    except ValueError as exc:
+        _fail(str(exc))
 
 
 def check(args) -> dict:

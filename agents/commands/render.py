@@ -103,6 +103,12 @@ def _check_output(out: Path | None) -> str | None:
     """An error message for an output file that cannot be written, else None."""
     if out is None:
         return None
+    from agents.paths import check_output_file
+
+    try:
+        check_output_file("--out", out)
+    except ValueError as exc:
+        return str(exc)
     suffix = out.suffix.lower()
     if suffix not in FORMATS:
         return f"--out must end in one of {', '.join(FORMATS)}, got {str(out)!r}"
@@ -172,6 +178,13 @@ class _Runner:
 
 def run(args: argparse.Namespace) -> int:
     problem = _check_output(args.out)
+    if problem is None and args.json is not None:
+        from agents.paths import check_output_file
+
+        try:
+            check_output_file("--json", args.json)
+        except ValueError as exc:
+            problem = str(exc)
     if problem:
         print(f"vfl render: error: {problem}")
         return 2
@@ -219,14 +232,21 @@ def run(args: argparse.Namespace) -> int:
                    "episodes": runner.episodes, "policy": args.policy, "maneuver": args.maneuver,
                    "n_followers": args.n_followers, "seed": args.seed,
                    "mean_formation_error": float(np.nanmean(runner.errors)) if runner.errors else None}
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(summary, indent=2) + "\n")
+        from agents.paths import write_text
+
+        write_text(args.json, json.dumps(summary, indent=2) + "\n")
     return 0
 
 
 def _write(out: Path, frames: list[np.ndarray], fps: float) -> None:
-    out.parent.mkdir(parents=True, exist_ok=True)
-    suffix = out.suffix.lower()
+    """Write the frames to ``out`` atomically (a temp file with the same suffix, then renamed)."""
+    from agents.paths import atomic_path
+
+    with atomic_path(out) as tmp:
+        _write_to(tmp, out.suffix.lower(), frames, fps)
+
+
+def _write_to(out: Path, suffix: str, frames: list[np.ndarray], fps: float) -> None:
     if suffix == ".gif":
         _write_gif(out, frames, fps)
         return

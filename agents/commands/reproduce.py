@@ -43,6 +43,7 @@ from typing import Any
 
 import numpy as np
 
+from agents.paths import check_output_dir, check_output_file, save_figure, write_text
 from vfl_env.sim.end_reason import EndReason
 
 SLOT = (1.5, 1.0)
@@ -231,7 +232,7 @@ def plot_errors(traces: dict[str, Trace], path: Path) -> None:
             ax.axhline(0.0, color="0.4", lw=0.8)
             ax.legend(fontsize=8, loc=loc, framealpha=0.95)
     axes[-1].set_xlabel("time t (s)")
-    fig.savefig(path, dpi=90)
+    save_figure(fig, path, dpi=90)
 
 
 def plot_trajectories(traces: dict[str, Trace], path: Path) -> None:
@@ -279,7 +280,7 @@ def plot_trajectories(traces: dict[str, Trace], path: Path) -> None:
                           label="pose (triangle points along the heading)"))
     axes[0].legend(handles=handles, fontsize=8, loc="upper left", framealpha=0.95)
     fig.suptitle("Leader and follower trajectories (leader starts at the origin heading +x)")
-    fig.savefig(path, dpi=90)
+    save_figure(fig, path, dpi=90)
 
 
 # ----------------------------------------------------------------------------------------- report
@@ -471,6 +472,11 @@ def run(args: argparse.Namespace) -> int:
         raise SystemExit(f"vfl reproduce: --dt must be > 0, got {args.dt}")
     if not (math.isfinite(args.seconds) and args.seconds >= args.dt):
         raise SystemExit(f"vfl reproduce: --seconds must be >= --dt, got {args.seconds}")
+    try:  # before any work: a bad path would otherwise fail only after the whole run
+        check_output_dir("--out", args.out)
+        check_output_file("--json", args.json)
+    except ValueError as exc:
+        raise SystemExit(f"vfl reproduce: {exc}") from exc
     parts = list(dict.fromkeys(args.only or PARTS))
     claims = [p for p in parts if p != "sec5"]
     plots = not args.no_plots
@@ -504,7 +510,7 @@ def run(args: argparse.Namespace) -> int:
                                    progress=not args.no_progress, plots=plots)
         elapsed.update({c: r["elapsed_s"] for c, r in claim_results.items()})
     if results is not None:
-        (args.out / "README.md").write_text(markdown(results, args, plots, claim_results))
+        write_text(args.out / "README.md", markdown(results, args, plots, claim_results))
     elapsed["total"] = time.perf_counter() - tic
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
@@ -524,7 +530,7 @@ def run(args: argparse.Namespace) -> int:
                                                                   "files")})
                                  for c, r in claim_results.items()}
         payload["elapsed_s"] = {k: round(v, 1) for k, v in elapsed.items()}
-        args.json.write_text(json.dumps(payload, indent=2) + "\n")
+        write_text(args.json, json.dumps(payload, indent=2) + "\n")
     if results is not None:
         width = max(len(RUNS[s][0]) for s in results)
         print(f"{'controller':{width}s}  RMS e   peak(turn)  final e   settle(s)  |v|max  |w|max")

@@ -106,7 +106,7 @@ def test_cli_writes_json_table_and_plot(tmp_path, capsys):
     (["--dropout", "1"], "--dropout must be in"),
     (["--noise-std", "-1"], "--noise-std must be"),
     (["--n-followers", "0"], "--n-followers must be >= 1"),
-    (["--json", "/nonexistent/dir/x.json"], "does not exist"),
+    (["--json", __file__ + "/x.json"], "is a file, not a folder"),
     (["--plot", "out.jpg"], "--plot must end in .png"),
 ])
 def test_cli_refuses_bad_arguments_before_any_work(args, message, monkeypatch):
@@ -116,5 +116,5 @@ def test_cli_refuses_bad_arguments_before_any_work(args, message, monkeypatch):
 
 
 def test_cli_refuses_a_directory_as_output(tmp_path):
-    with pytest.raises(SystemExit, match="is a directory"):
+    with pytest.raises(SystemExit, match="is a folder; give a file path"):
         main(["bench", "--json", str(tmp_path)])

@@ -1,0 +1,131 @@
+"""Output paths: every command refuses a bad one before any work; every write is atomic (agents/paths.py)."""
+
+import os
+
+import pytest
+
+from agents.cli import main as cli
+from agents.paths import atomic_path, check_output_dir, check_output_file, save_figure, write_text
+
+
+@pytest.fixture(name="bad")
+def bad_paths(tmp_path):
+    """A file, a path below that file, and a folder."""
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    folder = tmp_path / "folder"
+    folder.mkdir()
+    return {"file": afile, "below_file": afile / "out.json", "folder": folder}
+
+
+def test_check_output_file(bad, tmp_path):
+    assert check_output_file("--json", None) is None
+    deep = tmp_path / "new" / "deeper" / "x.json"  # missing folders are made when writing
+    assert check_output_file("--json", deep) == deep
+    assert check_output_file("--json", bad["file"]) == bad["file"]  # an existing file is replaced
+    with pytest.raises(ValueError, match=r"^--json '.*afile/out.json': '.*afile' is a file, not a folder$"):
+        check_output_file("--json", bad["below_file"])
+    with pytest.raises(ValueError, match=r"^--csv '.*folder' is a folder; give a file path$"):
+        check_output_file("--csv", bad["folder"])
+    with pytest.raises(ValueError, match="--csv must be a file path"):
+        check_output_file("--csv", "")
+
+
+def test_check_output_dir(bad, tmp_path):
+    assert check_output_dir("--out", tmp_path / "new") == tmp_path / "new"
+    assert check_output_dir("--out", bad["folder"], overwrite=False) == bad["folder"]  # empty: fine
+    (bad["folder"] / "x").write_text("x")
+    with pytest.raises(ValueError, match=r"--save-dir '.*folder' exists and is not empty; pass --overwrite"):
+        check_output_dir("--save-dir", bad["folder"], overwrite=False)
+    with pytest.raises(ValueError, match=r"^--out '.*afile' is a file; give a folder$"):
+        check_output_dir("--out", bad["file"])
+    with pytest.raises(ValueError, match="is a file, not a folder"):
+        check_output_dir("--out", bad["file"] / "sub")
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root may write into any folder")
+def test_unwritable_folder_is_refused(tmp_path):
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o500)
+    try:
+        with pytest.raises(ValueError, match="is not writable"):
+            check_output_file("--json", locked / "x.json")
+        with pytest.raises(ValueError, match="is not writable"):
+            check_output_dir("--out", locked / "run")
+    finally:
+        locked.chmod(0o700)
+
+
+def test_atomic_path_keeps_the_old_file_when_the_write_fails(tmp_path):
+    target = tmp_path / "table.csv"
+    write_text(target, "old\n")
+    with pytest.raises(RuntimeError), atomic_path(target) as tmp:
+        assert tmp.parent == tmp_path and tmp.suffix == ".csv"
+        tmp.write_text("half")
+        raise RuntimeError("interrupted")
+    assert target.read_text() == "old\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["table.csv"]  # no temp file left
+    write_text(target, "new\n")
+    assert target.read_text() == "new\n" and sorted(p.name for p in tmp_path.iterdir()) == ["table.csv"]
+
+
+def test_save_figure_is_atomic_and_a_valid_png(tmp_path):
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(2, 2))
+    fig.add_subplot().plot([0, 1], [1, 0])
+    path = save_figure(fig, tmp_path / "plot.png", dpi=50)
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["plot.png"]
+
+
+def _never(*_args, **_kwargs):
+    raise AssertionError("the work started before the output paths were checked")
+
+
+@pytest.mark.parametrize("flag", ["--csv", "--summary-csv", "--json"])
+def test_evaluate_refuses_bad_files_before_the_run(bad, flag, monkeypatch):
+    import agents.evaluate
+
+    monkeypatch.setattr(agents.evaluate, "run", _never)
+    for kind, msg in (("below_file", "is a file, not a folder"), ("folder", "is a folder; give a file path")):
+        with pytest.raises(SystemExit, match=f"vfl evaluate: {flag} .*{msg}"):
+            cli(["evaluate", "--policies", "fl-speed", flag, str(bad[kind])])
+    with pytest.raises(SystemExit, match="vfl evaluate: --out .*afile' is a file; give a folder"):
+        cli(["evaluate", "--policies", "fl-speed", "--out", str(bad["file"])])
+
+
+def test_render_refuses_bad_files_before_the_run(bad, monkeypatch, capsys):
+    import agents.commands.render as render
+
+    monkeypatch.setattr(render, "_Runner", _never)
+    assert cli(["render", "--out", str(bad["folder"])]) == 2
+    assert "--out '" in capsys.readouterr().out
+    assert cli(["render", "--out", str(bad["file"] / "a.gif")]) == 2
+    assert "is a file, not a folder" in capsys.readouterr().out
+    assert cli(["render", "--out", str(bad["folder"] / "a.gif"), "--json", str(bad["folder"])]) == 2
+    assert "--json '" in capsys.readouterr().out and not (bad["folder"] / "a.gif").exists()
+
+
+@pytest.mark.parametrize("flag", ["--json", "--table", "--plot"])
+def test_bench_refuses_bad_files_before_the_run(bad, flag, monkeypatch):
+    import agents.bench
+
+    monkeypatch.setattr(agents.bench, "run_bench", _never)
+    name = "out.png" if flag == "--plot" else "out.json"
+    with pytest.raises(SystemExit, match=f"vfl bench: error: {flag} .*is a file, not a folder"):
+        cli(["bench", flag, str(bad["file"] / name)])
+    with pytest.raises(SystemExit, match=f"vfl bench: error: {flag} .*"):
+        cli(["bench", flag, str(bad["folder"])])
+
+
+def test_reproduce_refuses_bad_paths_before_the_run(bad, monkeypatch):
+    import agents.commands.reproduce as reproduce
+
+    monkeypatch.setattr(reproduce, "simulate", _never)
+    with pytest.raises(SystemExit, match="vfl reproduce: --out .*afile' is a file; give a folder"):
+        cli(["reproduce", "--quick", "--out", str(bad["file"])])
+    with pytest.raises(SystemExit, match="vfl reproduce: --json .*is a folder"):
+        cli(["reproduce", "--quick", "--out", str(bad["folder"] / "r"), "--json", str(bad["folder"])])
+    assert not (bad["folder"] / "r").exists()
