@@ -2,7 +2,9 @@
 
 ``SB3Policy.load(path)`` reads a run directory of ``vfl train`` (``model.zip`` and
 ``vecnormalize.pkl``) or a model ``.zip`` (normalisation statistics from ``vecnormalize.pkl``, or
-``<stem>_vecnormalize.pkl``, next to it, if present).  The model's ``vfl_meta`` (written by
+``<stem>_vecnormalize.pkl``, next to it, if present).  A model whose ``vfl_meta`` names a
+normaliser refuses to load without it, and a truncated or foreign normaliser file is refused, each
+with a ``ValueError`` naming the file.  The model's ``vfl_meta`` (written by
 :func:`agents.train.main`) names the observation entries it was trained on and its history length;
 :meth:`SB3Policy.check_env` refuses an env whose observation differs, with a ``ValueError`` naming
 both.  A model trained elsewhere (no ``vfl_meta``) must have exactly the env's observation shape.
@@ -78,6 +80,24 @@ def _load_model(path: Path):
     raise ValueError(f"could not load {str(path)!r} as an SB3 model: {'; '.join(errors)}")
 
 
+def _load_normalizer(path: Path) -> Any:
+    """The VecNormalize statistics pickled at ``path``, for inference; ``ValueError`` naming the file if
+    it is truncated or not a VecNormalize."""
+    try:
+        with open(path, "rb") as fh:
+            normalizer = pickle.load(fh)
+    except Exception as exc:  # noqa: BLE001 - EOFError, UnpicklingError, ...: all say the file is bad
+        raise ValueError(f"normalisation statistics {str(path)!r} cannot be read (truncated or not a "
+                         f"VecNormalize pickle: {type(exc).__name__}: {exc}); copy the file again from "
+                         "the training run") from exc
+    if not hasattr(normalizer, "obs_rms") or not hasattr(normalizer, "normalize_obs"):
+        raise ValueError(f"normalisation statistics {str(path)!r} hold a {type(normalizer).__name__}, "
+                         "not a VecNormalize")
+    normalizer.training = False
+    normalizer.norm_reward = False
+    return normalizer
+
+
 class SB3Policy:
     """A loaded SB3 model, its VecNormalize statistics and its observation history."""
 
@@ -113,12 +133,14 @@ class SB3Policy:
         """Load a run directory or model zip; with ``env``, check that it fits (see :meth:`check_env`)."""
         model_path, norm_path = _find_files(Path(path))
         model = _load_model(model_path)
-        normalizer = None
-        if norm_path is not None:
-            with open(norm_path, "rb") as fh:
-                normalizer = pickle.load(fh)
-            normalizer.training = False
-            normalizer.norm_reward = False
+        wanted = (getattr(model, "vfl_meta", None) or {}).get("normalize")
+        if wanted and norm_path is None:
+            raise ValueError(
+                f"model {str(model_path)!r} was trained with observation normalisation and needs "
+                f"{wanted!r} next to it ({str(model_path.parent / wanted)!r} or "
+                f"{str(model_path.with_name(model_path.stem + '_vecnormalize.pkl'))!r}), which is missing; "
+                "without it the model would run on unnormalised observations")
+        normalizer = _load_normalizer(norm_path) if norm_path is not None else None
         policy = cls(model, normalizer, str(model_path))
         if env is not None:
             policy.check_env(env)

@@ -96,3 +96,26 @@ def test_the_shipped_follower_loads_and_holds_a_held_out_slot():
                 max_steps=300, progress=False)
     rec = bench.records[0]
     assert rec["success"] and rec["peak_late"] < 0.15
+
+
+def test_normaliser_the_metadata_names_must_be_there_and_readable(tiny_run, tmp_path):
+    import pickle
+    import shutil
+
+    save, _ = tiny_run
+    run = tmp_path / "run"
+    shutil.copytree(save, run)
+    SB3Policy.load(run)  # complete: loads
+    norm = run / "vecnormalize.pkl"
+    data = norm.read_bytes()
+    norm.write_bytes(data[: len(data) // 2])
+    with pytest.raises(ValueError, match=r"normalisation statistics '.*run/vecnormalize.pkl' cannot be read"):
+        make_policy(f"sb3:{run}", gym.make(ENV_ID))
+    norm.write_bytes(pickle.dumps({"not": "a VecNormalize"}))
+    with pytest.raises(ValueError, match=r"vecnormalize.pkl' hold a dict, not a VecNormalize"):
+        SB3Policy.load(run)
+    norm.unlink()
+    with pytest.raises(ValueError, match=r"needs 'vecnormalize.pkl' .*run/vecnormalize.pkl.*is missing"):
+        make_policy(f"sb3:{run}", gym.make(ENV_ID))
+    with pytest.raises(ValueError, match="is missing"):  # the zip on its own, too
+        SB3Policy.load(run / "model.zip")
