@@ -129,3 +129,18 @@ def test_reproduce_refuses_bad_paths_before_the_run(bad, monkeypatch):
     with pytest.raises(SystemExit, match="vfl reproduce: --json .*is a folder"):
         cli(["reproduce", "--quick", "--out", str(bad["folder"] / "r"), "--json", str(bad["folder"])])
     assert not (bad["folder"] / "r").exists()
+
+
+def test_cli_doc_names_existing_tests():
+    """Every test docs/bad-inputs-cli.md names exists (the catalogue cannot point at nothing)."""
+    import ast
+    import re
+    from pathlib import Path
+
+    root = Path(__file__).parents[2]
+    text = (root / "docs" / "bad-inputs-cli.md").read_text()
+    named = set(re.findall(r"`(test_\w+\.py)::(test_\w+)`", text))
+    assert len(named) >= 10
+    for module, name in named:
+        tree = ast.parse((root / "tests" / "agents" / module).read_text())
+        assert name in {n.name for n in tree.body if isinstance(n, ast.FunctionDef)}, (module, name)

@@ -373,6 +373,8 @@ def _markdown() -> str:
         "`gym.make`, Gymnasium's OrderEnforcing wrapper raises `gymnasium.error.ResetNeeded` before the",
         "first reset.",
         "",
+        "The commands' output paths and a learned policy's files: [bad-inputs-cli.md](bad-inputs-cli.md).",
+        "",
         "| test id | input | error |",
         "|---|---|---|",
     ]
