@@ -27,7 +27,11 @@ Output in ``save_dir``: ``model.zip`` (it carries ``vfl_meta``: observation name
 the settings an env must match), ``vecnormalize.pkl``, ``train_args.json``, ``checkpoints/`` and
 ``eval/evaluations.npz`` when enabled, ``logs/progress.csv`` (SB3's logger), ``tb/`` with TensorBoard.
 An existing non-empty ``save_dir`` is refused unless ``overwrite``; the model, the normaliser and
-``train_args.json`` are written atomically (:mod:`agents.paths`).  The same ``seed`` gives identical
+``train_args.json`` are written atomically (:mod:`agents.paths`).  ``train_args.json`` is written
+first (``summary: null`` until the end); ``resume=DIR`` continues such a run from its newest
+checkpoint (model and VecNormalize statistics) to its total with ``reset_num_timesteps=False``.  A
+resumed run is a valid model but not bit-identical to an uninterrupted one: the env and torch RNG
+states and an off-policy replay buffer are not checkpointed.  The same ``seed`` gives identical
 parameters (CPU, same ``threads``).
 """
 
@@ -122,6 +126,9 @@ class TrainArgs:
     """Algorithm keyword arguments that replace the file's (e.g. ``{"learning_rate": 1e-3}``)."""
     overwrite: bool = False
     """Write into ``save_dir`` even if it exists and is not empty (otherwise refused before any work)."""
+    resume: str | None = None
+    """Continue the interrupted run in this folder to its total, from its latest checkpoint (the run's
+    ``train_args.json`` gives every other setting; it needs ``checkpoint_freq > 0``)."""
 
 
 # ----------------------------------------------------------------------------- hyperparameters
@@ -282,7 +289,32 @@ def _check(args: TrainArgs) -> None:
             raise ValueError(f"{name} must be None or an integer >= 1, got {value!r}")
     if args.threads < 1:
         raise ValueError(f"threads must be >= 1, got {args.threads!r}")
-    check_output_dir("--save-dir", args.save_dir, overwrite=args.overwrite)
+    if args.resume is None:
+        check_output_dir("--save-dir", args.save_dir, overwrite=args.overwrite)
+
+
+def _resumed(args: TrainArgs) -> tuple[TrainArgs, Path, Path | None]:
+    """The stored settings of the run in ``args.resume`` and its latest complete checkpoint
+    ``(model zip, vecnormalize pkl or None)``; ``ValueError`` saying what is missing."""
+    import re
+
+    run = Path(args.resume)
+    stored = run / "train_args.json"
+    if not stored.is_file():
+        raise ValueError(f"--resume {str(run)!r}: no train_args.json there (not a vfl train run folder)")
+    values = json.loads(stored.read_text())["args"]
+    fields = {f.name for f in dataclasses.fields(TrainArgs)}
+    values = {k: v for k, v in values.items() if k in fields}
+    values.update(save_dir=str(run), resume=str(run), progress_bar=args.progress_bar, verbose=args.verbose)
+    resumed = TrainArgs(**values)
+    steps = sorted((int(m.group(1)), p) for p in (run / "checkpoints").glob("model_*_steps.zip")
+                   if (m := re.fullmatch(r"model_(\d+)_steps\.zip", p.name)))
+    for n, model in reversed(steps):  # the newest whose normaliser was written too
+        norm = run / "checkpoints" / f"model_vecnormalize_{n}_steps.pkl"
+        if norm.is_file() or n == steps[-1][0] and not any((run / "checkpoints").glob("*.pkl")):
+            return resumed, model, norm if norm.is_file() else None
+    raise ValueError(f"--resume {str(run)!r}: no checkpoint in {str(run / 'checkpoints')!r} (train with "
+                     "--checkpoint-freq N > 0 to be able to resume)")
 
 
 def _logger(save: Path, tensorboard: bool, verbose: int):
@@ -301,8 +333,12 @@ def _logger(save: Path, tensorboard: bool, verbose: int):
 
 
 def main(args: TrainArgs) -> dict[str, Any]:
-    """Train, save to ``args.save_dir``; returns a summary (paths, steps, wall time)."""
+    """Train, save to ``args.save_dir``; returns a summary (paths, steps, wall time).  With
+    ``args.resume``, continue that run from its latest checkpoint to its total."""
     _check(args)
+    checkpoint = norm_checkpoint = None
+    if args.resume is not None:
+        args, checkpoint, norm_checkpoint = _resumed(args)
     import torch
     from stable_baselines3 import PPO, SAC, TD3
     from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
@@ -320,14 +356,24 @@ def main(args: TrainArgs) -> dict[str, Any]:
     gamma = float(kwargs.get("gamma", 0.99))
     save = Path(args.save_dir)
     save.mkdir(parents=True, exist_ok=True)
+    if checkpoint is None:  # the settings first, so that an interrupted run can be resumed
+        write_text(save / "train_args.json", json.dumps(
+            {"args": _jsonable(dataclasses.asdict(args)), "summary": None}, indent=2) + "\n")
 
     names = _observation_names(args)
     raw = make_train_env(args, n_envs, hp)
     venv = _wrap(raw, hp, history, gamma, names=names)
     n_slots = venv.num_envs
     algo_cls = {"ppo": PPO, "sac": SAC, "td3": TD3}[args.algo]
-    model = algo_cls(hp.get("policy", "MlpPolicy"), venv, seed=args.seed, device="cpu",
-                     verbose=args.verbose, **kwargs)
+    if checkpoint is None:
+        model = algo_cls(hp.get("policy", "MlpPolicy"), venv, seed=args.seed, device="cpu",
+                         verbose=args.verbose, **kwargs)
+    else:
+        if norm_checkpoint is not None:
+            from stable_baselines3.common.vec_env import VecNormalize
+
+            venv = VecNormalize.load(str(norm_checkpoint), venv.venv)
+        model = algo_cls.load(checkpoint, env=venv, device="cpu")
     model.set_logger(_logger(save, args.tensorboard, args.verbose))
     model.vfl_meta = {
         "format": 1,
@@ -363,7 +409,9 @@ def main(args: TrainArgs) -> dict[str, Any]:
                                       log_path=str(save / "eval"), deterministic=True, verbose=args.verbose))
 
     start = time.perf_counter()
-    model.learn(total_timesteps=total, callback=callbacks or None, progress_bar=args.progress_bar)
+    done = int(model.num_timesteps) if checkpoint is not None else 0
+    model.learn(total_timesteps=max(total - done, 0), callback=callbacks or None,
+                progress_bar=args.progress_bar, reset_num_timesteps=checkpoint is None)
     wall = time.perf_counter() - start
 
     with atomic_path(save / "model.zip") as tmp:
@@ -383,6 +431,7 @@ def main(args: TrainArgs) -> dict[str, Any]:
         "history": history,
         "wall_time_s": round(wall, 1),
         "torch_threads": args.threads,
+        "resumed_from": str(checkpoint) if checkpoint is not None else None,
     }
     write_text(save / "train_args.json", json.dumps(
         {"args": _jsonable(dataclasses.asdict(args)), "summary": summary}, indent=2) + "\n")

@@ -9,6 +9,10 @@ stop_and_go.  The same --seed gives identical parameters.
 Example (the shipped follower, see agents/pretrained/MODEL_CARD.md):
 
     vfl train --algo ppo --seed 0 --save-dir runs/ppo
+
+An existing non-empty --save-dir is refused unless --overwrite.  A run trained with
+--checkpoint-freq N can be continued after an interruption with --resume SAVE_DIR (its
+train_args.json gives every other setting) to the same total.
 """
 
 from __future__ import annotations

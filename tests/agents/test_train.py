@@ -156,3 +156,47 @@ def test_cli_refuses_bad_output_paths_before_training(tmp_path):
     with pytest.raises(SystemExit, match=r"--json .* is a folder"):
         cli(base + ["--save-dir", str(tmp_path / "new"), "--json", str(full)])
     assert not (tmp_path / "new").exists()  # refused before any work
+
+
+def test_an_interrupted_run_resumes_to_its_total(tmp_path, tiny_args, monkeypatch):
+    """Ctrl-C after the 256-step checkpoint; --resume continues from it to the run's 512 steps."""
+    from stable_baselines3.common.callbacks import CheckpointCallback
+
+    run = tmp_path / "run"
+    original = CheckpointCallback._on_step
+
+    def interrupted(self):
+        result = original(self)
+        if self.num_timesteps >= 256:
+            raise KeyboardInterrupt
+        return result
+
+    monkeypatch.setattr(CheckpointCallback, "_on_step", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        main(tiny_args(run, total_timesteps=512, checkpoint_freq=128))
+    monkeypatch.undo()
+    assert not (run / "model.zip").exists()
+    assert json.loads((run / "train_args.json").read_text())["summary"] is None
+    summary = main(TrainArgs(resume=str(run), progress_bar=False))
+    assert summary["total_timesteps"] == 512
+    assert summary["resumed_from"].endswith("model_256_steps.zip")
+    assert (run / "checkpoints" / "model_512_steps.zip").is_file()
+    policy = SB3Policy.load(run)
+    action, _ = policy.predict(np.zeros(5, dtype=np.float32))
+    assert action.shape == (2,) and np.all(np.isfinite(action))
+    assert policy.normalizer.obs_rms.count > 500  # the statistics went on from the checkpoint's ~256
+    stored = json.loads((run / "train_args.json").read_text())
+    assert stored["summary"]["total_timesteps"] == 512 and stored["args"]["total_timesteps"] == 512
+
+
+def test_resume_needs_a_run_folder_with_checkpoints(tmp_path, tiny_args):
+    with pytest.raises(ValueError, match=r"--resume '.*nothing': no train_args.json"):
+        main(TrainArgs(resume=str(tmp_path / "nothing")))
+    from agents.cli import main as cli
+
+    with pytest.raises(SystemExit, match=r"vfl train: --resume '.*nothing': no train_args.json"):
+        cli(["train", "--resume", str(tmp_path / "nothing")])
+    run = tmp_path / "run"
+    main(tiny_args(run, total_timesteps=128))  # no --checkpoint-freq
+    with pytest.raises(ValueError, match=r"no checkpoint in .*--checkpoint-freq"):
+        main(TrainArgs(resume=str(run)))
