@@ -317,6 +317,26 @@ def _resumed(args: TrainArgs) -> tuple[TrainArgs, Path, Path | None]:
                      "--checkpoint-freq N > 0 to be able to resume)")
 
 
+def _checkpoint_callback(save_freq: int, path: Path):
+    """SB3's CheckpointCallback with atomic writes: the VecNormalize statistics first, then the model,
+    so that a checkpoint's ``model_<N>_steps.zip`` exists only once both are complete."""
+    from stable_baselines3.common.callbacks import CheckpointCallback
+
+    class AtomicCheckpointCallback(CheckpointCallback):
+        def _on_step(self) -> bool:
+            if self.n_calls % self.save_freq == 0:
+                normalize = self.model.get_vec_normalize_env()
+                if self.save_vecnormalize and normalize is not None:
+                    with atomic_path(self._checkpoint_path("vecnormalize_", extension="pkl")) as tmp:
+                        normalize.save(str(tmp))
+                with atomic_path(self._checkpoint_path(extension="zip")) as tmp:
+                    self.model.save(tmp)
+            return True
+
+    return AtomicCheckpointCallback(save_freq=save_freq, save_path=str(path), name_prefix="model",
+                                    save_vecnormalize=True)
+
+
 def _logger(save: Path, tensorboard: bool, verbose: int):
     """SB3's logger writing into the run folder: ``logs/progress.csv``, ``tb/`` with TensorBoard, stdout
     with ``verbose``.  (SB3's default with ``tensorboard_log=None`` makes an empty folder
@@ -341,7 +361,7 @@ def main(args: TrainArgs) -> dict[str, Any]:
         args, checkpoint, norm_checkpoint = _resumed(args)
     import torch
     from stable_baselines3 import PPO, SAC, TD3
-    from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
+    from stable_baselines3.common.callbacks import EvalCallback
     from stable_baselines3.common.noise import NormalActionNoise
 
     torch.set_num_threads(args.threads)
@@ -397,9 +417,7 @@ def main(args: TrainArgs) -> dict[str, Any]:
 
         callbacks.append(RedrawCallback(raw, redraw_every))
     if args.checkpoint_freq:
-        callbacks.append(CheckpointCallback(save_freq=max(args.checkpoint_freq // n_slots, 1),
-                                            save_path=str(save / "checkpoints"), name_prefix="model",
-                                            save_vecnormalize=True))
+        callbacks.append(_checkpoint_callback(max(args.checkpoint_freq // n_slots, 1), save / "checkpoints"))
     eval_env = None
     if args.eval_freq:
         eval_env = _wrap(make_eval_env(args), hp, history, gamma, training=False, names=names)

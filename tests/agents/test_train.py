@@ -160,18 +160,25 @@ def test_cli_refuses_bad_output_paths_before_training(tmp_path):
 
 def test_an_interrupted_run_resumes_to_its_total(tmp_path, tiny_args, monkeypatch):
     """Ctrl-C after the 256-step checkpoint; --resume continues from it to the run's 512 steps."""
-    from stable_baselines3.common.callbacks import CheckpointCallback
+    import agents.train
 
     run = tmp_path / "run"
-    original = CheckpointCallback._on_step
+    original = agents.train._checkpoint_callback
 
-    def interrupted(self):
-        result = original(self)
-        if self.num_timesteps >= 256:
-            raise KeyboardInterrupt
-        return result
+    def interrupted(*args):
+        callback = original(*args)
+        on_step = callback._on_step
 
-    monkeypatch.setattr(CheckpointCallback, "_on_step", interrupted)
+        def step():
+            result = on_step()
+            if callback.num_timesteps >= 256:
+                raise KeyboardInterrupt
+            return result
+
+        callback._on_step = step
+        return callback
+
+    monkeypatch.setattr(agents.train, "_checkpoint_callback", interrupted)
     with pytest.raises(KeyboardInterrupt):
         main(tiny_args(run, total_timesteps=512, checkpoint_freq=128))
     monkeypatch.undo()
