@@ -171,8 +171,9 @@ def build_config(args: RLlibTrainArgs):
         "grad_clip": float(hp["max_grad_norm"]),
         **args.overrides,
     }
+    act = net.get("activation_fn", "tanh")  # a name, or the torch class the zoo-form file names
     model = DefaultModelConfig(fcnet_hiddens=list(net.get("net_arch", [64, 64])),
-                               fcnet_activation=str(net.get("activation_fn", "tanh")).lower())
+                               fcnet_activation=(act if isinstance(act, str) else act.__name__).lower())
     config = PPOConfig()
     if args.env == "single":
         config = config.environment(renv.SINGLE_ENV, env_config={

@@ -11,11 +11,11 @@ from agents.paths import atomic_path, check_output_dir, check_output_file, save_
 @pytest.fixture(name="bad")
 def bad_paths(tmp_path):
     """A file, a path below that file, and a folder."""
-    afile = tmp_path / "afile"
-    afile.write_text("x")
+    a_file = tmp_path / "a_file"
+    a_file.write_text("x")
     folder = tmp_path / "folder"
     folder.mkdir()
-    return {"file": afile, "below_file": afile / "out.json", "folder": folder}
+    return {"file": a_file, "below_file": a_file / "out.json", "folder": folder}
 
 
 def test_check_output_file(bad, tmp_path):
@@ -23,7 +23,7 @@ def test_check_output_file(bad, tmp_path):
     deep = tmp_path / "new" / "deeper" / "x.json"  # missing folders are made when writing
     assert check_output_file("--json", deep) == deep
     assert check_output_file("--json", bad["file"]) == bad["file"]  # an existing file is replaced
-    with pytest.raises(ValueError, match=r"^--json '.*afile/out.json': '.*afile' is a file, not a folder$"):
+    with pytest.raises(ValueError, match=r"^--json '.*a_file/out.json': '.*a_file' is a file, not a folder$"):
         check_output_file("--json", bad["below_file"])
     with pytest.raises(ValueError, match=r"^--csv '.*folder' is a folder; give a file path$"):
         check_output_file("--csv", bad["folder"])
@@ -37,7 +37,7 @@ def test_check_output_dir(bad, tmp_path):
     (bad["folder"] / "x").write_text("x")
     with pytest.raises(ValueError, match=r"--save-dir '.*folder' exists and is not empty; pass --overwrite"):
         check_output_dir("--save-dir", bad["folder"], overwrite=False)
-    with pytest.raises(ValueError, match=r"^--out '.*afile' is a file; give a folder$"):
+    with pytest.raises(ValueError, match=r"^--out '.*a_file' is a file; give a folder$"):
         check_output_dir("--out", bad["file"])
     with pytest.raises(ValueError, match="is a file, not a folder"):
         check_output_dir("--out", bad["file"] / "sub")
@@ -92,7 +92,7 @@ def test_evaluate_refuses_bad_files_before_the_run(bad, flag, monkeypatch):
     for kind, msg in (("below_file", "is a file, not a folder"), ("folder", "is a folder; give a file path")):
         with pytest.raises(SystemExit, match=f"vfl evaluate: {flag} .*{msg}"):
             cli(["evaluate", "--policies", "fl-speed", flag, str(bad[kind])])
-    with pytest.raises(SystemExit, match="vfl evaluate: --out .*afile' is a file; give a folder"):
+    with pytest.raises(SystemExit, match="vfl evaluate: --out .*a_file' is a file; give a folder"):
         cli(["evaluate", "--policies", "fl-speed", "--out", str(bad["file"])])
 
 
@@ -124,7 +124,7 @@ def test_reproduce_refuses_bad_paths_before_the_run(bad, monkeypatch):
     import agents.commands.reproduce as reproduce
 
     monkeypatch.setattr(reproduce, "simulate", _never)
-    with pytest.raises(SystemExit, match="vfl reproduce: --out .*afile' is a file; give a folder"):
+    with pytest.raises(SystemExit, match="vfl reproduce: --out .*a_file' is a file; give a folder"):
         cli(["reproduce", "--quick", "--out", str(bad["file"])])
     with pytest.raises(SystemExit, match="vfl reproduce: --json .*is a folder"):
         cli(["reproduce", "--quick", "--out", str(bad["folder"] / "r"), "--json", str(bad["folder"])])

@@ -148,11 +148,11 @@ def test_cli_refuses_bad_output_paths_before_training(tmp_path):
     with pytest.raises(SystemExit, match=r"vfl train: --save-dir .*full.*--overwrite"):
         cli(base + ["--save-dir", str(full)])
     assert (full / "model.zip").read_text() == "keep"
-    (tmp_path / "afile").write_text("x")
-    with pytest.raises(SystemExit, match=r"--save-dir .*afile.* is a file"):
-        cli(base + ["--save-dir", str(tmp_path / "afile")])
-    with pytest.raises(SystemExit, match=r"--save-dir .*afile/run.*is a file, not a folder"):
-        cli(base + ["--save-dir", str(tmp_path / "afile" / "run")])
+    (tmp_path / "a_file").write_text("x")
+    with pytest.raises(SystemExit, match=r"--save-dir .*a_file.* is a file"):
+        cli(base + ["--save-dir", str(tmp_path / "a_file")])
+    with pytest.raises(SystemExit, match=r"--save-dir .*a_file/run.*is a file, not a folder"):
+        cli(base + ["--save-dir", str(tmp_path / "a_file" / "run")])
     with pytest.raises(SystemExit, match=r"--json .* is a folder"):
         cli(base + ["--save-dir", str(tmp_path / "new"), "--json", str(full)])
     assert not (tmp_path / "new").exists()  # refused before any work
