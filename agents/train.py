@@ -376,9 +376,6 @@ def main(args: TrainArgs) -> dict[str, Any]:
     gamma = float(kwargs.get("gamma", 0.99))
     save = Path(args.save_dir)
     save.mkdir(parents=True, exist_ok=True)
-    if checkpoint is None:  # the settings first, so that an interrupted run can be resumed
-        write_text(save / "train_args.json", json.dumps(
-            {"args": _jsonable(dataclasses.asdict(args)), "summary": None}, indent=2) + "\n")
 
     names = _observation_names(args)
     raw = make_train_env(args, n_envs, hp)
@@ -386,14 +383,22 @@ def main(args: TrainArgs) -> dict[str, Any]:
     n_slots = venv.num_envs
     algo_cls = {"ppo": PPO, "sac": SAC, "td3": TD3}[args.algo]
     if checkpoint is None:
-        model = algo_cls(hp.get("policy", "MlpPolicy"), venv, seed=args.seed, device="cpu",
-                         verbose=args.verbose, **kwargs)
+        try:
+            model = algo_cls(hp.get("policy", "MlpPolicy"), venv, seed=args.seed, device="cpu",
+                             verbose=args.verbose, **kwargs)
+        except (AssertionError, TypeError, ValueError) as exc:  # SB3 checks its settings with asserts
+            venv.close()
+            raise ValueError(f"{args.algo.upper()} refused its settings (the hyperparameter file and "
+                             f"--set {args.overrides or {}}): {exc}") from exc
     else:
         if norm_checkpoint is not None:
             from stable_baselines3.common.vec_env import VecNormalize
 
             venv = VecNormalize.load(str(norm_checkpoint), venv.venv)
         model = algo_cls.load(checkpoint, env=venv, device="cpu")
+    if checkpoint is None:  # the settings before any step, so that an interrupted run can be resumed
+        write_text(save / "train_args.json", json.dumps(
+            {"args": _jsonable(dataclasses.asdict(args)), "summary": None}, indent=2) + "\n")
     model.set_logger(_logger(save, args.tensorboard, args.verbose))
     model.vfl_meta = {
         "format": 1,

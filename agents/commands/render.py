@@ -40,7 +40,23 @@ def _size(text: str) -> tuple[int, int]:
         raise argparse.ArgumentTypeError(f"--size must look like 640x480, got {text!r}") from exc
     if w < 160 or h < 160:
         raise argparse.ArgumentTypeError(f"--size must be at least 160x160 pixels, got {text!r}")
+    limit = _max_side()
+    if w > limit or h > limit:
+        raise argparse.ArgumentTypeError(
+            f"--size must be at most {limit}x{limit} pixels (each frame is held in memory), got {text!r}; "
+            "the environment variable VFL_RENDER_MAX_SIDE lifts the limit")
     return w, h
+
+
+def _max_side() -> int:
+    """The largest frame side ``--size`` accepts: 4096 pixels, or ``VFL_RENDER_MAX_SIDE``."""
+    import os
+
+    value = os.environ.get("VFL_RENDER_MAX_SIDE", "4096")
+    try:
+        return int(value)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"VFL_RENDER_MAX_SIDE must be an integer, got {value!r}") from exc
 
 
 def _setting(text: str) -> tuple[str, Any]:

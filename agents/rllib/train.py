@@ -225,12 +225,11 @@ def _meta(args: RLlibTrainArgs) -> dict[str, Any]:
 
 
 def _write_text(path: Path, text: str) -> None:
-    """Write atomically: a temp file in the same folder, then os.replace."""
+    """Write atomically (:func:`agents.paths.write_text`), making the folder first."""
+    from agents.paths import write_text
+
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
+    write_text(path, text)
 
 
 def _save(algo, target: Path, meta: dict[str, Any]) -> Path:
@@ -390,7 +389,7 @@ def _num(value: Any) -> float | None:
 
 
 def _jsonable(value: Any) -> Any:
-    from agents.evaluate import _jsonable as plain
+    from agents.evaluate_tables import jsonable
 
-    return plain(value)
+    return jsonable(value)
 

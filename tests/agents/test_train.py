@@ -111,6 +111,19 @@ def test_checkpoints_eval_callback_and_tensorboard(tmp_path, tiny_args):
     assert any((tmp_path / "tb").rglob("events.out.tfevents.*"))
 
 
+def test_cli_refuses_a_setting_sb3_rejects_and_leaves_the_run_folder_reusable(tmp_path):
+    from agents.cli import main as cli
+
+    run = tmp_path / "run"
+    argv = ["train", "--set", '{"learning_rate": "abc"}', "--total-timesteps", "64", "--n-envs", "1",
+            "--save-dir", str(run), "--no-progress"]
+    with pytest.raises(SystemExit, match="vfl train: PPO refused its settings .*learning_rate.*abc"):
+        cli(argv)
+    assert not any(run.iterdir())  # nothing written: the same command may run again
+    with pytest.raises(SystemExit, match="refused its settings"):
+        cli(argv)
+
+
 def test_cli_refuses_an_unknown_algorithm_keyword_without_a_traceback(tmp_path):
     from agents.cli import main as cli
 

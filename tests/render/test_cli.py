@@ -57,6 +57,11 @@ def test_vfl_render_reports_bad_requests(tmp_path, capsys):
     assert "xi must be" in capsys.readouterr().out
     with pytest.raises(SystemExit):
         main(["render", "--size", "10x10"])
+    capsys.readouterr()
+    with pytest.raises(SystemExit):  # a frame is held in memory: the size is bounded
+        main(["render", "--size", "20000x20000"])
+    err = capsys.readouterr().err
+    assert "at most 4096x4096" in err and "VFL_RENDER_MAX_SIDE" in err
 
 
 @pytest.mark.skipif(importlib.util.find_spec("imageio_ffmpeg") is not None, reason="ffmpeg is installed")

@@ -13,6 +13,7 @@ import pytest
 ray = pytest.importorskip("ray", reason="Ray RLlib is not installed (the rllib extra: make test-rllib)")
 pytest.importorskip("ray.rllib", reason="Ray RLlib is not installed (the rllib extra: make test-rllib)")
 
+from agents.distribution import HELD_OUT_MANEUVERS, HELD_OUT_SLOTS  # noqa: E402
 from agents.rllib.policy import RLlibPolicy, find_checkpoint  # noqa: E402
 from agents.rllib.train import RLlibTrainArgs, build_config, main  # noqa: E402
 
@@ -150,7 +151,9 @@ def test_single_env_by_id_on_a_remote_runner(ray_two_cpus, tmp_path):
     assert summary["env_runner_nodes"] == 1 and summary["env_steps"] == summary["follower_steps"] >= 200
     assert RLlibPolicy.load(tmp_path).meta["module_id"] == "default_policy"
     records = json.loads((tmp_path / "evaluation.json").read_text())["records"]
-    assert {r["follower"] for r in records} == {0} and len(records) == 4
+    # the held-out evaluation of vfl evaluate: every held-out maneuver at every held-out slot, one seed
+    assert {r["follower"] for r in records} == {0}
+    assert len(records) == len(HELD_OUT_MANEUVERS) * len(HELD_OUT_SLOTS)
 
 
 def test_bad_settings_are_refused():
