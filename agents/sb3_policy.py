@@ -26,7 +26,7 @@ import numpy as np
 from agents.features import add_features, feature_names
 from agents.history import History
 
-__all__ = ["SB3Policy", "load_policy", "read_meta", "PRETRAINED_DIR"]
+__all__ = ["SB3Policy", "load_policy", "read_meta", "follower_observation", "PRETRAINED_DIR"]
 
 #: the shipped follower
 PRETRAINED_DIR = Path(__file__).parent / "pretrained"
@@ -98,6 +98,18 @@ def _load_normalizer(path: Path) -> Any:
     return normalizer
 
 
+def follower_observation(env: Any) -> tuple[tuple[int, ...], tuple[str, ...] | None]:
+    """The shape and entry names of one follower's observation in ``env`` (any env kind: single,
+    vector, PettingZoo or FormationVectorEnv; ``names`` None where the env does not say)."""
+    space = getattr(env, "single_observation_space", None)
+    if space is None:
+        space = env.observation_space
+        if callable(space):  # PettingZoo: observation_space(agent)
+            space = space(env.possible_agents[0])
+    names = getattr(getattr(env, "unwrapped", env), "observation_names", None)
+    return tuple(space.shape), (tuple(names) if names is not None else None)
+
+
 class SB3Policy:
     """A loaded SB3 model, its VecNormalize statistics and its observation history."""
 
@@ -155,14 +167,7 @@ class SB3Policy:
 
     def check_env(self, env: Any) -> None:
         """``ValueError`` unless ``env``'s single-follower observation is what the model was trained on."""
-        space = getattr(env, "single_observation_space", None)
-        if space is None:
-            space = env.observation_space
-            if callable(space):  # PettingZoo: observation_space(agent)
-                space = space(env.possible_agents[0])
-        shape = tuple(space.shape)
-        names = getattr(getattr(env, "unwrapped", env), "observation_names", None)
-        names = tuple(names) if names is not None else None
+        shape, names = follower_observation(env)
         ok = shape == (self.obs_dim,)
         if ok and self.observation_names is not None and names is not None:
             ok = names == self.observation_names

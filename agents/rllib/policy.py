@@ -94,14 +94,9 @@ class RLlibPolicy:
 
     def check_env(self, env: Any) -> None:
         """``ValueError`` unless one follower's observation in ``env`` is what the module was trained on."""
-        space = getattr(env, "single_observation_space", None)
-        if space is None:
-            space = env.observation_space
-            if callable(space):  # PettingZoo: observation_space(agent)
-                space = space(env.possible_agents[0])
-        shape = tuple(space.shape)
-        names = getattr(getattr(env, "unwrapped", env), "observation_names", None)
-        names = tuple(names) if names is not None else None
+        from agents.sb3_policy import follower_observation
+
+        shape, names = follower_observation(env)
         ok = shape == (self.obs_dim,)
         if ok and self.observation_names is not None and names is not None:
             ok = names == self.observation_names
