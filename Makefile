@@ -83,6 +83,9 @@ docs-evaluate: $(STAMP)
 	$(BIN)/vfl evaluate --n-followers 5 --slots 1.5,1 1,-1 --policies pretrained observer-tuned observer fl-speed \
 		--seeds 3 --json docs/benchmark/chain5/results.json --readme docs/benchmark/README.md \
 		--readme-section chain5 --no-progress > docs/benchmark/chain5/table.md
+	mkdir -p docs/benchmark/offdist
+	$(BIN)/vfl evaluate --policies pretrained observer-tuned observer --dt 0.1 --noise 0 3 --no-progress \
+		--readme docs/benchmark/README.md --readme-section offdist > docs/benchmark/offdist/table.md
 
 docs-bench: $(STAMP)
 	$(BIN)/vfl bench --repeats 5 --json docs/bench/results.json --table docs/bench/table.md \
