@@ -117,12 +117,9 @@ def _single(config: dict[str, Any], seed: int) -> Step:
     return step
 
 
-def _pettingzoo(n: int, config: dict[str, Any], seed: int) -> Step:
-    from vfl_env import formation_v1
-
-    env = formation_v1.parallel_env(n_followers=n, **config)
-    env.reset(seed=seed)
-    bank = np.random.default_rng(seed).uniform(-1, 1, (BANK, n, 2)).astype(np.float32)
+def _parallel_steps(env: Any, bank: np.ndarray) -> Step:
+    """A PettingZoo ParallelEnv stepped with actions from ``bank`` (agent k's in column k); it
+    resets when no agent is left and returns the agent-steps taken (ours and mpe2 alike)."""
     names = {a: k for k, a in enumerate(env.possible_agents)}
     i = 0
 
@@ -137,6 +134,15 @@ def _pettingzoo(n: int, config: dict[str, Any], seed: int) -> Step:
         return live
 
     return step
+
+
+def _pettingzoo(n: int, config: dict[str, Any], seed: int) -> Step:
+    from vfl_env import formation_v1
+
+    env = formation_v1.parallel_env(n_followers=n, **config)
+    env.reset(seed=seed)
+    bank = np.random.default_rng(seed).uniform(-1, 1, (BANK, n, 2)).astype(np.float32)
+    return _parallel_steps(env, bank)
 
 
 def _vector(b: int, config: dict[str, Any], seed: int) -> Step:
@@ -204,20 +210,7 @@ def _mpe2(seed: int) -> Step:
     rng = np.random.default_rng(seed)
     space = env.action_space(env.possible_agents[0])
     bank = rng.uniform(space.low, space.high, (BANK, 3) + space.shape).astype(np.float32)
-    names = {a: k for k, a in enumerate(env.possible_agents)}
-    i = 0
-
-    def step() -> int:
-        nonlocal i
-        if not env.agents:
-            env.reset()
-        i += 1
-        acts = bank[i % BANK]
-        live = len(env.agents)
-        env.step({a: acts[names[a]] for a in env.agents})
-        return live
-
-    return step
+    return _parallel_steps(env, bank)
 
 
 def _vmas(b: int, n: int, seed: int) -> Step:
