@@ -19,7 +19,7 @@ import json
 from collections.abc import Iterable
 from typing import Any
 
-__all__ = ["SET_HELP", "parse_value", "parse_settings"]
+__all__ = ["SET_HELP", "parse_value", "parse_settings", "policy_help"]
 
 #: the help text of every command's ``--set``
 SET_HELP = "KEY=VALUE, repeatable; VALUE is read as a number, true/false/null, a list or a string"
@@ -75,3 +75,13 @@ def parse_settings(items: Iterable[str] | None, *, flag: str = "--set") -> dict[
             raise ValueError(f"{flag} takes KEY=VALUE (KEY a keyword name), got {item!r}")
         put(key, parse_value(value), item)
     return out
+
+
+def policy_help() -> str:
+    """The policy specs every command that takes a policy accepts, for its ``--help``."""
+    from agents.policies import _PREFIXES, POLICY_SPECS
+
+    names = ", ".join(POLICY_SPECS)
+    prefixes = ", ".join(f"{p}:PATH" for p in _PREFIXES)
+    return (f"a built-in policy ({names}), {prefixes}, module:factory or path/to/file.py:factory "
+            "(factory(env) returns an object with predict), each optionally as NAME=SPEC")
