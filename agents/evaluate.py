@@ -49,7 +49,6 @@ denominator is below 1e-3 (a ratio of noise).
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -58,6 +57,8 @@ import numpy as np
 from agents import metrics
 from agents.distribution import HELD_OUT_MANEUVERS, HELD_OUT_SLOTS
 from agents.evaluate_tables import METRICS, Benchmark, jsonable, slot_label
+from agents.policies import policy_env_keywords
+from agents.specs import check_names, checked_policy, is_user_spec, parse_spec, resolve_maneuver
 from vfl_env.sim.end_reason import EndReason
 
 __all__ = ["run", "Benchmark", "DEFAULT_POLICIES", "DEFAULT_MANEUVERS", "DEFAULT_SLOTS", "DEFAULT_SEEDS",
@@ -96,30 +97,6 @@ def end_reason_name(value: Any) -> str:
 
 
 # ----------------------------------------------------------------------------- inputs
-def resolve_maneuver(spec: Any) -> tuple[str, Any]:
-    """``(name, maneuver)`` from a name, ``"module:function"``, a Maneuver, a callable or a pair."""
-    from vfl_env.sim.maneuvers import MANEUVERS
-
-    if isinstance(spec, tuple) and len(spec) == 2 and isinstance(spec[0], str):
-        return spec
-    if isinstance(spec, str):
-        if spec in MANEUVERS:
-            return spec, spec
-        module, sep, attr = spec.partition(":")
-        if sep:
-            try:
-                fn = getattr(importlib.import_module(module), attr)
-            except (ImportError, AttributeError) as exc:
-                raise ValueError(
-                    f"maneuver {spec!r}: cannot import {attr!r} from {module!r} ({exc})") from exc
-            return attr, fn
-        raise ValueError(f"maneuver must be one of {sorted(MANEUVERS)} or 'module:function', got {spec!r}")
-    if callable(spec) or hasattr(spec, "velocity"):
-        name = getattr(spec, "__name__", None) or type(spec).__name__
-        return name, spec
-    raise ValueError(f"maneuver must be a name, 'module:function', a Maneuver or a callable, got {spec!r}")
-
-
 def _resolve_slots(slots: Any) -> list[tuple[float, float]]:
     try:
         out = [(float(a), float(b)) for a, b in slots]
@@ -132,34 +109,57 @@ def _resolve_slots(slots: Any) -> list[tuple[float, float]]:
     return out
 
 
-def policy_env_keywords(spec: str) -> dict[str, Any]:
-    """The env keywords policy ``spec`` needs (its observation settings)."""
-    from agents.policies import ENV_REQUIREMENTS
-
-    if spec in ENV_REQUIREMENTS:
-        return dict(ENV_REQUIREMENTS[spec])
-    if spec == "pretrained" or spec.startswith("sb3:"):
-        from agents.sb3_policy import PRETRAINED_DIR, read_meta
-
-        meta = read_meta(PRETRAINED_DIR if spec == "pretrained" else spec[4:])
-        return {k: meta[k] for k in ("sensing", "leader_velocity") if k in meta}
-    return {}
+#: an entry of :func:`run`'s ``policies``: a spec, a ``(name, policy)`` pair, a factory or a policy
+PolicyLike = str | tuple[str, Any] | Callable[[Any], Any] | Any
 
 
-PolicyLike = str | tuple[str, Callable[[Any], Any]]
+Entry = tuple[str, Callable[[Any], Any], dict[str, Any], bool]
 
 
-def _policy_entry(policy: PolicyLike) -> tuple[str, Callable[[Any], Any], dict[str, Any]]:
-    from agents.policies import make_policy
+def _policy_entry(name: str | None, policy: Any) -> Entry:
+    """``(label, env -> checked policy, env keywords, user code?)`` for one of :func:`run`'s ``policies``."""
+    from agents.policies import build_from_factory, factory_env_keywords, make_policy
 
-    if isinstance(policy, tuple):
-        name, builder = policy
-        return name, builder, {}
-    return policy, (lambda env, spec=policy: make_policy(spec, env)), policy_env_keywords(policy)
+    if isinstance(policy, str):
+        alias, _ = parse_spec(policy)
+        label = alias if name is None else name
+        return (label, (lambda env: make_policy(policy, env, name=label)), policy_env_keywords(policy),
+                is_user_spec(parse_spec(policy).spec))
+    if callable(getattr(policy, "predict", None)) and not isinstance(policy, type):
+        label = name or type(policy).__name__
+        checked = checked_policy(policy, label)
+        return label, (lambda env: checked), {}, True
+    if callable(policy):
+        label = name or getattr(policy, "__name__", None) or type(policy).__name__
+        return (label, (lambda env: build_from_factory(policy, env, label)),
+                factory_env_keywords(policy, label), True)
+    raise ValueError(f"policy {name or policy!r}: expected a spec string, a factory env -> policy or an "
+                     f"object with predict, got {type(policy).__name__} {policy!r}")
+
+
+def _policy_entries(policies: Any) -> list[Entry]:
+    if isinstance(policies, str):
+        raise ValueError(f"policies must be a list of specs (or a dict name -> policy), got the string "
+                         f"{policies!r}; write [{policies!r}]")
+    if isinstance(policies, dict):
+        items = [(str(k), v) for k, v in policies.items()]
+    else:
+        items = [(p[0], p[1]) if isinstance(p, tuple) and len(p) == 2 and isinstance(p[0], str)
+                 else (None, p) for p in policies]
+    entries = [_policy_entry(n, p) for n, p in items]
+    if not entries:
+        raise ValueError("policies must not be empty")
+    check_names([e[0] for e in entries])
+    return entries
 
 
 # ----------------------------------------------------------------------------- episodes
-def _rollout_vector(build, env_kwargs: dict, seeds: Sequence[int], start: str) -> dict[str, np.ndarray]:
+def _no_tick(episodes: int, step: int, horizon: int) -> None:
+    """Progress callback of the rollouts: ``episodes`` just finished, at ``step`` of ``horizon``."""
+
+
+def _rollout_vector(build, env_kwargs: dict, seeds: Sequence[int], start: str,
+                    tick: Callable[[int, int, int], None] = _no_tick) -> dict[str, np.ndarray]:
     """All seeds of one (policy, scenario) at once; arrays ``(S, T, ...)``, NaN after an end."""
     from vfl_env import FollowTheLeaderVectorEnv
 
@@ -190,8 +190,7 @@ def _rollout_vector(build, env_kwargs: dict, seeds: Sequence[int], start: str) -
     state, first = None, True
     for k in range(horizon):
         action, state = policy.predict(obs, state=state, episode_start=np.full(s, first), deterministic=True)
-        first = False
-        action = np.clip(np.asarray(action, dtype=np.float32).reshape(s, 2), -1.0, 1.0)
+        first = False  # the policy is a CheckedPolicy: action is finite, (S, 2), in [-1, 1]
         obs, _, terminated, truncated, info = env.step(action)
         rows = np.flatnonzero(live)
         out["action"][rows, k, 0] = action[rows]
@@ -201,6 +200,7 @@ def _rollout_vector(build, env_kwargs: dict, seeds: Sequence[int], start: str) -
         for i in np.flatnonzero(done):
             reason[i] = end_reason_name(info["end_reason"][i])
         live &= ~done
+        tick(int(done.sum()), k + 1, horizon)
         if not live.any():
             break
     env.close()
@@ -218,7 +218,8 @@ def _record(run: dict, k: int, live: list, agents: list, infos: dict, parents) -
             run["leader_xy"][k] = infos[a]["leader_pose"][:2]
 
 
-def _rollout_formation(build, env_kwargs: dict, seeds: Sequence[int], start: str) -> dict[str, np.ndarray]:
+def _rollout_formation(build, env_kwargs: dict, seeds: Sequence[int], start: str,
+                       tick: Callable[[int, int, int], None] = _no_tick) -> dict[str, np.ndarray]:
     """Each seed in its own ParallelEnv run; the policy sees all N followers as a batch."""
     from vfl_env import formation_v1
 
@@ -243,8 +244,7 @@ def _rollout_formation(build, env_kwargs: dict, seeds: Sequence[int], start: str
                 break
             action, state = policy.predict(last, state=state, episode_start=np.full(n, first),
                                            deterministic=True)
-            first = False
-            action = np.clip(np.asarray(action, dtype=np.float32).reshape(n, 2), -1.0, 1.0)
+            first = False  # a CheckedPolicy: finite, (N, 2), in [-1, 1]
             live = list(env.agents)
             obs, _, term, trunc, infos = env.step({a: action[agents.index(a)] for a in live})
             for a in live:
@@ -255,6 +255,9 @@ def _rollout_formation(build, env_kwargs: dict, seeds: Sequence[int], start: str
                 if term[a] or trunc[a]:
                     run["end_reason"][i] = end_reason_name(infos[a]["end_reason"])
             _record(run, k + 1, live, agents, infos, cfg.parents)
+            if (k + 1) % 100 == 0:
+                tick(0, k + 1, horizon)
+        tick(1, horizon, horizon)
         env.close()
         runs.append(run)
     out = {key: np.stack([r[key] for r in runs]) for key in runs[0]}
@@ -293,7 +296,7 @@ def _episode_metrics(out: dict, j: int, i: int, *, late: float, settle_threshold
 
 # ----------------------------------------------------------------------------- the harness
 def run(
-    policies: Sequence[PolicyLike] = DEFAULT_POLICIES,
+    policies: Sequence[PolicyLike] | dict[str, Any] = DEFAULT_POLICIES,
     maneuvers: Sequence[Any] = DEFAULT_MANEUVERS,
     seeds: Sequence[int] = DEFAULT_SEEDS,
     noise_levels: Sequence[float] = DEFAULT_NOISE,
@@ -309,14 +312,20 @@ def run(
 ) -> Benchmark:
     """Score every policy on every (maneuver, slot, noise level, seed); see the module docstring.
 
-    ``policies``: specs of :func:`agents.policies.make_policy` (``pretrained``, ``sb3:PATH``,
-    ``fl-full``, ...) or ``(name, env -> policy)`` pairs.  ``maneuvers``: names, ``"module:function"``,
-    Maneuver objects, callables ``t -> (v, w)`` or ``(name, maneuver)`` pairs.  ``slots``: the
+    ``policies``: a list of specs of :func:`agents.policies.make_policy` (``pretrained``,
+    ``sb3:PATH``, ``mine=./my_follower.py:make``, ...), of ``(name, policy)`` pairs, or a dict
+    ``{name: policy}``; a policy there is a spec, a factory ``env -> policy`` (its ``env_keywords``
+    attribute honoured) or an object with ``predict`` (used for every env as it is).  The names
+    label the rows of every table.  A user's policy (not a built-in or saved model) runs one step
+    first, so that a protocol error comes before the run.  ``maneuvers``: names, ``module:fn``,
+    ``file.py:fn`` (each optionally ``NAME=...``), Maneuver objects, callables ``t -> (v, w)`` or
+    ``(name, maneuver)`` pairs (:func:`agents.specs.resolve_maneuver`).  ``slots``: the
     desired image-plane slots (one scenario column each; for a formation every follower keeps that
     slot behind its parent); None: :data:`DEFAULT_SLOTS`, or ``[desired]`` when the env keyword
     ``desired`` is given (one slot; giving both is an error).  ``start``: ``"random"`` (the env's
     seeded start) or ``"slot"`` (exactly at the desired slot, heading aligned).  Other keywords are
-    env config (``dt``, ``max_steps``, ``dropout``, ...).
+    env config (``dt``, ``max_steps``, ``dropout``, ...).  ``progress``: a tqdm bar counting
+    episodes (one per seed and scenario; a formation's followers share one).
     """
     from tqdm.auto import tqdm
 
@@ -330,11 +339,17 @@ def run(
             raise ValueError(f"give the slot either as slots={slots!r} or as desired={desired!r}, not both")
         slots = [desired]
     slot_list = _resolve_slots(DEFAULT_SLOTS if slots is None else slots)
-    entries = [_policy_entry(p) for p in policies]
+    entries = _policy_entries(policies)
     scen = [resolve_maneuver(m) for m in maneuvers]
-    names = [e[0] for e in entries]
-    if len(set(names)) != len(names):
-        raise ValueError(f"policy names must be distinct, got {names}")
+    if not scen:
+        raise ValueError("maneuvers must not be empty")
+    check_names([m[0] for m in scen], what="maneuver")
+    rollout = _rollout_formation if n_followers > 1 else _rollout_vector
+    group = {"n_followers": n_followers, "formation": formation} if n_followers > 1 else {}
+    first = {**config, "maneuver": scen[0][1], "desired": slot_list[0], "noise_std": float(noise_levels[0])}
+    for _, build, keywords, user in entries:  # a user's policy meets the protocol check before the run
+        if user:
+            rollout(build, {**first, **keywords, **group, "max_steps": 1}, seeds[:1], start)
     jobs = [(m, slot, noise, e) for slot in slot_list for m in scen for noise in noise_levels
             for e in entries]
     bench = Benchmark(n_followers=n_followers, formation=formation,
@@ -343,16 +358,22 @@ def run(
                                 "slots": [list(s) for s in slot_list],
                                 "start": start, "late": late, "settle_threshold": settle_threshold,
                                 "config": jsonable(config)})
-    bar = tqdm(jobs, desc="evaluate", unit="run", disable=not progress, leave=False)
-    for (mname, maneuver), slot, noise, (pname, build, keywords) in bar:
+    bar = tqdm(total=len(jobs) * len(seeds), desc="evaluate", unit="episode", disable=not progress,
+               leave=False)
+    for (mname, maneuver), slot, noise, (pname, build, keywords, _) in jobs:
         label = slot_label(slot)
-        bar.set_postfix_str(f"{pname} / {mname} / {label} / {noise:g} px")
-        kwargs = {**config, "maneuver": maneuver, "desired": slot, "noise_std": float(noise), **keywords}
-        if n_followers > 1:
-            out = _rollout_formation(build, {**kwargs, "n_followers": n_followers, "formation": formation},
-                                     seeds, start)
-        else:
-            out = _rollout_vector(build, kwargs, seeds, start)
+        where = f"{pname} / {mname} / {label} / {noise:g} px"
+        bar.set_postfix_str(where)
+
+        def tick(episodes: int, step: int, horizon: int, where=where) -> None:
+            if episodes:
+                bar.update(episodes)
+            if step % 100 == 0 or step == horizon:
+                bar.set_postfix_str(f"{where} / step {step}/{horizon}", refresh=False)
+
+        kwargs = {**config, "maneuver": maneuver, "desired": slot, "noise_std": float(noise), **keywords,
+                  **group}
+        out = rollout(build, kwargs, seeds, start, tick)
         for j, seed in enumerate(seeds):
             for i in range(out["error"].shape[2]):
                 rec = {"policy": pname, "maneuver": mname, "slot": label, "noise_std": float(noise),

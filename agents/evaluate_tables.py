@@ -56,8 +56,17 @@ def _ratio(a: float, b: float) -> float:
 
 @dataclass
 class Benchmark:
-    """Results of :func:`agents.evaluate.run`: tidy ``records`` and time ``series`` keyed by
-    ``(policy, maneuver, slot, noise)``."""
+    """Results of :func:`agents.evaluate.run`.
+
+    ``records``: one dict per policy, maneuver, slot, noise level, seed and follower, with the keys
+    ``policy`` (its label: the alias or the spec), ``maneuver``, ``slot`` (``"(1.5, 1)"``),
+    ``noise_std`` (pixel noise in px, as the env keyword; the human tables call it ``noise (px)``),
+    ``seed``, ``follower``, the :data:`METRICS`, ``steps`` and ``end_reason``.  ``series``: time
+    series for the plots keyed by ``(policy, maneuver, slot, noise)``.  Tables as lists of dicts:
+    :meth:`table` (``summary()``, ``ranking()``, ``pivot(by)``), as DataFrames: :meth:`to_pandas`;
+    text: :meth:`markdown`; files: :meth:`write_csv`, :meth:`write_json` (inf and NaN as null),
+    :meth:`plot` (returns the PNG paths).
+    """
 
     n_followers: int = 1
     formation: str = "chain"
@@ -274,6 +283,27 @@ class Benchmark:
                             **{c: _mean([r[c] for r in mine]) for c in self._chain_cols()[2:]}})
         return out
 
+    def table(self, name: str = "records") -> list[dict[str, Any]]:
+        """One of the tables as a list of dicts: ``records``, ``summary``, ``ranking``,
+        ``rms_by_slot``, ``rms_by_maneuver``, ``rms_by_scenario`` (``chain`` for a formation)."""
+        tables = {"records": lambda: list(self.records), "summary": self.summary, "ranking": self.ranking,
+                  "rms_by_slot": lambda: self.pivot("slot"), "rms_by_maneuver": lambda: self.pivot("maneuver"),
+                  "rms_by_scenario": lambda: self.pivot("scenario"), "chain": self.chain_table}
+        if name not in tables or (name == "chain" and self.n_followers < 2):
+            allowed = [t for t in tables if t != "chain" or self.n_followers > 1]
+            raise ValueError(f"table must be one of {allowed}, got {name!r}")
+        return tables[name]()
+
+    def to_pandas(self, name: str = "records"):
+        """:meth:`table` ``name`` as a pandas DataFrame (needs pandas, which vfl-env does not install)."""
+        rows = self.table(name)
+        try:
+            import pandas as pd
+        except ImportError as exc:
+            raise ImportError("Benchmark.to_pandas needs pandas (pip install pandas); without it, "
+                              f"Benchmark.table({name!r}) gives the same rows as a list of dicts") from exc
+        return pd.DataFrame(rows)
+
     def write_csv(self, path: str | Path, summary: bool = False) -> None:
         """The records (or the summary) as CSV."""
         import io
@@ -298,7 +328,7 @@ class Benchmark:
 
     def plot(self, out_dir: str | Path, slot: str | None = None) -> list[Path]:
         """PNGs for one slot (default the first): error vs time per policy, and trajectories, one of
-        each per noise level."""
+        each per noise level; returns their paths."""
         from agents.evaluate_plots import plot_errors, plot_trajectories
 
         out = Path(out_dir)
@@ -331,9 +361,13 @@ def _fmt(v: Any) -> str:
     return str(v)
 
 
+#: column headers of the human tables for record keys (the keys stay as they are in CSV and JSON)
+HEADERS = {"noise_std": "noise (px)"}
+
+
 def _md_table(rows: list[dict[str, Any]], cols: list[str],
               headers: dict[str, str] | None = None) -> list[str]:
-    headers = headers or {}
+    headers = {**HEADERS, **(headers or {})}
     text_cols = ("policy", "maneuver", "slot", "ci", "best_baseline", "worse_in")
     out = ["| " + " | ".join(headers.get(c, c) for c in cols) + " |",
            "|" + "|".join("---" if c in text_cols else "---:" for c in cols) + "|"]

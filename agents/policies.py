@@ -14,7 +14,13 @@ Specs (see :data:`POLICY_SPECS`):
 - ``sb3:PATH``: a Stable-Baselines3 model saved by ``vfl train`` (run directory or ``.zip``), or any
   SB3 model whose observation matches the env (:class:`agents.sb3_policy.SB3Policy`);
 - ``rllib:PATH``: an RLlib checkpoint of ``vfl train --backend rllib`` (run directory or checkpoint
-  directory; :class:`agents.rllib.policy.RLlibPolicy`, needs the ``rllib`` extra).
+  directory; :class:`agents.rllib.policy.RLlibPolicy`, needs the ``rllib`` extra);
+- ``module:factory``, ``path/to/file.py:factory``: your own, ``factory(env)`` returns a policy (an
+  object with ``predict``, or a callable ``obs -> actions``); resolved from the current folder too
+  (:mod:`agents.specs`, ``docs/policies.md``).
+
+Each spec may carry an alias, ``NAME=SPEC``.  Whatever :func:`make_policy` builds is wrapped in
+:class:`agents.specs.CheckedPolicy`, which checks every ``predict`` against the protocol.
 
 To add a spec, add a builder ``env -> policy`` to :data:`_BUILDERS` and a line to
 :data:`POLICY_SPECS`; a spec with an argument (such as ``sb3:PATH``) goes in :data:`_PREFIXES`
@@ -28,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from agents.specs import CheckedPolicy, checked_policy, is_user_spec, load_attribute, parse_spec
 from baselines import FeedbackLinearizationPolicy, ObserverLinearPolicy
 
 
@@ -113,17 +120,67 @@ ENV_REQUIREMENTS: dict[str, dict[str, str]] = {
 }
 
 
-def make_policy(spec: str, env: Any) -> Any:
-    """Build the policy named by ``spec`` for ``env`` (see :data:`POLICY_SPECS`).
+def factory_env_keywords(factory: Any, name: str) -> dict[str, Any]:
+    """The env keywords a policy factory declares in its ``env_keywords`` attribute (``{}`` if none),
+    e.g. ``make.env_keywords = {"sensing": "pose"}``; a harness builds that policy's env with them."""
+    keywords = getattr(factory, "env_keywords", None)
+    if keywords is None:
+        return {}
+    if not isinstance(keywords, dict) or not all(isinstance(k, str) for k in keywords):
+        raise ValueError(f"policy {name!r}: env_keywords must be a dict of env keyword -> value, "
+                         f"got {keywords!r}")
+    return dict(keywords)
 
-    Raises ``ValueError`` for an unknown spec, or (from the baseline) when ``env`` cannot run it,
-    e.g. ``fl-full`` on an env without ``leader_velocity="known"``.
+
+def policy_env_keywords(spec: str) -> dict[str, Any]:
+    """The env keywords policy ``spec`` needs (its observation settings): :data:`ENV_REQUIREMENTS`
+    for the built-ins, the saved metadata of ``pretrained``/``sb3:PATH``, a factory's ``env_keywords``."""
+    name, spec = parse_spec(spec)
+    if spec in ENV_REQUIREMENTS:
+        return dict(ENV_REQUIREMENTS[spec])
+    if spec == "pretrained" or spec.startswith("sb3:"):
+        from agents.sb3_policy import PRETRAINED_DIR, read_meta
+
+        meta = read_meta(PRETRAINED_DIR if spec == "pretrained" else spec[4:])
+        return {k: meta[k] for k in ("sensing", "leader_velocity") if k in meta}
+    if spec not in _BUILDERS and is_user_spec(spec):
+        return factory_env_keywords(load_attribute(spec), name)
+    return {}
+
+
+def build_from_factory(factory: Any, env: Any, name: str, spec: str | None = None) -> CheckedPolicy:
+    """``factory(env)`` behind the protocol check; its errors are prefixed with ``spec`` (or ``name``)."""
+    label = spec or name
+    if not callable(factory):
+        raise ValueError(f"policy {label!r}: {type(factory).__name__} {factory!r} is not a factory "
+                         "(a callable env -> policy)")
+    try:
+        policy = factory(env)
+    except Exception as exc:
+        raise ValueError(f"policy {label!r}: {getattr(factory, '__name__', 'the factory')}(env) raised "
+                         f"{type(exc).__name__}: {exc}") from exc
+    return checked_policy(policy, name)
+
+
+def make_policy(spec: str, env: Any, name: str | None = None) -> CheckedPolicy:
+    """Build the policy named by ``spec`` for ``env`` (see :data:`POLICY_SPECS` and
+    :mod:`agents.specs`), behind the protocol check :class:`agents.specs.CheckedPolicy` (labelled
+    ``name``, default the spec's alias or the spec).
+
+    Raises ``ValueError`` for an unknown spec, a user factory that cannot be found or raises, or
+    (from the baseline) when ``env`` cannot run it, e.g. ``fl-full`` on an env without
+    ``leader_velocity="known"``.
     """
+    alias, spec = parse_spec(spec)
+    name = alias if name is None else name
     builder = _BUILDERS.get(spec)
     if builder is not None:
-        return builder(env)
+        return CheckedPolicy(builder(env), name)
     prefix, sep, argument = spec.partition(":")
     if sep and prefix in _PREFIXES:
-        return _PREFIXES[prefix](argument, env)
-    known = sorted(POLICY_SPECS) + [f"{p}:..." for p in sorted(_PREFIXES)]
-    raise ValueError(f"policy must be one of {known}, got {spec!r}")
+        return CheckedPolicy(_PREFIXES[prefix](argument, env), name)
+    if is_user_spec(spec):
+        return build_from_factory(load_attribute(spec), env, name, spec)
+    known = sorted(POLICY_SPECS) + [f"{p}:PATH" for p in sorted(_PREFIXES)]
+    raise ValueError(f"policy must be one of {known}, module:factory or path/to/file.py:factory "
+                     f"(each optionally NAME=SPEC), got {spec!r}")

@@ -12,8 +12,12 @@ separation and bearing errors in the leader's frame, action rate and effort, RMS
 maneuver; with --n-followers 3 or 5, per-follower late peaks and per-link amplification.
 
 Policies: pretrained, observer-tuned, fl-tuned, observer, fl-full, fl-speed, fl-none, random,
-sb3:PATH (a ``vfl train`` run directory or model zip).  Maneuvers: paper, straight, circle, weave,
-figure_eight, stop_and_go, random, or module:function for your own ``t -> (v, w)``.
+sb3:PATH (a ``vfl train`` run directory or model zip), rllib:PATH, or your own as module:factory or
+path/to/file.py:factory (factory(env) returns an object with predict; docs/policies.md), each
+optionally NAME=SPEC, the label in the tables, plots and JSON (and for --compare/--against).
+Maneuvers: paper, straight, circle, weave, figure_eight, stop_and_go, random, or your own
+``t -> (v, w)`` as module:fn or path/to/file.py:fn (optionally NAME=...).  module: and file.py:
+are found from the current folder too.
 
 Prints markdown tables; --csv, --json and --out (PNG plots) save the results.
 """
@@ -33,6 +37,7 @@ def _slot(text: str) -> tuple[float, float]:
 
 
 def add_parser(sub) -> None:
+    from agents.commands.options import policy_help
     from agents.evaluate import (
         DEFAULT_MANEUVERS,
         DEFAULT_NOISE,
@@ -44,9 +49,10 @@ def add_parser(sub) -> None:
     p = sub.add_parser("evaluate", help="benchmark policies on maneuvers x seeds (common random numbers)",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--policies", nargs="+", default=list(DEFAULT_POLICIES), metavar="SPEC",
-                   help="policy specs (default: %(default)s)")
+                   help=f"{policy_help()} (default: %(default)s)")
     p.add_argument("--maneuvers", nargs="+", default=list(DEFAULT_MANEUVERS), metavar="NAME",
-                   help="maneuver names or module:function (default: %(default)s)")
+                   help="maneuver names, module:fn or path/to/file.py:fn (fn(t) -> (v, w)), each "
+                        "optionally NAME=SPEC (default: %(default)s)")
     p.add_argument("--slots", nargs="+", type=_slot, default=list(DEFAULT_SLOTS), metavar="X1,X2",
                    help="desired image-plane slots, one scenario column each "
                         "(default: the held-out slots %(default)s)")
@@ -73,24 +79,31 @@ def add_parser(sub) -> None:
     p.add_argument("--readme-section", default="evaluate", metavar="SECTION",
                    help="section name for --readme (default %(default)s)")
     p.add_argument("--compare", metavar="POLICY", default=None,
-                   help="add a table of POLICY against the best of --against per scenario")
+                   help="add a table of POLICY (a --policies label) against the best of --against "
+                        "per scenario")
     p.add_argument("--against", nargs="+", metavar="POLICY", default=None,
-                   help="baselines for --compare (default: every other policy)")
+                   help="baselines for --compare (labels; default: every other policy)")
     p.add_argument("--no-progress-bar", "--no-progress", dest="no_progress_bar",
                    action="store_true", help="no progress bar")
 
 
 def run(args) -> int:
     from agents.evaluate import run as run_eval
+    from agents.specs import check_names, parse_spec
 
     if args.seeds < 1:
-        raise SystemExit(f"--seeds must be >= 1, got {args.seeds}")
+        raise SystemExit(f"vfl evaluate: --seeds must be >= 1, got {args.seeds}")
     if args.n_followers < 1:
-        raise SystemExit(f"--n-followers must be >= 1, got {args.n_followers}")
+        raise SystemExit(f"vfl evaluate: --n-followers must be >= 1, got {args.n_followers}")
+    try:
+        labels = [parse_spec(p).name for p in args.policies]
+        check_names(labels)
+    except ValueError as exc:
+        raise SystemExit(f"vfl evaluate: --policies: {exc}") from exc
     for name in ([args.compare] if args.compare else []) + list(args.against or []):
-        if name not in args.policies:
-            raise SystemExit(f"vfl evaluate: --compare/--against {name!r} is not one of --policies "
-                             f"{args.policies}")
+        if name not in labels:
+            raise SystemExit(f"vfl evaluate: --compare/--against {name!r} is not one of the --policies "
+                             f"labels {labels}")
     if args.readme:  # refuse a file without the markers before the (long) run
         from pathlib import Path
 
