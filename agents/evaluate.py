@@ -349,7 +349,8 @@ def run(
     first = {**config, "maneuver": scen[0][1], "desired": slot_list[0], "noise_std": float(noise_levels[0])}
     for _, build, keywords, user in entries:  # a user's policy meets the protocol check before the run
         if user:
-            rollout(build, {**first, **keywords, **group, "max_steps": 1}, seeds[:1], start)
+            rollout(build, {**first, **keywords, **group, "max_steps": 1}, seeds[:1] if group else seeds,
+                    start)
     jobs = [(m, slot, noise, e) for slot in slot_list for m in scen for noise in noise_levels
             for e in entries]
     bench = Benchmark(n_followers=n_followers, formation=formation,

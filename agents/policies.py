@@ -150,14 +150,14 @@ def policy_env_keywords(spec: str) -> dict[str, Any]:
 
 def build_from_factory(factory: Any, env: Any, name: str, spec: str | None = None) -> CheckedPolicy:
     """``factory(env)`` behind the protocol check; its errors are prefixed with ``spec`` (or ``name``)."""
-    label = spec or name
+    label = f"policy spec {spec!r}" if spec else f"policy {name!r}"
     if not callable(factory):
-        raise ValueError(f"policy {label!r}: {type(factory).__name__} {factory!r} is not a factory "
+        raise ValueError(f"{label}: {type(factory).__name__} {factory!r} is not a factory "
                          "(a callable env -> policy)")
     try:
         policy = factory(env)
     except Exception as exc:
-        raise ValueError(f"policy {label!r}: {getattr(factory, '__name__', 'the factory')}(env) raised "
+        raise ValueError(f"{label}: {getattr(factory, '__name__', 'the factory')}(env) raised "
                          f"{type(exc).__name__}: {exc}") from exc
     return checked_policy(policy, name)
 

@@ -98,11 +98,11 @@ def _is_file(source: str) -> bool:
     return source.endswith(".py") or "/" in source or "\\" in source
 
 
-def _import_file(source: str, spec: str) -> Any:
+def _import_file(source: str, spec: str, what: str) -> Any:
     path = Path(source).expanduser()
     full = path.resolve()
     if not full.is_file():
-        raise ValueError(f"{spec!r}: no file {source!r} (looked for {full})")
+        raise ValueError(f"{what} spec {spec!r}: no file {source!r} (looked for {full})")
     digest = hashlib.sha1(str(full).encode()).hexdigest()[:10]
     key = f"_vfl_user_{re.sub(r'[^0-9A-Za-z_]', '_', full.stem)}_{digest}"
     if key in sys.modules:
@@ -117,34 +117,34 @@ def _import_file(source: str, spec: str) -> Any:
         del sys.modules[key]
         if isinstance(exc, (KeyboardInterrupt, SystemExit)):
             raise
-        raise ValueError(f"{spec!r}: importing {source!r} failed: {type(exc).__name__}: {exc}") from exc
+        raise ValueError(f"{what} spec {spec!r}: importing {source!r} failed: {type(exc).__name__}: {exc}") from exc
     finally:
         sys.path.remove(str(full.parent))
     return module
 
 
-def _import_module(source: str, spec: str) -> Any:
+def _import_module(source: str, spec: str, what: str) -> Any:
     if not all(part.isidentifier() for part in source.split(".")):
-        raise ValueError(f"{spec!r}: {source!r} is neither a module name nor a .py file; write "
+        raise ValueError(f"{what} spec {spec!r}: {source!r} is neither a module name nor a .py file; write "
                          "module:attr or path/to/file.py:attr")
     try:
         return importlib.import_module(source)
     except ModuleNotFoundError as exc:
         if exc.name is None or not (source == exc.name or source.startswith(exc.name + ".")):
-            raise ValueError(f"{spec!r}: importing module {source!r} failed: {exc}") from exc
+            raise ValueError(f"{what} spec {spec!r}: importing module {source!r} failed: {exc}") from exc
     except Exception as exc:
-        raise ValueError(f"{spec!r}: importing module {source!r} failed: {type(exc).__name__}: {exc}") from exc
+        raise ValueError(f"{what} spec {spec!r}: importing module {source!r} failed: {type(exc).__name__}: {exc}") from exc
     # not on sys.path: the current folder (the `vfl` console script does not put it there)
     cwd = str(Path.cwd())
     rel = Path(*source.split("."))
     if not ((Path(cwd) / rel.with_suffix(".py")).is_file() or (Path(cwd) / rel / "__init__.py").is_file()):
-        raise ValueError(f"{spec!r}: no module {source!r} on sys.path or in the current folder {cwd} "
+        raise ValueError(f"{what} spec {spec!r}: no module {source!r} on sys.path or in the current folder {cwd} "
                          f"(looked for {rel.with_suffix('.py')} and {rel / '__init__.py'})")
     sys.path.insert(0, cwd)
     try:
         return importlib.import_module(source)
     except Exception as exc:
-        raise ValueError(f"{spec!r}: importing module {source!r} from {cwd} failed: "
+        raise ValueError(f"{what} spec {spec!r}: importing module {source!r} from {cwd} failed: "
                          f"{type(exc).__name__}: {exc}") from exc
     finally:
         sys.path.remove(cwd)
@@ -162,7 +162,7 @@ def load_attribute(spec: str, *, what: str = "policy") -> Any:
         raise ValueError(f"{what} spec {spec!r}: the prefixes {list(RESERVED_PREFIXES)} name saved "
                          "models, not modules")
     is_file = _is_file(source)
-    module = _import_file(source, spec) if is_file else _import_module(source, spec)
+    module = _import_file(source, spec, what) if is_file else _import_module(source, spec, what)
     try:
         return getattr(module, attr)
     except AttributeError:
@@ -235,7 +235,9 @@ class CheckedPolicy:
                              f"of shape {tuple(obs_shape)}; expected {expected} (one row (v, w) in "
                              "[-1, 1] per observation row)")
         if not np.all(np.isfinite(a)):
-            raise ValueError(f"policy {self.name!r} returned non-finite actions (NaN or inf): {a!r}")
+            rows = sorted({int(i) for i in np.argwhere(~np.isfinite(a))[:, 0]}) if a.ndim > 1 else [0]
+            raise ValueError(f"policy {self.name!r} returned non-finite actions (NaN or inf) in rows "
+                             f"{rows} of {a.shape}")
         return np.clip(a, -1.0, 1.0)
 
     def __repr__(self) -> str:
