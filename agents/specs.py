@@ -212,7 +212,7 @@ class CheckedPolicy:
                 raise ValueError(f"policy {self.name!r} returned {type(actions).__name__} for a dict of "
                                  f"observations {sorted(observation)}; expected a dict with those keys")
             return {k: self._check(actions[k], np.shape(observation[k])) for k in observation}, state
-        obs = np.asarray(observation, dtype=np.float32)
+        obs = np.asarray(observation)  # as the caller has it (the envs: float32)
         single = obs.ndim == 1
         batch = obs[None] if single else obs.reshape(-1, obs.shape[-1]) if obs.ndim > 2 else obs
         start = episode_start
@@ -226,7 +226,11 @@ class CheckedPolicy:
     def _check(self, actions: Any, obs_shape: tuple[int, ...]) -> np.ndarray:
         expected = tuple(obs_shape[:-1]) + (2,)
         try:
-            a = np.asarray(actions, dtype=np.float32)
+            a = np.asarray(actions)
+            if a.dtype.kind not in "fc":
+                a = a.astype(np.float32)
+            if a.dtype.kind == "c":
+                raise TypeError("complex actions")
         except (TypeError, ValueError) as exc:
             raise ValueError(f"policy {self.name!r} returned {type(actions).__name__} {actions!r}, not "
                              f"numbers; expected actions of shape {expected}") from exc

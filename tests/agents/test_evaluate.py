@@ -253,3 +253,91 @@ def test_cli_help_and_bad_input(capsys):
     with pytest.raises(SystemExit, match="policy must be one of"):
         cli_main(["evaluate", "--policies", "nope", "--maneuvers", "paper", "--max-steps", "5",
                   "--no-progress-bar"])
+
+
+class _Ahead:
+    """A hand-written policy object: full speed ahead, no turn; counts its calls."""
+
+    def __init__(self):
+        self.calls = 0
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        self.calls += 1
+        return np.tile([0.5, 0.0], (len(observation), 1)), state
+
+
+def test_python_api_takes_a_dict_of_specs_factories_and_policy_objects():
+    def make(env):
+        assert env.unwrapped.config.sensing == "pose"  # its env_keywords were honoured
+        return lambda obs: np.zeros((len(obs), 2))  # a plain callable obs -> actions
+
+    make.env_keywords = {"sensing": "pose"}
+    ahead = _Ahead()
+    bench = run({"still": make, "ahead": ahead, "fl": "fl-speed"}, ["paper"], seeds=[0, 1], noise_levels=[0.0],
+                slots=[(1.5, 1.0)], max_steps=30, progress=False)
+    assert bench.policies == ["still", "ahead", "fl"]
+    assert ahead.calls == 1 + 30  # the protocol check's one step before the run, then the episode
+    rows = bench.table("ranking")
+    assert [r["rank"] for r in rows] == [1, 2, 3] and {r["policy"] for r in rows} == set(bench.policies)
+    assert bench.table("records") == bench.records and len(bench.records) == 6
+    with pytest.raises(ValueError, match="table must be one of"):
+        bench.table("chain")
+    try:
+        import pandas  # noqa: F401
+    except ImportError:
+        with pytest.raises(ImportError, match=r"needs pandas .* Benchmark.table\('summary'\)"):
+            bench.to_pandas("summary")
+    else:
+        assert list(bench.to_pandas("summary")["policy"]) == bench.policies
+
+
+def test_python_api_refuses_a_policy_that_breaks_the_protocol_before_the_run():
+    class OneRow(_Ahead):
+        def predict(self, observation, state=None, episode_start=None, deterministic=True):
+            self.calls += 1
+            return np.zeros(2), state
+
+    bad = OneRow()
+    with pytest.raises(ValueError, match=r"policy 'bad' returned actions of shape \(2,\) for observations of "
+                                         r"shape \(3, 5\); expected \(3, 2\)"):
+        run([("fl", "fl-speed"), ("bad", bad)], ["paper"], seeds=[0, 1, 2], noise_levels=[0.0],
+            slots=[(1.5, 1.0)], max_steps=30, progress=False)
+    assert bad.calls == 1
+    with pytest.raises(ValueError, match="policy names must be distinct"):
+        run([("a", "fl-speed"), "a=observer"], ["paper"], seeds=[0], progress=False)
+    with pytest.raises(ValueError, match="maneuver names must be distinct"):
+        run(["observer"], ["paper", "paper"], seeds=[0], progress=False)
+    with pytest.raises(ValueError, match="a list of specs"):
+        run("observer", ["paper"], seeds=[0], progress=False)
+
+
+class _Bar:
+    """Stands in for tqdm: records the total and every update."""
+
+    made: list = []
+
+    def __init__(self, total=None, **kwargs):
+        self.total, self.updates = total, []
+        _Bar.made.append(self)
+
+    def update(self, n=1):
+        self.updates.append(n)
+
+    def set_postfix_str(self, *args, **kwargs):
+        pass
+
+    def close(self):
+        pass
+
+
+def test_progress_counts_episodes(monkeypatch):
+    import tqdm.auto
+
+    monkeypatch.setattr(tqdm.auto, "tqdm", _Bar)
+    run(["observer"], ["paper"], seeds=[0, 1], noise_levels=[0.0, 1.0], slots=[(1.5, 1.0)], max_steps=20)
+    bar = _Bar.made[-1]
+    assert bar.total == 4 and sum(bar.updates) == 4 and bar.updates == [2, 2]  # 2 seeds end per job
+    run(["observer"], ["paper"], seeds=[0, 1, 2], noise_levels=[0.0], slots=[(1.5, 1.0)], max_steps=20,
+        n_followers=2)
+    bar = _Bar.made[-1]
+    assert bar.total == 3 and bar.updates == [1, 1, 1]  # a formation: one per seed
