@@ -287,7 +287,8 @@ class Benchmark:
         """One of the tables as a list of dicts: ``records``, ``summary``, ``ranking``,
         ``rms_by_slot``, ``rms_by_maneuver``, ``rms_by_scenario`` (``chain`` for a formation)."""
         tables = {"records": lambda: list(self.records), "summary": self.summary, "ranking": self.ranking,
-                  "rms_by_slot": lambda: self.pivot("slot"), "rms_by_maneuver": lambda: self.pivot("maneuver"),
+                  "rms_by_slot": lambda: self.pivot("slot"),
+                  "rms_by_maneuver": lambda: self.pivot("maneuver"),
                   "rms_by_scenario": lambda: self.pivot("scenario"), "chain": self.chain_table}
         if name not in tables or (name == "chain" and self.n_followers < 2):
             allowed = [t for t in tables if t != "chain" or self.n_followers > 1]

@@ -117,7 +117,8 @@ def _import_file(source: str, spec: str, what: str) -> Any:
         del sys.modules[key]
         if isinstance(exc, (KeyboardInterrupt, SystemExit)):
             raise
-        raise ValueError(f"{what} spec {spec!r}: importing {source!r} failed: {type(exc).__name__}: {exc}") from exc
+        raise ValueError(f"{what} spec {spec!r}: importing {source!r} failed: "
+                         f"{type(exc).__name__}: {exc}") from exc
     finally:
         sys.path.remove(str(full.parent))
     return module
@@ -133,13 +134,14 @@ def _import_module(source: str, spec: str, what: str) -> Any:
         if exc.name is None or not (source == exc.name or source.startswith(exc.name + ".")):
             raise ValueError(f"{what} spec {spec!r}: importing module {source!r} failed: {exc}") from exc
     except Exception as exc:
-        raise ValueError(f"{what} spec {spec!r}: importing module {source!r} failed: {type(exc).__name__}: {exc}") from exc
+        raise ValueError(f"{what} spec {spec!r}: importing module {source!r} failed: "
+                         f"{type(exc).__name__}: {exc}") from exc
     # not on sys.path: the current folder (the `vfl` console script does not put it there)
     cwd = str(Path.cwd())
     rel = Path(*source.split("."))
     if not ((Path(cwd) / rel.with_suffix(".py")).is_file() or (Path(cwd) / rel / "__init__.py").is_file()):
-        raise ValueError(f"{what} spec {spec!r}: no module {source!r} on sys.path or in the current folder {cwd} "
-                         f"(looked for {rel.with_suffix('.py')} and {rel / '__init__.py'})")
+        raise ValueError(f"{what} spec {spec!r}: no module {source!r} on sys.path or in the current "
+                         f"folder {cwd} (looked for {rel.with_suffix('.py')} and {rel / '__init__.py'})")
     sys.path.insert(0, cwd)
     try:
         return importlib.import_module(source)
@@ -268,7 +270,8 @@ def _check_maneuver(name: str, obj: Any, spec: Any) -> Any:
         try:
             obj = obj()
         except Exception as exc:
-            raise ValueError(f"maneuver {spec!r}: {obj.__name__}() failed: {type(exc).__name__}: {exc}") from exc
+            raise ValueError(f"maneuver {spec!r}: {obj.__name__}() failed: "
+                             f"{type(exc).__name__}: {exc}") from exc
     if not (isinstance(obj, (str, Maneuver)) or callable(obj)):
         raise ValueError(f"maneuver {spec!r} is {type(obj).__name__} {obj!r}; a maneuver is a name, a "
                          "Maneuver or a callable t -> (v, w)")

@@ -100,7 +100,8 @@ def test_the_wrong_shape_error_is_the_documented_one(user):
     proc = vfl(["evaluate", "--policies", "mine=./my_follower.py:make", "observer-tuned", "--seeds", "5",
                 *SMALL, "--csv", "never.csv"], user, check=False)
     assert proc.returncode != 0 and not (user / "never.csv").exists()
-    assert proc.stderr.strip().splitlines()[-1] == _after_marker("the error vfl evaluate prints", "text").strip()
+    documented = _after_marker("the error vfl evaluate prints", "text").strip()
+    assert proc.stderr.strip().splitlines()[-1] == documented
 
 
 def test_bad_specs_give_the_documented_errors(user):

@@ -273,8 +273,8 @@ def test_python_api_takes_a_dict_of_specs_factories_and_policy_objects():
 
     make.env_keywords = {"sensing": "pose"}
     ahead = _Ahead()
-    bench = run({"still": make, "ahead": ahead, "fl": "fl-speed"}, ["paper"], seeds=[0, 1], noise_levels=[0.0],
-                slots=[(1.5, 1.0)], max_steps=30, progress=False)
+    bench = run({"still": make, "ahead": ahead, "fl": "fl-speed"}, ["paper"], seeds=[0, 1],
+                noise_levels=[0.0], slots=[(1.5, 1.0)], max_steps=30, progress=False)
     assert bench.policies == ["still", "ahead", "fl"]
     assert ahead.calls == 1 + 30  # the protocol check's one step before the run, then the episode
     rows = bench.table("ranking")

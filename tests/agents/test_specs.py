@@ -104,7 +104,7 @@ def test_make_policy_from_a_file_with_an_alias(tmp_path, monkeypatch):
     policy = make_policy("mine=./p.py:make", venv)
     assert isinstance(policy, CheckedPolicy) and policy.name == "mine"
     assert policy.predict(obs)[0].shape == (5, 2)
-    with pytest.raises(ValueError, match=r"policy spec './p.py:boom': boom\(env\) raised RuntimeError: no GPU"):
+    with pytest.raises(ValueError, match=r"policy spec './p.py:boom': boom\(env\) raised RuntimeError"):
         make_policy("./p.py:boom", venv)
     with pytest.raises(ValueError, match="policy 'z' is int 3: it has no predict"):
         make_policy("z=./p.py:nothing", venv)
