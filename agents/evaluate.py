@@ -12,10 +12,14 @@ By default the scenarios are the held-out ones of :mod:`agents.distribution`: th
 :data:`DEFAULT_MANEUVERS` (never seen in training or tuning) at each of the slots
 :data:`DEFAULT_SLOTS` (the paper's and three never trained on), each (maneuver, slot) one scenario.
 
-:func:`run` returns a :class:`agents.evaluate_tables.Benchmark`: ``records`` (one tidy dict per
-policy, maneuver, slot, noise, seed and follower), ``series`` (time series for plots, keyed by
-``(policy, maneuver, slot, noise)``), ``summary()`` (means over seeds), ``ranking()`` (mean RMS over
-all scenarios with 95 % t-intervals over seeds), ``markdown()``, ``write_csv``, ``write_json``, ``plot``.
+This is a public API (``docs/policies.md``; ``vfl evaluate`` is a thin layer over it).
+:func:`run` takes policy specs (``mine=./my_follower.py:make``, ``sb3:PATH``, ...), factories
+``env -> policy`` or policy objects, each checked against the policy protocol
+(:class:`agents.specs.CheckedPolicy`), and returns a :class:`agents.evaluate_tables.Benchmark`:
+``records`` (one tidy dict per policy, maneuver, slot, noise, seed and follower), ``series`` (time
+series for plots, keyed by ``(policy, maneuver, slot, noise)``), ``summary()`` (means over seeds),
+``ranking()`` (mean RMS over all scenarios with 95 % t-intervals over seeds), ``table(name)`` and
+``to_pandas(name)``, ``markdown()``, ``write_csv``, ``write_json``, ``plot`` (returns the PNG paths).
 
 Metrics of one follower in one episode (:mod:`agents.metrics`; image-plane units, radians, seconds):
 
@@ -367,10 +371,10 @@ def run(
         bar.set_postfix_str(where)
 
         def tick(episodes: int, step: int, horizon: int, where=where) -> None:
+            if step % 100 == 0 or step == horizon:
+                bar.set_postfix_str(f"{where} / step {step}/{horizon}", refresh=not episodes)
             if episodes:
                 bar.update(episodes)
-            if step % 100 == 0 or step == horizon:
-                bar.set_postfix_str(f"{where} / step {step}/{horizon}", refresh=False)
 
         kwargs = {**config, "maneuver": maneuver, "desired": slot, "noise_std": float(noise), **keywords,
                   **group}
