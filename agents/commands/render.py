@@ -5,24 +5,28 @@ Examples::
     vfl render --out formation.gif --n-followers 3 --seconds 20        # PettingZoo formation env
     vfl render --policy random --maneuver weave --out one.gif --steps 200 --size 480x360
     vfl render --n-followers 2 --set noise_std=2 --set dropout=0.2     # no --out: a pygame window
+    vfl render --maneuver mymod:zigzag --agent follower_1 --n-followers 2 --out mine.gif
     vfl render --policy observer --n-followers 3 --seconds 20 --stride 4 --size 560x420 \
         --out docs/media/formation.gif                                  # the README GIF
 
 With one follower the Gymnasium env ``vfl_env/FollowTheLeader-v1`` runs; with more, the PettingZoo
 ``formation_v1`` parallel env, where the policy gets every follower's observation stacked
 ``(N, D)`` and answers ``(N, 2)`` actions.  Episodes that end are reset (the seed's generator goes
-on), until the step budget is spent.  Env keywords that the policy spec needs
-(``agents.policies.ENV_REQUIREMENTS``, e.g. ``leader_velocity="known"``) are set unless ``--set``
-overrides them.  Every step is recorded into the trails; one frame in
-``--stride`` is kept.
+on), until the step budget is spent; each reset is marked on the frames for about a second by a
+banner ("episode 2: reset after lost sight") and listed under ``resets`` in the ``--json`` summary.
+Env keywords that the policy spec needs (``agents.evaluate.policy_env_keywords``, e.g.
+``leader_velocity="known"``) are set unless ``--set`` overrides them.  Every step is recorded into
+the trails; one frame in ``--stride`` is kept (a ``.png`` keeps only the last).  Without ``--out``
+a pygame window needs a display: on a headless machine give ``--out``.
 """
 
 from __future__ import annotations
 
 import argparse
-import ast
 import importlib.util
 import json
+import os
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -59,16 +63,6 @@ def _max_side() -> int:
         raise argparse.ArgumentTypeError(f"VFL_RENDER_MAX_SIDE must be an integer, got {value!r}") from exc
 
 
-def _setting(text: str) -> tuple[str, Any]:
-    key, sep, value = text.partition("=")
-    if not sep or not key:
-        raise argparse.ArgumentTypeError(f"--set takes KEY=VALUE (a config keyword), got {text!r}")
-    try:
-        return key, ast.literal_eval(value)
-    except (ValueError, SyntaxError):
-        return key, value
-
-
 def _positive(kind):
     def parse(text: str):
         value = kind(text)
@@ -80,14 +74,18 @@ def _positive(kind):
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
+    from agents.commands.options import SET_HELP, policy_help
+
     p = subparsers.add_parser(
-        "render", help="render a policy's run to a GIF/MP4, or show it in a window",
+        "render", help="render a policy's run to a GIF/MP4/PNG, or show it in a window",
         description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog="\n\n".join(__doc__.split("\n\n")[1:]),
     )
     p.add_argument("--policy", default="random", metavar="SPEC",
-                   help="policy spec for agents.policies.make_policy (default: random)")
-    p.add_argument("--maneuver", default="paper", help="leader maneuver name (default: paper)")
+                   help=f"the follower's policy: {policy_help()} (default: random)")
+    p.add_argument("--maneuver", default="paper", metavar="SPEC",
+                   help=f"leader maneuver: a built-in name ({', '.join(_maneuver_names())}), module:function "
+                        "or path/to/file.py:function for your own t -> (v, w) (default: paper)")
     p.add_argument("--n-followers", type=_positive(int), default=1, metavar="N",
                    help="1: the Gymnasium env; more: the PettingZoo formation env (default: 1)")
     p.add_argument("--formation", default="chain", help="chain or wedge, for N > 1 (default: chain)")
@@ -102,17 +100,29 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="playback frames per second (default: real time, 1 / (dt * stride))")
     p.add_argument("--size", type=_size, default=(640, 480), metavar="WxH",
                    help="frame size in pixels (default: 640x480)")
-    p.add_argument("--agent", type=int, default=0, help="follower whose camera image is shown (default: 0)")
-    p.add_argument("--set", type=_setting, action="append", default=[], metavar="KEY=VALUE",
-                   help="an env config keyword, e.g. --set noise_std=2 (repeatable)")
+    p.add_argument("--agent", default="0", metavar="AGENT",
+                   help="follower whose camera image is shown: an agent name (follower_0, follower_1, ... "
+                        "as the PettingZoo env names them) or an index (default: 0)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help=f"an env config keyword, e.g. --set noise_std=2 ({SET_HELP})")
     p.add_argument("--out", type=Path, default=None,
-                   help="output file: .gif, .mp4 (needs imageio-ffmpeg) or .png (last frame); "
-                        "omitted: show a pygame window")
+                   help="output file: .gif, .mp4 (needs imageio-ffmpeg) or .png (the last frame only); "
+                        "omitted: show a pygame window (needs a display)")
     p.add_argument("--json", type=Path, default=None, metavar="PATH", help="write a summary as JSON")
     p.add_argument("--no-progress", "--no-progress-bar", dest="no_progress",
                    action="store_true", help="no progress bar")
     p.set_defaults(func=run)
     return p
+
+
+def _maneuver_names() -> list[str]:
+    from vfl_env.sim.maneuvers import MANEUVERS
+
+    return sorted(MANEUVERS)
+
+
+def _fail(message: str):
+    raise SystemExit(f"vfl render: error: {message}")
 
 
 def _check_output(out: Path | None) -> str | None:
@@ -133,33 +143,62 @@ def _check_output(out: Path | None) -> str | None:
     return None
 
 
-class _Runner:
-    """Steps one env kind with a policy; ``step()`` returns whether an episode ended."""
+def headless_reason(environ=None, platform: str | None = None) -> str | None:
+    """Why a pygame window cannot be shown here (None: it can): SDL's dummy/offscreen video driver,
+    or Linux without ``DISPLAY`` and ``WAYLAND_DISPLAY``."""
+    environ = os.environ if environ is None else environ
+    platform = sys.platform if platform is None else platform
+    driver = environ.get("SDL_VIDEODRIVER", "").lower()
+    if driver in ("dummy", "offscreen"):
+        return f"SDL_VIDEODRIVER={driver} shows nothing"
+    if platform.startswith("linux") and driver not in ("kmsdrm", "fbcon", "directfb") and not (
+            environ.get("DISPLAY") or environ.get("WAYLAND_DISPLAY")):
+        return "no display (neither DISPLAY nor WAYLAND_DISPLAY is set)"
+    return None
 
-    def __init__(self, args, render_mode: str):
+
+def parse_agent(text: str, n_followers: int) -> int:
+    """The follower index of ``--agent`` given as ``follower_i`` or ``i``; a bad one is a ValueError
+    naming what is allowed."""
+    names = [f"follower_{i}" for i in range(n_followers)]
+    word = str(text).strip()
+    if word in names:
+        return names.index(word)
+    if word.lstrip("+").isdigit() and int(word) < n_followers:
+        return int(word)
+    allowed = f"{names[0]} or 0" if n_followers == 1 else (
+        f"one of {names[0]} .. {names[-1]} or an index 0..{n_followers - 1}")
+    many = f"{n_followers} followers" if n_followers > 1 else "one follower"
+    raise ValueError(f"--agent must be {allowed} (with {many}), got {text!r}")
+
+
+class _Runner:
+    """Steps one env kind with a policy; ``step()`` returns whether an episode ended (then
+    :attr:`end_reason` says why: ``lost_sight``, ``collision``, ``parent_lost`` or ``time_limit``)."""
+
+    def __init__(self, args, render_mode: str, settings: dict[str, Any], maneuver: Any):
         import gymnasium as gym
 
         import vfl_env
         from agents import policies
+        from agents.evaluate import policy_env_keywords
 
         # env keywords the spec needs (e.g. leader_velocity="known"), unless the user --set them
-        needs = getattr(policies, "ENV_REQUIREMENTS", {}).get(args.policy, {})
-        config = {**needs, "maneuver": args.maneuver, **dict(args.set), "render_mode": render_mode}
+        config = {**policy_env_keywords(args.policy), "maneuver": maneuver, **settings,
+                  "render_mode": render_mode}
         self.multi = args.n_followers > 1
+        agent = parse_agent(args.agent, args.n_followers)
         if self.multi:
             self.env = vfl_env.formation_v1.parallel_env(
                 n_followers=args.n_followers, formation=args.formation, **config)
-            if not 0 <= args.agent < args.n_followers:
-                raise ValueError(f"--agent must be in 0..{args.n_followers - 1}, got {args.agent}")
-            self.env.render_agent = args.agent
+            self.env.render_agent = agent
         else:
-            if args.agent != 0:
-                raise ValueError(f"--agent must be 0 with one follower, got {args.agent}")
             self.env = gym.make("vfl_env/FollowTheLeader-v1", **config)
         self.world = self.env.unwrapped.world
         self.policy = policies.make_policy(args.policy, self.env)
         self.seed = args.seed
         self.episodes = 0
+        self.end_reason = ""
         self.errors: list[float] = []
         self.reset()
 
@@ -168,11 +207,18 @@ class _Runner:
         self.episodes += 1
         obs, _ = self.env.reset(seed=seed)
         self.state = None
+        self.end_reason = ""
         if self.multi:
             self.obs = np.stack([obs[a] for a in self.env.possible_agents])
             self.start = np.ones(len(self.obs), dtype=bool)
         else:
             self.obs, self.start = obs, np.ones(1, dtype=bool)
+
+    def _ended(self, info: dict) -> None:
+        from agents.evaluate import end_reason_name
+
+        if not self.end_reason or self.end_reason == "time_limit":
+            self.end_reason = end_reason_name(info.get("end_reason", 0)) or "time_limit"
 
     def step(self) -> bool:
         action, self.state = self.policy.predict(self.obs, state=self.state, episode_start=self.start,
@@ -182,17 +228,23 @@ class _Runner:
         if self.multi:
             names = self.env.possible_agents
             acts = {a: action[names.index(a)] for a in self.env.agents}
-            obs, _, _, _, infos = self.env.step(acts)
+            obs, _, terms, truncs, infos = self.env.step(acts)
             for a, o in obs.items():
                 self.obs[names.index(a)] = o
+            for a, info in infos.items():
+                if terms.get(a) or truncs.get(a):
+                    self._ended(info)
             self.errors += [float(i["formation_error"]) for i in infos.values()]
             return not self.env.agents
         self.obs, _, terminated, truncated, info = self.env.step(action)
         self.errors.append(float(info["formation_error"]))
+        if terminated or truncated:
+            self._ended(info)
         return bool(terminated or truncated)
 
 
-def run(args: argparse.Namespace) -> int:
+def _prepare(args) -> tuple[dict[str, Any], str, Any]:
+    """Every check that needs no env: outputs, display, ``--set``, ``--maneuver``; one-line errors."""
     problem = _check_output(args.out)
     if problem is None and args.json is not None:
         from agents.paths import check_output_file
@@ -202,51 +254,93 @@ def run(args: argparse.Namespace) -> int:
         except ValueError as exc:
             problem = str(exc)
     if problem:
-        print(f"vfl render: error: {problem}")
-        return 2
+        _fail(problem)
+    if args.out is None:
+        reason = headless_reason()
+        if reason:
+            _fail(f"cannot show a window: {reason}; give --out FILE.gif, FILE.mp4 or FILE.png to write "
+                  "the frames to a file instead")
+    from agents.commands.options import parse_settings
+    from agents.evaluate import resolve_maneuver
+
+    try:
+        settings = parse_settings(args.set, flag="--set")
+        if "maneuver" in settings:
+            _fail("give the leader's maneuver as --maneuver SPEC, not --set maneuver=...")
+        name, maneuver = resolve_maneuver(args.maneuver)
+    except ValueError as exc:
+        _fail(str(exc))
+    if not isinstance(maneuver, str):  # a custom maneuver is labelled by its function's name
+        name = getattr(maneuver, "__name__", None) or name
+    return settings, name, maneuver
+
+
+def run(args: argparse.Namespace) -> int:
+    settings, maneuver_name, maneuver = _prepare(args)
     from tqdm.auto import tqdm
 
+    from agents.evaluate_tables import plural
     from vfl_env.render import configure
 
     mode = "rgb_array" if args.out is not None else "human"
     try:
-        runner = _Runner(args, mode)
+        runner = _Runner(args, mode, settings, maneuver)
     except (ValueError, TypeError) as exc:
-        print(f"vfl render: error: {exc}")
-        return 2
+        _fail(str(exc))
     dt = runner.env.unwrapped.config.dt
     steps = args.steps if args.steps is not None else max(1, round((args.seconds or 20.0) / dt))
     stride = args.stride or max(1, round(0.1 / dt))
     fps = args.fps or 1.0 / (dt * stride)
+    still = args.out is not None and args.out.suffix.lower() == ".png"
     n = args.n_followers
     followers = f"{n} followers, {args.formation}" if n > 1 else "1 follower"
-    caption = f"policy: {args.policy}   leader: {args.maneuver}   {followers}"
+    caption = f"policy: {args.policy}   leader: {maneuver_name}   {followers}"
     renderer = configure(runner.env, *args.size, fps=fps if mode == "human" else None, caption=caption)
     frames: list[np.ndarray] = []
+    resets: list[dict[str, Any]] = []
+    banner_frames = max(1, round(fps))  # the reset banner stays about one second of playback
+    banner_left = 0
 
     def capture() -> None:
+        nonlocal banner_left
+        renderer.banner = resets[-1]["banner"] if banner_left > 0 else None
+        banner_left -= 1
         frame = runner.env.render()
         if frame is not None:
             frames.append(frame)
 
-    capture()
+    if not still:
+        capture()
     for k in tqdm(range(1, steps + 1), desc="vfl render", unit="step", disable=args.no_progress):
         ended = runner.step()
-        if k % stride == 0 or k == steps:
+        if k == steps or (k % stride == 0 and not still):
             capture()
         else:
             renderer.record(runner.world)
         if ended and k < steps:
+            after = runner.end_reason
             runner.reset()
+            resets.append({"step": k, "t": round(k * dt, 6), "episode": runner.episodes, "after": after,
+                           "frame": None if still else len(frames),
+                           "banner": f"episode {runner.episodes}: episode {runner.episodes - 1} ended "
+                                     f"({after.replace('_', ' ')}) at t = {k * dt:.1f} s"})
+            banner_left = banner_frames
     runner.env.close()
     if args.out is not None:
         _write(args.out, frames, fps)
-        print(f"wrote {args.out} ({len(frames)} frames, {args.out.stat().st_size / 1024:.0f} KiB)")
+        size = f"{args.out.stat().st_size / 1024:.0f} KiB"
+        what = (f"1 frame: the last, after {plural(steps, 'step')}" if still
+                else f"{plural(len(frames), 'frame')} of {plural(steps, 'step')}")
+        episodes = f", {plural(runner.episodes, 'episode')}" if runner.episodes > 1 else ""
+        print(f"wrote {args.out} ({what}{episodes}, {size})")
     if args.json is not None:
         summary = {"out": None if args.out is None else str(args.out), "frames": len(frames),
-                   "steps": steps, "stride": stride, "fps": fps, "size": list(args.size),
-                   "episodes": runner.episodes, "policy": args.policy, "maneuver": args.maneuver,
-                   "n_followers": args.n_followers, "seed": args.seed,
+                   "steps": steps, "stride": None if still else stride, "fps": None if still else fps,
+                   "size": list(args.size), "episodes": runner.episodes,
+                   "resets": [{k: v for k, v in r.items() if k != "banner"} for r in resets],
+                   "policy": args.policy, "maneuver": maneuver_name,
+                   "n_followers": args.n_followers, "agent": f"follower_{parse_agent(args.agent, n)}",
+                   "seed": args.seed,
                    "mean_formation_error": float(np.nanmean(runner.errors)) if runner.errors else None}
         from agents.paths import write_text
 

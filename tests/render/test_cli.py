@@ -41,20 +41,36 @@ def test_vfl_render_writes_a_gif_with_several_frames(tmp_path, n_followers):
     assert info["fps"] == pytest.approx(10.0)
 
 
-def test_vfl_render_png_and_env_settings(tmp_path):
-    out = tmp_path / "still.png"
+def test_vfl_render_png_and_env_settings(tmp_path, capsys):
+    out, summary = tmp_path / "still.png", tmp_path / "still.json"
     assert main(["render", "--steps", "3", "--set", "noise_std=2.0", "--set", "dropout=0.5",
-                 "--out", str(out), "--no-progress"]) == 0
+                 "--out", str(out), "--json", str(summary), "--no-progress"]) == 0
     assert iio.imread(out).shape == (480, 640, 3)
+    assert "(1 frame: the last, after 3 steps," in capsys.readouterr().out
+    assert json.loads(summary.read_text())["frames"] == 1
 
 
 def test_vfl_render_reports_bad_requests(tmp_path, capsys):
-    assert main(["render", "--steps", "2", "--out", str(tmp_path / "x.avi")]) == 2
-    assert "--out must end in" in capsys.readouterr().out
-    assert main(["render", "--steps", "2", "--policy", "nope", "--out", str(tmp_path / "x.gif")]) == 2
-    assert "policy" in capsys.readouterr().out
-    assert main(["render", "--steps", "2", "--set", "xi=3", "--out", str(tmp_path / "x.gif")]) == 2
-    assert "xi must be" in capsys.readouterr().out
+    bad = [(["--out", str(tmp_path / "x.avi")], "--out must end in"),
+           (["--policy", "nope", "--out", str(tmp_path / "x.gif")], "policy must be one of"),
+           (["--set", "xi=3", "--out", str(tmp_path / "x.gif")], "xi must be"),
+           (["--set", "noise_std", "--out", str(tmp_path / "x.gif")], "--set takes KEY=VALUE.*'noise_std'"),
+           (["--set", "dropout=0.1", "--set", "dropout=0.2", "--out", str(tmp_path / "x.gif")],
+            "--set gives 'dropout' twice"),
+           (["--set", "maneuver=weave", "--out", str(tmp_path / "x.gif")], "give the leader's maneuver as --maneuver"),
+           (["--maneuver", "zig", "--out", str(tmp_path / "x.gif")], "maneuver must be one of"),
+           (["--maneuver", "no_such_module_here:fn", "--out", str(tmp_path / "x.gif")],
+            "cannot import 'fn' from 'no_such_module_here'"),
+           (["--agent", "follower_2", "--n-followers", "2", "--out", str(tmp_path / "x.gif")],
+            r"--agent must be one of follower_0 \.\. follower_1 or an index 0\.\.1 \(with 2 followers\), "
+            "got 'follower_2'"),
+           (["--agent", "1", "--out", str(tmp_path / "x.gif")], "--agent must be follower_0 or 0"),
+           (["--agent", "leader", "--n-followers", "3", "--out", str(tmp_path / "x.gif")], "got 'leader'")]
+    for args, message in bad:
+        with pytest.raises(SystemExit, match=message) as exc:
+            main(["render", "--steps", "2", *args])
+        assert str(exc.value).startswith("vfl render: error: ") and "\n" not in str(exc.value)
+    assert not list(tmp_path.iterdir())
     with pytest.raises(SystemExit):
         main(["render", "--size", "10x10"])
     capsys.readouterr()
@@ -64,11 +80,87 @@ def test_vfl_render_reports_bad_requests(tmp_path, capsys):
     assert "at most 4096x4096" in err and "VFL_RENDER_MAX_SIDE" in err
 
 
+def test_vfl_render_help_lists_the_policies_and_maneuvers(capsys):
+    with pytest.raises(SystemExit):
+        main(["render", "--help"])
+    text = "".join(capsys.readouterr().out.split())  # argparse wraps lines at hyphens too
+    for word in ("observer-tuned", "fl-full", "pretrained", "sb3:PATH", "module:factory", "NAME=SPEC",
+                 "figure_eight", "module:function", "follower_0"):
+        assert word in text
+
+
 @pytest.mark.skipif(importlib.util.find_spec("imageio_ffmpeg") is not None, reason="ffmpeg is installed")
-def test_vfl_render_mp4_without_ffmpeg_says_what_to_install(tmp_path, capsys):
-    assert main(["render", "--steps", "2", "--out", str(tmp_path / "x.mp4")]) == 2
-    assert "pip install imageio-ffmpeg" in capsys.readouterr().out
+def test_vfl_render_mp4_without_ffmpeg_says_what_to_install(tmp_path):
+    with pytest.raises(SystemExit, match="pip install imageio-ffmpeg"):
+        main(["render", "--steps", "2", "--out", str(tmp_path / "x.mp4")])
 
 
-def test_vfl_render_without_out_shows_a_window():
+def test_vfl_render_without_out_on_a_headless_machine_says_to_give_out(monkeypatch):
+    monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
+    monkeypatch.setattr(render, "_Runner", lambda *a, **k: pytest.fail("work started before the check"))
+    with pytest.raises(SystemExit, match=r"cannot show a window: SDL_VIDEODRIVER=dummy .*give --out "
+                                         r"FILE\.gif, FILE\.mp4 or FILE\.png"):
+        main(["render", "--steps", "4"])
+
+
+@pytest.mark.parametrize("environ,platform,headless", [
+    ({}, "linux", True),
+    ({"DISPLAY": ":0"}, "linux", False),
+    ({"WAYLAND_DISPLAY": "wayland-0"}, "linux", False),
+    ({"DISPLAY": ":0", "SDL_VIDEODRIVER": "offscreen"}, "linux", True),
+    ({}, "darwin", False),
+    ({"SDL_VIDEODRIVER": "dummy"}, "win32", True),
+])
+def test_headless_reason(environ, platform, headless):
+    assert (render.headless_reason(environ, platform) is not None) == headless
+
+
+def test_vfl_render_without_out_shows_a_window(monkeypatch):
+    monkeypatch.setattr(render, "headless_reason", lambda: None)  # SDL's dummy driver stands in
     assert main(["render", "--steps", "4", "--n-followers", "2", "--fps", "200", "--no-progress"]) == 0
+
+
+def test_vfl_render_agent_by_name_or_index(tmp_path):
+    def still(agent: str):
+        out, summary = tmp_path / f"{agent}.png", tmp_path / f"{agent}.json"
+        assert main(["render", "--steps", "3", "--n-followers", "3", "--agent", agent, "--out", str(out),
+                     "--json", str(summary), "--no-progress"]) == 0
+        return iio.imread(out), json.loads(summary.read_text())["agent"]
+
+    by_name, name = still("follower_2")
+    by_index, index = still("2")
+    first, _ = still("follower_0")
+    assert name == index == "follower_2"
+    assert np.array_equal(by_name, by_index) and not np.array_equal(by_name, first)
+
+
+def test_vfl_render_custom_maneuver_from_a_module(tmp_path, monkeypatch):
+    (tmp_path / "my_leader.py").write_text(
+        "CALLS = []\n\ndef zigzag(t):\n    CALLS.append(t)\n    return 0.4, (0.5 if int(t) % 2 else -0.5)\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    summary = tmp_path / "run.json"
+    assert main(["render", "--maneuver", "my_leader:zigzag", "--steps", "6", "--out", str(tmp_path / "z.gif"),
+                 "--json", str(summary), "--no-progress"]) == 0
+    import my_leader
+
+    assert my_leader.CALLS  # the leader drove the user's maneuver
+    assert json.loads(summary.read_text())["maneuver"] == "zigzag"
+
+
+def test_vfl_render_marks_each_reset(tmp_path, capsys):
+    out, summary = tmp_path / "resets.gif", tmp_path / "resets.json"
+    assert main(["render", "--steps", "24", "--stride", "1", "--fps", "4", "--set", "max_steps=10",
+                 "--size", "320x240", "--out", str(out), "--json", str(summary), "--no-progress"]) == 0
+    info = json.loads(summary.read_text())
+    assert info["episodes"] == 3
+    assert [(r["step"], r["episode"], r["after"], r["frame"]) for r in info["resets"]] == [
+        (10, 2, "time_limit", 11), (20, 3, "time_limit", 21)]
+    assert "25 frames of 24 steps, 3 episodes" in capsys.readouterr().out
+    frames = iio.imread(out, index=None)
+    from vfl_env.render import make_layout, style
+
+    u = make_layout(320, 240).unit  # the banner: a band from 46 to 70 design pixels down the world view
+    band = (slice(int(48 * u), int(68 * u)), slice(2, 20))  # its left end (the text is centred)
+    marked = [bool((np.abs(f[band].astype(int).mean(axis=(0, 1)) - style.BANNER) < 20).all()) for f in frames]
+    # about one second of playback (4 frames at --fps 4) after each reset, and nowhere else
+    assert marked == [False] * 11 + [True] * 4 + [False] * 6 + [True] * 4

@@ -46,6 +46,8 @@ class Renderer:
     :attr:`inset_view` (raw image -> pixel) tell where things were drawn.  ``supersample`` draws
     that many times larger and shrinks, for smooth edges.  ``caption`` is a line of text under the
     time (e.g. the policy's name); ``fps`` paces the ``"human"`` window (default real time, 1 / dt).
+    :attr:`banner`, when set, is a line of text drawn on a band across the top of the world view
+    (e.g. ``vfl render`` marks a reset with ``"episode 2: reset after lost_sight"``).
     """
 
     def __init__(self, config: WorldConfig, width: int = 640, height: int = 480, *,
@@ -65,6 +67,7 @@ class Renderer:
         self.inset_view = InsetView(lay.inset_center, lay.inset_radius, inset_extent(config))
         self.view: WorldView | None = None
         self.caption = caption
+        self.banner: str | None = None
         self.fps = float(fps) if fps is not None else min(60.0, max(1.0, 1.0 / config.dt))
         self._trails: dict[int, _Trail] = {}
         self._window = None
@@ -218,6 +221,10 @@ class Renderer:
         canvas.text((left + px / 2, base - 5 * u), f"{length:g} m", style.TEXT, 10, "md")
         canvas.text((x1 - 8 * u, y1 - 8 * u), "dots: 1 m grid" if view.scale >= 18 else "dots: 5 m grid",
                     style.MUTED, 9, "rd")
+        if self.banner:
+            top = y0 + 46 * u
+            canvas.rectangle([(x0, top), (x1, top + 24 * u)], fill=style.BANNER)
+            canvas.text(((x0 + x1) / 2, top + 12 * u), self.banner, style.BANNER_TEXT, 13, "mm")
 
     # -------------------------------------------------------------------- human
     def show(self, frame: np.ndarray) -> None:

@@ -22,6 +22,8 @@ R_MAX = (150, 156, 168)
 SIGHT = (110, 114, 124)
 MIRROR = (28, 32, 44)
 MIRROR_RING = (92, 100, 118)
+BANNER = (255, 214, 102)
+BANNER_TEXT = (40, 42, 48)
 
 #: robot body around its axle, metres (x ahead, y left): an arrowhead pointing along the heading
 BODY = np.array([[0.34, 0.0], [-0.16, 0.19], [-0.07, 0.0], [-0.16, -0.19]])
