@@ -11,7 +11,7 @@ import numpy as np
 
 from agents.evaluate_tables import plural
 
-__all__ = ["plot_errors", "plot_trajectories"]
+__all__ = ["plot_errors", "plot_trajectories", "error_figure", "trajectory_figure", "leader_path"]
 
 
 def _save(fig, path: Path, dpi: int) -> None:
@@ -48,8 +48,14 @@ def _colors(policies: list[str]) -> dict[str, Any]:
 
 
 def plot_errors(bench, noise: float, path: Path, slot: str) -> Path:
+    """Save :func:`error_figure` as a PNG at ``path``."""
+    _save(error_figure(bench, noise, slot), path, dpi=100)
+    return path
+
+
+def error_figure(bench, noise: float, slot: str):
     """Formation error vs time, one panel per maneuver, one line per policy (median over seeds,
-    band: min to max; for formations the worst follower), at ``slot``."""
+    band: min to max; for formations the worst follower), at ``slot``; the matplotlib Figure."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -85,38 +91,63 @@ def plot_errors(bench, noise: float, path: Path, slot: str) -> Path:
     handles, labels = axes.flat[0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=len(pols), frameon=False)
     fig.tight_layout(rect=(0, 0.06, 1, 0.96))
-    _save(fig, path, dpi=100)
-    return path
+    return fig
+
+
+def leader_path(bench, maneuver: str, slot: str, noise: float, seed_index: int = 0) -> np.ndarray | None:
+    """The leader's world path ``(T, 2)`` in one scenario and seed: the longest one recorded.
+
+    Under common random numbers every policy meets the same leader, but a run stops recording when
+    its episode ends (a follower lost sight, say); the longest run has the whole path.
+    """
+    best = None
+    for pol in bench.policies:
+        s = bench.series.get((pol, maneuver, slot, noise))
+        if s is None:
+            continue
+        xy = s["leader_xy"][seed_index]
+        if best is None or np.isfinite(xy[:, 0]).sum() > np.isfinite(best[:, 0]).sum():
+            best = xy
+    return best
 
 
 def plot_trajectories(bench, noise: float, path: Path, slot: str, seed_index: int = 0,
                       zoom: float = 0.5) -> Path:
-    """Per maneuver, for the first seed: the world paths from above (leader black, one line per
-    policy), and beside them the leader's image-plane position p within ``zoom`` of the slot p*
-    (what the error measures; the paths of good followers overlap at world scale)."""
+    """Save :func:`trajectory_figure` as a PNG at ``path``."""
+    _save(trajectory_figure(bench, noise, slot, seed_index, zoom), path, dpi=90)
+    return path
+
+
+def trajectory_figure(bench, noise: float, slot: str, seed_index: int = 0, zoom: float = 0.5):
+    """Per maneuver, for one seed: the world paths from above (the leader's whole path black, one
+    line per policy), and beside them the leader's image-plane position p within ``zoom`` of the
+    slot p* (what the error measures; the paths of good followers overlap at world scale); the
+    matplotlib Figure, with one legend for every panel (leader, policies, slot p*)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
 
     mans, pols = bench.maneuvers, bench.policies
     colors = _colors(pols)
     styles = ["-", "--", "-.", ":"]
     fig, axes = plt.subplots(len(mans), 2, figsize=(12.0, 3.9 * len(mans)), squeeze=False,
                              gridspec_kw={"width_ratios": [1.6, 1.0]})
+    drawn: list[str] = []
+    slots = None
     for (ax, axi), man in zip(axes, mans):
-        leader_drawn = False
+        lxy = leader_path(bench, man, slot, noise, seed_index)
+        if lxy is not None:
+            ax.plot(lxy[:, 0], lxy[:, 1], color="black", lw=2.4, label="leader")
+            ax.plot(*lxy[0], "ko", ms=5)
         for j, pol in enumerate(pols):
             s = bench.series.get((pol, man, slot, noise))
             if s is None:
                 continue
-            if not leader_drawn:
-                lxy = s["leader_xy"][seed_index]
-                ax.plot(lxy[:, 0], lxy[:, 1], color="black", lw=2.4, label="leader")
-                ax.plot(*lxy[0], "ko", ms=5)
-                for k, p_star in enumerate(s["slots"]):
-                    axi.plot(*p_star, "k+", ms=16, mew=2.5, zorder=5, label="slot p*" if k == 0 else None)
-                leader_drawn = True
+            slots = s["slots"]
+            if pol not in drawn:
+                drawn.append(pol)
             fxy, ixy = s["follower_xy"][seed_index], s["image_xy"][seed_index]
             for i in range(fxy.shape[1]):
                 kw = {"color": colors[pol], "ls": styles[j % len(styles)], "lw": 1.3}
@@ -126,16 +157,17 @@ def plot_trajectories(bench, noise: float, path: Path, slot: str, seed_index: in
                 end = np.flatnonzero(~np.isnan(fxy[:, i, 0]))
                 if end.size and end[-1] < fxy.shape[0] - 1:
                     ax.plot(*fxy[end[-1], i], "x", color=colors[pol], ms=9, mew=2)
+        if slots is not None:
+            axi.plot(slots[:, 0], slots[:, 1], "k+", ms=16, mew=2.5, ls="none", zorder=5, label="slot p*")
+            centre = slots.mean(axis=0)
+            half = zoom + 0.5 * float(np.ptp(slots, axis=0).max())
+            axi.set_xlim(centre[0] - half, centre[0] + half)
+            axi.set_ylim(centre[1] - half, centre[1] + half)
         ax.set_title(f"{man}: paths")
         ax.set_aspect("equal", adjustable="datalim")
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
-        axi.set_title(f"{man}: leader's image p (slot p* +- {zoom:g})")
-        if leader_drawn:
-            centre = s["slots"].mean(axis=0)
-            half = zoom + 0.5 * float(np.ptp(s["slots"], axis=0).max())
-            axi.set_xlim(centre[0] - half, centre[0] + half)
-            axi.set_ylim(centre[1] - half, centre[1] + half)
+        axi.set_title(f"{man}: leader's image p (slot p* \u00b1 {zoom:g})")
         axi.set_aspect("equal")
         axi.set_xlabel("p1 (ahead)")
         axi.set_ylabel("p2 (left)")
@@ -144,9 +176,12 @@ def plot_trajectories(bench, noise: float, path: Path, slot: str, seed_index: in
     seed = bench.settings.get("seeds", [0])[seed_index]
     fig.suptitle(f"Paths at slot {slot}, pixel noise {noise:g} px, seed {seed} "
                  "(dot: start; x: episode ended early)")
-    handles, labels = axes[0, 0].get_legend_handles_labels()
-    h2, l2 = axes[0, 1].get_legend_handles_labels()
-    fig.legend(handles + h2, labels + l2, loc="lower center", ncol=len(labels) + len(l2), frameon=False)
-    fig.tight_layout(rect=(0, 0.035, 1, 0.97))
-    _save(fig, path, dpi=90)
-    return path
+    handles = [Line2D([], [], color="black", lw=2.4, label="leader")]
+    handles += [Line2D([], [], color=colors[p], ls=styles[pols.index(p) % len(styles)], lw=1.3, label=p)
+                for p in drawn]
+    handles.append(Line2D([], [], color="black", marker="+", ms=12, mew=2.5, ls="none", label="slot p*"))
+    per_row = 9
+    fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), per_row), frameon=False)
+    legend_inches = 0.32 * math.ceil(len(handles) / per_row) + 0.1  # a legend row is about 0.3 inch
+    fig.tight_layout(rect=(0, legend_inches / fig.get_figheight(), 1, 1 - 0.4 / fig.get_figheight()))
+    return fig
