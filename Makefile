@@ -91,6 +91,7 @@ docs-bench: $(STAMP)
 	$(BIN)/vfl bench --repeats 5 --json docs/bench/results.json --table docs/bench/table.md \
 		--plot docs/bench/cost_per_agent_step.png --no-progress
 	$(BIN)/vfl bench --noise-std 0 --dropout 0 --sweep '' --ppo-steps 0 --repeats 5 \
+		--against docs/bench/results.json \
 		--json docs/bench/results-noise-free.json --table docs/bench/table-noise-free.md --no-progress
 
 # the README's generated sections, from the files the commands above wrote

@@ -22,7 +22,9 @@ Method: each case is built and warmed up once (``first_call_s`` is construction 
 step: it includes any JIT compilation), then the number of calls for about ``seconds`` of work is
 calibrated; every repeat times that many calls, and the cases are visited round-robin in each of
 ``repeats`` rounds (ours and its peer back to back), so that the load of a shared machine hits all of
-them alike.  Rates are medians over the repeats; a timed run shorter than ``MIN_TRUSTED_S`` is flagged.
+them alike.  Rates are medians over the repeats, with their spread (max - min over median) and each
+ours / peer ratio's range over the repeats (:func:`agents.bench_report.variation` sums them up); a
+timed run shorter than ``MIN_TRUSTED_S`` is flagged.
 SB3 PPO training frames per second compares our vector env (through
 :class:`agents.sb3_vec.VectorEnvAdapter`) and, through :class:`agents.sb3_vec.FormationVectorAdapter`,
 the formation, with ``Pendulum-v1`` in SB3's ``DummyVecEnv``, all with the same PPO settings.
@@ -398,7 +400,7 @@ def run_bench(seconds: float = 1.0, repeats: int = 3, ppo_steps: int = 4096, ppo
     """Every case of :func:`make_cases` and the PPO comparison; the JSON-ready results."""
     from tqdm import tqdm
 
-    from agents.bench_report import machine, ratios, warnings_of
+    from agents.bench_report import machine, ratios, variation, warnings_of
 
     cases, missing = make_cases(**case_options)
     ppo_runs = 3 * repeats if ppo_steps > 0 else 0
@@ -408,10 +410,13 @@ def run_bench(seconds: float = 1.0, repeats: int = 3, ppo_steps: int = 4096, ppo
     cfg = _config(case_options.get("noise_std", 1.0), case_options.get("dropout", 0.05))
     ppo = ppo_fps(ppo_steps, ppo_envs, repeats=repeats, bar=bar, **cfg) if ppo_steps > 0 else []
     bar.close()
+    about["load_1min_at_end"] = machine()["load_1min_at_start"]
     rows = [r.as_dict() for r in results]
-    return {"machine": about, "settings": {"seconds": seconds, "repeats": repeats, "ppo_steps": ppo_steps,
+    data = {"machine": about, "settings": {"seconds": seconds, "repeats": repeats, "ppo_steps": ppo_steps,
                                            "ppo_envs": ppo_envs, "min_trusted_s": MIN_TRUSTED_S,
                                            **{k: list(v) if isinstance(v, (tuple, list)) else v
                                               for k, v in case_options.items()}},
             "rows": rows, "ratios": ratios(rows, ppo), "ppo": ppo,
             "missing_peers": missing, "warnings": warnings_of(rows, MIN_TRUSTED_S)}
+    data["variation"] = variation(data)
+    return data

@@ -49,6 +49,9 @@ def add_parser(sub) -> None:
     p.add_argument("--json", metavar="PATH", help="write the results as JSON")
     p.add_argument("--plot", metavar="PATH", help="write the cost-per-agent-step plot (a .png)")
     p.add_argument("--table", metavar="PATH", help="also write the markdown table to this file")
+    p.add_argument("--against", metavar="PATH",
+                   help="the JSON of an earlier vfl bench run: the table says how much the peers timed in "
+                        "both runs changed (run-to-run variation of the machine)")
     p.add_argument("--no-progress", "--no-progress-bar", dest="no_progress", action="store_true",
                    help="no progress bar")
 
@@ -118,7 +121,8 @@ def check(args) -> dict:
     _writable(args.json, "--json")
     _writable(args.plot, "--plot", ".png")
     _writable(args.table, "--table")
-    return {"seconds": args.seconds, "repeats": args.repeats, "ppo_steps": args.ppo_steps,
+    earlier = _earlier(args.against)
+    return {"against": earlier, "seconds": args.seconds, "repeats": args.repeats, "ppo_steps": args.ppo_steps,
             "ppo_envs": args.ppo_envs, "vector_batches": _ints(args.vector_batches, "--vector-batches"),
             "peer_batch": args.peer_batch, "formation": _size(args.formation, "--formation"),
             "sweep": [_size(s, "--sweep") for s in args.sweep.split(",") if s.strip()],
@@ -126,12 +130,30 @@ def check(args) -> dict:
             "dropout": args.dropout, "seed": args.seed}
 
 
+def _earlier(path: str | None) -> dict | None:
+    """The results of an earlier run (``--against``), read and checked before any work."""
+    if path is None:
+        return None
+    import json
+
+    try:
+        earlier = json.loads(Path(path).read_text())
+    except (OSError, ValueError) as exc:
+        _fail(f"--against must be the JSON of a vfl bench run (--json), got {path!r} ({exc})")
+    if not (isinstance(earlier, dict) and isinstance(earlier.get("rows"), list) and "machine" in earlier):
+        _fail(f"--against must be the JSON of a vfl bench run (--json), got {path!r} (no 'rows' and 'machine')")
+    return earlier
+
+
 def run(args) -> int:
     options = check(args)
+    earlier = options.pop("against")
     from agents.bench import run_bench
-    from agents.bench_report import markdown, plot, write_atomic, write_json
+    from agents.bench_report import against, markdown, plot, write_atomic, write_json
 
     data = run_bench(progress=not args.no_progress, **options)
+    if earlier is not None:
+        data["against"] = against(data, earlier, args.against)
     table = markdown(data)
     print(table, end="")
     for w in data["warnings"]:

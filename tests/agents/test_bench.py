@@ -118,3 +118,61 @@ def test_cli_refuses_bad_arguments_before_any_work(args, message, monkeypatch):
 def test_cli_refuses_a_directory_as_output(tmp_path):
     with pytest.raises(SystemExit, match="is a folder; give a file path"):
         main(["bench", "--json", str(tmp_path)])
+
+
+def _row(key, rates, peer_of=None):
+    runs = [{"agent_steps": 100 * r, "seconds": 100.0} for r in rates]  # rate r in each repeat
+    return {"key": key, "kind": key, "batch": 1, "agents": 1, "peer_of": peer_of, "too_short": False,
+            "runs": runs, "agent_steps_per_s": sorted(rates)[len(rates) // 2],
+            "us_per_agent_step": 1e6 / sorted(rates)[len(rates) // 2]}
+
+
+def _data(rows, ppo=(), repeats=3):
+    from agents.bench_report import machine
+
+    return {"machine": machine(), "settings": {"repeats": repeats, "seconds": 1.0, "min_trusted_s": 0.2},
+            "rows": rows, "ratios": ratios(rows, list(ppo)), "ppo": list(ppo), "missing_peers": [],
+            "warnings": []}
+
+
+def test_the_table_shows_each_rates_spread_and_each_ratios_range_over_repeats():
+    from agents.bench_report import spread, variation
+
+    rows = [_row("ours", [90.0, 100.0, 120.0]), _row("peer", [50.0, 50.0, 40.0], peer_of="ours")]
+    data = _data(rows)
+    (r,) = data["ratios"]
+    assert r["ratio"] == pytest.approx(2.0) and r["ratio_runs"] == pytest.approx([1.8, 2.0, 3.0])
+    assert spread([90.0, 100.0, 120.0]) == pytest.approx(0.3) and spread([1.0]) is None
+    v = variation(data)
+    assert v["spread_max"] == pytest.approx(0.3) and v["spread_max_case"] == "ours"
+    assert v["ratio_spread_max"] == pytest.approx(0.6)
+    table = markdown(data)
+    assert "| ours | 1 | 1 | 100 | 30 % | 1e+04 | peer | 50 | 20 % | 2.00x | 1.80-3.00x |" in table
+    assert ("over the 3 repeats of this run, a case's rate spread (max - min over median, the spread columns) "
+            "by 25 % in the median case and by 30 % at most (ours); an ours / peer ratio moved by up to 60 %"
+            in table)
+    assert "1 repeats" not in markdown(_data(rows, repeats=1)) and "1 interleaved repeat " in markdown(
+        _data(rows, repeats=1))
+
+
+def test_against_an_earlier_run_compares_the_peers_only(tmp_path):
+    from agents.bench_report import against
+
+    now = _data([_row("ours", [100.0] * 3), _row("peer", [45.0] * 3, peer_of="ours")])
+    then = _data([_row("ours", [300.0] * 3), _row("peer", [50.0] * 3, peer_of="ours")])
+    c = against(now, then, "docs/bench/results.json")
+    assert c["peers"] == 1 and c["change"] == {"peer": pytest.approx(-0.1)}
+    now["against"] = c
+    assert ("Between runs: the 1 peer timed both here and in docs/bench/results.json" in markdown(now)
+            and "changed by 10 % in the median and by 10 % at most (peer)" in markdown(now))
+    assert against(now, _data([_row("other", [1.0] * 3)]), "x") is None
+
+
+def test_cli_against_refuses_what_is_not_a_bench_json(tmp_path, monkeypatch):
+    monkeypatch.setattr(bench, "run_bench", lambda **kw: pytest.fail("work started before validation"))
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"rows": 3}')
+    with pytest.raises(SystemExit, match="--against must be the JSON of a vfl bench run"):
+        main(["bench", "--against", str(bad)])
+    with pytest.raises(SystemExit, match="--against must be the JSON of a vfl bench run"):
+        main(["bench", "--against", str(tmp_path / "missing.json")])
