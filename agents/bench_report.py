@@ -229,25 +229,31 @@ def plot(data: dict[str, Any], path: str | Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7, 4.5), dpi=110)
+    fig, ax = plt.subplots(figsize=(10, 4.6), dpi=110)
     series: dict[str, list[dict]] = {}
     for r in data["rows"]:
         if r["series"]:
             series.setdefault(r["series"], []).append(r)
     for name, rows in series.items():
         rows = sorted(rows, key=lambda r: r["batch_x_agents"])
-        ax.plot([r["batch_x_agents"] for r in rows], [r["us_per_agent_step"] for r in rows], "o-", label=name)
+        ax.plot([r["batch_x_agents"] for r in rows], [r["us_per_agent_step"] for r in rows], "o-",
+                label=f"ours: {name}")
     for r in data["rows"]:
         if not r["series"]:
+            label = f"peer: {r['kind']} (vs {r['peer_of']})" if r["peer_of"] else f"ours: {r['kind']}"
             ax.plot([r["batch_x_agents"]], [r["us_per_agent_step"]], "s" if r["peer_of"] else "^",
-                    label=r["kind"])
+                    ms=8 if r["peer_of"] else 7, label=label)
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("agents stepped per call (B x N)")
-    ax.set_ylabel("cost per agent-step (us)")
-    ax.set_title(f"vfl bench on {data['machine']['cpu']}", fontsize=9)
+    ax.set_ylabel("cost per agent-step (\u00b5s, log)")
+    s = data["settings"]
+    ax.set_title(f"vfl bench on {data['machine']['cpu']}\nour envs with {s.get('noise_std', 1.0):g} px noise "
+                 f"and {100 * s.get('dropout', 0.05):g} % dropout; medians of {plural(s['repeats'], 'repeat')}",
+                 fontsize=9)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7.5, loc="center left", bbox_to_anchor=(1.01, 0.5), frameon=False,
+              title="triangles, lines: ours; squares: peers", title_fontsize=7.5)
     fig.tight_layout()
     try:
         return save_figure(fig, path, format="png")
