@@ -192,51 +192,59 @@ def _write_figure(path: Path, summary: dict) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import EngFormatter
 
     chunks = summary["per_chunk"]
     x = np.cumsum([c["steps"] for c in chunks])
-    fig, axes = plt.subplots(2, 2, figsize=(11, 7))
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7.4))
     ax = axes[0, 0]
-    ax.semilogy(x, [max(c["drift"], 1e-18) for c in chunks], ".", ms=3)
+    ax.semilogy(x, [max(c["drift"], 1e-18) for c in chunks], ".", ms=3, label="a chunk's largest drift")
     ax.axhline(DRIFT_TOL, color="r", lw=1, label=f"tolerance {DRIFT_TOL:g}")
-    ax.set_title("max |relative_state(poses) - info relative_state| per chunk", fontsize=9)
-    ax.set_ylabel("m or rad (1e-18 = exactly 0)")
-    ax.legend(fontsize=8)
+    ax.set_title("drift: max |relative_state(poses) - info relative_state| per chunk", fontsize=9)
+    ax.set_ylabel("drift (m or rad, log; 1e-18: exactly 0)")
+    ax.legend(fontsize=8, loc="center right")
     ax = axes[0, 1]
     for ctrl, mark in zip(CONTROLLERS, "ox"):
         sel = [(xi, c["sep_min"], c["sep_max"]) for xi, c in zip(x, chunks) if c["controller"] == ctrl]
         if not sel:  # a short run may not reach both controllers
             continue
         xs, lo, hi = zip(*sel)
-        line = ax.plot(xs, lo, mark, ms=3, label=f"{ctrl}: min, max")[0]
+        line = ax.plot(xs, lo, mark, ms=3, label=f"{ctrl}: a chunk's min and max")[0]
         ax.plot(xs, hi, mark, ms=3, color=line.get_color())
     r_min, r_max = chunks[0]["r_min"], chunks[0]["r_max"]
-    ax.axhline(r_min, color="r", lw=1, label=f"r_min={r_min}, r_max={r_max}")
-    ax.axhline(r_max, color="r", lw=1)
+    ax.axhline(r_min, color="r", lw=1, ls="--", label=f"r_min = {r_min} m (collision below)")
+    ax.axhline(r_max, color="r", lw=1, label=f"r_max = {r_max} m (sight lost above)")
     ax.set_ylim(0, 1.5 * r_max)
     ax.set_title("exact separation |(x1, x2)| / zeta of live followers per chunk", fontsize=9)
-    ax.legend(fontsize=7)
+    ax.set_ylabel("separation (m)")
+    ax.legend(fontsize=7, loc="upper right", ncol=2)
     ax = axes[1, 0]
     names = list(summary["ends"])
-    ax.bar(names, [summary["ends"][n] for n in names])
-    ax.set_title("episode ends (followers) by end_reason", fontsize=9)
-    ax.tick_params(axis="x", labelsize=7)
+    ax.bar([n.lower() for n in names], [summary["ends"][n] for n in names])
+    ax.set_title("episode ends of followers, by end_reason", fontsize=9)
+    ax.set_ylabel("follower episodes")
+    ax.tick_params(axis="x", labelsize=8)
     ax = axes[1, 1]
     for drop, mark in zip(DROPOUT, "o^s"):
         sel = [(xi, c["streak"]) for xi, c in zip(x, chunks) if c["dropout"] == drop]
         if sel:
-            ax.plot(*zip(*sel), mark, ms=3, label=f"dropout {drop}")
+            ax.plot(*zip(*sel), mark, ms=3, label=f"dropout {drop:g}")
     ax.set_yscale("symlog")
-    ax.set_title("longest dropout streak (steps) per chunk; controllers finite throughout", fontsize=9)
-    ax.legend(fontsize=8)
+    bad = summary["bad_controller_steps"]
+    verdict = "controller outputs finite throughout" if bad == 0 else f"{bad} steps of bad controller output"
+    ax.set_title(f"longest dropout streak per chunk; {verdict}", fontsize=9)
+    ax.set_ylabel("steps without markers (symlog)")
+    ax.legend(fontsize=8, loc="center right")
     for a in (axes[0, 0], axes[0, 1], axes[1, 1]):
-        a.set_xlabel("env steps")
+        a.set_xlabel("env steps so far")
+        a.xaxis.set_major_formatter(EngFormatter(sep=""))
         a.grid(alpha=0.3)
-    fig.suptitle(f"soak: {summary['env_steps']} env steps, {summary['chunks']} chunks, "
-                 f"{summary['wall_s']} s, max drift {summary['max_drift']:.1e}, "
+    checks = "every check passed" if summary["ok"] else "SOME CHECK FAILED"
+    fig.suptitle(f"soak: {summary['env_steps']:,} env steps in {summary['chunks']} chunks, "
+                 f"{summary['wall_s']:.0f} s wall; max drift {summary['max_drift']:.1e}, "
                  f"non-finite steps {summary['nonfinite_steps']}, observations out of bounds "
                  f"{summary['out_of_bounds_steps']}, bad controller outputs "
-                 f"{summary['bad_controller_steps']}, ok={summary['ok']}", fontsize=9)
+                 f"{summary['bad_controller_steps']}: {checks}", fontsize=9)
     fig.tight_layout()
     try:
         save_figure(fig, path, format="png", dpi=90)

@@ -240,7 +240,7 @@ def plot_trajectories(traces: dict[str, Trace], path: Path) -> None:
     from matplotlib.figure import Figure
     from matplotlib.lines import Line2D
 
-    fig = Figure(figsize=(11, 5.6), layout="constrained")
+    fig = Figure(figsize=(11, 6.2), layout="constrained")
     axes = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1, 1.15]})
     first = next(iter(traces.values()))
     leader = first.leader_pose
@@ -278,7 +278,7 @@ def plot_trajectories(traces: dict[str, Trace], path: Path) -> None:
     handles += [Line2D([], [], color=COLORS[s], lw=1.3, label=f"follower, {RUNS[s][0]}") for s in traces]
     handles.append(Line2D([], [], color="0.3", marker=(3, 0, -90), ls="none", ms=8,
                           label="pose (triangle points along the heading)"))
-    axes[0].legend(handles=handles, fontsize=8, loc="upper left", framealpha=0.95)
+    fig.legend(handles=handles, fontsize=8, loc="outside lower center", ncol=4, frameon=False)
     fig.suptitle("Leader and follower trajectories (leader starts at the origin heading +x)")
     save_figure(fig, path, dpi=90)
 
