@@ -63,8 +63,10 @@ def error_figure(bench, noise: float, slot: str):
 
     mans, pols = bench.maneuvers, bench.policies
     rows, cols = _grid(len(mans))
-    fig, axes = plt.subplots(rows, cols, figsize=(6.4 * cols, 3.4 * rows), squeeze=False, sharex=True)
+    fig, axes = plt.subplots(rows, cols, figsize=(6.4 * cols, 1.0 + 3.0 * rows), squeeze=False, sharex=True,
+                             layout="constrained")
     colors = _colors(pols)
+    floor = _error_floor(bench, slot, noise)
     for ax, man in zip(axes.flat, mans):
         for pol in pols:
             s = bench.series.get((pol, man, slot, noise))
@@ -80,18 +82,25 @@ def error_figure(bench, noise: float, slot: str):
         ax.grid(alpha=0.3)
         ax.set_ylabel("error |p - p*| (log)")
         ax.set_yscale("log")
-        ax.set_ylim(2e-3, 3.0)
+        ax.set_ylim(floor, 3.0)
     for ax in axes[-1]:
         ax.set_xlabel("time (s)")
     for ax in list(axes.flat)[len(mans):]:
         ax.set_visible(False)
     who = "worst follower, " if bench.n_followers > 1 else ""
-    fig.suptitle(f"Formation error at slot {slot}, pixel noise {noise:g} px ({who}median over "
-                 f"{plural(len(bench.settings.get('seeds', [])), 'seed')}, band min-max)")
+    fig.suptitle(f"Formation error at slot {slot}, pixel noise {noise:g} px\n({who}median over "
+                 f"{plural(len(bench.settings.get('seeds', [])), 'seed')}, band min-max; a line stops when every "
+                 "seed's episode has ended)")
     handles, labels = axes.flat[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=len(pols), frameon=False)
-    fig.tight_layout(rect=(0, 0.06, 1, 0.96))
+    fig.legend(handles, labels, loc="outside lower center", ncol=min(len(pols), 8), frameon=False)
     return fig
+
+
+def _error_floor(bench, slot: str, noise: float) -> float:
+    """The bottom of the log error axis: a decade under the smallest error drawn, within [1e-5, 2e-3]."""
+    smallest = [np.nanmin(np.where(s["error"] > 0, s["error"], np.nan)) for (_, _, sl, nz), s in
+                bench.series.items() if sl == slot and nz == noise and np.any(s["error"] > 0)]
+    return float(np.clip(0.3 * min(smallest), 1e-5, 2e-3)) if smallest else 2e-3
 
 
 def leader_path(bench, maneuver: str, slot: str, noise: float, seed_index: int = 0) -> np.ndarray | None:
