@@ -15,7 +15,8 @@ from typing import Any
 from agents.evaluate_tables import plural
 from agents.paths import save_figure, write_text
 
-__all__ = ["machine", "spread", "ratios", "variation", "against", "warnings_of", "markdown", "plot", "write_atomic", "write_json"]
+__all__ = ["machine", "spread", "ratios", "variation", "against", "warnings_of", "markdown", "plot",
+           "write_atomic", "write_json"]
 
 VERSIONS = ("numpy", "numba", "gymnasium", "pettingzoo", "stable_baselines3", "torch", "mpe2", "vmas")
 
@@ -77,7 +78,8 @@ def ratios(rows: list[dict[str, Any]], ppo: list[dict[str, Any]] = ()) -> list[d
     for peer in ppo:
         ours = ppo_by_key.get(peer["peer_of"]) if peer["peer_of"] else None
         if ours is not None:
-            runs = [a / b for a, b in zip(ours.get("frames_per_s_runs", []), peer.get("frames_per_s_runs", []))]
+            runs = [a / b for a, b in zip(ours.get("frames_per_s_runs", []),
+                                          peer.get("frames_per_s_runs", []))]
             out.append({"ours": ours["key"], "peer": peer["key"], "ours_per_s": ours["frames_per_s"],
                         "peer_per_s": peer["frames_per_s"],
                         "ratio": ours["frames_per_s"] / peer["frames_per_s"], "ratio_runs": runs})
@@ -153,7 +155,8 @@ def against(data: dict[str, Any], earlier: dict[str, Any], label: str) -> dict[s
     change = {k: now[k] / then[k] - 1 for k in both}
     worst = max(both, key=lambda k: abs(change[k]))
     return {"run": label, "load_1min_at_start": earlier["machine"].get("load_1min_at_start"),
-            "peers": len(both), "change": change, "median_abs_change": statistics.median(abs(v) for v in change.values()),
+            "peers": len(both), "change": change,
+            "median_abs_change": statistics.median(abs(v) for v in change.values()),
             "max_abs_change": abs(change[worst]), "max_change_case": worst}
 
 
@@ -162,8 +165,9 @@ def _against_line(c: dict[str, Any] | None) -> str:
         return ""
     load = c["load_1min_at_start"]
     load = f", 1-min load {load:.2f} at its start" if load is not None else ""
-    return (f"Between runs: the {plural(c['peers'], 'peer')} timed both here and in {c['run']}{load} (the same "
-            f"code, so only the machine differs) changed by {_pct(c['median_abs_change'])} in the median and by "
+    return (f"Between runs: the {plural(c['peers'], 'peer')} timed both here and in {c['run']}{load} "
+            f"(the same code, so only the machine differs) changed by {_pct(c['median_abs_change'])} in the "
+            f"median and by "
             f"{_pct(c['max_abs_change'])} at most ({c['max_change_case']}).")
 
 
@@ -191,7 +195,8 @@ def markdown(data: dict[str, Any]) -> str:
             cells += ["", "", "", "", ""]
         lines.append("| " + " | ".join(cells) + " |")
     if data.get("ppo"):
-        lines += ["", "| SB3 PPO training | SB3 slots | frames/s | spread | vs Pendulum-v1 | range over repeats |",
+        lines += ["", "| SB3 PPO training | SB3 slots | frames/s | spread | vs Pendulum-v1 "
+                  "| range over repeats |",
                   "|---|---:|---:|---:|---:|---:|"]
         pend = next((p for p in data["ppo"] if p["key"] == "ppo/Pendulum-v1"), None)
         for p in data["ppo"]:
@@ -249,7 +254,8 @@ def plot(data: dict[str, Any], path: str | Path) -> Path:
     ax.set_ylabel("cost per agent-step (\u00b5s, log)")
     s = data["settings"]
     ax.set_title(f"vfl bench on {data['machine']['cpu']}\nour envs with {s.get('noise_std', 1.0):g} px noise "
-                 f"and {100 * s.get('dropout', 0.05):g} % dropout; medians of {plural(s['repeats'], 'repeat')}",
+                 f"and {100 * s.get('dropout', 0.05):g} % dropout; "
+                 f"medians of {plural(s['repeats'], 'repeat')}",
                  fontsize=9)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7.5, loc="center left", bbox_to_anchor=(1.01, 0.5), frameon=False,

@@ -89,8 +89,8 @@ def error_figure(bench, noise: float, slot: str):
         ax.set_visible(False)
     who = "worst follower, " if bench.n_followers > 1 else ""
     fig.suptitle(f"Formation error at slot {slot}, pixel noise {noise:g} px\n({who}median over "
-                 f"{plural(len(bench.settings.get('seeds', [])), 'seed')}, band min-max; a line stops when every "
-                 "seed's episode has ended)")
+                 f"{plural(len(bench.settings.get('seeds', [])), 'seed')}, band min-max; "
+                 "a line stops when every seed's episode has ended)")
     handles, labels = axes.flat[0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="outside lower center", ncol=min(len(pols), 8), frameon=False)
     return fig

@@ -141,7 +141,8 @@ def _earlier(path: str | None) -> dict | None:
     except (OSError, ValueError) as exc:
         _fail(f"--against must be the JSON of a vfl bench run (--json), got {path!r} ({exc})")
     if not (isinstance(earlier, dict) and isinstance(earlier.get("rows"), list) and "machine" in earlier):
-        _fail(f"--against must be the JSON of a vfl bench run (--json), got {path!r} (no 'rows' and 'machine')")
+        _fail(f"--against must be the JSON of a vfl bench run (--json), got {path!r} "
+              "(no 'rows' and 'machine')")
     return earlier
 
 

@@ -148,9 +148,9 @@ def test_the_table_shows_each_rates_spread_and_each_ratios_range_over_repeats():
     assert v["ratio_spread_max"] == pytest.approx(0.6)
     table = markdown(data)
     assert "| ours | 1 | 1 | 100 | 30 % | 1e+04 | peer | 50 | 20 % | 2.00x | 1.80-3.00x |" in table
-    assert ("over the 3 repeats of this run, a case's rate spread (max - min over median, the spread columns) "
-            "by 25 % in the median case and by 30 % at most (ours); an ours / peer ratio moved by up to 60 %"
-            in table)
+    assert ("over the 3 repeats of this run, a case's rate spread (max - min over median, the spread "
+            "columns) by 25 % in the median case and by 30 % at most (ours); an ours / peer ratio moved by "
+            "up to 60 %" in table)
     assert "1 repeats" not in markdown(_data(rows, repeats=1)) and "1 interleaved repeat " in markdown(
         _data(rows, repeats=1))
 

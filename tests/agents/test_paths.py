@@ -96,16 +96,17 @@ def test_evaluate_refuses_bad_files_before_the_run(bad, flag, monkeypatch):
         cli(["evaluate", "--policies", "fl-speed", "--out", str(bad["file"])])
 
 
-def test_render_refuses_bad_files_before_the_run(bad, monkeypatch, capsys):
+def test_render_refuses_bad_files_before_the_run(bad, monkeypatch):
     import agents.commands.render as render
 
     monkeypatch.setattr(render, "_Runner", _never)
-    assert cli(["render", "--out", str(bad["folder"])]) == 2
-    assert "--out '" in capsys.readouterr().out
-    assert cli(["render", "--out", str(bad["file"] / "a.gif")]) == 2
-    assert "is a file, not a folder" in capsys.readouterr().out
-    assert cli(["render", "--out", str(bad["folder"] / "a.gif"), "--json", str(bad["folder"])]) == 2
-    assert "--json '" in capsys.readouterr().out and not (bad["folder"] / "a.gif").exists()
+    with pytest.raises(SystemExit, match="vfl render: error: --out '"):
+        cli(["render", "--out", str(bad["folder"])])
+    with pytest.raises(SystemExit, match="vfl render: error: --out .*is a file, not a folder"):
+        cli(["render", "--out", str(bad["file"] / "a.gif")])
+    with pytest.raises(SystemExit, match="vfl render: error: --json '"):
+        cli(["render", "--out", str(bad["folder"] / "a.gif"), "--json", str(bad["folder"])])
+    assert not (bad["folder"] / "a.gif").exists()
 
 
 @pytest.mark.parametrize("flag", ["--json", "--table", "--plot"])
