@@ -176,7 +176,7 @@ class _Runner:
     """Steps one env kind with a policy; ``step()`` returns whether an episode ended (then
     :attr:`end_reason` says why: ``lost_sight``, ``collision``, ``parent_lost`` or ``time_limit``)."""
 
-    def __init__(self, args, render_mode: str, settings: dict[str, Any], maneuver: Any):
+    def __init__(self, args, render_mode: str, settings: dict[str, Any], maneuver: Any, agent: int):
         import gymnasium as gym
 
         import vfl_env
@@ -187,7 +187,6 @@ class _Runner:
         config = {**policy_env_keywords(args.policy), "maneuver": maneuver, **settings,
                   "render_mode": render_mode}
         self.multi = args.n_followers > 1
-        agent = parse_agent(args.agent, args.n_followers)
         if self.multi:
             self.env = vfl_env.formation_v1.parallel_env(
                 n_followers=args.n_followers, formation=args.formation, **config)
@@ -243,8 +242,9 @@ class _Runner:
         return bool(terminated or truncated)
 
 
-def _prepare(args) -> tuple[dict[str, Any], str, Any]:
-    """Every check that needs no env: outputs, display, ``--set``, ``--maneuver``; one-line errors."""
+def _prepare(args) -> tuple[dict[str, Any], str, Any, int]:
+    """Every check that needs no env: outputs, display, ``--set``, ``--maneuver``, ``--agent``;
+    one-line errors.  Returns the settings, the maneuver's label and maneuver, the agent's index."""
     problem = _check_output(args.out)
     if problem is None and args.json is not None:
         from agents.paths import check_output_file
@@ -268,15 +268,16 @@ def _prepare(args) -> tuple[dict[str, Any], str, Any]:
         if "maneuver" in settings:
             _fail("give the leader's maneuver as --maneuver SPEC, not --set maneuver=...")
         name, maneuver = resolve_maneuver(args.maneuver)
+        agent = parse_agent(args.agent, args.n_followers)
     except ValueError as exc:
         _fail(str(exc))
     if not isinstance(maneuver, str):  # a custom maneuver is labelled by its function's name
         name = getattr(maneuver, "__name__", None) or name
-    return settings, name, maneuver
+    return settings, name, maneuver, agent
 
 
 def run(args: argparse.Namespace) -> int:
-    settings, maneuver_name, maneuver = _prepare(args)
+    settings, maneuver_name, maneuver, agent = _prepare(args)
     from tqdm.auto import tqdm
 
     from agents.evaluate_tables import plural
@@ -284,7 +285,7 @@ def run(args: argparse.Namespace) -> int:
 
     mode = "rgb_array" if args.out is not None else "human"
     try:
-        runner = _Runner(args, mode, settings, maneuver)
+        runner = _Runner(args, mode, settings, maneuver, agent)
     except (ValueError, TypeError) as exc:
         _fail(str(exc))
     dt = runner.env.unwrapped.config.dt
@@ -339,7 +340,7 @@ def run(args: argparse.Namespace) -> int:
                    "size": list(args.size), "episodes": runner.episodes,
                    "resets": [{k: v for k, v in r.items() if k != "banner"} for r in resets],
                    "policy": args.policy, "maneuver": maneuver_name,
-                   "n_followers": args.n_followers, "agent": f"follower_{parse_agent(args.agent, n)}",
+                   "n_followers": args.n_followers, "agent": f"follower_{agent}",
                    "seed": args.seed,
                    "mean_formation_error": float(np.nanmean(runner.errors)) if runner.errors else None}
         from agents.paths import write_text

@@ -121,6 +121,12 @@ def test_vfl_render_without_out_shows_a_window(monkeypatch):
     assert main(["render", "--steps", "4", "--n-followers", "2", "--fps", "200", "--no-progress"]) == 0
 
 
+def test_vfl_render_refuses_a_bad_agent_before_any_work(tmp_path, monkeypatch):
+    monkeypatch.setattr(render, "_Runner", lambda *a, **k: pytest.fail("work started before the check"))
+    with pytest.raises(SystemExit, match="--agent must be one of follower_0 .. follower_2"):
+        main(["render", "--n-followers", "3", "--agent", "3", "--out", str(tmp_path / "x.gif")])
+
+
 def test_vfl_render_agent_by_name_or_index(tmp_path):
     def still(agent: str):
         out, summary = tmp_path / f"{agent}.png", tmp_path / f"{agent}.json"
