@@ -61,7 +61,7 @@ def test_vfl_render_reports_bad_requests(tmp_path, capsys):
             "give the leader's maneuver as --maneuver"),
            (["--maneuver", "zig", "--out", str(tmp_path / "x.gif")], "maneuver must be one of"),
            (["--maneuver", "no_such_module_here:fn", "--out", str(tmp_path / "x.gif")],
-            "cannot import 'fn' from 'no_such_module_here'"),
+            "no module 'no_such_module_here' on sys.path or in the current folder"),
            (["--agent", "follower_2", "--n-followers", "2", "--out", str(tmp_path / "x.gif")],
             r"--agent must be one of follower_0 \.\. follower_1 or an index 0\.\.1 \(with 2 followers\), "
             "got 'follower_2'"),
