@@ -88,6 +88,7 @@ docs-evaluate: $(STAMP)
 		--readme docs/benchmark/README.md --readme-section offdist > docs/benchmark/offdist/table.md
 
 docs-bench: $(STAMP)
+	$(BIN)/python -m pip install -q -e ".[bench]"  # the peers: mpe2, VMAS
 	$(BIN)/vfl bench --repeats 5 --json docs/bench/results.json --table docs/bench/table.md \
 		--plot docs/bench/cost_per_agent_step.png --no-progress
 	$(BIN)/vfl bench --noise-std 0 --dropout 0 --sweep '' --ppo-steps 0 --repeats 5 \
