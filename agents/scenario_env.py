@@ -68,6 +68,14 @@ class ScenarioVecEnv(VectorEnvAdapter):
         self._base_seed = seed
         return super().seed(seed)
 
+    def load_draw(self, draw: int) -> None:
+        """Rebuild the groups of draw ``draw`` (a resumed run; its state is loaded next)."""
+        if draw != self.draw:
+            self.draw = int(draw)
+            for env in self.envs:
+                env.close()
+            self.envs = self._build()
+
     def redraw(self) -> None:
         """Replace every group by a new scenario (call ``reset()`` next); its envs are seeded
         ``base + draw * num_envs + j`` (``base``: the last ``seed()``, 0 if none)."""

@@ -29,10 +29,11 @@ the settings an env must match), ``vecnormalize.pkl``, ``train_args.json``, ``ch
 An existing non-empty ``save_dir`` is refused unless ``overwrite``; the model, the normaliser and
 ``train_args.json`` are written atomically (:mod:`agents.paths`).  ``train_args.json`` is written
 first (``summary: null`` until the end); ``resume=DIR`` continues such a run from its newest
-checkpoint (model and VecNormalize statistics) to its total with ``reset_num_timesteps=False``.  A
-resumed run is a valid model but not bit-identical to an uninterrupted one: the env and torch RNG
-states and an off-policy replay buffer are not checkpointed.  The same ``seed`` gives identical
-parameters (CPU, same ``threads``).
+checkpoint to its total with ``reset_num_timesteps=False``.  Checkpoints are taken at rollout
+boundaries and hold, besides the model and the VecNormalize statistics, the RNG states, the state of
+every env layer, the callbacks' counters and an off-policy replay buffer (:mod:`agents.checkpoints`),
+so a resumed run ends with exactly the parameters of the uninterrupted one (PPO, SAC and TD3, single
+and formation; not with gSDE).  The same ``seed`` gives identical parameters (CPU, same ``threads``).
 """
 
 from __future__ import annotations
@@ -294,8 +295,9 @@ def _check(args: TrainArgs) -> None:
 
 
 def _resumed(args: TrainArgs) -> tuple[TrainArgs, Path, Path | None]:
-    """The stored settings of the run in ``args.resume`` and its latest complete checkpoint
-    ``(model zip, vecnormalize pkl or None)``; ``ValueError`` saying what is missing."""
+    """The stored settings of the run in ``args.resume`` and its latest checkpoint ``(model zip,
+    vecnormalize pkl or None)``; ``ValueError`` saying what is missing.  A checkpoint's zip is
+    written last (:mod:`agents.checkpoints`), so the newest one is complete."""
     import re
 
     run = Path(args.resume)
@@ -309,32 +311,34 @@ def _resumed(args: TrainArgs) -> tuple[TrainArgs, Path, Path | None]:
     resumed = TrainArgs(**values)
     steps = sorted((int(m.group(1)), p) for p in (run / "checkpoints").glob("model_*_steps.zip")
                    if (m := re.fullmatch(r"model_(\d+)_steps\.zip", p.name)))
-    for n, model in reversed(steps):  # the newest whose normaliser was written too
-        norm = run / "checkpoints" / f"model_vecnormalize_{n}_steps.pkl"
-        if norm.is_file() or n == steps[-1][0] and not any((run / "checkpoints").glob("*.pkl")):
-            return resumed, model, norm if norm.is_file() else None
-    raise ValueError(f"--resume {str(run)!r}: no checkpoint in {str(run / 'checkpoints')!r} (train with "
-                     "--checkpoint-freq N > 0 to be able to resume)")
+    if not steps:
+        raise ValueError(f"--resume {str(run)!r}: no checkpoint in {str(run / 'checkpoints')!r} (train "
+                         "with --checkpoint-freq N > 0 to be able to resume)")
+    from agents.checkpoints import checkpoint_files
+
+    n, model = steps[-1]
+    norm = checkpoint_files(run / "checkpoints", n)["vecnormalize"]
+    return resumed, model, norm if norm.is_file() else None
 
 
-def _checkpoint_callback(save_freq: int, path: Path):
-    """SB3's CheckpointCallback with atomic writes: the VecNormalize statistics first, then the model,
-    so that a checkpoint's ``model_<N>_steps.zip`` exists only once both are complete."""
-    from stable_baselines3.common.callbacks import CheckpointCallback
+def _checkpoint_callback(every: int, folder: Path, extra=None):
+    """The checkpoint callback of a run (:class:`agents.checkpoints.RolloutCheckpoint`)."""
+    from agents.checkpoints import RolloutCheckpoint
 
-    class AtomicCheckpointCallback(CheckpointCallback):
-        def _on_step(self) -> bool:
-            if self.n_calls % self.save_freq == 0:
-                normalize = self.model.get_vec_normalize_env()
-                if self.save_vecnormalize and normalize is not None:
-                    with atomic_path(self._checkpoint_path("vecnormalize_", extension="pkl")) as tmp:
-                        normalize.save(str(tmp))
-                with atomic_path(self._checkpoint_path(extension="zip")) as tmp:
-                    self.model.save(tmp)
-            return True
+    return RolloutCheckpoint(every, folder, extra)
 
-    return AtomicCheckpointCallback(save_freq=save_freq, save_path=str(path), name_prefix="model",
-                                    save_vecnormalize=True)
+
+def _restore_evaluations(callback, path: Path, done: int, n_slots: int) -> None:
+    """An EvalCallback of a resumed run goes on from the checkpoint: its call counter and the
+    evaluations it had logged up to ``done`` steps (``path``: its evaluations.npz)."""
+    callback.n_calls = done // n_slots
+    if not path.is_file():
+        return
+    with np.load(path) as logged:
+        keep = logged["timesteps"] <= done
+        callback.evaluations_timesteps = [int(t) for t in logged["timesteps"][keep]]
+        callback.evaluations_results = [list(r) for r in logged["results"][keep]]
+        callback.evaluations_length = [list(r) for r in logged["ep_lengths"][keep]]
 
 
 def _logger(save: Path, tensorboard: bool, verbose: int):
@@ -382,6 +386,7 @@ def main(args: TrainArgs) -> dict[str, Any]:
     venv = _wrap(raw, hp, history, gamma, names=names)
     n_slots = venv.num_envs
     algo_cls = {"ppo": PPO, "sac": SAC, "td3": TD3}[args.algo]
+    state = None
     if checkpoint is None:
         try:
             model = algo_cls(hp.get("policy", "MlpPolicy"), venv, seed=args.seed, device="cpu",
@@ -391,11 +396,14 @@ def main(args: TrainArgs) -> dict[str, Any]:
             raise ValueError(f"{args.algo.upper()} refused its settings (the hyperparameter file and "
                              f"--set {args.overrides or {}}): {exc}") from exc
     else:
+        from agents.checkpoints import load_state
+
         if norm_checkpoint is not None:
             from stable_baselines3.common.vec_env import VecNormalize
 
             venv = VecNormalize.load(str(norm_checkpoint), venv.venv)
-        model = algo_cls.load(checkpoint, env=venv, device="cpu")
+        state = load_state(checkpoint)  # None: an older checkpoint, its envs restart their episodes
+        model = algo_cls.load(checkpoint, env=venv, device="cpu", force_reset=state is None)
     if checkpoint is None:  # the settings before any step, so that an interrupted run can be resumed
         write_text(save / "train_args.json", json.dumps(
             {"args": _jsonable(dataclasses.asdict(args)), "summary": None}, indent=2) + "\n")
@@ -416,23 +424,43 @@ def main(args: TrainArgs) -> dict[str, Any]:
     }
 
     callbacks = []
+    redraw = None
     redraw_every = scenario_layout(hp, n_envs)[2] if args.env == "single" else 0
     if redraw_every:
         from agents.scenario_env import RedrawCallback
 
-        callbacks.append(RedrawCallback(raw, redraw_every))
-    if args.checkpoint_freq:
-        callbacks.append(_checkpoint_callback(max(args.checkpoint_freq // n_slots, 1), save / "checkpoints"))
-    eval_env = None
+        redraw = RedrawCallback(raw, redraw_every)
+        callbacks.append(redraw)
+    eval_env = evaluation = None
     if args.eval_freq:
         eval_env = _wrap(make_eval_env(args), hp, history, gamma, training=False, names=names)
         eval_env.seed(args.seed + 100_000)
-        callbacks.append(EvalCallback(eval_env, n_eval_episodes=args.eval_episodes,
-                                      eval_freq=max(args.eval_freq // n_slots, 1),
-                                      log_path=str(save / "eval"), deterministic=True, verbose=args.verbose))
+        evaluation = EvalCallback(eval_env, n_eval_episodes=args.eval_episodes,
+                                  eval_freq=max(args.eval_freq // n_slots, 1), log_path=str(save / "eval"),
+                                  deterministic=True, verbose=args.verbose)
+    if args.checkpoint_freq:
+        from agents.checkpoints import env_state
+
+        def extra() -> dict[str, Any]:  # what a resumed run needs besides the model and its env
+            return {"redraw_rollouts": redraw.rollouts if redraw is not None else None,
+                    "eval_env": env_state(eval_env) if eval_env is not None else None}
+
+        callbacks.append(_checkpoint_callback(args.checkpoint_freq, save / "checkpoints", extra))
+    if evaluation is not None:
+        callbacks.append(evaluation)
+    done = int(model.num_timesteps) if checkpoint is not None else 0
+    if state is not None:  # last before learn: nothing may draw from the restored generators
+        from agents.checkpoints import restore, set_env_state
+
+        if redraw is not None:
+            redraw.rollouts = state["redraw_rollouts"]
+        if evaluation is not None:
+            _restore_evaluations(evaluation, save / "eval" / "evaluations.npz", done, n_slots)
+            if state.get("eval_env") is not None:
+                set_env_state(eval_env, state["eval_env"])
+        restore(model, state, checkpoint)
 
     start = time.perf_counter()
-    done = int(model.num_timesteps) if checkpoint is not None else 0
     model.learn(total_timesteps=max(total - done, 0), callback=callbacks or None,
                 progress_bar=args.progress_bar, reset_num_timesteps=checkpoint is None)
     wall = time.perf_counter() - start

@@ -104,7 +104,7 @@ def test_checkpoints_eval_callback_and_tensorboard(tmp_path, tiny_args):
     main(tiny_args(tmp_path, total_timesteps=256, checkpoint_freq=128, eval_freq=128, eval_episodes=4,
                    tensorboard=True))
     assert sorted(p.name for p in (tmp_path / "checkpoints").iterdir()) == [
-        "model_128_steps.zip", "model_256_steps.zip",
+        "model_128_steps.zip", "model_256_steps.zip", "model_state_128_steps.pkl", "model_state_256_steps.pkl",
         "model_vecnormalize_128_steps.pkl", "model_vecnormalize_256_steps.pkl"]
     evals = np.load(tmp_path / "eval" / "evaluations.npz")
     assert list(evals["timesteps"]) == [128, 256] and evals["results"].shape == (2, 4)
@@ -184,7 +184,7 @@ def test_an_interrupted_run_resumes_to_its_total(tmp_path, tiny_args, monkeypatc
 
         def step():
             result = on_step()
-            if callback.num_timesteps >= 256:
+            if callback.num_timesteps > 256:  # the first step after the checkpoint
                 raise KeyboardInterrupt
             return result
 
