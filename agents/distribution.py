@@ -30,7 +30,8 @@ from vfl_env.sim.maneuvers import RandomManeuver
 
 __all__ = ["HELD_OUT_MANEUVERS", "HELD_OUT_SLOTS", "PAPER_SLOT", "EXCLUSION_RADIUS", "SEPARATION_RANGE",
            "BEARING_LIMIT", "TRAIN_DTS", "NOISE_RANGE", "DROPOUT_RANGE", "SPEED_RANGE", "Scenario",
-           "sample_scenarios", "sample_slot", "is_held_out_slot", "check_training"]
+           "sample_scenarios", "sample_slot", "is_held_out_slot", "check_training", "check_mix",
+           "RANDOM_LEADER"]
 
 #: named maneuvers never seen in training or tuning (evaluation only)
 HELD_OUT_MANEUVERS = ("paper", "weave", "figure_eight", "stop_and_go")
@@ -50,13 +51,16 @@ NOISE_RANGE = (0.0, 2.0)
 DROPOUT_RANGE = (0.0, 0.05)
 #: the leader's speed (m/s) stays inside this band in every training scenario
 SPEED_RANGE = (0.2, 1.8)
+#: the name of the random leader of the default distribution in a maneuver mix
+RANDOM_LEADER = "random"
 
 
 @dataclass(frozen=True)
 class Scenario:
     """One training env: leader maneuver, slot, control period, noise, dropout, start spread."""
 
-    maneuver: RandomManeuver
+    maneuver: Any
+    """a :class:`~vfl_env.sim.maneuvers.RandomManeuver`, or a maneuver of a user-set mix"""
     desired: tuple[float, float]
     dt: float
     noise_std: float
@@ -96,15 +100,53 @@ def _maneuver(rng: np.random.Generator) -> RandomManeuver:
                           max_frequency=round(rng.uniform(0.08, 0.3), 4))
 
 
-def sample_scenarios(n: int, seed: int = 0) -> list[Scenario]:
-    """``n`` scenarios of the training distribution, a pure function of ``seed``."""
+def check_mix(maneuvers: Any, weights: Any = None) -> tuple[list[Any], np.ndarray]:
+    """``(maneuvers, probabilities)`` of a maneuver mix; ``ValueError`` naming what is wrong.
+
+    ``maneuvers``: a non-empty list of :data:`RANDOM_LEADER` or env maneuvers (names, objects,
+    callables), no held-out name; ``weights``: None (equal) or one positive finite number each."""
+    if isinstance(maneuvers, (str, bytes)) or not isinstance(maneuvers, (list, tuple)) or not maneuvers:
+        raise ValueError(f"maneuvers must be a non-empty list, got {maneuvers!r}")
+    items = list(maneuvers)
+    for m in items:
+        if isinstance(m, str) and m in HELD_OUT_MANEUVERS:
+            raise ValueError(f"maneuver {m!r} is held out: training and tuning may not use it")
+    names = [m for m in items if isinstance(m, str)]
+    if len(set(names)) != len(names):
+        raise ValueError(f"maneuvers must be distinct, got {names}")
+    if weights is None:
+        return items, np.full(len(items), 1.0 / len(items))
+    if isinstance(weights, (str, bytes)) or not isinstance(weights, (list, tuple, np.ndarray)):
+        raise ValueError(f"maneuver weights must be a list of numbers, got {weights!r}")
+    if len(weights) != len(items):
+        raise ValueError(f"maneuver weights must be one per maneuver ({len(items)}), got {len(weights)}: "
+                         f"{list(weights)!r}")
+    for w in weights:
+        if (isinstance(w, bool) or not isinstance(w, (int, float, np.integer, np.floating))
+                or not math.isfinite(w) or w <= 0):
+            raise ValueError(f"maneuver weights must be positive finite numbers, got {w!r} in {list(weights)!r}")
+    w = np.asarray(weights, dtype=float)
+    return items, w / w.sum()
+
+
+def sample_scenarios(n: int, seed: int = 0, maneuvers: Any = None, weights: Any = None) -> list[Scenario]:
+    """``n`` scenarios of the training distribution, a pure function of ``seed`` (and the mix:
+    ``maneuvers`` and ``weights`` as :func:`check_mix` takes them; None: the random leader only)."""
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
         raise ValueError(f"n must be an integer >= 1, got {n!r}")
+    mix = None if maneuvers is None else check_mix(maneuvers, weights)
+    if mix is not None and mix[0] == [RANDOM_LEADER]:
+        mix = None
     rng = np.random.default_rng([int(seed), 0x7D15])
+    choice = None if mix is None else np.random.default_rng([int(seed), 0x7D15, 1])
     out = []
     for _ in range(int(n)):
+        leader = _maneuver(rng)
+        if choice is not None:
+            picked = mix[0][int(choice.choice(len(mix[0]), p=mix[1]))]
+            leader = leader if isinstance(picked, str) and picked == RANDOM_LEADER else picked
         out.append(Scenario(
-            maneuver=_maneuver(rng), desired=sample_slot(rng), dt=float(rng.choice(TRAIN_DTS)),
+            maneuver=leader, desired=sample_slot(rng), dt=float(rng.choice(TRAIN_DTS)),
             noise_std=round(float(rng.uniform(*NOISE_RANGE)), 4),
             dropout=round(float(rng.uniform(*DROPOUT_RANGE)), 4)))
     return out

@@ -40,14 +40,16 @@ def _count(name: str, value: Any) -> int:
 
 class ScenarioVecEnv(VectorEnvAdapter):
     """``groups x envs_per_group`` training envs; ``obs_config``: the observation keywords
-    (``sensing``, ``leader_velocity``) every group shares."""
+    (``sensing``, ``leader_velocity``) every group shares; ``maneuvers`` and ``weights``: the
+    leaders' mix of :func:`agents.distribution.sample_scenarios` (None: the random leader)."""
 
     def __init__(self, groups: int, envs_per_group: int, seed: int = 0,
-                 obs_config: dict[str, Any] | None = None):
+                 obs_config: dict[str, Any] | None = None, maneuvers: Any = None, weights: Any = None):
         self.groups = _count("groups", groups)
         self.envs_per_group = _count("envs_per_group", envs_per_group)
         self.scenario_seed = int(seed)
         self.obs_config = dict(obs_config or {})
+        self.maneuvers, self.weights = maneuvers, weights
         self.draw = 0
         self._base_seed: int | None = None
         super().__init__(self._build())
@@ -55,7 +57,8 @@ class ScenarioVecEnv(VectorEnvAdapter):
     def _build(self) -> list:
         from vfl_env import FollowTheLeaderVectorEnv
 
-        self.scenarios = sample_scenarios(self.groups, seed=self.scenario_seed * 1_000_000 + self.draw)
+        self.scenarios = sample_scenarios(self.groups, seed=self.scenario_seed * 1_000_000 + self.draw,
+                                          maneuvers=self.maneuvers, weights=self.weights)
         envs = []
         for s in self.scenarios:
             config = {**s.config(), **self.obs_config}

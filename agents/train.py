@@ -16,12 +16,16 @@ Wrappers, bottom to top: adapter -> ``VecMonitor`` (raw episode returns) ->
 outermost, so that off-policy replay buffers store the raw vectors).  Hyperparameters come from
 RL-Zoo-style files ``agents/hyperparams/{algo}.yml`` keyed by env id.
 
-The training distribution uses only :class:`~vfl_env.sim.maneuvers.RandomManeuver` leaders; the named
-maneuvers :data:`HELD_OUT` (``paper``, ``weave``, ``figure_eight``, ``stop_and_go``) and the held-out
-slots (:data:`agents.distribution.HELD_OUT_SLOTS`) are never seen in training
-(:func:`agents.distribution.check_training` guards every training config).  The eval callback
-scores the held-out maneuvers for monitoring only: the model saved is the last one, not the best on
-the held-out set.
+By default the training distribution uses only :class:`~vfl_env.sim.maneuvers.RandomManeuver`
+leaders; ``maneuvers`` (with ``maneuver_weights``) sets a mix of leaders instead, ``random`` being
+that random leader, drawn by weight per scenario (per training group with ``env="formation"``;
+:func:`training_mix`).  The named maneuvers :data:`HELD_OUT` (``paper``, ``weave``, ``figure_eight``,
+``stop_and_go``) and the held-out slots (:data:`agents.distribution.HELD_OUT_SLOTS`) are never seen
+in training (:func:`agents.distribution.check_training` guards every training config).  The eval
+callback scores the held-out maneuvers for monitoring only: the model saved is the last one, not the
+best on the held-out set.  At the end, unless ``eval_seeds=0``, the summary gets the held-out score
+(:mod:`agents.train_score`): the model and the tuned baseline ``observer-tuned`` on the held-out
+maneuvers x slots, noise-free and at 1 px (``held_out.json`` in ``save_dir``).
 
 Output in ``save_dir``: ``model.zip`` (it carries ``vfl_meta``: observation names, history length and
 the settings an env must match), ``vecnormalize.pkl``, ``train_args.json``, ``checkpoints/`` and
@@ -107,6 +111,13 @@ class TrainArgs:
     """Followers per copy for ``env="formation"``."""
     formation: str = "chain"
     """Formation for ``env="formation"``: ``chain`` or ``wedge``."""
+    maneuvers: tuple[str, ...] = ("random",)
+    """The leaders of the training distribution, one drawn per scenario (per training group with
+    ``env="formation"``): ``random`` (the random leader of :mod:`agents.distribution`), built-in names
+    other than the held-out ones (``straight``, ``circle``), ``module:function`` (anything
+    :func:`agents.evaluate.resolve_maneuver` takes); give strings, so that ``--resume`` can rebuild them."""
+    maneuver_weights: tuple[float, ...] | None = None
+    """One positive weight per maneuver (None: equal); a scenario's leader is drawn by weight."""
     save_dir: str = "runs/train"
     """Where the model, normalisation statistics, checkpoints and logs go."""
     checkpoint_freq: int = 0
@@ -115,6 +126,13 @@ class TrainArgs:
     """Score the held-out maneuvers every this many env steps (0: never); logged, not used to pick."""
     eval_episodes: int = 4
     """Episodes per evaluation (spread over the held-out maneuvers)."""
+    eval_seeds: int = 5
+    """Seeds of the held-out score at the end (:mod:`agents.train_score`: the model and the tuned
+    baseline on the held-out maneuvers x slots); 0: no score."""
+    eval_noise: tuple[float, ...] = (0.0, 1.0)
+    """Pixel noise levels (px) of that score."""
+    eval_max_steps: int | None = None
+    """Episode length of that score; None: the env's (30 s)."""
     tensorboard: bool = False
     """Write TensorBoard logs to ``save_dir/tb``."""
     progress_bar: bool = True
@@ -209,12 +227,22 @@ def make_train_env(args: TrainArgs, n_envs: int, hp: dict[str, Any] | None = Non
     """The raw SB3 VecEnv of the training distribution (no Monitor/Normalize/History yet)."""
     from agents.scenario_env import ScenarioVecEnv
 
+    mix = training_mix(args)
+    maneuvers, weights = (None, None) if mix is None else mix
     if args.env == "single":
         groups, per, _ = scenario_layout(hp or {}, n_envs)
-        return ScenarioVecEnv(groups, per, seed=args.seed, obs_config=obs_config(args))
+        return ScenarioVecEnv(groups, per, seed=args.seed, obs_config=obs_config(args), maneuvers=maneuvers,
+                              weights=weights)
     counts = _deal(n_envs, len(TRAIN_GROUPS))
+    leaders = [m for m, _slot, _noise in TRAIN_GROUPS]
+    if mix is not None:  # group g's leader drawn from the mix; "random" keeps the group's own
+        from agents.distribution import RANDOM_LEADER
+
+        rng = np.random.default_rng([int(args.seed), 0x7D15, 2])
+        picks = [maneuvers[int(rng.choice(len(maneuvers), p=weights))] for _ in TRAIN_GROUPS]
+        leaders = [own if isinstance(p, str) and p == RANDOM_LEADER else p for own, p in zip(leaders, picks)]
     return _formation_env(args, [(k, {"maneuver": m, "noise_std": noise})
-                                 for (m, _slot, noise), k in zip(TRAIN_GROUPS, counts) if k > 0])
+                                 for m, (_, _slot, noise), k in zip(leaders, TRAIN_GROUPS, counts) if k > 0])
 
 
 def _formation_env(args: TrainArgs, groups: list[tuple[int, dict[str, Any]]]):
@@ -290,8 +318,35 @@ def _check(args: TrainArgs) -> None:
             raise ValueError(f"{name} must be None or an integer >= 1, got {value!r}")
     if args.threads < 1:
         raise ValueError(f"threads must be >= 1, got {args.threads!r}")
+    if isinstance(args.eval_seeds, bool) or not isinstance(args.eval_seeds, int) or args.eval_seeds < 0:
+        raise ValueError(f"eval_seeds must be an integer >= 0 (0: no held-out score), got {args.eval_seeds!r}")
+    if args.eval_max_steps is not None and (isinstance(args.eval_max_steps, bool) or not isinstance(
+            args.eval_max_steps, int) or args.eval_max_steps < 1):
+        raise ValueError(f"eval_max_steps must be None or an integer >= 1, got {args.eval_max_steps!r}")
+    noise = args.eval_noise
+    if (not isinstance(noise, (list, tuple)) or not noise
+            or not all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) and x >= 0
+                       for x in noise)):
+        raise ValueError(f"eval_noise must be a non-empty list of finite pixel noise levels >= 0, got {noise!r}")
+    training_mix(args)
     if args.resume is None:
         check_output_dir("--save-dir", args.save_dir, overwrite=args.overwrite)
+
+
+def training_mix(args: TrainArgs) -> tuple[list[Any], np.ndarray] | None:
+    """The leaders' mix of ``args`` as :func:`agents.distribution.check_mix` returns it, each spec
+    resolved to a maneuver; None for the default (the random leader alone, today's draw)."""
+    from agents.distribution import RANDOM_LEADER, check_mix
+
+    specs, _ = check_mix(list(args.maneuvers) if isinstance(args.maneuvers, tuple) else args.maneuvers,
+                         list(args.maneuver_weights) if isinstance(args.maneuver_weights, tuple)
+                         else args.maneuver_weights)
+    if specs == [RANDOM_LEADER]:
+        return None
+    from agents.evaluate import resolve_maneuver
+
+    resolved = [m if isinstance(m, str) and m == RANDOM_LEADER else resolve_maneuver(m)[1] for m in specs]
+    return check_mix(resolved, args.maneuver_weights)
 
 
 def _resumed(args: TrainArgs) -> tuple[TrainArgs, Path, Path | None]:
@@ -484,11 +539,18 @@ def main(args: TrainArgs) -> dict[str, Any]:
         "torch_threads": args.threads,
         "resumed_from": str(checkpoint) if checkpoint is not None else None,
     }
-    write_text(save / "train_args.json", json.dumps(
-        {"args": _jsonable(dataclasses.asdict(args)), "summary": summary}, indent=2) + "\n")
     venv.close()
     if eval_env is not None:
         eval_env.close()
+    if args.eval_seeds:
+        from agents.train_score import held_out_score
+
+        summary["held_out"] = held_out_score(
+            save, seeds=args.eval_seeds, noise_levels=tuple(args.eval_noise),
+            n_followers=args.n_followers if args.env == "formation" else 1, formation=args.formation,
+            max_steps=args.eval_max_steps, progress=args.progress_bar)
+    write_text(save / "train_args.json", json.dumps(
+        {"args": _jsonable(dataclasses.asdict(args)), "summary": summary}, indent=2) + "\n")
     return summary
 
 

@@ -22,19 +22,17 @@ import dataclasses
 import json
 
 
-def _overrides(text: str | None) -> dict:
-    if not text:
-        return {}
+def _overrides(items: list[str] | None) -> dict:
+    from agents.commands.options import parse_settings
+
     try:
-        value = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise SystemExit(f"--set must be a JSON object, e.g. '{{\"learning_rate\": 0.001}}': {exc}") from exc
-    if not isinstance(value, dict):
-        raise SystemExit(f"--set must be a JSON object, got {text!r}")
-    return value
+        return parse_settings(items, flag="--set")
+    except ValueError as exc:
+        raise SystemExit(f"vfl train: {exc}") from exc
 
 
 def add_parser(sub) -> None:
+    from agents.commands.options import SET_HELP
     from agents.train import ALGOS, TrainArgs
 
     d = TrainArgs()
@@ -59,6 +57,12 @@ def add_parser(sub) -> None:
                    help="followers per copy with --env formation (default %(default)s)")
     p.add_argument("--formation", choices=("chain", "wedge"), default=d.formation,
                    help="formation with --env formation (default %(default)s)")
+    p.add_argument("--maneuvers", nargs="+", metavar="SPEC", default=list(d.maneuvers),
+                   help="the leaders of the training distribution, one drawn per scenario: random (the "
+                        "random leader, the default), a built-in name that is not held out (straight, "
+                        "circle) or module:function (default %(default)s)")
+    p.add_argument("--maneuver-weights", nargs="+", type=float, metavar="W", default=None,
+                   help="one positive weight per --maneuvers entry (default: equal)")
     p.add_argument("--save-dir", default=d.save_dir,
                    help="output directory; an existing non-empty one is refused unless --overwrite "
                         "(default %(default)s)")
@@ -73,8 +77,9 @@ def add_parser(sub) -> None:
     p.add_argument("--no-progress-bar", "--no-progress", dest="no_progress_bar",
                    action="store_true", help="no progress bar")
     p.add_argument("--threads", type=int, default=d.threads, help="torch threads (default %(default)s)")
-    p.add_argument("--set", metavar="JSON", default=None,
-                   help="algorithm keyword overrides as a JSON object, e.g. '{\"learning_rate\": 0.001}'")
+    p.add_argument("--set", metavar="KEY=VALUE", action="append", default=None,
+                   help=f"algorithm keyword overrides, e.g. --set learning_rate=0.001 --set gamma=0.99 "
+                        f"({SET_HELP}; one JSON object is read too)")
     p.add_argument("--verbose", type=int, default=d.verbose, help="SB3 verbosity (default %(default)s)")
     p.add_argument("--json", metavar="PATH", help="also write the run summary as JSON")
     # --- Ray RLlib backend (agents/rllib): the flag and its own argument group
@@ -107,6 +112,10 @@ def run(args) -> int:
     except (ValueError, TypeError) as exc:  # TypeError: a --set key the algorithm does not take
         raise SystemExit(f"vfl train: {exc}") from exc
     print(json.dumps(summary, indent=2))
+    if summary.get("held_out"):
+        from agents.train_score import score_lines
+
+        print("\n".join(score_lines(summary["held_out"])))
     if args.json:
         write_text(args.json, json.dumps(summary, indent=2) + "\n")
     return 0

@@ -8,7 +8,7 @@ TINY = {"n_steps": 64, "batch_size": 64, "n_epochs": 2}
 
 def tiny_args(save_dir, **changes) -> TrainArgs:
     values = {"algo": "ppo", "total_timesteps": 256, "n_envs": 2, "seed": 0, "save_dir": str(save_dir),
-              "progress_bar": False, "overrides": dict(TINY)}
+              "progress_bar": False, "overrides": dict(TINY), "eval_seeds": 0}
     values.update(changes)
     return TrainArgs(**values)
 

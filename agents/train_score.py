@@ -1,0 +1,70 @@
+"""The held-out score ``vfl train`` reports at the end: the trained model next to the best tuned baseline.
+
+Both run through :func:`agents.evaluate.run` on the held-out scenarios (:data:`HELD_OUT_MANEUVERS` x
+:data:`HELD_OUT_SLOTS` of :mod:`agents.distribution`, never seen in training), with the same seeds,
+starts and noise (common random numbers), the model through its ``sb3:SAVE_DIR`` spec and the baseline
+as :data:`BASELINE` (controller 2 with the settings ``vfl tune`` chose on the training distribution).
+The score of a policy at a noise level is the mean image-plane RMS error over every scenario and seed
+(lower is better), with a 95 % t-interval over seeds (:meth:`agents.evaluate_tables.Benchmark.ranking`).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+from agents.distribution import HELD_OUT_MANEUVERS, HELD_OUT_SLOTS
+
+__all__ = ["BASELINE", "held_out_score", "score_lines"]
+
+#: the tuned baseline the trained model is compared with (the best of the tuned baselines)
+BASELINE = "observer-tuned"
+
+
+def held_out_score(save_dir: str | Path, *, seeds: int, noise_levels=(0.0, 1.0), n_followers: int = 1,
+                   formation: str = "chain", max_steps: int | None = None,
+                   progress: bool = False) -> dict[str, Any]:
+    """Score the model saved in ``save_dir`` and :data:`BASELINE` on the held-out scenarios with seeds
+    ``0 .. seeds-1``; the records go to ``save_dir/held_out.json``.  Returns the summary block."""
+    from agents.evaluate import run
+    from agents.evaluate_tables import jsonable
+
+    save = Path(save_dir)
+    model = f"sb3:{save}"
+    config = {} if max_steps is None else {"max_steps": int(max_steps)}
+    start = time.perf_counter()
+    bench = run([model, BASELINE], HELD_OUT_MANEUVERS, seeds=range(int(seeds)), noise_levels=noise_levels,
+                slots=HELD_OUT_SLOTS, n_followers=n_followers, formation=formation, progress=progress,
+                **config)
+    bench.write_json(save / "held_out.json")
+    rows = []
+    for row in bench.ranking():
+        rows.append({"policy": "model" if row["policy"] == model else row["policy"],
+                     "noise_std": row["noise_std"], "rms": row["rms"], "rms_lo": row["rms_lo"],
+                     "rms_hi": row["rms_hi"], "lost": row["lost"], "episodes": row["episodes"]})
+    return jsonable({"file": str(save / "held_out.json"), "maneuvers": list(HELD_OUT_MANEUVERS),
+            "slots": [list(s) for s in HELD_OUT_SLOTS], "seeds": int(seeds),
+            "noise_levels": [float(x) for x in noise_levels], "max_steps": max_steps, "baseline": BASELINE,
+            "scores": rows, "wall_time_s": round(time.perf_counter() - start, 1)})
+
+
+def score_lines(result: dict[str, Any]) -> list[str]:
+    """One readable line per noise level, e.g. ``held-out score at 0 px: model 0.0292 [0.0271, 0.0313],
+    observer-tuned 0.0268 [...]``, after a line saying what was scored."""
+    n = len(result["maneuvers"]) * len(result["slots"])
+    seeds = result["seeds"]
+    out = [f"held-out score: mean image-plane RMS (lower is better) over {n} scenarios "
+           f"({len(result['maneuvers'])} maneuvers x {len(result['slots'])} slots), "
+           f"{seeds} seed{'s' if seeds != 1 else ''}, in {result['wall_time_s']:g} s"]
+    for noise in result["noise_levels"]:
+        parts = []
+        for row in (r for r in result["scores"] if r["noise_std"] == noise):
+            text = f"{row['policy']} " + ("n/a" if row["rms"] is None else f"{row['rms']:.4f}")
+            if row["rms_lo"] is not None and row["rms_hi"] != row["rms_lo"]:  # an interval (> 1 seed)
+                text += f" [{row['rms_lo']:.4f}, {row['rms_hi']:.4f}]"
+            if row["lost"]:
+                text += f" ({row['lost']} of {row['episodes']} episodes lost)"
+            parts.append(text)
+        out.append(f"  at {noise:g} px: " + ", ".join(parts))
+    return out
