@@ -6,6 +6,8 @@ starts and noise (common random numbers), the model through its ``sb3:SAVE_DIR``
 as :data:`BASELINE` (controller 2 with the settings ``vfl tune`` chose on the training distribution).
 The score of a policy at a noise level is the mean image-plane RMS error over every scenario and seed
 (lower is better), with a 95 % t-interval over seeds (:meth:`agents.evaluate_tables.Benchmark.ranking`).
+The baseline's episodes run in a second process while the model's run in this one (the two take
+about the same time, and neither depends on the other).
 """
 
 from __future__ import annotations
@@ -33,10 +35,15 @@ def held_out_score(save_dir: str | Path, *, seeds: int, noise_levels=(0.0, 1.0),
     save = Path(save_dir)
     model = f"sb3:{save}"
     config = {} if max_steps is None else {"max_steps": int(max_steps)}
+    scenarios = dict(maneuvers=HELD_OUT_MANEUVERS, seeds=range(int(seeds)), noise_levels=tuple(noise_levels),
+                     slots=HELD_OUT_SLOTS, n_followers=n_followers, formation=formation, **config)
     start = time.perf_counter()
-    bench = run([model, BASELINE], HELD_OUT_MANEUVERS, seeds=range(int(seeds)), noise_levels=noise_levels,
-                slots=HELD_OUT_SLOTS, n_followers=n_followers, formation=formation, progress=progress,
-                **config)
+    with _worker() as pool:
+        baseline = pool.submit(run, [BASELINE], progress=False, **scenarios)
+        bench = run([model], progress=progress, **scenarios)
+        other = baseline.result()
+    bench.records.extend(other.records)
+    bench.series.update(other.series)
     bench.write_json(save / "held_out.json")
     rows = []
     for row in bench.ranking():
@@ -47,6 +54,16 @@ def held_out_score(save_dir: str | Path, *, seeds: int, noise_levels=(0.0, 1.0),
             "slots": [list(s) for s in HELD_OUT_SLOTS], "seeds": int(seeds),
             "noise_levels": [float(x) for x in noise_levels], "max_steps": max_steps, "baseline": BASELINE,
             "scores": rows, "wall_time_s": round(time.perf_counter() - start, 1)})
+
+
+def _worker():
+    """One worker process (forked where the platform can: no re-import)."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    methods = multiprocessing.get_all_start_methods()
+    context = multiprocessing.get_context("fork" if "fork" in methods else None)
+    return ProcessPoolExecutor(max_workers=1, mp_context=context)
 
 
 def score_lines(result: dict[str, Any]) -> list[str]:

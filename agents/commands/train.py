@@ -2,17 +2,27 @@
 
 One follower on the single env, or N followers with parameter sharing on the PettingZoo env
 (``--env formation``).  Hyperparameters come from ``agents/hyperparams/{algo}.yml`` (RL-Zoo style);
-flags override them.  The training distribution (random leader maneuvers, speeds, turn rates,
-slots and pixel noise) never contains the held-out maneuvers paper, weave, figure_eight and
-stop_and_go.  The same --seed gives identical parameters.
+flags override them, and ``--set KEY=VALUE`` (repeatable) any algorithm keyword.  The training
+distribution (random leader maneuvers, speeds, turn rates, slots and pixel noise) never contains the
+held-out maneuvers paper, weave, figure_eight and stop_and_go; --maneuvers sets the leaders instead
+(random: that random leader; built-in names that are not held out; module:function), drawn per
+scenario by --maneuver-weights.  The same --seed gives identical parameters.  At the end it prints
+the held-out score: the model next to observer-tuned on the held-out maneuvers x slots, noise-free
+and at 1 px, with --eval-seeds seeds (0: skip; --eval-seeds, --eval-noise, --eval-max-steps and
+--resume, listed with the RLlib flags, apply to both backends).
 
-Example (the shipped follower, see agents/pretrained/MODEL_CARD.md):
+Examples (the first is the shipped follower, see agents/pretrained/MODEL_CARD.md):
 
     vfl train --algo ppo --seed 0 --save-dir runs/ppo
+    vfl train --maneuvers random circle mymod:zigzag --maneuver-weights 2 1 1 --save-dir runs/mix
+    vfl train --algo sac --set learning_rate=0.001 --set batch_size=256 --save-dir runs/sac
+    vfl train --checkpoint-freq 50000 --save-dir runs/long      # interrupted? then:
+    vfl train --resume runs/long
 
 An existing non-empty --save-dir is refused unless --overwrite.  A run trained with
 --checkpoint-freq N can be continued after an interruption with --resume SAVE_DIR (its
-train_args.json gives every other setting) to the same total.
+train_args.json gives every other setting) to the same total; it ends with exactly the parameters
+the uninterrupted run would have had.
 """
 
 from __future__ import annotations
