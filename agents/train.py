@@ -29,7 +29,8 @@ maneuvers x slots, noise-free and at 1 px (``held_out.json`` in ``save_dir``).
 
 Output in ``save_dir``: ``model.zip`` (it carries ``vfl_meta``: observation names, history length and
 the settings an env must match), ``vecnormalize.pkl``, ``train_args.json``, ``checkpoints/`` and
-``eval/evaluations.npz`` when enabled, ``logs/progress.csv`` (SB3's logger), ``tb/`` with TensorBoard.
+``eval/evaluations.npz`` when enabled, ``logs/progress.csv`` (SB3's logger; a resumed run goes on in
+``logs/progress_from_<N>.csv``), ``tb/`` with TensorBoard, ``held_out.json`` (the held-out score).
 An existing non-empty ``save_dir`` is refused unless ``overwrite``; the model, the normaliser and
 ``train_args.json`` are written atomically (:mod:`agents.paths`).  ``train_args.json`` is written
 first (``summary: null`` until the end); ``resume=DIR`` continues such a run from its newest
@@ -121,7 +122,8 @@ class TrainArgs:
     save_dir: str = "runs/train"
     """Where the model, normalisation statistics, checkpoints and logs go."""
     checkpoint_freq: int = 0
-    """Save a checkpoint every this many env steps (0: none)."""
+    """Save a checkpoint at the first rollout boundary at or past every multiple of this many env steps,
+    and at the end (0: none); :mod:`agents.checkpoints` says what one holds."""
     eval_freq: int = 0
     """Score the held-out maneuvers every this many env steps (0: never); logged, not used to pick."""
     eval_episodes: int = 4
@@ -396,14 +398,15 @@ def _restore_evaluations(callback, path: Path, done: int, n_slots: int) -> None:
         callback.evaluations_length = [list(r) for r in logged["ep_lengths"][keep]]
 
 
-def _logger(save: Path, tensorboard: bool, verbose: int):
-    """SB3's logger writing into the run folder: ``logs/progress.csv``, ``tb/`` with TensorBoard, stdout
-    with ``verbose``.  (SB3's default with ``tensorboard_log=None`` makes an empty folder
-    ``SB3-<timestamp>`` in the system temp dir every run.)"""
+def _logger(save: Path, tensorboard: bool, verbose: int, suffix: str = ""):
+    """SB3's logger writing into the run folder: ``logs/progress{suffix}.csv`` (a resumed run's
+    ``_from_<N>``: SB3 truncates the file it opens), ``tb/`` with TensorBoard, stdout with ``verbose``.
+    (SB3's default with ``tensorboard_log=None`` makes an empty folder ``SB3-<timestamp>`` in the
+    system temp dir every run.)"""
     from stable_baselines3.common.logger import Logger, make_output_format
 
     (save / "logs").mkdir(parents=True, exist_ok=True)
-    formats = [make_output_format("csv", str(save / "logs"))]
+    formats = [make_output_format("csv", str(save / "logs"), log_suffix=suffix)]
     if tensorboard:
         formats.append(make_output_format("tensorboard", str(save / "tb")))
     if verbose:
@@ -462,7 +465,8 @@ def main(args: TrainArgs) -> dict[str, Any]:
     if checkpoint is None:  # the settings before any step, so that an interrupted run can be resumed
         write_text(save / "train_args.json", json.dumps(
             {"args": _jsonable(dataclasses.asdict(args)), "summary": None}, indent=2) + "\n")
-    model.set_logger(_logger(save, args.tensorboard, args.verbose))
+    suffix = f"_from_{int(model.num_timesteps)}" if checkpoint is not None else ""
+    model.set_logger(_logger(save, args.tensorboard, args.verbose, suffix))
     model.vfl_meta = {
         "format": 1,
         "algo": args.algo,

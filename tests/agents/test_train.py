@@ -140,7 +140,7 @@ def test_run_folder_holds_the_logger_and_no_temp_files(tmp_path, tiny_args, monk
     monkeypatch.setattr(tempfile, "tempdir", str(systmp))  # SB3's default logger folder goes here
     save = tmp_path / "run"
     main(tiny_args(save, total_timesteps=128))
-    assert list(systmp.iterdir()) == []  # no empty SB3-<timestamp> folder
+    assert not list(systmp.glob("SB3-*"))  # no empty SB3-<timestamp> folder (torch may cache here)
     assert (save / "logs" / "progress.csv").stat().st_size > 0
     assert sorted(p.name for p in save.iterdir()) == [
         "logs", "model.zip", "train_args.json", "vecnormalize.pkl"]  # no leftover .tmp files
@@ -205,6 +205,8 @@ def test_an_interrupted_run_resumes_to_its_total(tmp_path, tiny_args, monkeypatc
     action, _ = policy.predict(np.zeros(5, dtype=np.float32))
     assert action.shape == (2,) and np.all(np.isfinite(action))
     assert policy.normalizer.obs_rms.count > 500  # the statistics went on from the checkpoint's ~256
+    assert (run / "logs" / "progress.csv").stat().st_size > 0  # the first part's log is kept
+    assert (run / "logs" / "progress_from_256.csv").stat().st_size > 0
     stored = json.loads((run / "train_args.json").read_text())
     assert stored["summary"]["total_timesteps"] == 512 and stored["args"]["total_timesteps"] == 512
 
