@@ -70,7 +70,7 @@ def add_parser(sub) -> None:
     p.add_argument("--maneuvers", nargs="+", metavar="SPEC", default=list(d.maneuvers),
                    help="the leaders of the training distribution, one drawn per scenario: random (the "
                         "random leader, the default), a built-in name that is not held out (straight, "
-                        "circle) or module:function (default %(default)s)")
+                        "circle) or module:function (default: random)")
     p.add_argument("--maneuver-weights", nargs="+", type=float, metavar="W", default=None,
                    help="one positive weight per --maneuvers entry (default: equal)")
     p.add_argument("--save-dir", default=d.save_dir,

@@ -83,3 +83,19 @@ def test_a_checkpoint_holds_the_state_the_model_zip_does_not(tmp_path, tiny_args
     assert [name for name, _ in state["env"]][-1] == "ScenarioVecEnv" and state["env"][-1][1]["draw"] == 0
     with open(folder / "model_replay_buffer_128_steps.pkl", "rb") as fh:
         assert pickle.load(fh).size() == 128 // 2  # 2 envs: one transition per env step
+
+
+def test_a_checkpoint_without_its_state_file_still_resumes(tmp_path, tiny_args, monkeypatch):
+    """A checkpoint folder of the older format (model and normaliser only): the envs restart their
+    episodes, the run goes on from the checkpoint's statistics to its total."""
+    with monkeypatch.context() as patch:
+        _interrupted_at(patch, 256)
+        with pytest.raises(KeyboardInterrupt):
+            main(tiny_args(tmp_path, total_timesteps=512, checkpoint_freq=256))
+    (tmp_path / "checkpoints" / "model_state_256_steps.pkl").unlink()
+    summary = main(TrainArgs(resume=str(tmp_path), progress_bar=False))
+    assert summary["total_timesteps"] == 512 and summary["resumed_from"].endswith("model_256_steps.zip")
+    policy = SB3Policy.load(tmp_path)
+    assert policy.normalizer.obs_rms.count > 500
+    action, _ = policy.predict(np.zeros(5, dtype=np.float32))
+    assert np.all(np.isfinite(action))
