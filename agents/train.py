@@ -16,23 +16,29 @@ Wrappers, bottom to top: adapter -> ``VecMonitor`` (raw episode returns) ->
 outermost, so that off-policy replay buffers store the raw vectors).  Hyperparameters come from
 RL-Zoo-style files ``agents/hyperparams/{algo}.yml`` keyed by env id.
 
-The training distribution uses only :class:`~vfl_env.sim.maneuvers.RandomManeuver` leaders; the named
-maneuvers :data:`HELD_OUT` (``paper``, ``weave``, ``figure_eight``, ``stop_and_go``) and the held-out
-slots (:data:`agents.distribution.HELD_OUT_SLOTS`) are never seen in training
-(:func:`agents.distribution.check_training` guards every training config).  The eval callback
-scores the held-out maneuvers for monitoring only: the model saved is the last one, not the best on
-the held-out set.
+By default the training distribution uses only :class:`~vfl_env.sim.maneuvers.RandomManeuver`
+leaders; ``maneuvers`` (with ``maneuver_weights``) sets a mix of leaders instead, ``random`` being
+that random leader, drawn by weight per scenario (per training group with ``env="formation"``;
+:func:`training_mix`).  The named maneuvers :data:`HELD_OUT` (``paper``, ``weave``, ``figure_eight``,
+``stop_and_go``) and the held-out slots (:data:`agents.distribution.HELD_OUT_SLOTS`) are never seen
+in training (:func:`agents.distribution.check_training` guards every training config).  The eval
+callback scores the held-out maneuvers for monitoring only: the model saved is the last one, not the
+best on the held-out set.  At the end, unless ``eval_seeds=0``, the summary gets the held-out score
+(:mod:`agents.train_score`): the model and the tuned baseline ``observer-tuned`` on the held-out
+maneuvers x slots, noise-free and at 1 px (``held_out.json`` in ``save_dir``).
 
 Output in ``save_dir``: ``model.zip`` (it carries ``vfl_meta``: observation names, history length and
 the settings an env must match), ``vecnormalize.pkl``, ``train_args.json``, ``checkpoints/`` and
-``eval/evaluations.npz`` when enabled, ``logs/progress.csv`` (SB3's logger), ``tb/`` with TensorBoard.
+``eval/evaluations.npz`` when enabled, ``logs/progress.csv`` (SB3's logger; a resumed run goes on in
+``logs/progress_from_<N>.csv``), ``tb/`` with TensorBoard, ``held_out.json`` (the held-out score).
 An existing non-empty ``save_dir`` is refused unless ``overwrite``; the model, the normaliser and
 ``train_args.json`` are written atomically (:mod:`agents.paths`).  ``train_args.json`` is written
 first (``summary: null`` until the end); ``resume=DIR`` continues such a run from its newest
-checkpoint (model and VecNormalize statistics) to its total with ``reset_num_timesteps=False``.  A
-resumed run is a valid model but not bit-identical to an uninterrupted one: the env and torch RNG
-states and an off-policy replay buffer are not checkpointed.  The same ``seed`` gives identical
-parameters (CPU, same ``threads``).
+checkpoint to its total with ``reset_num_timesteps=False``.  Checkpoints are taken at rollout
+boundaries and hold, besides the model and the VecNormalize statistics, the RNG states, the state of
+every env layer, the callbacks' counters and an off-policy replay buffer (:mod:`agents.checkpoints`),
+so a resumed run ends with exactly the parameters of the uninterrupted one (PPO, SAC and TD3, single
+and formation; not with gSDE).  The same ``seed`` gives identical parameters (CPU, same ``threads``).
 """
 
 from __future__ import annotations
@@ -106,14 +112,29 @@ class TrainArgs:
     """Followers per copy for ``env="formation"``."""
     formation: str = "chain"
     """Formation for ``env="formation"``: ``chain`` or ``wedge``."""
+    maneuvers: tuple[str, ...] = ("random",)
+    """The leaders of the training distribution, one drawn per scenario (per training group with
+    ``env="formation"``): ``random`` (the random leader of :mod:`agents.distribution`), built-in names
+    other than the held-out ones (``straight``, ``circle``), ``module:function`` (anything
+    :func:`agents.evaluate.resolve_maneuver` takes); give strings, so that ``--resume`` can rebuild them."""
+    maneuver_weights: tuple[float, ...] | None = None
+    """One positive weight per maneuver (None: equal); a scenario's leader is drawn by weight."""
     save_dir: str = "runs/train"
     """Where the model, normalisation statistics, checkpoints and logs go."""
     checkpoint_freq: int = 0
-    """Save a checkpoint every this many env steps (0: none)."""
+    """Save a checkpoint at the first rollout boundary at or past every multiple of this many env steps,
+    and at the end (0: none); :mod:`agents.checkpoints` says what one holds."""
     eval_freq: int = 0
     """Score the held-out maneuvers every this many env steps (0: never); logged, not used to pick."""
     eval_episodes: int = 4
     """Episodes per evaluation (spread over the held-out maneuvers)."""
+    eval_seeds: int = 5
+    """Seeds of the held-out score at the end (:mod:`agents.train_score`: the model and the tuned
+    baseline on the held-out maneuvers x slots); 0: no score."""
+    eval_noise: tuple[float, ...] = (0.0, 1.0)
+    """Pixel noise levels (px) of that score."""
+    eval_max_steps: int | None = None
+    """Episode length of that score; None: the env's (30 s)."""
     tensorboard: bool = False
     """Write TensorBoard logs to ``save_dir/tb``."""
     progress_bar: bool = True
@@ -208,12 +229,22 @@ def make_train_env(args: TrainArgs, n_envs: int, hp: dict[str, Any] | None = Non
     """The raw SB3 VecEnv of the training distribution (no Monitor/Normalize/History yet)."""
     from agents.scenario_env import ScenarioVecEnv
 
+    mix = training_mix(args)
+    maneuvers, weights = (None, None) if mix is None else mix
     if args.env == "single":
         groups, per, _ = scenario_layout(hp or {}, n_envs)
-        return ScenarioVecEnv(groups, per, seed=args.seed, obs_config=obs_config(args))
+        return ScenarioVecEnv(groups, per, seed=args.seed, obs_config=obs_config(args), maneuvers=maneuvers,
+                              weights=weights)
     counts = _deal(n_envs, len(TRAIN_GROUPS))
+    leaders = [m for m, _slot, _noise in TRAIN_GROUPS]
+    if mix is not None:  # group g's leader drawn from the mix; "random" keeps the group's own
+        from agents.distribution import RANDOM_LEADER
+
+        rng = np.random.default_rng([int(args.seed), 0x7D15, 2])
+        picks = [maneuvers[int(rng.choice(len(maneuvers), p=weights))] for _ in TRAIN_GROUPS]
+        leaders = [own if isinstance(p, str) and p == RANDOM_LEADER else p for own, p in zip(leaders, picks)]
     return _formation_env(args, [(k, {"maneuver": m, "noise_std": noise})
-                                 for (m, _slot, noise), k in zip(TRAIN_GROUPS, counts) if k > 0])
+                                 for m, (_, _slot, noise), k in zip(leaders, TRAIN_GROUPS, counts) if k > 0])
 
 
 def _formation_env(args: TrainArgs, groups: list[tuple[int, dict[str, Any]]]):
@@ -289,13 +320,41 @@ def _check(args: TrainArgs) -> None:
             raise ValueError(f"{name} must be None or an integer >= 1, got {value!r}")
     if args.threads < 1:
         raise ValueError(f"threads must be >= 1, got {args.threads!r}")
+    if isinstance(args.eval_seeds, bool) or not isinstance(args.eval_seeds, int) or args.eval_seeds < 0:
+        raise ValueError(f"eval_seeds must be an integer >= 0 (0: no held-out score), got {args.eval_seeds!r}")
+    if args.eval_max_steps is not None and (isinstance(args.eval_max_steps, bool) or not isinstance(
+            args.eval_max_steps, int) or args.eval_max_steps < 1):
+        raise ValueError(f"eval_max_steps must be None or an integer >= 1, got {args.eval_max_steps!r}")
+    noise = args.eval_noise
+    if (not isinstance(noise, (list, tuple)) or not noise
+            or not all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) and x >= 0
+                       for x in noise)):
+        raise ValueError(f"eval_noise must be a non-empty list of finite pixel noise levels >= 0, got {noise!r}")
+    training_mix(args)
     if args.resume is None:
         check_output_dir("--save-dir", args.save_dir, overwrite=args.overwrite)
 
 
+def training_mix(args: TrainArgs) -> tuple[list[Any], np.ndarray] | None:
+    """The leaders' mix of ``args`` as :func:`agents.distribution.check_mix` returns it, each spec
+    resolved to a maneuver; None for the default (the random leader alone, today's draw)."""
+    from agents.distribution import RANDOM_LEADER, check_mix
+
+    specs, _ = check_mix(list(args.maneuvers) if isinstance(args.maneuvers, tuple) else args.maneuvers,
+                         list(args.maneuver_weights) if isinstance(args.maneuver_weights, tuple)
+                         else args.maneuver_weights)
+    if specs == [RANDOM_LEADER]:
+        return None
+    from agents.evaluate import resolve_maneuver
+
+    resolved = [m if isinstance(m, str) and m == RANDOM_LEADER else resolve_maneuver(m)[1] for m in specs]
+    return check_mix(resolved, args.maneuver_weights)
+
+
 def _resumed(args: TrainArgs) -> tuple[TrainArgs, Path, Path | None]:
-    """The stored settings of the run in ``args.resume`` and its latest complete checkpoint
-    ``(model zip, vecnormalize pkl or None)``; ``ValueError`` saying what is missing."""
+    """The stored settings of the run in ``args.resume`` and its latest checkpoint ``(model zip,
+    vecnormalize pkl or None)``; ``ValueError`` saying what is missing.  A checkpoint's zip is
+    written last (:mod:`agents.checkpoints`), so the newest one is complete."""
     import re
 
     run = Path(args.resume)
@@ -309,42 +368,45 @@ def _resumed(args: TrainArgs) -> tuple[TrainArgs, Path, Path | None]:
     resumed = TrainArgs(**values)
     steps = sorted((int(m.group(1)), p) for p in (run / "checkpoints").glob("model_*_steps.zip")
                    if (m := re.fullmatch(r"model_(\d+)_steps\.zip", p.name)))
-    for n, model in reversed(steps):  # the newest whose normaliser was written too
-        norm = run / "checkpoints" / f"model_vecnormalize_{n}_steps.pkl"
-        if norm.is_file() or n == steps[-1][0] and not any((run / "checkpoints").glob("*.pkl")):
-            return resumed, model, norm if norm.is_file() else None
-    raise ValueError(f"--resume {str(run)!r}: no checkpoint in {str(run / 'checkpoints')!r} (train with "
-                     "--checkpoint-freq N > 0 to be able to resume)")
+    if not steps:
+        raise ValueError(f"--resume {str(run)!r}: no checkpoint in {str(run / 'checkpoints')!r} (train "
+                         "with --checkpoint-freq N > 0 to be able to resume)")
+    from agents.checkpoints import checkpoint_files
+
+    n, model = steps[-1]
+    norm = checkpoint_files(run / "checkpoints", n)["vecnormalize"]
+    return resumed, model, norm if norm.is_file() else None
 
 
-def _checkpoint_callback(save_freq: int, path: Path):
-    """SB3's CheckpointCallback with atomic writes: the VecNormalize statistics first, then the model,
-    so that a checkpoint's ``model_<N>_steps.zip`` exists only once both are complete."""
-    from stable_baselines3.common.callbacks import CheckpointCallback
+def _checkpoint_callback(every: int, folder: Path, extra=None):
+    """The checkpoint callback of a run (:class:`agents.checkpoints.RolloutCheckpoint`)."""
+    from agents.checkpoints import RolloutCheckpoint
 
-    class AtomicCheckpointCallback(CheckpointCallback):
-        def _on_step(self) -> bool:
-            if self.n_calls % self.save_freq == 0:
-                normalize = self.model.get_vec_normalize_env()
-                if self.save_vecnormalize and normalize is not None:
-                    with atomic_path(self._checkpoint_path("vecnormalize_", extension="pkl")) as tmp:
-                        normalize.save(str(tmp))
-                with atomic_path(self._checkpoint_path(extension="zip")) as tmp:
-                    self.model.save(tmp)
-            return True
-
-    return AtomicCheckpointCallback(save_freq=save_freq, save_path=str(path), name_prefix="model",
-                                    save_vecnormalize=True)
+    return RolloutCheckpoint(every, folder, extra)
 
 
-def _logger(save: Path, tensorboard: bool, verbose: int):
-    """SB3's logger writing into the run folder: ``logs/progress.csv``, ``tb/`` with TensorBoard, stdout
-    with ``verbose``.  (SB3's default with ``tensorboard_log=None`` makes an empty folder
-    ``SB3-<timestamp>`` in the system temp dir every run.)"""
+def _restore_evaluations(callback, path: Path, done: int, n_slots: int) -> None:
+    """An EvalCallback of a resumed run goes on from the checkpoint: its call counter and the
+    evaluations it had logged up to ``done`` steps (``path``: its evaluations.npz)."""
+    callback.n_calls = done // n_slots
+    if not path.is_file():
+        return
+    with np.load(path) as logged:
+        keep = logged["timesteps"] <= done
+        callback.evaluations_timesteps = [int(t) for t in logged["timesteps"][keep]]
+        callback.evaluations_results = [list(r) for r in logged["results"][keep]]
+        callback.evaluations_length = [list(r) for r in logged["ep_lengths"][keep]]
+
+
+def _logger(save: Path, tensorboard: bool, verbose: int, suffix: str = ""):
+    """SB3's logger writing into the run folder: ``logs/progress{suffix}.csv`` (a resumed run's
+    ``_from_<N>``: SB3 truncates the file it opens), ``tb/`` with TensorBoard, stdout with ``verbose``.
+    (SB3's default with ``tensorboard_log=None`` makes an empty folder ``SB3-<timestamp>`` in the
+    system temp dir every run.)"""
     from stable_baselines3.common.logger import Logger, make_output_format
 
     (save / "logs").mkdir(parents=True, exist_ok=True)
-    formats = [make_output_format("csv", str(save / "logs"))]
+    formats = [make_output_format("csv", str(save / "logs"), log_suffix=suffix)]
     if tensorboard:
         formats.append(make_output_format("tensorboard", str(save / "tb")))
     if verbose:
@@ -382,6 +444,7 @@ def main(args: TrainArgs) -> dict[str, Any]:
     venv = _wrap(raw, hp, history, gamma, names=names)
     n_slots = venv.num_envs
     algo_cls = {"ppo": PPO, "sac": SAC, "td3": TD3}[args.algo]
+    state = None
     if checkpoint is None:
         try:
             model = algo_cls(hp.get("policy", "MlpPolicy"), venv, seed=args.seed, device="cpu",
@@ -391,15 +454,19 @@ def main(args: TrainArgs) -> dict[str, Any]:
             raise ValueError(f"{args.algo.upper()} refused its settings (the hyperparameter file and "
                              f"--set {args.overrides or {}}): {exc}") from exc
     else:
+        from agents.checkpoints import load_state
+
         if norm_checkpoint is not None:
             from stable_baselines3.common.vec_env import VecNormalize
 
             venv = VecNormalize.load(str(norm_checkpoint), venv.venv)
-        model = algo_cls.load(checkpoint, env=venv, device="cpu")
+        state = load_state(checkpoint)  # None: an older checkpoint, its envs restart their episodes
+        model = algo_cls.load(checkpoint, env=venv, device="cpu", force_reset=state is None)
     if checkpoint is None:  # the settings before any step, so that an interrupted run can be resumed
         write_text(save / "train_args.json", json.dumps(
             {"args": _jsonable(dataclasses.asdict(args)), "summary": None}, indent=2) + "\n")
-    model.set_logger(_logger(save, args.tensorboard, args.verbose))
+    suffix = f"_from_{int(model.num_timesteps)}" if checkpoint is not None else ""
+    model.set_logger(_logger(save, args.tensorboard, args.verbose, suffix))
     model.vfl_meta = {
         "format": 1,
         "algo": args.algo,
@@ -416,23 +483,43 @@ def main(args: TrainArgs) -> dict[str, Any]:
     }
 
     callbacks = []
+    redraw = None
     redraw_every = scenario_layout(hp, n_envs)[2] if args.env == "single" else 0
     if redraw_every:
         from agents.scenario_env import RedrawCallback
 
-        callbacks.append(RedrawCallback(raw, redraw_every))
-    if args.checkpoint_freq:
-        callbacks.append(_checkpoint_callback(max(args.checkpoint_freq // n_slots, 1), save / "checkpoints"))
-    eval_env = None
+        redraw = RedrawCallback(raw, redraw_every)
+        callbacks.append(redraw)
+    eval_env = evaluation = None
     if args.eval_freq:
         eval_env = _wrap(make_eval_env(args), hp, history, gamma, training=False, names=names)
         eval_env.seed(args.seed + 100_000)
-        callbacks.append(EvalCallback(eval_env, n_eval_episodes=args.eval_episodes,
-                                      eval_freq=max(args.eval_freq // n_slots, 1),
-                                      log_path=str(save / "eval"), deterministic=True, verbose=args.verbose))
+        evaluation = EvalCallback(eval_env, n_eval_episodes=args.eval_episodes,
+                                  eval_freq=max(args.eval_freq // n_slots, 1), log_path=str(save / "eval"),
+                                  deterministic=True, verbose=args.verbose)
+    if args.checkpoint_freq:
+        from agents.checkpoints import env_state
+
+        def extra() -> dict[str, Any]:  # what a resumed run needs besides the model and its env
+            return {"redraw_rollouts": redraw.rollouts if redraw is not None else None,
+                    "eval_env": env_state(eval_env) if eval_env is not None else None}
+
+        callbacks.append(_checkpoint_callback(args.checkpoint_freq, save / "checkpoints", extra))
+    if evaluation is not None:
+        callbacks.append(evaluation)
+    done = int(model.num_timesteps) if checkpoint is not None else 0
+    if state is not None:  # last before learn: nothing may draw from the restored generators
+        from agents.checkpoints import restore, set_env_state
+
+        if redraw is not None:
+            redraw.rollouts = state["redraw_rollouts"]
+        if evaluation is not None:
+            _restore_evaluations(evaluation, save / "eval" / "evaluations.npz", done, n_slots)
+            if state.get("eval_env") is not None:
+                set_env_state(eval_env, state["eval_env"])
+        restore(model, state, checkpoint)
 
     start = time.perf_counter()
-    done = int(model.num_timesteps) if checkpoint is not None else 0
     model.learn(total_timesteps=max(total - done, 0), callback=callbacks or None,
                 progress_bar=args.progress_bar, reset_num_timesteps=checkpoint is None)
     wall = time.perf_counter() - start
@@ -456,11 +543,18 @@ def main(args: TrainArgs) -> dict[str, Any]:
         "torch_threads": args.threads,
         "resumed_from": str(checkpoint) if checkpoint is not None else None,
     }
-    write_text(save / "train_args.json", json.dumps(
-        {"args": _jsonable(dataclasses.asdict(args)), "summary": summary}, indent=2) + "\n")
     venv.close()
     if eval_env is not None:
         eval_env.close()
+    if args.eval_seeds:
+        from agents.train_score import held_out_score
+
+        summary["held_out"] = held_out_score(
+            save, seeds=args.eval_seeds, noise_levels=tuple(args.eval_noise),
+            n_followers=args.n_followers if args.env == "formation" else 1, formation=args.formation,
+            max_steps=args.eval_max_steps, progress=args.progress_bar)
+    write_text(save / "train_args.json", json.dumps(
+        {"args": _jsonable(dataclasses.asdict(args)), "summary": summary}, indent=2) + "\n")
     return summary
 
 

@@ -2,17 +2,27 @@
 
 One follower on the single env, or N followers with parameter sharing on the PettingZoo env
 (``--env formation``).  Hyperparameters come from ``agents/hyperparams/{algo}.yml`` (RL-Zoo style);
-flags override them.  The training distribution (random leader maneuvers, speeds, turn rates,
-slots and pixel noise) never contains the held-out maneuvers paper, weave, figure_eight and
-stop_and_go.  The same --seed gives identical parameters.
+flags override them, and ``--set KEY=VALUE`` (repeatable) any algorithm keyword.  The training
+distribution (random leader maneuvers, speeds, turn rates, slots and pixel noise) never contains the
+held-out maneuvers paper, weave, figure_eight and stop_and_go; --maneuvers sets the leaders instead
+(random: that random leader; built-in names that are not held out; module:function), drawn per
+scenario by --maneuver-weights.  The same --seed gives identical parameters.  At the end it prints
+the held-out score: the model next to observer-tuned on the held-out maneuvers x slots, noise-free
+and at 1 px, with --eval-seeds seeds (0: skip; --eval-seeds, --eval-noise, --eval-max-steps and
+--resume, listed with the RLlib flags, apply to both backends).
 
-Example (the shipped follower, see agents/pretrained/MODEL_CARD.md):
+Examples (the first is the shipped follower, see agents/pretrained/MODEL_CARD.md):
 
     vfl train --algo ppo --seed 0 --save-dir runs/ppo
+    vfl train --maneuvers random circle mymod:zigzag --maneuver-weights 2 1 1 --save-dir runs/mix
+    vfl train --algo sac --set learning_rate=0.001 --set batch_size=256 --save-dir runs/sac
+    vfl train --checkpoint-freq 50000 --save-dir runs/long      # interrupted? then:
+    vfl train --resume runs/long
 
 An existing non-empty --save-dir is refused unless --overwrite.  A run trained with
 --checkpoint-freq N can be continued after an interruption with --resume SAVE_DIR (its
-train_args.json gives every other setting) to the same total.
+train_args.json gives every other setting) to the same total; it ends with exactly the parameters
+the uninterrupted run would have had.
 """
 
 from __future__ import annotations
@@ -22,19 +32,17 @@ import dataclasses
 import json
 
 
-def _overrides(text: str | None) -> dict:
-    if not text:
-        return {}
+def _overrides(items: list[str] | None) -> dict:
+    from agents.commands.options import parse_settings
+
     try:
-        value = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise SystemExit(f"--set must be a JSON object, e.g. '{{\"learning_rate\": 0.001}}': {exc}") from exc
-    if not isinstance(value, dict):
-        raise SystemExit(f"--set must be a JSON object, got {text!r}")
-    return value
+        return parse_settings(items, flag="--set")
+    except ValueError as exc:
+        raise SystemExit(f"vfl train: {exc}") from exc
 
 
 def add_parser(sub) -> None:
+    from agents.commands.options import SET_HELP
     from agents.train import ALGOS, TrainArgs
 
     d = TrainArgs()
@@ -59,6 +67,12 @@ def add_parser(sub) -> None:
                    help="followers per copy with --env formation (default %(default)s)")
     p.add_argument("--formation", choices=("chain", "wedge"), default=d.formation,
                    help="formation with --env formation (default %(default)s)")
+    p.add_argument("--maneuvers", nargs="+", metavar="SPEC", default=list(d.maneuvers),
+                   help="the leaders of the training distribution, one drawn per scenario: random (the "
+                        "random leader, the default), a built-in name that is not held out (straight, "
+                        "circle) or module:function (default: random)")
+    p.add_argument("--maneuver-weights", nargs="+", type=float, metavar="W", default=None,
+                   help="one positive weight per --maneuvers entry (default: equal)")
     p.add_argument("--save-dir", default=d.save_dir,
                    help="output directory; an existing non-empty one is refused unless --overwrite "
                         "(default %(default)s)")
@@ -73,8 +87,9 @@ def add_parser(sub) -> None:
     p.add_argument("--no-progress-bar", "--no-progress", dest="no_progress_bar",
                    action="store_true", help="no progress bar")
     p.add_argument("--threads", type=int, default=d.threads, help="torch threads (default %(default)s)")
-    p.add_argument("--set", metavar="JSON", default=None,
-                   help="algorithm keyword overrides as a JSON object, e.g. '{\"learning_rate\": 0.001}'")
+    p.add_argument("--set", metavar="KEY=VALUE", action="append", default=None,
+                   help=f"algorithm keyword overrides, e.g. --set learning_rate=0.001 --set gamma=0.99 "
+                        f"({SET_HELP}; one JSON object is read too)")
     p.add_argument("--verbose", type=int, default=d.verbose, help="SB3 verbosity (default %(default)s)")
     p.add_argument("--json", metavar="PATH", help="also write the run summary as JSON")
     # --- Ray RLlib backend (agents/rllib): the flag and its own argument group
@@ -107,6 +122,10 @@ def run(args) -> int:
     except (ValueError, TypeError) as exc:  # TypeError: a --set key the algorithm does not take
         raise SystemExit(f"vfl train: {exc}") from exc
     print(json.dumps(summary, indent=2))
+    if summary.get("held_out"):
+        from agents.train_score import score_lines
+
+        print("\n".join(score_lines(summary["held_out"])))
     if args.json:
         write_text(args.json, json.dumps(summary, indent=2) + "\n")
     return 0
