@@ -122,7 +122,7 @@ def test_formation_training_groups_take_their_leaders_from_the_mix(tmp_path, tin
                                                 "may not use it"),
     (["--maneuvers", "random", "circle", "--maneuver-weights", "1"], r"maneuver weights must be one per maneuver \(2\), got 1"),
     (["--maneuvers", "random", "circle", "--maneuver-weights", "1", "-1"], "maneuver weights must be positive finite numbers, got -1"),
-    (["--maneuvers", "random", "nosuchmodule:fn"], "maneuver 'nosuchmodule:fn': cannot import 'fn'"),
+    (["--maneuvers", "random", "nosuchmodule:fn"], "maneuver spec 'nosuchmodule:fn': no module 'nosuchmodule'"),
     (["--set", "gamma"], "--set takes KEY=VALUE .*'gamma'"),
     (["--set", "gamma=0.9", "--set", "gamma=0.8"], "--set gives 'gamma' twice"),
     (["--eval-seeds", "-1"], "eval_seeds must be an integer >= 0"),
