@@ -140,8 +140,8 @@ def test_cli_doc_names_existing_tests():
 
     root = Path(__file__).parents[2]
     text = (root / "docs" / "bad-inputs-cli.md").read_text()
-    named = set(re.findall(r"`(test_\w+\.py)::(test_\w+)`", text))
-    assert len(named) >= 10
+    named = set(re.findall(r"`((?:\w+/)?test_\w+\.py)::(test_\w+)`", text))
+    assert len(named) >= 20
     for module, name in named:
-        tree = ast.parse((root / "tests" / "agents" / module).read_text())
+        tree = ast.parse((root / "tests" / ("" if "/" in module else "agents") / module).read_text())
         assert name in {n.name for n in tree.body if isinstance(n, ast.FunctionDef)}, (module, name)
