@@ -124,7 +124,8 @@ def check_mix(maneuvers: Any, weights: Any = None) -> tuple[list[Any], np.ndarra
     for w in weights:
         if (isinstance(w, bool) or not isinstance(w, (int, float, np.integer, np.floating))
                 or not math.isfinite(w) or w <= 0):
-            raise ValueError(f"maneuver weights must be positive finite numbers, got {w!r} in {list(weights)!r}")
+            raise ValueError(f"maneuver weights must be positive finite numbers, got {w!r} in "
+                             f"{list(weights)!r}")
     w = np.asarray(weights, dtype=float)
     return items, w / w.sum()
 

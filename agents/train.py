@@ -321,7 +321,8 @@ def _check(args: TrainArgs) -> None:
     if args.threads < 1:
         raise ValueError(f"threads must be >= 1, got {args.threads!r}")
     if isinstance(args.eval_seeds, bool) or not isinstance(args.eval_seeds, int) or args.eval_seeds < 0:
-        raise ValueError(f"eval_seeds must be an integer >= 0 (0: no held-out score), got {args.eval_seeds!r}")
+        raise ValueError(f"eval_seeds must be an integer >= 0 (0: no held-out score), "
+                         f"got {args.eval_seeds!r}")
     if args.eval_max_steps is not None and (isinstance(args.eval_max_steps, bool) or not isinstance(
             args.eval_max_steps, int) or args.eval_max_steps < 1):
         raise ValueError(f"eval_max_steps must be None or an integer >= 1, got {args.eval_max_steps!r}")
@@ -329,7 +330,8 @@ def _check(args: TrainArgs) -> None:
     if (not isinstance(noise, (list, tuple)) or not noise
             or not all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) and x >= 0
                        for x in noise)):
-        raise ValueError(f"eval_noise must be a non-empty list of finite pixel noise levels >= 0, got {noise!r}")
+        raise ValueError(f"eval_noise must be a non-empty list of finite pixel noise levels >= 0, "
+                         f"got {noise!r}")
     training_mix(args)
     if args.resume is None:
         check_output_dir("--save-dir", args.save_dir, overwrite=args.overwrite)

@@ -2,6 +2,25 @@ import pytest
 
 from agents.train import TrainArgs, main
 
+#: a leader of the user's own, written into the user's folder by the ``user_folder`` fixture
+ZIGZAG = '''
+def zigzag(t):
+    """A leader of the user's own: 0.8 m/s, turning left then right every 2 s."""
+    return 0.8, 0.4 if int(t) % 4 < 2 else -0.4
+'''
+
+
+@pytest.fixture(name="user_folder")
+def user_folder_fixture(tmp_path):
+    """A user's folder holding ``usermaneuvers.py`` and ``my_maneuver.py``, each defining ``zigzag``
+    (not on sys.path, not the current folder: the test decides)."""
+    folder = tmp_path / "user"
+    folder.mkdir()
+    for name in ("usermaneuvers.py", "my_maneuver.py"):
+        (folder / name).write_text(ZIGZAG)
+    return folder
+
+
 #: a PPO run small enough for a test: two rollouts of 2 envs x 64 steps
 TINY = {"n_steps": 64, "batch_size": 64, "n_epochs": 2}
 

@@ -104,7 +104,8 @@ def test_checkpoints_eval_callback_and_tensorboard(tmp_path, tiny_args):
     main(tiny_args(tmp_path, total_timesteps=256, checkpoint_freq=128, eval_freq=128, eval_episodes=4,
                    tensorboard=True))
     assert sorted(p.name for p in (tmp_path / "checkpoints").iterdir()) == [
-        "model_128_steps.zip", "model_256_steps.zip", "model_state_128_steps.pkl", "model_state_256_steps.pkl",
+        "model_128_steps.zip", "model_256_steps.zip",
+        "model_state_128_steps.pkl", "model_state_256_steps.pkl",
         "model_vecnormalize_128_steps.pkl", "model_vecnormalize_256_steps.pkl"]
     evals = np.load(tmp_path / "eval" / "evaluations.npz")
     assert list(evals["timesteps"]) == [128, 256] and evals["results"].shape == (2, 4)

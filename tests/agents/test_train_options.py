@@ -3,26 +3,16 @@ the held-out score it prints at the end."""
 
 import json
 
-import numpy as np
 import pytest
 
 import agents.train
 from agents.train import TrainArgs, main, make_train_env
 
-MODULE = '''
-def zigzag(t):
-    """A leader of the user's own: 0.8 m/s, turning left then right every 2 s."""
-    return 0.8, 0.4 if int(t) % 4 < 2 else -0.4
-'''
-
 
 @pytest.fixture(name="user_module")
-def user_module_fixture(tmp_path, monkeypatch):
+def user_module_fixture(user_folder, monkeypatch):
     """``usermaneuvers:zigzag`` importable (the user's folder on sys.path)."""
-    folder = tmp_path / "user"
-    folder.mkdir()
-    (folder / "usermaneuvers.py").write_text(MODULE)
-    monkeypatch.syspath_prepend(str(folder))
+    monkeypatch.syspath_prepend(str(user_folder))
     return "usermaneuvers:zigzag"
 
 
@@ -120,9 +110,12 @@ def test_formation_training_groups_take_their_leaders_from_the_mix(tmp_path, tin
 @pytest.mark.parametrize("argv, message", [
     (["--maneuvers", "random", "figure_eight"], "maneuver 'figure_eight' is held out: training and tuning "
                                                 "may not use it"),
-    (["--maneuvers", "random", "circle", "--maneuver-weights", "1"], r"maneuver weights must be one per maneuver \(2\), got 1"),
-    (["--maneuvers", "random", "circle", "--maneuver-weights", "1", "-1"], "maneuver weights must be positive finite numbers, got -1"),
-    (["--maneuvers", "random", "nosuchmodule:fn"], "maneuver spec 'nosuchmodule:fn': no module 'nosuchmodule'"),
+    (["--maneuvers", "random", "circle", "--maneuver-weights", "1"],
+     r"maneuver weights must be one per maneuver \(2\), got 1"),
+    (["--maneuvers", "random", "circle", "--maneuver-weights", "1", "-1"],
+     "maneuver weights must be positive finite numbers, got -1"),
+    (["--maneuvers", "random", "nosuchmodule:fn"],
+     "maneuver spec 'nosuchmodule:fn': no module 'nosuchmodule'"),
     (["--set", "gamma"], "--set takes KEY=VALUE .*'gamma'"),
     (["--set", "gamma=0.9", "--set", "gamma=0.8"], "--set gives 'gamma' twice"),
     (["--eval-seeds", "-1"], "eval_seeds must be an integer >= 0"),
@@ -150,7 +143,8 @@ def test_cli_set_takes_repeated_key_value_and_the_old_json_object(monkeypatch, t
     monkeypatch.setattr(agents.train, "main", fake_main)
     cli(["train", "--set", "learning_rate=0.001", "--set", "n_steps=64", "--set", '{"gamma": 0.9}',
          "--set", "policy_kwargs={'net_arch': [8]}", "--save-dir", str(tmp_path / "a")])
-    assert got["sb3"] == {"learning_rate": 0.001, "n_steps": 64, "gamma": 0.9, "policy_kwargs": {"net_arch": [8]}}
+    assert got["sb3"] == {"learning_rate": 0.001, "n_steps": 64, "gamma": 0.9,
+                          "policy_kwargs": {"net_arch": [8]}}
     from agents.rllib import cli as rllib_cli
 
     def fake_rllib(args, overrides):

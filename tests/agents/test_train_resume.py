@@ -76,7 +76,8 @@ def test_a_checkpoint_holds_the_state_the_model_zip_does_not(tmp_path, tiny_args
     folder = tmp_path / "checkpoints"
     assert {p.name for p in folder.iterdir()} == {
         f"model_{kind}{n}_steps.{ext}" for n in (128, 256)
-        for kind, ext in (("", "zip"), ("state_", "pkl"), ("vecnormalize_", "pkl"), ("replay_buffer_", "pkl"))}
+        for kind, ext in (("", "zip"), ("state_", "pkl"), ("vecnormalize_", "pkl"),
+                          ("replay_buffer_", "pkl"))}
     with open(folder / "model_state_128_steps.pkl", "rb") as fh:
         state = pickle.load(fh)
     assert state["num_timesteps"] == 128 and set(state["rng"]) == {"python", "numpy", "torch", "action_space"}

@@ -7,21 +7,12 @@ import pytest
 
 from agents.cli import main as vfl
 
-MANEUVER = '''
-def zigzag(t):
-    """0.8 m/s, turning left then right every 2 s."""
-    return 0.8, 0.4 if int(t) % 4 < 2 else -0.4
-'''
-
 
 @pytest.fixture(name="user_folder")
-def user_folder_fixture(tmp_path, monkeypatch):
-    """A user's folder holding my_maneuver.py, as the current folder (and not on sys.path)."""
-    folder = tmp_path / "user"
-    folder.mkdir()
-    (folder / "my_maneuver.py").write_text(MANEUVER)
-    monkeypatch.chdir(folder)
-    return folder
+def user_folder_fixture(user_folder, monkeypatch):
+    """The user's folder (holding my_maneuver.py) as the current folder, not on sys.path."""
+    monkeypatch.chdir(user_folder)
+    return user_folder
 
 
 def test_train_takes_a_maneuver_from_a_file_in_the_current_folder(user_folder, tiny_args, monkeypatch):
