@@ -5,11 +5,12 @@ One follower on the single env, or N followers with parameter sharing on the Pet
 flags override them, and ``--set KEY=VALUE`` (repeatable) any algorithm keyword.  The training
 distribution (random leader maneuvers, speeds, turn rates, slots and pixel noise) never contains the
 held-out maneuvers paper, weave, figure_eight and stop_and_go; --maneuvers sets the leaders instead
-(random: that random leader; built-in names that are not held out; module:function), drawn per
+(random: that random leader; built-in names that are not held out; module:function or
+file.py:function from the current folder), drawn per
 scenario by --maneuver-weights.  The same --seed gives identical parameters.  At the end it prints
 the held-out score: the model next to observer-tuned on the held-out maneuvers x slots, noise-free
-and at 1 px, with --eval-seeds seeds (0: skip; --eval-seeds, --eval-noise, --eval-max-steps and
---resume, listed with the RLlib flags, apply to both backends).
+and at 1 px, with --eval-seeds seeds (0: skip).  --resume, --eval-seeds, --eval-noise and --eval-max-steps
+apply to both backends.
 
 Examples (the first is the shipped follower, see agents/pretrained/MODEL_CARD.md):
 
@@ -77,12 +78,21 @@ def add_parser(sub) -> None:
                    help="output directory; an existing non-empty one is refused unless --overwrite "
                         "(default %(default)s)")
     p.add_argument("--overwrite", action="store_true", help="write into an existing non-empty --save-dir")
+    p.add_argument("--resume", metavar="DIR", default=None,
+                   help="continue an interrupted run: an SB3 run folder (its train_args.json gives the "
+                        "other settings), or with --backend rllib a checkpoint or run directory")
     p.add_argument("--checkpoint-freq", type=int, default=d.checkpoint_freq,
                    help="checkpoint every N env steps, 0: none (default %(default)s)")
     p.add_argument("--eval-freq", type=int, default=50_000,
                    help="score the held-out maneuvers every N env steps, 0: never (default %(default)s)")
     p.add_argument("--eval-episodes", type=int, default=d.eval_episodes,
                    help="episodes per evaluation (default %(default)s)")
+    p.add_argument("--eval-seeds", type=int, default=d.eval_seeds,
+                   help="seeds of the held-out score printed at the end, 0: none (default %(default)s)")
+    p.add_argument("--eval-noise", type=float, nargs="+", default=list(d.eval_noise), metavar="PX",
+                   help="pixel noise levels of that score (default %(default)s)")
+    p.add_argument("--eval-max-steps", type=int, default=d.eval_max_steps,
+                   help="episode length of that score (default: the env's 30 s)")
     p.add_argument("--tensorboard", action="store_true", help="write TensorBoard logs to SAVE_DIR/tb")
     p.add_argument("--no-progress-bar", "--no-progress", dest="no_progress_bar",
                    action="store_true", help="no progress bar")

@@ -17,7 +17,8 @@ def add_arguments(parser) -> None:
         "Ray RLlib backend (--backend rllib; needs the rllib extra)",
         "PPO, one policy shared by the followers. Also read: --total-timesteps (follower steps), --seed, "
         "--save-dir, --sensing, --leader-velocity, --n-followers, --formation, --threads, --set "
-        "(PPOConfig.training keywords), --no-progress-bar, --json; --env is replaced by --rllib-env.")
+        "(PPOConfig.training keywords), --resume (a checkpoint or run directory), --eval-seeds, "
+        "--eval-noise, --eval-max-steps, --no-progress-bar, --json; --env is replaced by --rllib-env.")
     g.add_argument("--rllib-env", choices=("auto", "pettingzoo", "vector", "single"), default=d.rllib_env,
                    help="ParallelPettingZooEnv over formation_v1, FormationVectorEnv copies as one "
                         "multi-agent env, auto: vector where vfl_env has it (faster), else pettingzoo; "
@@ -38,17 +39,9 @@ def add_arguments(parser) -> None:
     g.add_argument("--train-batch", type=int, default=None,
                    help="env steps per iteration; one env step of --rllib-env vector moves COPIES "
                         "formations (default: n_steps * n_envs of ppo.yml formation steps)")
-    g.add_argument("--resume", metavar="CHECKPOINT", default=None,
-                   help="continue from this checkpoint or run directory")
     g.add_argument("--checkpoint-iterations", type=int, default=d.checkpoint_freq,
                    help="also keep SAVE_DIR/checkpoints/iter_K every K iterations, 0: only the final "
                         "checkpoint (default %(default)s)")
-    g.add_argument("--eval-seeds", type=int, default=d.eval_seeds,
-                   help="seeds of the held-out evaluation at the end, 0: none (default %(default)s)")
-    g.add_argument("--eval-noise", type=float, nargs="+", default=list(d.eval_noise), metavar="PX",
-                   help="pixel noise levels of that evaluation (default %(default)s)")
-    g.add_argument("--eval-max-steps", type=int, default=None,
-                   help="episode length of that evaluation (default: the env's 30 s)")
 
 
 def run(args, overrides: dict) -> int:
