@@ -175,7 +175,7 @@ def plot_lfs(records: list[dict], path: Path) -> Path:
     for ax in (a, b, c, d, e, f):
         ax.grid(True, alpha=0.3)
         ax.set_ylim(bottom=0)
-    a.legend(fontsize=8, loc="upper center", framealpha=0.95)
+    fig.legend(*a.get_legend_handles_labels(), loc="outside lower center", ncol=len(specs), fontsize=8.5)
     fig.suptitle("Leader-to-formation stability: error bound against the leader's input "
                  "(one follower started on its slot, no noise)")
     return _save(fig, path)
@@ -283,7 +283,7 @@ def plot_sensitivity(summary: list[dict], base_dt: float, dt_noise: float, path:
     for ax in (a, b, c):
         ax.minorticks_off()
         ax.grid(True, which="both", alpha=0.3)
-    a.legend(fontsize=8, loc="lower right", framealpha=0.95)
+    fig.legend(*a.get_legend_handles_labels(), loc="outside lower center", ncol=len(specs), fontsize=8.5)
     fig.suptitle("Sensitivity: paper maneuver, start on the slot, mean over seeds "
                  "(fl-full, hollow, coincides with fl-speed after the turn)")
     return _save(fig, path)
