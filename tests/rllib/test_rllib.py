@@ -139,7 +139,8 @@ def test_loader_refuses_a_mismatched_env_and_bad_paths(run_dir, tmp_path):
     with pytest.raises(ValueError, match="needs a PATH"):
         make_policy("rllib:", env)
     policy = make_policy(f"rllib:{save}", env)
-    with pytest.raises(ValueError, match=r"shape \(4,\)"):
+    with pytest.raises(ValueError,
+                       match=r"expects observations of shape \(5,\).*got an observation of shape \(1, 4\)"):
         policy.predict(np.zeros(4, dtype=np.float32))
 
 
