@@ -110,6 +110,27 @@ def _bad_env_var():
             os.environ["VFL_ENV_MAX_AGENTS"] = old
 
 
+def _late_nan(t):
+    """A user's leader whose (v, w) goes NaN from t = 0.5 s."""
+    return (float("nan"), 0.0) if t >= 0.5 else (1.0, 0.0)
+
+
+def _step_into_late_nan(kind: str):
+    """Step an env kind with a good enough action until the leader's maneuver goes NaN."""
+    if kind == "single":
+        env = FollowTheLeaderEnv(maneuver=_late_nan)
+        env.reset(seed=0)
+        step = lambda: env.step(np.array([0.5, 0.0]))  # noqa: E731
+    elif kind == "vector":
+        env = _vector(maneuver=_late_nan)
+        step = lambda: env.step(np.full((2, 2), [0.5, 0.0]))  # noqa: E731
+    else:
+        env = _parallel(maneuver=_late_nan)
+        step = lambda: env.step({a: np.array([0.5, 0.0]) for a in env.agents})  # noqa: E731
+    for _ in range(20):
+        step()
+
+
 Z2 = np.zeros(2)
 BIG = 10**7
 
@@ -241,6 +262,11 @@ CATALOGUE: list[Bad] = [
         ("num_envs=100000 x n_followers=100", "VFL_ENV_MAX_AGENTS")),
     Bad("max-agents-env-var", "environment variable `VFL_ENV_MAX_AGENTS=lots`",
         _bad_env_var, ValueError, ("VFL_ENV_MAX_AGENTS", "'lots'", ">= 1")),
+    # --- a user's maneuver that goes non-finite mid-episode: its error, not an actions error
+    *[Bad(f"{kind}-maneuver-nan-mid-episode", f"a maneuver callable that returns NaN from t = 0.5 s ({kind})",
+          lambda kind=kind: _step_into_late_nan(kind), ValueError,
+          ("maneuver callable '_late_nan'", "non-finite (v, w)", "t=0.5 s"))
+      for kind in ("single", "vector", "parallel")],
 ]
 
 

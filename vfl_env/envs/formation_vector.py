@@ -21,7 +21,7 @@ from vfl_env.envs.spaces import action_space, observation_space
 from vfl_env.sim.actions import check_action
 from vfl_env.sim.config import make_config, with_episode_limit
 from vfl_env.sim.validate import check_seeds, check_steps
-from vfl_env.sim.world import World, info_arrays, observation_names
+from vfl_env.sim.world import NonFiniteActions, World, info_arrays, observation_names
 
 
 class FormationVectorEnv(MaxCycles, VectorEnv):
@@ -192,7 +192,7 @@ class FormationVectorEnv(MaxCycles, VectorEnv):
         try:
             # the world's step counter is the cycle count; truncate at max_cycles, not the config horizon
             world.step(horizon=self.max_cycles)
-        except ValueError:
+        except NonFiniteActions:  # a maneuver's own error passes through
             raise ValueError(f"actions must be finite (no NaN or inf), got {actions!r}") from None
         if self._needs_reset.any():  # NEXT_STEP: these copies restart now; their actions are ignored
             world.reset(np.flatnonzero(self._needs_reset))

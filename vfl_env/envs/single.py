@@ -14,7 +14,7 @@ from vfl_env.sim.config import make_config, with_episode_limit
 from vfl_env.sim.end_reason import EndReason
 from vfl_env.sim.kernel import T_REWARD
 from vfl_env.sim.validate import ResetNeeded, check_seed
-from vfl_env.sim.world import World, observation_names, reset_options
+from vfl_env.sim.world import NonFiniteActions, World, observation_names, reset_options
 
 
 class FollowTheLeaderEnv(gym.Env):
@@ -180,7 +180,7 @@ class FollowTheLeaderEnv(gym.Env):
         world = self.world
         try:
             world.step()
-        except ValueError:
+        except NonFiniteActions:  # a maneuver's own error passes through
             raise ValueError(f"action must be finite (no NaN or inf), got {action!r}") from None
         reason = int(world.reason[0, 0])
         self._ended = reason

@@ -21,7 +21,7 @@ from vfl_env.sim.actions import check_action
 from vfl_env.sim.config import make_config, with_episode_limit
 from vfl_env.sim.kernel import T_REWARD
 from vfl_env.sim.validate import check_seeds
-from vfl_env.sim.world import World, info_arrays, observation_names
+from vfl_env.sim.world import NonFiniteActions, World, info_arrays, observation_names
 
 
 class FollowTheLeaderVectorEnv(VectorEnv):
@@ -101,7 +101,7 @@ class FollowTheLeaderVectorEnv(VectorEnv):
         world = self.world
         try:
             world.step()
-        except ValueError:
+        except NonFiniteActions:  # a maneuver's own error passes through
             raise ValueError(f"actions must be finite (no NaN or inf), got {actions!r}") from None
         restart = np.flatnonzero(self._needs_reset)
         if restart.size:  # NEXT_STEP: these envs restart now; their action is ignored

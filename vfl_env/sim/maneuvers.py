@@ -371,7 +371,9 @@ class FunctionManeuver(Maneuver):
         t = np.atleast_1d(np.asarray(t, dtype=float))
         out = np.array([[float(x) for x in self.fn(float(ti))] for ti in t.ravel()])
         if not np.all(np.isfinite(out)):
-            raise ValueError("maneuver callable returned a non-finite (v, w)")
+            k = int(np.flatnonzero(~np.isfinite(out).all(axis=1))[0])
+            raise ValueError(f"maneuver callable {getattr(self.fn, '__name__', self.fn)!r} returned a "
+                             f"non-finite (v, w) = ({out[k, 0]}, {out[k, 1]}) at t={t.ravel()[k]:g} s")
         return out[:, 0].reshape(t.shape), out[:, 1].reshape(t.shape)
 
     def __repr__(self) -> str:

@@ -93,6 +93,10 @@ def observation_bounds(config: WorldConfig) -> tuple[np.ndarray, np.ndarray]:
     return -high, high
 
 
+
+class NonFiniteActions(ValueError):
+    """A NaN or inf in the action buffer (the envs re-raise it naming their own argument)."""
+
 class World:
     """State of B envs with N followers each; see the module docstring for one step.
 
@@ -266,7 +270,7 @@ class World:
                                  self._kind, self.horizon if horizon is None else int(horizon),
                                  self._sensing, self._known, self._kind >= 0)
         if status < 0:
-            raise ValueError(f"actions must be finite (no NaN or inf), got {self.action!r}")
+            raise NonFiniteActions(f"actions must be finite (no NaN or inf), got {self.action!r}")
         if self._kind < 0:
             self._python_command(slice(None))
             kernel.observe(self.raw, self.velocity, self.cmd, self._topo, self.slots, self._static,
