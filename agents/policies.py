@@ -120,6 +120,10 @@ ENV_REQUIREMENTS: dict[str, dict[str, str]] = {
 }
 
 
+#: the env keywords a policy may ask for (what it observes); everything else is the scenario's
+OBSERVATION_KEYWORDS = ("sensing", "leader_velocity")
+
+
 def factory_env_keywords(factory: Any, name: str) -> dict[str, Any]:
     """The env keywords a policy factory declares in its ``env_keywords`` attribute (``{}`` if none),
     e.g. ``make.env_keywords = {"sensing": "pose"}``; a harness builds that policy's env with them."""
@@ -129,6 +133,11 @@ def factory_env_keywords(factory: Any, name: str) -> dict[str, Any]:
     if not isinstance(keywords, dict) or not all(isinstance(k, str) for k in keywords):
         raise ValueError(f"policy {name!r}: env_keywords must be a dict of env keyword -> value, "
                          f"got {keywords!r}")
+    other = sorted(set(keywords) - set(OBSERVATION_KEYWORDS))
+    if other:  # the leader, slot, dt and noise stay common to every policy of a benchmark
+        raise ValueError(f"policy {name!r}: env_keywords may set only the observation keywords "
+                         f"{list(OBSERVATION_KEYWORDS)}, got {other} (the leader, slot, dt and noise are "
+                         "the benchmark's, the same for every policy)")
     return dict(keywords)
 
 

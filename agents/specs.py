@@ -220,8 +220,13 @@ class CheckedPolicy:
         start = episode_start
         if start is not None:
             start = np.broadcast_to(np.asarray(start, dtype=bool).reshape(-1), (batch.shape[0],))
-        actions, state = self.policy.predict(batch, state=state, episode_start=start,
-                                             deterministic=deterministic)
+        answer = self.policy.predict(batch, state=state, episode_start=start, deterministic=deterministic)
+        if not (isinstance(answer, tuple) and len(answer) == 2):
+            raise ValueError(f"policy {self.name!r}: predict must return a pair (actions, state), as "
+                             f"Stable-Baselines3's does, got {type(answer).__name__}"
+                             f"{' of shape ' + str(np.shape(answer)) if hasattr(answer, 'shape') else ''}; "
+                             "return (actions, state) (state: None, or what the next call needs)")
+        actions, state = answer
         out = self._check(actions, batch.shape)
         return out.reshape(obs.shape[:-1] + (2,)), state
 
@@ -256,7 +261,9 @@ def checked_policy(obj: Any, name: str) -> CheckedPolicy:
         if callable(obj) and not isinstance(obj, type):
             obj = FunctionPolicy(obj)
         else:
-            raise ValueError(f"policy {name!r} is {type(obj).__name__} {obj!r}: it has no "
+            kind = type(obj).__name__
+            got = "None" if obj is None else f"{'an' if kind[0].lower() in 'aeiou' else 'a'} {kind}"
+            raise ValueError(f"policy {name!r}: the factory returned {got}, which has no "
                              "predict(observation, state, episode_start, deterministic) method and is "
                              "not a callable obs -> actions")
     return CheckedPolicy(obj, name)

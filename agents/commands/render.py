@@ -242,6 +242,22 @@ class _Runner:
         return bool(terminated or truncated)
 
 
+def _check_config_keys(settings: dict[str, Any]) -> None:
+    """Refuse a ``--set`` key that is not an env config keyword (or has a flag of its own)."""
+    import dataclasses
+
+    from vfl_env.sim.config import WorldConfig
+
+    flags = {"n_followers": "--n-followers", "formation": "--formation", "render_mode": "--out"}
+    known = sorted({f.name for f in dataclasses.fields(WorldConfig) if f.init and not f.name.startswith("_")}
+                   - set(flags) - {"maneuver"})
+    for key in settings:
+        if key in flags:
+            _fail(f"give {key} as {flags[key]}, not --set {key}=...")
+        if key not in known:
+            _fail(f"--set {key}=...: {key!r} is not an env config keyword; known: {', '.join(known)}")
+
+
 def _prepare(args) -> tuple[dict[str, Any], str, Any, int]:
     """Every check that needs no env: outputs, display, ``--set``, ``--maneuver``, ``--agent``;
     one-line errors.  Returns the settings, the maneuver's label and maneuver, the agent's index."""
@@ -267,6 +283,7 @@ def _prepare(args) -> tuple[dict[str, Any], str, Any, int]:
         settings = parse_settings(args.set, flag="--set")
         if "maneuver" in settings:
             _fail("give the leader's maneuver as --maneuver SPEC, not --set maneuver=...")
+        _check_config_keys(settings)
         name, maneuver = resolve_maneuver(args.maneuver)
         agent = parse_agent(args.agent, args.n_followers)
     except ValueError as exc:
@@ -295,7 +312,9 @@ def run(args: argparse.Namespace) -> int:
     still = args.out is not None and args.out.suffix.lower() == ".png"
     n = args.n_followers
     followers = f"{n} followers, {args.formation}" if n > 1 else "1 follower"
-    caption = f"policy: {args.policy}   leader: {maneuver_name}   {followers}"
+    from agents.specs import parse_spec
+
+    caption = f"policy: {parse_spec(args.policy).name}   leader: {maneuver_name}   {followers}"
     renderer = configure(runner.env, *args.size, fps=fps if mode == "human" else None, caption=caption)
     frames: list[np.ndarray] = []
     resets: list[dict[str, Any]] = []
@@ -313,7 +332,11 @@ def run(args: argparse.Namespace) -> int:
     if not still:
         capture()
     for k in tqdm(range(1, steps + 1), desc="vfl render", unit="step", disable=args.no_progress):
-        ended = runner.step()
+        try:
+            ended = runner.step()
+        except ValueError as exc:  # the policy broke the protocol, or a maneuver went non-finite
+            runner.env.close()
+            _fail(f"at step {k}: {exc}")
         if k == steps or (k % stride == 0 and not still):
             capture()
         else:

@@ -98,6 +98,11 @@ def test_make_policy_from_a_file_with_an_alias(tmp_path, monkeypatch):
         "    class P:\n"
         "        def predict(self, obs, state=None, episode_start=None, deterministic=True):\n"
         "            return np.zeros(2), state\n"
+        "    return P()\n"
+        "def bare(env):\n"
+        "    class P:\n"
+        "        def predict(self, obs, state=None, episode_start=None, deterministic=True):\n"
+        "            return np.zeros((len(obs), 2))\n"
         "    return P()\n")
     venv = FollowTheLeaderVectorEnv(num_envs=5)
     obs, _ = venv.reset(seed=list(range(5)))
@@ -106,7 +111,7 @@ def test_make_policy_from_a_file_with_an_alias(tmp_path, monkeypatch):
     assert policy.predict(obs)[0].shape == (5, 2)
     with pytest.raises(ValueError, match=r"policy spec './p.py:boom': boom\(env\) raised RuntimeError"):
         make_policy("./p.py:boom", venv)
-    with pytest.raises(ValueError, match="policy 'z' is int 3: it has no predict"):
+    with pytest.raises(ValueError, match="policy 'z': the factory returned an int, which has no predict"):
         make_policy("z=./p.py:nothing", venv)
     with pytest.raises(ValueError, match=r"policy 'one' returned actions of shape \(2,\) for observations "
                                          r"of shape \(5, 5\); expected \(5, 2\)"):
@@ -158,12 +163,16 @@ def test_built_in_policies_are_checked_and_delegate():
 def test_env_keywords_of_a_factory(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     (tmp_path / "k.py").write_text("def make(env):\n    pass\nmake.env_keywords = {'sensing': 'pose'}\n"
-                                   "def bad(env):\n    pass\nbad.env_keywords = ['sensing']\n")
+                                   "def bad(env):\n    pass\nbad.env_keywords = ['sensing']\n"
+                                   "def noisy(env):\n    pass\nnoisy.env_keywords = {'noise_std': 5.0}\n")
     assert policy_env_keywords("mine=./k.py:make") == {"sensing": "pose"}
     assert policy_env_keywords("fl-full") == {"sensing": "pose", "leader_velocity": "known"}
     assert policy_env_keywords("observer") == {}
     with pytest.raises(ValueError, match="env_keywords must be a dict"):
         policy_env_keywords("./k.py:bad")
+    with pytest.raises(ValueError, match=r"may set only the observation keywords \['sensing', "
+                                         r"'leader_velocity'\], got \['noise_std'\]"):
+        policy_env_keywords("./k.py:noisy")
 
 
 def test_maneuvers(tmp_path, monkeypatch):

@@ -66,7 +66,11 @@ def test_vfl_render_reports_bad_requests(tmp_path, capsys):
             r"--agent must be one of follower_0 \.\. follower_1 or an index 0\.\.1 \(with 2 followers\), "
             "got 'follower_2'"),
            (["--agent", "1", "--out", str(tmp_path / "x.gif")], "--agent must be follower_0 or 0"),
-           (["--agent", "leader", "--n-followers", "3", "--out", str(tmp_path / "x.gif")], "got 'leader'")]
+           (["--agent", "leader", "--n-followers", "3", "--out", str(tmp_path / "x.gif")], "got 'leader'"),
+           (["--set", "noise=2", "--out", str(tmp_path / "x.gif")],
+            "--set noise=...: 'noise' is not an env config keyword; known: delta, desired, dropout"),
+           (["--set", "n_followers=2", "--out", str(tmp_path / "x.gif")],
+            "give n_followers as --n-followers, not --set n_followers=...")]
     for args, message in bad:
         with pytest.raises(SystemExit, match=message) as exc:
             main(["render", "--steps", "2", *args])
@@ -171,3 +175,21 @@ def test_vfl_render_marks_each_reset(tmp_path, capsys):
     marked = [bool((np.abs(f[band].astype(int).mean(axis=(0, 1)) - style.BANNER) < 20).all()) for f in frames]
     # about one second of playback (4 frames at --fps 4) after each reset, and nowhere else
     assert marked == [False] * 11 + [True] * 4 + [False] * 6 + [True] * 4
+
+
+def test_vfl_render_a_policy_that_breaks_the_protocol_is_one_line(tmp_path, monkeypatch):
+    """A policy answering one row for a batch: one line naming the step and the shapes, no GIF."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "bad_row.py").write_text(
+        "import numpy as np\n"
+        "def make(env):\n"
+        "    class P:\n"
+        "        def predict(self, obs, state=None, episode_start=None, deterministic=True):\n"
+        "            return np.zeros(2), state\n"
+        "    return P()\n")
+    with pytest.raises(SystemExit) as exc:
+        main(["render", "--policy", "mine=./bad_row.py:make", "--steps", "5", "--out", "x.gif",
+              "--no-progress"])
+    message = str(exc.value)
+    assert message.startswith("vfl render: error: at step 1: policy 'mine' returned actions of shape (2,)")
+    assert "\n" not in message and not (tmp_path / "x.gif").exists()
