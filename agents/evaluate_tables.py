@@ -135,7 +135,7 @@ class Benchmark:
 
     def ranking(self, level: float = 0.95) -> list[dict[str, Any]]:
         """Per noise level, policies ranked by mean RMS over all scenarios, with ``rms_lo``/``rms_hi``
-        (t-interval over seeds of the per-seed scenario means), the worst scenario's mean RMS, the
+        (t-interval over seeds of the per-seed scenario means, its lower end clipped at 0), the worst scenario's mean RMS, the
         means of the other errors, action rate and effort, and the episodes lost."""
         summary = self.summary()
         out = []
@@ -143,6 +143,7 @@ class Benchmark:
             rows = []
             for pol in self.policies:
                 mean, lo, hi = metrics.t_interval(self._per_seed(pol, noise, "rms"), level)
+                lo = max(lo, 0.0) if not math.isnan(lo) else lo  # an RMS is >= 0: the interval too
                 scen = [r for r in summary if r["policy"] == pol and r["noise_std"] == noise]
                 recs = self._select(policy=pol, noise_std=noise)
                 row = {"policy": pol, "noise_std": noise, "rms": mean, "rms_lo": lo, "rms_hi": hi,
@@ -228,7 +229,7 @@ class Benchmark:
         n_scen = len(self.slots) * len(self.maneuvers)
         lines = [f"Ranking by mean RMS image error |p - p*| over {plural(n_scen, 'scenario')} "
                  f"({plural(len(self.maneuvers), 'maneuver')} x {plural(len(self.slots), 'slot')}), {seeds}; "
-                 "95 % CI: t-interval over seeds; late peak: mean of the largest error after "
+                 "95 % CI: t-interval over seeds (clipped at 0); late peak: mean of the largest error after "
                  f"{self.settings.get('late', 5.0):g} s (the maneuver, not the start); sep: |r - r*|, "
                  "bearing: psi - psi* (rad) in the leader's frame; rate: action rate (1/s); lost: "
                  "episodes that ended early:", ""]

@@ -18,7 +18,8 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-__all__ = ["check_output_file", "check_output_dir", "atomic_path", "write_text", "save_figure"]
+__all__ = ["check_output_file", "check_output_dir", "check_distinct", "atomic_path", "write_text",
+           "save_figure"]
 
 
 def _writable_parent(flag: str, path: Path) -> None:
@@ -68,6 +69,26 @@ def check_output_dir(flag: str, path: str | Path, overwrite: bool = True,
         return path
     _writable_parent(flag, path)
     return path
+
+
+def check_distinct(outputs: dict[str, str | Path | None]) -> None:
+    """Refuse two output flags of one command that name the same path (``{flag: path}``; None is
+    skipped): the second write would replace the first, or a file would take a folder's place.
+
+    >>> check_distinct({"--csv": "a.csv", "--json": "a.json", "--out": None})
+    >>> check_distinct({"--out": "plots", "--json": "plots"})
+    Traceback (most recent call last):
+    ...
+    ValueError: --out and --json name the same path 'plots'; give each its own
+    """
+    seen: dict[Path, str] = {}
+    for flag, path in outputs.items():
+        if path is None:
+            continue
+        key = Path(os.path.abspath(os.path.expanduser(str(path))))
+        if key in seen:
+            raise ValueError(f"{seen[key]} and {flag} name the same path {str(path)!r}; give each its own")
+        seen[key] = flag
 
 
 @contextlib.contextmanager

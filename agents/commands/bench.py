@@ -121,6 +121,12 @@ def check(args) -> dict:
     _writable(args.json, "--json")
     _writable(args.plot, "--plot", ".png")
     _writable(args.table, "--table")
+    from agents.paths import check_distinct
+
+    try:
+        check_distinct({"--json": args.json, "--plot": args.plot, "--table": args.table})
+    except ValueError as exc:
+        _fail(str(exc))
     earlier = _earlier(args.against)
     return {"against": earlier, "seconds": args.seconds, "repeats": args.repeats, "ppo_steps": args.ppo_steps,
             "ppo_envs": args.ppo_envs, "vector_batches": _ints(args.vector_batches, "--vector-batches"),

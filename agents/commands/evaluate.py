@@ -116,13 +116,15 @@ def run(args) -> int:
                 replace_section(Path(path).read_text(), args.readme_section, "")
             except ValueError as exc:
                 raise SystemExit(f"vfl evaluate: --readme: {exc}") from exc
-    from agents.paths import check_output_dir, check_output_file
+    from agents.paths import check_distinct, check_output_dir, check_output_file
 
     try:  # before the (long) run: a bad path would otherwise fail only at the end
         for flag, value in (("--csv", args.csv), ("--summary-csv", args.summary_csv), ("--json", args.json)):
             check_output_file(flag, value)
         if args.out:
             check_output_dir("--out", args.out)
+        check_distinct({"--csv": args.csv, "--summary-csv": args.summary_csv, "--json": args.json,
+                        "--out": args.out, **{f"--readme {p}": p for p in args.readme or ()}})
     except ValueError as exc:
         raise SystemExit(f"vfl evaluate: {exc}") from exc
     config = {k: v for k, v in (("dt", args.dt), ("max_steps", args.max_steps), ("dropout", args.dropout))

@@ -263,10 +263,11 @@ def _prepare(args) -> tuple[dict[str, Any], str, Any, int]:
     one-line errors.  Returns the settings, the maneuver's label and maneuver, the agent's index."""
     problem = _check_output(args.out)
     if problem is None and args.json is not None:
-        from agents.paths import check_output_file
+        from agents.paths import check_distinct, check_output_file
 
         try:
             check_output_file("--json", args.json)
+            check_distinct({"--out": args.out, "--json": args.json})
         except ValueError as exc:
             problem = str(exc)
     if problem:

@@ -43,7 +43,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.paths import check_output_dir, check_output_file, save_figure, write_text
+from agents.paths import check_distinct, check_output_dir, check_output_file, save_figure, write_text
 from vfl_env.sim.end_reason import EndReason
 
 SLOT = (1.5, 1.0)
@@ -475,6 +475,7 @@ def run(args: argparse.Namespace) -> int:
     try:  # before any work: a bad path would otherwise fail only after the whole run
         check_output_dir("--out", args.out)
         check_output_file("--json", args.json)
+        check_distinct({"--out": args.out, "--json": args.json})
     except ValueError as exc:
         raise SystemExit(f"vfl reproduce: {exc}") from exc
     parts = list(dict.fromkeys(args.only or PARTS))

@@ -145,3 +145,27 @@ def test_cli_doc_names_existing_tests():
     for module, name in named:
         tree = ast.parse((root / "tests" / ("" if "/" in module else "agents") / module).read_text())
         assert name in {n.name for n in tree.body if isinstance(n, ast.FunctionDef)}, (module, name)
+
+
+def test_two_output_flags_of_one_command_may_not_name_one_path(tmp_path, monkeypatch):
+    """--out plots --json plots (a new folder) used to run the whole benchmark, write the JSON as the file
+    'plots' and then fail; now every command refuses it first."""
+    import agents.bench
+    import agents.commands.render as render
+    import agents.evaluate
+
+    monkeypatch.setattr(agents.evaluate, "run", _never)
+    monkeypatch.setattr(render, "_Runner", _never)
+    monkeypatch.setattr(agents.bench, "run_bench", _never)
+    monkeypatch.chdir(tmp_path)
+    for argv, message in (
+            (["evaluate", "--policies", "fl-speed", "--out", "plots", "--json", "plots"],
+             "vfl evaluate: --json and --out name the same path 'plots'"),
+            (["evaluate", "--policies", "fl-speed", "--csv", "r.csv", "--summary-csv", "./r.csv"],
+             "vfl evaluate: --csv and --summary-csv name the same path './r.csv'"),
+            (["render", "--out", "a.png", "--json", "a.png"], "--out and --json name the same path 'a.png'"),
+            (["bench", "--json", "b.json", "--table", "b.json"], "--json and --table name the same path"),
+            (["reproduce", "--quick", "--out", "r", "--json", "r"], "--out and --json name the same path 'r'")):
+        with pytest.raises(SystemExit, match=message):
+            cli(argv)
+    assert not list(tmp_path.iterdir())
