@@ -135,8 +135,9 @@ class Benchmark:
 
     def ranking(self, level: float = 0.95) -> list[dict[str, Any]]:
         """Per noise level, policies ranked by mean RMS over all scenarios, with ``rms_lo``/``rms_hi``
-        (t-interval over seeds of the per-seed scenario means, its lower end clipped at 0), the worst scenario's mean RMS, the
-        means of the other errors, action rate and effort, and the episodes lost."""
+        (t-interval over seeds of the per-seed scenario means, its lower end clipped at 0), the worst
+        scenario's mean RMS, the means of the other errors, action rate and effort, and the episodes
+        lost."""
         summary = self.summary()
         out = []
         for noise in self.noise_levels:

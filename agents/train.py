@@ -31,14 +31,19 @@ Output in ``save_dir``: ``model.zip`` (it carries ``vfl_meta``: observation name
 the settings an env must match), ``vecnormalize.pkl``, ``train_args.json``, ``checkpoints/`` and
 ``eval/evaluations.npz`` when enabled, ``logs/progress.csv`` (SB3's logger; a resumed run goes on in
 ``logs/progress_from_<N>.csv``), ``tb/`` with TensorBoard, ``held_out.json`` (the held-out score).
-An existing non-empty ``save_dir`` is refused unless ``overwrite``; the model, the normaliser and
+An existing non-empty ``save_dir`` is refused unless ``overwrite``, which, once every setting has been
+checked and just before training, removes the files of an earlier run that this module writes
+(:data:`RUN_FILES`; others, such as a user's notes, stay); nothing is created in ``save_dir`` before
+that point, so a refused run leaves no folder behind.  The model, the normaliser and
 ``train_args.json`` are written atomically (:mod:`agents.paths`).  ``train_args.json`` is written
 first (``summary: null`` until the end); ``resume=DIR`` continues such a run from its newest
-checkpoint to its total with ``reset_num_timesteps=False``.  Checkpoints are taken at rollout
-boundaries and hold, besides the model and the VecNormalize statistics, the RNG states, the state of
-every env layer, the callbacks' counters and an off-policy replay buffer (:mod:`agents.checkpoints`),
-so a resumed run ends with exactly the parameters of the uninterrupted one (PPO, SAC and TD3, single
-and formation; not with gSDE).  The same ``seed`` gives identical parameters (CPU, same ``threads``).
+checkpoint to its total with ``reset_num_timesteps=False``, and refuses any other setting that
+differs from the stored one (:func:`check_resume`; only ``progress_bar`` and ``verbose`` may change).
+Checkpoints are taken at rollout boundaries and hold, besides the model and the VecNormalize
+statistics, the RNG states, the state of every env layer, the callbacks' counters and an off-policy
+replay buffer (:mod:`agents.checkpoints`), so a resumed run ends with exactly the parameters of the
+uninterrupted one (PPO, SAC and TD3, single and formation; not with gSDE).  The same ``seed`` gives
+identical parameters (CPU, same ``threads``).
 """
 
 from __future__ import annotations
@@ -58,7 +63,8 @@ from agents.zoo import read_entry
 from vfl_env.sim.maneuvers import RandomManeuver
 
 __all__ = ["TrainArgs", "main", "TRAIN_GROUPS", "HELD_OUT", "ENV_IDS", "ALGOS", "load_hyperparams",
-           "make_train_env", "make_eval_env", "obs_config"]
+           "make_train_env", "make_eval_env", "obs_config", "RUN_FILES", "RESUME_MAY_CHANGE",
+           "check_resume", "remove_previous_run"]
 
 ALGOS = ("ppo", "sac", "td3")
 #: hyperparameter-file keys of the two env kinds
@@ -146,10 +152,29 @@ class TrainArgs:
     overrides: dict[str, Any] = field(default_factory=dict)
     """Algorithm keyword arguments that replace the file's (e.g. ``{"learning_rate": 1e-3}``)."""
     overwrite: bool = False
-    """Write into ``save_dir`` even if it exists and is not empty (otherwise refused before any work)."""
+    """Write into ``save_dir`` even if it exists and is not empty (otherwise refused before any work);
+    the files an earlier run of this module wrote there (:data:`RUN_FILES`) are removed first, others kept."""
     resume: str | None = None
     """Continue the interrupted run in this folder to its total, from its latest checkpoint (the run's
-    ``train_args.json`` gives every other setting; it needs ``checkpoint_freq > 0``)."""
+    ``train_args.json`` gives every other setting, and one given with another value is refused; it needs
+    ``checkpoint_freq > 0``)."""
+
+
+#: What a run writes in its ``save_dir``, as ``(folder, file name pattern)`` (``""``: the folder
+#: itself): the files ``overwrite`` removes (with the atomic writes' temporary files) before training.
+RUN_FILES: tuple[tuple[str, str], ...] = (
+    ("", r"model\.zip|vecnormalize\.pkl|train_args\.json|held_out\.json"),
+    ("checkpoints", r"model_(state_|replay_buffer_|vecnormalize_)?\d+_steps\.(zip|pkl)"),
+    ("eval", r"evaluations\.npz"),
+    ("logs", r"progress(_from_\d+)?\.csv"),
+    ("tb", r"events\.out\.tfevents\..*"),
+)
+
+#: the settings a resumed run may take from its own command line (they change what is shown while it
+#: runs, not what it writes); every other one comes from the run's train_args.json
+RESUME_MAY_CHANGE = ("progress_bar", "verbose")
+#: how the refusals name a setting (its ``vfl train`` flag)
+_FLAGS = {"overrides": "--set", "progress_bar": "--no-progress-bar"}
 
 
 # ----------------------------------------------------------------------------- hyperparameters
@@ -353,19 +378,85 @@ def training_mix(args: TrainArgs) -> tuple[list[Any], np.ndarray] | None:
     return check_mix(resolved, args.maneuver_weights)
 
 
+def remove_previous_run(save: Path) -> list[Path]:
+    """Remove the files of :data:`RUN_FILES` in ``save`` (and the folders of them left empty); returns
+    what was removed.  Anything else in ``save`` stays."""
+    import re
+
+    removed = []
+    for sub, pattern in RUN_FILES:
+        folder = save / sub if sub else save
+        if not folder.is_dir():
+            continue
+        temp = rf"\.(?:{pattern})\.\w+\.\w+"  # agents.paths.atomic_path's .NAME.XXXXXXXX.SUFFIX
+        for path in sorted(folder.iterdir()):
+            if (re.fullmatch(pattern, path.name) or re.fullmatch(temp, path.name)) and not path.is_dir():
+                path.unlink()
+                removed.append(path)
+        if sub and not any(folder.iterdir()):
+            folder.rmdir()
+            removed.append(folder)
+    return removed
+
+
+def _flag(name: str) -> str:
+    return _FLAGS.get(name, "--" + name.replace("_", "-"))
+
+
+def _shown(value: Any) -> str:
+    if value is None:
+        return "default (unset)"
+    if isinstance(value, bool):
+        return "on" if value else "off"
+    if isinstance(value, (list, tuple)):
+        return " ".join(str(v) for v in value)
+    if isinstance(value, dict):
+        return json.dumps(value)
+    return str(value)
+
+
+def check_resume(resume: str | Path, given: dict[str, Any]) -> dict[str, Any]:
+    """The stored settings (``TrainArgs`` fields) of the run in folder ``resume``; ``ValueError`` if it
+    has no train_args.json, or naming every setting of ``given`` (field: value, as set on the command
+    line or in code) other than :data:`RESUME_MAY_CHANGE` that differs from the stored one."""
+    run = Path(resume)
+    path = run / "train_args.json"
+    if not path.is_file():
+        raise ValueError(f"--resume {str(run)!r}: no train_args.json there (not a vfl train run folder)")
+    fields = {f.name for f in dataclasses.fields(TrainArgs)}
+    stored = {k: v for k, v in json.loads(path.read_text())["args"].items() if k in fields}
+    differ = []
+    for name, value in given.items():
+        if name in RESUME_MAY_CHANGE or name == "resume" or name not in fields:
+            continue
+        if name == "save_dir":
+            if Path(value).resolve() != run.resolve():
+                differ.append(f"--save-dir {value} differs from --resume {run} (a resumed run writes "
+                              f"into its own folder)")
+        elif name == "overwrite":
+            if value:
+                differ.append("--overwrite would remove the run being resumed")
+        elif json.dumps(_jsonable(value)) != json.dumps(_jsonable(stored.get(name))):
+            shown = "" if isinstance(value, bool) else f" {_shown(value)}"
+            differ.append(f"{_flag(name)}{shown} differs from its {_shown(stored.get(name))}")
+    if differ:
+        raise ValueError(f"--resume takes every setting from {str(path)!r}; {'; '.join(differ)} "
+                         f"(drop the flag{'s' if len(differ) > 1 else ''})")
+    return stored
+
+
 def _resumed(args: TrainArgs) -> tuple[TrainArgs, Path, Path | None]:
     """The stored settings of the run in ``args.resume`` and its latest checkpoint ``(model zip,
-    vecnormalize pkl or None)``; ``ValueError`` saying what is missing.  A checkpoint's zip is
+    vecnormalize pkl or None)``; ``ValueError`` saying what is missing, or naming a setting of
+    ``args`` other than its default that differs from the stored one.  A checkpoint's zip is
     written last (:mod:`agents.checkpoints`), so the newest one is complete."""
     import re
 
     run = Path(args.resume)
-    stored = run / "train_args.json"
-    if not stored.is_file():
-        raise ValueError(f"--resume {str(run)!r}: no train_args.json there (not a vfl train run folder)")
-    values = json.loads(stored.read_text())["args"]
-    fields = {f.name for f in dataclasses.fields(TrainArgs)}
-    values = {k: v for k, v in values.items() if k in fields}
+    default = TrainArgs()
+    given = {f.name: getattr(args, f.name) for f in dataclasses.fields(TrainArgs)
+             if _jsonable(getattr(args, f.name)) != _jsonable(getattr(default, f.name))}
+    values = check_resume(run, given)
     values.update(save_dir=str(run), resume=str(run), progress_bar=args.progress_bar, verbose=args.verbose)
     resumed = TrainArgs(**values)
     steps = sorted((int(m.group(1)), p) for p in (run / "checkpoints").glob("model_*_steps.zip")
@@ -438,8 +529,7 @@ def main(args: TrainArgs) -> dict[str, Any]:
     if noise_std is not None:
         kwargs["action_noise"] = NormalActionNoise(np.zeros(2), noise_std * np.ones(2))
     gamma = float(kwargs.get("gamma", 0.99))
-    save = Path(args.save_dir)
-    save.mkdir(parents=True, exist_ok=True)
+    save = Path(args.save_dir)  # created only once every setting has been accepted
 
     names = _observation_names(args)
     raw = make_train_env(args, n_envs, hp)
@@ -448,13 +538,19 @@ def main(args: TrainArgs) -> dict[str, Any]:
     algo_cls = {"ppo": PPO, "sac": SAC, "td3": TD3}[args.algo]
     state = None
     if checkpoint is None:
-        try:
-            model = algo_cls(hp.get("policy", "MlpPolicy"), venv, seed=args.seed, device="cpu",
-                             verbose=args.verbose, **kwargs)
-        except (AssertionError, TypeError, ValueError) as exc:  # SB3 checks its settings with asserts
-            venv.close()
-            raise ValueError(f"{args.algo.upper()} refused its settings (the hyperparameter file and "
-                             f"--set {args.overrides or {}}): {exc}") from exc
+        import warnings
+
+        with warnings.catch_warnings(record=True) as caught:  # shown only if the settings are accepted
+            warnings.simplefilter("always")
+            try:
+                model = algo_cls(hp.get("policy", "MlpPolicy"), venv, seed=args.seed, device="cpu",
+                                 verbose=args.verbose, **kwargs)
+            except (AssertionError, TypeError, ValueError) as exc:  # SB3 checks its settings with asserts
+                venv.close()
+                raise ValueError(f"{args.algo.upper()} refused its settings (the hyperparameter file and "
+                                 f"--set {args.overrides or {}}): {exc}") from exc
+        for w in caught:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     else:
         from agents.checkpoints import load_state
 
@@ -465,6 +561,9 @@ def main(args: TrainArgs) -> dict[str, Any]:
         state = load_state(checkpoint)  # None: an older checkpoint, its envs restart their episodes
         model = algo_cls.load(checkpoint, env=venv, device="cpu", force_reset=state is None)
     if checkpoint is None:  # the settings before any step, so that an interrupted run can be resumed
+        if args.overwrite:
+            remove_previous_run(save)
+        save.mkdir(parents=True, exist_ok=True)
         write_text(save / "train_args.json", json.dumps(
             {"args": _jsonable(dataclasses.asdict(args)), "summary": None}, indent=2) + "\n")
     suffix = f"_from_{int(model.num_timesteps)}" if checkpoint is not None else ""

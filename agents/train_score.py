@@ -53,6 +53,7 @@ def held_out_score(save_dir: str | Path, *, seeds: int, noise_levels=(0.0, 1.0),
     return jsonable({"file": str(save / "held_out.json"), "maneuvers": list(HELD_OUT_MANEUVERS),
             "slots": [list(s) for s in HELD_OUT_SLOTS], "seeds": int(seeds),
             "noise_levels": [float(x) for x in noise_levels], "max_steps": max_steps, "baseline": BASELINE,
+            "n_followers": int(n_followers),
             "scores": rows, "wall_time_s": round(time.perf_counter() - start, 1)})
 
 
@@ -68,8 +69,10 @@ def _worker():
 
 def score_lines(result: dict[str, Any]) -> list[str]:
     """One readable line per noise level, e.g. ``held-out score at 0 px: model 0.0292 [0.0271, 0.0313],
-    observer-tuned 0.0268 [...]``, after a line saying what was scored."""
+    observer-tuned 0.0268 [...]``, after a line saying what was scored.  Episodes lost are counted per
+    follower: a formation's episode of N followers counts N times (``follower-episodes``)."""
     n = len(result["maneuvers"]) * len(result["slots"])
+    followers = int(result.get("n_followers", 1))
     seeds = result["seeds"]
     out = [f"held-out score: mean image-plane RMS (lower is better) over {n} scenarios "
            f"({len(result['maneuvers'])} maneuvers x {len(result['slots'])} slots), "
@@ -81,7 +84,9 @@ def score_lines(result: dict[str, Any]) -> list[str]:
             if row["rms_lo"] is not None and row["rms_hi"] != row["rms_lo"]:  # an interval (> 1 seed)
                 text += f" [{row['rms_lo']:.4f}, {row['rms_hi']:.4f}]"
             if row["lost"]:
-                text += f" ({row['lost']} of {row['episodes']} episodes lost)"
+                text += (f" ({row['lost']} of {row['episodes']} episodes lost)" if followers == 1 else
+                         f" ({row['lost']} of {row['episodes']} follower-episodes lost: "
+                         f"{row['episodes'] // followers} episodes x {followers} followers)")
             parts.append(text)
         out.append(f"  at {noise:g} px: " + ", ".join(parts))
     return out

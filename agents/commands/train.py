@@ -20,10 +20,13 @@ Examples (the first is the shipped follower, see agents/pretrained/MODEL_CARD.md
     vfl train --checkpoint-freq 50000 --save-dir runs/long      # interrupted? then:
     vfl train --resume runs/long
 
-An existing non-empty --save-dir is refused unless --overwrite.  A run trained with
---checkpoint-freq N can be continued after an interruption with --resume SAVE_DIR (its
-train_args.json gives every other setting) to the same total; it ends with exactly the parameters
-the uninterrupted run would have had.
+An existing non-empty --save-dir is refused unless --overwrite, which (once every setting has been
+accepted) removes the files an earlier vfl train run wrote there (model.zip, vecnormalize.pkl,
+train_args.json, held_out.json, checkpoints/, eval/, logs/, tb/) and keeps any others.  A run trained
+with --checkpoint-freq N can be continued after an interruption with --resume SAVE_DIR to the same
+total; it ends with exactly the parameters the uninterrupted run would have had.  Its train_args.json
+gives every setting: only --no-progress-bar, --verbose and --json may be given along with --resume, any
+other flag with a value that differs from the stored one is refused.
 """
 
 from __future__ import annotations
@@ -31,6 +34,9 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+
+#: TrainArgs fields of the flags whose dest is another name
+_FIELDS = {"set": "overrides", "no_progress_bar": "progress_bar"}
 
 
 def _overrides(items: list[str] | None) -> dict:
@@ -77,10 +83,13 @@ def add_parser(sub) -> None:
     p.add_argument("--save-dir", default=d.save_dir,
                    help="output directory; an existing non-empty one is refused unless --overwrite "
                         "(default %(default)s)")
-    p.add_argument("--overwrite", action="store_true", help="write into an existing non-empty --save-dir")
+    p.add_argument("--overwrite", action="store_true",
+                   help="write into an existing non-empty --save-dir: the previous run's vfl train files "
+                        "there are removed first, other files are kept")
     p.add_argument("--resume", metavar="DIR", default=None,
-                   help="continue an interrupted run: an SB3 run folder (its train_args.json gives the "
-                        "other settings), or with --backend rllib a checkpoint or run directory")
+                   help="continue an interrupted run: an SB3 run folder (its train_args.json gives every "
+                        "other setting; only --no-progress-bar, --verbose and --json may be given too), "
+                        "or with --backend rllib a checkpoint or run directory")
     p.add_argument("--checkpoint-freq", type=int, default=d.checkpoint_freq,
                    help="checkpoint every N env steps, 0: none (default %(default)s)")
     p.add_argument("--eval-freq", type=int, default=50_000,
@@ -109,6 +118,23 @@ def add_parser(sub) -> None:
     from agents.rllib.cli import add_arguments as add_rllib_arguments
 
     add_rllib_arguments(p)
+    _record_given(p)
+
+
+def _record_given(parser) -> None:
+    """Make every option of ``parser`` add its ``dest`` to ``namespace.given_flags`` when it is on the
+    command line (so that ``--seed 0`` counts as given even though 0 is the default)."""
+    parser.set_defaults(given_flags=frozenset())
+    for action in parser._actions:
+        if isinstance(action, argparse._HelpAction):
+            continue
+        base = type(action)
+
+        def call(self, parser, namespace, values, option_string=None, _base=base):
+            namespace.given_flags = namespace.given_flags | {self.dest}
+            _base.__call__(self, parser, namespace, values, option_string)
+
+        action.__class__ = type(base.__name__, (base,), {"__call__": call})
 
 
 def run(args) -> int:
@@ -117,7 +143,7 @@ def run(args) -> int:
 
         return run_rllib(args, _overrides(args.set))
     from agents.paths import check_output_file, write_text
-    from agents.train import TrainArgs, main
+    from agents.train import TrainArgs, check_resume, main
 
     try:  # before any work: a bad --json would otherwise fail only after the whole run
         check_output_file("--json", args.json)
@@ -128,6 +154,12 @@ def run(args) -> int:
     values["progress_bar"] = not args.no_progress_bar
     values["overrides"] = _overrides(args.set)
     try:
+        if args.resume is not None:  # every other setting from the run's train_args.json
+            named = {_FIELDS.get(dest, dest) for dest in args.given_flags}
+            given = {k: v for k, v in values.items() if k in named}
+            check_resume(args.resume, given)
+            values = {**given, "resume": args.resume, "progress_bar": values["progress_bar"],
+                      "verbose": args.verbose}
         summary = main(TrainArgs(**values))
     except (ValueError, TypeError) as exc:  # TypeError: a --set key the algorithm does not take
         raise SystemExit(f"vfl train: {exc}") from exc

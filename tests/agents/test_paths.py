@@ -165,7 +165,8 @@ def test_two_output_flags_of_one_command_may_not_name_one_path(tmp_path, monkeyp
              "vfl evaluate: --csv and --summary-csv name the same path './r.csv'"),
             (["render", "--out", "a.png", "--json", "a.png"], "--out and --json name the same path 'a.png'"),
             (["bench", "--json", "b.json", "--table", "b.json"], "--json and --table name the same path"),
-            (["reproduce", "--quick", "--out", "r", "--json", "r"], "--out and --json name the same path 'r'")):
+            (["reproduce", "--quick", "--out", "r", "--json", "r"],
+             "--out and --json name the same path 'r'")):
         with pytest.raises(SystemExit, match=message):
             cli(argv)
     assert not list(tmp_path.iterdir())

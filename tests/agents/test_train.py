@@ -120,7 +120,7 @@ def test_cli_refuses_a_setting_sb3_rejects_and_leaves_the_run_folder_reusable(tm
             "--save-dir", str(run), "--no-progress"]
     with pytest.raises(SystemExit, match="vfl train: PPO refused its settings .*learning_rate.*abc"):
         cli(argv)
-    assert not any(run.iterdir())  # nothing written: the same command may run again
+    assert not run.exists()  # nothing written: the same command may run again
     with pytest.raises(SystemExit, match="refused its settings"):
         cli(argv)
 
