@@ -621,8 +621,11 @@ def main(args: TrainArgs) -> dict[str, Any]:
         restore(model, state, checkpoint)
 
     start = time.perf_counter()
-    model.learn(total_timesteps=max(total - done, 0), callback=callbacks or None,
-                progress_bar=args.progress_bar, reset_num_timesteps=checkpoint is None)
+    try:
+        model.learn(total_timesteps=max(total - done, 0), callback=callbacks or None,
+                    progress_bar=args.progress_bar, reset_num_timesteps=checkpoint is None)
+    finally:  # logs/progress.csv complete and closed, also when the run is interrupted
+        model.logger.close()
     wall = time.perf_counter() - start
 
     with atomic_path(save / "model.zip") as tmp:
