@@ -20,6 +20,14 @@ Maneuvers: paper, straight, circle, weave, figure_eight, stop_and_go, random, or
 are found from the current folder too.
 
 Prints markdown tables; --csv, --json and --out (PNG plots) save the results.
+
+Examples:
+
+    vfl evaluate --out plots                                     # the benchmark of the README
+    vfl evaluate --policies mine=./my_follower.py:make observer-tuned fl-tuned --out plots
+    vfl evaluate --policies mine=sb3:runs/mine observer-tuned --compare mine --seeds 3
+    vfl evaluate --policies observer --maneuvers zig=./my_maneuver.py:zigzag --slots 1.5,1 --noise 0
+    vfl evaluate --n-followers 3 --policies pretrained observer-tuned --seeds 3   # a chain of 3
 """
 
 from __future__ import annotations
@@ -95,6 +103,9 @@ def run(args) -> int:
         raise SystemExit(f"vfl evaluate: --seeds must be >= 1, got {args.seeds}")
     if args.n_followers < 1:
         raise SystemExit(f"vfl evaluate: --n-followers must be >= 1, got {args.n_followers}")
+    if args.n_followers == 1 and args.formation != "chain":
+        raise SystemExit(f"vfl evaluate: --formation {args.formation} needs --n-followers > 1 (one follower "
+                         "has no formation)")
     try:
         labels = [parse_spec(p).name for p in args.policies]
         check_names(labels)

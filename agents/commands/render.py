@@ -2,7 +2,7 @@ r"""``vfl render``: run a policy in an env and write the rendered frames as a GI
 
 Examples::
 
-    vfl render --out formation.gif --n-followers 3 --seconds 20        # PettingZoo formation env
+    vfl render --policy observer --out formation.gif --n-followers 3 --seconds 20  # formation env
     vfl render --policy random --maneuver weave --out one.gif --steps 200 --size 480x360
     vfl render --n-followers 2 --set noise_std=2 --set dropout=0.2     # no --out: a pygame window
     vfl render --maneuver mymod:zigzag --agent follower_1 --n-followers 2 --out mine.gif
@@ -285,6 +285,8 @@ def _prepare(args) -> tuple[dict[str, Any], str, Any, int]:
         if "maneuver" in settings:
             _fail("give the leader's maneuver as --maneuver SPEC, not --set maneuver=...")
         _check_config_keys(settings)
+        if args.n_followers == 1 and args.formation != "chain":
+            _fail(f"--formation {args.formation} needs --n-followers > 1 (one follower has no formation)")
         name, maneuver = resolve_maneuver(args.maneuver)
         agent = parse_agent(args.agent, args.n_followers)
     except ValueError as exc:

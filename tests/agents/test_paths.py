@@ -170,3 +170,11 @@ def test_two_output_flags_of_one_command_may_not_name_one_path(tmp_path, monkeyp
         with pytest.raises(SystemExit, match=message):
             cli(argv)
     assert not list(tmp_path.iterdir())
+
+
+def test_evaluate_refuses_a_formation_for_one_follower(monkeypatch):
+    import agents.evaluate
+
+    monkeypatch.setattr(agents.evaluate, "run", _never)
+    with pytest.raises(SystemExit, match="vfl evaluate: --formation wedge needs --n-followers > 1"):
+        cli(["evaluate", "--policies", "observer", "--formation", "wedge"])

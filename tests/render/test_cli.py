@@ -69,6 +69,8 @@ def test_vfl_render_reports_bad_requests(tmp_path, capsys):
            (["--agent", "leader", "--n-followers", "3", "--out", str(tmp_path / "x.gif")], "got 'leader'"),
            (["--set", "noise=2", "--out", str(tmp_path / "x.gif")],
             "--set noise=...: 'noise' is not an env config keyword; known: delta, desired, dropout"),
+           (["--formation", "wedge", "--out", str(tmp_path / "x.gif")],
+            "--formation wedge needs --n-followers > 1"),
            (["--set", "n_followers=2", "--out", str(tmp_path / "x.gif")],
             "give n_followers as --n-followers, not --set n_followers=...")]
     for args, message in bad:
