@@ -26,7 +26,8 @@ import numpy as np
 from agents.features import add_features, feature_names
 from agents.history import History
 
-__all__ = ["SB3Policy", "load_policy", "read_meta", "follower_observation", "PRETRAINED_DIR"]
+__all__ = ["SB3Policy", "load_policy", "read_meta", "follower_observation", "check_follower_observation",
+           "observation_batch", "PRETRAINED_DIR"]
 
 #: the shipped follower
 PRETRAINED_DIR = Path(__file__).parent / "pretrained"
@@ -110,6 +111,34 @@ def follower_observation(env: Any) -> tuple[tuple[int, ...], tuple[str, ...] | N
     return tuple(space.shape), (tuple(names) if names is not None else None)
 
 
+def check_follower_observation(env: Any, loaded: Any, what: str, noun: str = "model") -> None:
+    """``ValueError`` unless one follower's observation in ``env`` has the shape (and entry names) that
+    ``loaded`` (an :class:`SB3Policy` or an RLlib policy: ``obs_dim``, ``observation_names``, ``meta``,
+    ``expects``) was trained on; ``what`` names it in the message (``"model 'x.zip'"``), ``noun`` in its
+    advice ("make the env with the model's settings")."""
+    shape, names = follower_observation(env)
+    ok = shape == (loaded.obs_dim,)
+    if ok and loaded.observation_names is not None and names is not None:
+        ok = names == loaded.observation_names
+    if not ok:
+        raise ValueError(
+            f"{what} expects {loaded.expects}, but the env gives observations of shape {shape} with "
+            f"entries {names}; make the env with the {noun}'s settings (sensing="
+            f"{loaded.meta.get('sensing')!r}, leader_velocity={loaded.meta.get('leader_velocity')!r})")
+
+
+def observation_batch(observation: Any, loaded: Any, what: str) -> tuple[np.ndarray, bool]:
+    """``(batch (S, obs_dim) float32, whether observation was one row)``; ``ValueError`` naming
+    ``what`` and ``loaded.expects`` for another shape."""
+    obs = np.asarray(observation, dtype=np.float32)
+    single = obs.ndim == 1
+    batch = obs.reshape(1, -1) if single else obs
+    if batch.ndim != 2 or batch.shape[1] != loaded.obs_dim:
+        raise ValueError(f"{what} expects {loaded.expects}, got an observation of shape "
+                         f"{np.shape(observation)}")
+    return batch, single
+
+
 class SB3Policy:
     """A loaded SB3 model, its VecNormalize statistics and its observation history."""
 
@@ -167,16 +196,7 @@ class SB3Policy:
 
     def check_env(self, env: Any) -> None:
         """``ValueError`` unless ``env``'s single-follower observation is what the model was trained on."""
-        shape, names = follower_observation(env)
-        ok = shape == (self.obs_dim,)
-        if ok and self.observation_names is not None and names is not None:
-            ok = names == self.observation_names
-        if not ok:
-            raise ValueError(
-                f"model {self.path!r} expects {self.expects}, but the env gives observations of shape "
-                f"{shape} with entries {names}; make the env with the model's settings (sensing="
-                f"{self.meta.get('sensing')!r}, leader_velocity={self.meta.get('leader_velocity')!r})"
-            )
+        check_follower_observation(env, self, f"model {self.path!r}")
 
     def _normalize(self, x: np.ndarray) -> np.ndarray:
         if self.normalizer is None or not getattr(self.normalizer, "norm_obs", False):
@@ -184,12 +204,7 @@ class SB3Policy:
         return self.normalizer.normalize_obs(x).astype(np.float32)
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
-        obs = np.asarray(observation, dtype=np.float32)
-        single = obs.ndim == 1
-        obs = obs.reshape(1, -1) if single else obs
-        if obs.ndim != 2 or obs.shape[1] != self.obs_dim:
-            raise ValueError(f"model {self.path!r} expects {self.expects}, got an observation of shape "
-                             f"{np.shape(observation)}")
+        obs, single = observation_batch(observation, self, f"model {self.path!r}")
         if self.features is not None:
             obs = add_features(obs, self.observation_names, self.features)
         if self._history is None:

@@ -244,13 +244,10 @@ class _Runner:
 
 def _check_config_keys(settings: dict[str, Any]) -> None:
     """Refuse a ``--set`` key that is not an env config keyword (or has a flag of its own)."""
-    import dataclasses
-
-    from vfl_env.sim.config import WorldConfig
+    from vfl_env.sim.config import CONFIG_KEYWORDS
 
     flags = {"n_followers": "--n-followers", "formation": "--formation", "render_mode": "--out"}
-    known = sorted({f.name for f in dataclasses.fields(WorldConfig) if f.init and not f.name.startswith("_")}
-                   - set(flags) - {"maneuver"})
+    known = sorted(set(CONFIG_KEYWORDS) - set(flags) - {"maneuver"})
     for key in settings:
         if key in flags:
             _fail(f"give {key} as {flags[key]}, not --set {key}=...")

@@ -94,28 +94,16 @@ class RLlibPolicy:
 
     def check_env(self, env: Any) -> None:
         """``ValueError`` unless one follower's observation in ``env`` is what the module was trained on."""
-        from agents.sb3_policy import follower_observation
+        from agents.sb3_policy import check_follower_observation
 
-        shape, names = follower_observation(env)
-        ok = shape == (self.obs_dim,)
-        if ok and self.observation_names is not None and names is not None:
-            ok = names == self.observation_names
-        if not ok:
-            raise ValueError(
-                f"RLlib checkpoint {self.path!r} expects {self.expects}, but the env gives observations "
-                f"of shape {shape} with entries {names}; make the env with the checkpoint's settings "
-                f"(sensing={self.meta.get('sensing')!r}, "
-                f"leader_velocity={self.meta.get('leader_velocity')!r})")
+        check_follower_observation(env, self, f"RLlib checkpoint {self.path!r}", noun="checkpoint")
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
         import torch
 
-        obs = np.asarray(observation, dtype=np.float32)
-        single = obs.ndim == 1
-        batch = obs.reshape(1, -1) if single else obs
-        if batch.ndim != 2 or batch.shape[1] != self.obs_dim:
-            raise ValueError(f"RLlib checkpoint {self.path!r} expects {self.expects}, got an observation "
-                             f"of shape {np.shape(observation)}")
+        from agents.sb3_policy import observation_batch
+
+        batch, single = observation_batch(observation, self, f"RLlib checkpoint {self.path!r}")
         with torch.no_grad():
             out = self.module.forward_inference({"obs": torch.from_numpy(batch)})
             dist = self._dist_cls.from_logits(out["action_dist_inputs"])

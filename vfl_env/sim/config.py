@@ -18,7 +18,8 @@ from vfl_env.sim.formation import default_slots, resolve_parents, topological_or
 from vfl_env.sim.maneuvers import Maneuver, make_maneuver
 from vfl_env.sim.validate import check_agents, check_steps
 
-__all__ = ["WorldConfig", "make_config", "with_episode_limit", "SENSING_MODES", "LEADER_VELOCITY_MODES"]
+__all__ = ["WorldConfig", "make_config", "with_episode_limit", "SENSING_MODES", "LEADER_VELOCITY_MODES",
+           "CONFIG_KEYWORDS"]
 
 SENSING_MODES = ("pose", "position", "panoramic")
 LEADER_VELOCITY_MODES = ("hidden", "known")
@@ -193,7 +194,8 @@ def _floats(name: str, value) -> np.ndarray:
         raise ValueError(f"{name} must be numbers, got {value!r}") from exc
 
 
-_FIELDS = tuple(f.name for f in dataclasses.fields(WorldConfig) if f.init)
+#: the keywords :func:`make_config` (and every env) takes
+CONFIG_KEYWORDS = tuple(f.name for f in dataclasses.fields(WorldConfig) if f.init)
 
 
 def make_config(**kwargs) -> WorldConfig:
@@ -202,11 +204,11 @@ def make_config(**kwargs) -> WorldConfig:
     The message starts in Python's own wording ("... got an unexpected keyword argument 'x'"), which
     clients match on: TorchRL's ``GymEnv`` passes ``frameskip`` and retries without it on that text.
     """
-    unknown = [k for k in kwargs if k not in _FIELDS]
+    unknown = [k for k in kwargs if k not in CONFIG_KEYWORDS]
     if unknown:
         others = f" (and {', '.join(map(repr, unknown[1:]))})" if len(unknown) > 1 else ""
         raise TypeError(f"WorldConfig.__init__() got an unexpected keyword argument {unknown[0]!r}{others}; "
-                        f"known: {', '.join(_FIELDS)}")
+                        f"known: {', '.join(CONFIG_KEYWORDS)}")
     return WorldConfig(**kwargs)
 
 
