@@ -98,10 +98,10 @@ docs-bench: $(STAMP)
 # the README's generated sections, from the files the commands above wrote
 docs-readme: $(STAMP)
 	sed -n '1,/^RMS image error by slot/p' docs/benchmark/table.md | sed '$$d' \
-		| $(BIN)/python -m agents.readme README.md evaluate
-	sed -n '/^| controller | spec/,/^$$/p' docs/reproduce/README.md | $(BIN)/python -m agents.readme README.md reproduce
-	$(BIN)/python -m agents.readme README.md bench --from docs/bench/table.md
-	$(BIN)/python -m agents.readme README.md bench-noise-free --from docs/bench/table-noise-free.md
+		| $(BIN)/vfl readme README.md evaluate
+	sed -n '/^| controller | spec/,/^$$/p' docs/reproduce/README.md | $(BIN)/vfl readme README.md reproduce
+	$(BIN)/vfl readme README.md bench --from docs/bench/table.md
+	$(BIN)/vfl readme README.md bench-noise-free --from docs/bench/table-noise-free.md
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -1,16 +1,16 @@
 # PPO hyperparameters in RL Zoo's form, one entry per env id; read as they are by
 #   python -m rl_zoo3.train --algo ppo --env vfl_env/FollowTheLeader-v1 --gym-packages vfl_env \
 #       --conf-file agents/hyperparams/ppo.yml
-# and by vfl train (agents.zoo.read_entry).  Zoo keys: n_timesteps, policy, n_envs, normalize (a bool
+# and by vfl train (agents.training.zoo.read_entry).  Zoo keys: n_timesteps, policy, n_envs, normalize (a bool
 # or a "dict(...)" of VecNormalize keywords), policy_kwargs (a string the zoo evaluates, nn = torch.nn),
-# env_wrapper (the policy input, inside each env: agents.wrappers.FeatureObservation, then
+# env_wrapper (the policy input, inside each env: agents.policies.wrappers.FeatureObservation, then
 # HistoryObservation: the last `length` observations and actions), vec_env_wrapper (reward shaping:
-# agents.shaping.VecRewardShaping).  Schedules: "lin_<x>" decays linearly from x to 0.
+# agents.training.shaping.VecRewardShaping).  Schedules: "lin_<x>" decays linearly from x to 0.
 # The vfl_train block (the zoo reads only env ids) holds what only vfl train builds.
 
 vfl_train:
   vfl_env/FollowTheLeader-v1:
-    # 16 groups of 4 envs, each group one scenario of agents.distribution, re-drawn every 3 rollouts
+    # 16 groups of 4 envs, each group one scenario of agents.benchmark.distribution, re-drawn every 3 rollouts
     scenarios: {envs_per_group: 4, redraw_every: 3}
 
 vfl_env/FollowTheLeader-v1:
@@ -19,11 +19,11 @@ vfl_env/FollowTheLeader-v1:
   policy: MlpPolicy
   n_envs: 64
   env_wrapper:
-    - agents.wrappers.FeatureObservation: {features: slot_error}  # p - p*, |p| - |p*|, bearing error
-    - agents.wrappers.HistoryObservation: {length: 4}
+    - agents.policies.wrappers.FeatureObservation: {features: slot_error}  # p - p*, |p| - |p*|, bearing error
+    - agents.policies.wrappers.HistoryObservation: {length: 4}
   vec_env_wrapper:
     # reward -= 0.005 |da/dt|^2 (s^2), and -= 25 when an episode ends in collision or loss of sight
-    - agents.shaping.VecRewardShaping: {action_rate_weight: 0.005, failure_penalty: 25.0}
+    - agents.training.shaping.VecRewardShaping: {action_rate_weight: 0.005, failure_penalty: 25.0}
   normalize: "dict(norm_obs=True, norm_reward=True)"
   n_steps: 128
   batch_size: 1024
@@ -41,7 +41,7 @@ vfl_env/formation_v1:
   policy: MlpPolicy
   n_envs: 8            # copies; each holds n_followers slots
   env_wrapper:
-    - agents.wrappers.HistoryObservation: {length: 4}
+    - agents.policies.wrappers.HistoryObservation: {length: 4}
   normalize: "dict(norm_obs=True, norm_reward=True)"
   n_steps: 256
   batch_size: 512

@@ -5,7 +5,7 @@ vfl_env/FollowTheLeader-v1:
   policy: MlpPolicy
   n_envs: 8
   env_wrapper:
-    - agents.wrappers.HistoryObservation: {length: 4}
+    - agents.policies.wrappers.HistoryObservation: {length: 4}
   normalize: "dict(norm_obs=True, norm_reward=False)"
   learning_rate: !!float 7.3e-4
   buffer_size: 300000
@@ -23,7 +23,7 @@ vfl_env/formation_v1:
   policy: MlpPolicy
   n_envs: 4
   env_wrapper:
-    - agents.wrappers.HistoryObservation: {length: 4}
+    - agents.policies.wrappers.HistoryObservation: {length: 4}
   normalize: "dict(norm_obs=True, norm_reward=False)"
   learning_rate: !!float 7.3e-4
   buffer_size: 300000

@@ -1,6 +1,6 @@
 import pytest
 
-from agents.train import TrainArgs, main
+from agents.training.train import TrainArgs, main
 
 #: a leader of the user's own, written into the user's folder by the ``user_folder`` fixture
 ZIGZAG = '''

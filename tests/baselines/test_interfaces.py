@@ -119,7 +119,7 @@ def test_make_policy_refusals():
         make_policy("pid", gym.make(ENV_ID))
 
 
-@pytest.mark.parametrize("module", ["baselines", "agents.metrics"])
+@pytest.mark.parametrize("module", ["baselines", "agents.benchmark.metrics"])
 def test_doctests(module):
     result = doctest.testmod(importlib.import_module(module), optionflags=doctest.ELLIPSIS)
     assert result.attempted > 0 and result.failed == 0

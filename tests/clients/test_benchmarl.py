@@ -12,7 +12,7 @@ def test_mappo_runs_on_the_formation_task(tmp_path):
     from benchmarl.experiment import Experiment, ExperimentConfig
     from benchmarl.models.mlp import MlpConfig
 
-    from agents.benchmarl_task import VflTask
+    from agents.training.benchmarl_task import VflTask
 
     config = ExperimentConfig.get_from_yaml()
     config.sampling_device = config.train_device = config.buffer_device = "cpu"

@@ -42,7 +42,7 @@ def test_our_trainer_reads_the_same_file():
     import yaml
     from stable_baselines3 import PPO
 
-    from agents.train import load_hyperparams
+    from agents.training.train import load_hyperparams
 
     raw = yaml.safe_load((ROOT / "agents" / "hyperparams" / "ppo.yml").read_text())[ENV_ID]
     zoo_keys = {"n_timesteps", "policy", "n_envs", "normalize", "env_wrapper", "vec_env_wrapper",
@@ -50,7 +50,7 @@ def test_our_trainer_reads_the_same_file():
     assert set(raw) - zoo_keys <= set(inspect.signature(PPO.__init__).parameters)
     assert isinstance(raw["policy_kwargs"], str), "RL Zoo evaluates policy_kwargs from a string"
     lengths = [kw["length"] for item in raw["env_wrapper"] for name, kw in item.items()
-               if name == "agents.wrappers.HistoryObservation"]
+               if name == "agents.policies.wrappers.HistoryObservation"]
     hp = load_hyperparams("ppo", "single")
     assert [hp["history"]] == lengths
     assert not isinstance(hp["policy_kwargs"], str) and not isinstance(hp["normalize"], str)

@@ -18,7 +18,7 @@ from stable_baselines3.common.env_util import make_vec_env  # noqa: E402
 from stable_baselines3.common.evaluation import evaluate_policy  # noqa: E402
 from stable_baselines3.common.vec_env import VecNormalize  # noqa: E402
 
-from agents.wrappers import HistoryObservation  # noqa: E402
+from agents.policies.wrappers import HistoryObservation  # noqa: E402
 
 PRETRAINED = Path(__file__).resolve().parents[2] / "agents" / "pretrained"
 EVAL = {"sensing": "pose", "maneuver": "paper", "dt": 0.05, "max_steps": 200}
@@ -34,7 +34,7 @@ def policy_input(env):
     """The shipped follower's input, as its model card writes it: the wrappers its ``vfl_meta`` names."""
     meta = PPO.load(str(PRETRAINED / "model.zip"), device="cpu").vfl_meta
     if meta.get("features") is not None:
-        from agents.wrappers import FeatureObservation
+        from agents.policies.wrappers import FeatureObservation
 
         env = FeatureObservation(env, features=meta["features"])
     return HistoryObservation(env, length=meta["history"])
@@ -48,7 +48,7 @@ def test_ppo_load_and_evaluate_policy_with_the_public_wrapper():
     returns = _episode_returns(model, venv, 2)
 
     # the project's own loader (history inside the policy) on the same envs and seeds scores the same
-    from agents.sb3_policy import SB3Policy
+    from agents.policies.sb3 import SB3Policy
 
     raw = make_vec_env(ENV_ID, n_envs=2, seed=0, env_kwargs=EVAL)
     assert returns == pytest.approx(_episode_returns(SB3Policy.load(PRETRAINED), raw, 2), rel=1e-5)
@@ -59,7 +59,7 @@ def test_ppo_load_and_evaluate_policy_with_the_public_wrapper():
 def test_history_observation_matches_vec_history():
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from agents.history import VecHistory
+    from agents.policies.history import VecHistory
 
     wrapped = DummyVecEnv([lambda: HistoryObservation(gym.make(ENV_ID, **EVAL), length=3)])
     vec = VecHistory(DummyVecEnv([lambda: gym.make(ENV_ID, **EVAL)]), length=3)

@@ -27,7 +27,7 @@ def test_supersuit_concat_vec_envs_cannot_be_seeded():
 
 
 def test_the_project_adapter_trains_reproducibly_from_a_seed():
-    from agents.sb3_vec import ParallelEnvAdapter
+    from agents.training.vec import ParallelEnvAdapter
 
     def train():
         venv = ParallelEnvAdapter(lambda: FORMATION.parallel_env(n_followers=2), n_copies=2)

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from agents import cli
-from agents.commands import render
+from agents.cli import render
 
 
 def main(argv: list[str]) -> int:

@@ -6,7 +6,7 @@ import pytest
 
 pytest.importorskip("ray.rllib", reason="Ray RLlib is not installed (the rllib extra: make test-rllib)")
 
-from agents.rllib.env import FormationPettingZooEnv, env_config, make_pettingzoo_env  # noqa: E402
+from agents.training.rllib.env import FormationPettingZooEnv, env_config, make_pettingzoo_env  # noqa: E402
 from vfl_env import formation_v1  # noqa: E402
 
 
@@ -29,7 +29,7 @@ def _config(**extra):
 
 
 def test_the_creator_plays_every_training_group_in_turn():
-    from agents.train import TRAIN_GROUPS
+    from agents.training.train import TRAIN_GROUPS
 
     env = make_pettingzoo_env(_config())
     seen = []

@@ -13,9 +13,9 @@ import pytest
 ray = pytest.importorskip("ray", reason="Ray RLlib is not installed (the rllib extra: make test-rllib)")
 pytest.importorskip("ray.rllib", reason="Ray RLlib is not installed (the rllib extra: make test-rllib)")
 
-from agents.distribution import HELD_OUT_MANEUVERS, HELD_OUT_SLOTS  # noqa: E402
-from agents.rllib.policy import RLlibPolicy, find_checkpoint  # noqa: E402
-from agents.rllib.train import RLlibTrainArgs, build_config, main  # noqa: E402
+from agents.benchmark.distribution import HELD_OUT_MANEUVERS, HELD_OUT_SLOTS  # noqa: E402
+from agents.policies.rllib import RLlibPolicy, find_checkpoint  # noqa: E402
+from agents.training.rllib.train import RLlibTrainArgs, build_config, main  # noqa: E402
 
 TINY = {"train_batch_size_per_learner": 300, "minibatch_size": 150, "num_epochs": 1}
 

@@ -12,8 +12,8 @@ import vfl_env  # noqa: E402
 if not hasattr(vfl_env, "FormationVectorEnv"):
     pytest.skip("this vfl_env has no FormationVectorEnv", allow_module_level=True)
 
-from agents.rllib.env import FormationPettingZooEnv  # noqa: E402
-from agents.rllib.vector_env import FormationVectorMultiAgentEnv  # noqa: E402
+from agents.training.rllib.env import FormationPettingZooEnv  # noqa: E402
+from agents.training.rllib.vector_env import FormationVectorMultiAgentEnv  # noqa: E402
 
 
 @pytest.mark.parametrize("formation", ["chain", "wedge"])
@@ -57,8 +57,8 @@ def test_copies_match_pettingzoo_formations_until_the_episode_ends(formation):
 def test_ppo_trains_on_the_vector_env_with_a_remote_runner(tmp_path):
     import ray
 
-    from agents.rllib.policy import read_meta
-    from agents.rllib.train import RLlibTrainArgs, main
+    from agents.policies.rllib import read_meta
+    from agents.training.rllib.train import RLlibTrainArgs, main
 
     ray.init(num_cpus=2, include_dashboard=False, logging_level="WARNING", log_to_driver=False)
     try:

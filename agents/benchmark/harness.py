@@ -1,0 +1,395 @@
+"""The evaluation harness: policies x maneuvers x slots x noise levels x seeds, common random numbers.
+
+Every policy meets the same leader trajectory, start and noise sequence: for each (maneuver, slot,
+noise, seed) each policy's env is built with the same config (plus the observation keywords that
+policy needs, e.g. ``leader_velocity="known"`` for ``fl-full``) and reset with the same seed.  The
+sim draws the start and the noise key from that seed alone, and its noise is counter-based, so what
+a policy does cannot change what the others see.  Single followers run all seeds at once in a
+:class:`vfl_env.FollowTheLeaderVectorEnv` (trajectory-identical to one ``gym.make`` env per seed);
+formations (``n_followers > 1``) run ``formation_v1.parallel_env`` per seed.
+
+By default the scenarios are the held-out ones of :mod:`agents.benchmark.distribution`: the maneuvers
+:data:`DEFAULT_MANEUVERS` (never seen in training or tuning) at each of the slots
+:data:`DEFAULT_SLOTS` (the paper's and three never trained on), each (maneuver, slot) one scenario.
+
+This is a public API (``docs/policies.md``; ``vfl evaluate`` is a thin layer over it).
+:func:`run` takes policy specs (``mine=./my_follower.py:make``, ``sb3:PATH``, ...), factories
+``env -> policy`` or policy objects, each checked against the policy protocol
+(:class:`agents.policies.specs.CheckedPolicy`), and returns a :class:`agents.benchmark.results.Benchmark`:
+``records`` (one tidy dict per policy, maneuver, slot, noise, seed and follower), ``series`` (time
+series for plots, keyed by ``(policy, maneuver, slot, noise)``), ``summary()`` (means over seeds),
+``ranking()`` (mean RMS over all scenarios with 95 % t-intervals over seeds), ``table(name)`` and
+``to_pandas(name)``, ``markdown()``, ``write_csv``, ``write_json``, ``plot`` (returns the PNG paths).
+
+Metrics of one follower in one episode (:mod:`agents.benchmark.metrics`; image-plane units, radians, seconds):
+
+==================  =============================================================================
+``rms``             RMS of the image-plane error ``e = |p - p*|`` (controller 2's objective)
+``rms_sep``         RMS of the separation error ``|r - r*|`` (controller 1's objective, with ...)
+``rms_bearing``     RMS of the bearing error ``psi - psi*`` (rad), ``psi = atan2(x2, x1) - x3`` in
+                    the leader's frame (``docs/errata.md``), from the exact relative state
+``peak``            largest ``e`` over the episode (the start offset included)
+``peak_late``       largest ``e`` from ``late`` (default 5 s) on: the maneuver, not the start
+``final``           ``e`` at the last step
+``settling_time``   last time ``e > settle_threshold`` (default 0.05); ``inf``: not settled
+``effort``          mean of ``|a|^2`` over the episode (normalised action, as the reward's term)
+``action_rate``     RMS of ``|a_k - a_{k-1}| / dt`` (1/s): how much the commands chatter
+``collision``       the episode ended with ``|p| < r_min``
+``lost_sight``      the episode ended with ``|p| > r_max``
+``success``         the episode reached the time limit (no collision, no loss of sight, and for
+                    a formation no lost parent)
+==================  =============================================================================
+
+For chains the summary adds per-follower late peaks ``peak_f<i>`` (``peak_late``: the response to
+the maneuver, not to each follower's own random start), per-link amplification ``amp_f<i>``
+(``peak_f<i> / peak_f<i-1>``) and ``amplification`` (last over first); a ratio is NaN where its
+denominator is below 1e-3 (a ratio of noise).
+
+>>> bench = run(["fl-speed"], ["paper"], slots=[(1.5, 1.0)], seeds=[0], noise_levels=[0.0],
+...             max_steps=40, progress=False)
+>>> [r["policy"] for r in bench.records], bench.records[0]["steps"]
+(['fl-speed'], 40)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+
+from agents.benchmark import metrics
+from agents.benchmark.distribution import HELD_OUT_MANEUVERS, HELD_OUT_SLOTS
+from agents.benchmark.results import METRICS, Benchmark, jsonable, slot_label
+from agents.policies import policy_env_keywords
+from agents.policies.specs import check_names, checked_policy, is_user_spec, parse_spec, resolve_maneuver
+from vfl_env.sim.end_reason import EndReason
+
+__all__ = ["run", "Benchmark", "DEFAULT_POLICIES", "DEFAULT_MANEUVERS", "DEFAULT_SLOTS", "DEFAULT_SEEDS",
+           "DEFAULT_NOISE", "METRICS", "resolve_maneuver", "policy_env_keywords", "end_reason_name"]
+
+#: the shipped learned follower, the tuned baselines (``vfl tune``), and the baselines at their
+#: defaults (fl-full runs with leader_velocity="known": a reference row)
+DEFAULT_POLICIES = ("pretrained", "observer-tuned", "fl-tuned", "observer", "fl-full", "fl-speed", "fl-none")
+#: the held-out maneuvers (never seen in training or tuning); the paper's is the first
+DEFAULT_MANEUVERS = HELD_OUT_MANEUVERS
+#: the held-out slots: the paper's (1.5, 1.0) and three never trained on
+DEFAULT_SLOTS = HELD_OUT_SLOTS
+DEFAULT_SEEDS = (0, 1, 2, 3, 4)
+#: noise-free, and 1 px of pixel noise
+DEFAULT_NOISE = (0.0, 1.0)
+
+def end_reason_name(value: Any) -> str:
+    """The name of an end reason given as a string (``""``, ``"collision"``, ...), an int code or an
+    ``IntEnum`` member (NONE=0, COLLISION=1, LOST_SIGHT=2, PARENT_LOST=3, TIME_LIMIT=4); ``""`` for
+    none and for the time limit (the episode did not end early).
+
+    >>> end_reason_name(2), end_reason_name("collision"), end_reason_name(4), end_reason_name("")
+    ('lost_sight', 'collision', '', '')
+    """
+    if isinstance(value, (str, np.str_)):
+        name = str(value).lower()
+    else:
+        try:
+            code = int(value)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"end_reason must be a name or an int code, got {value!r}") from exc
+        if code not in set(EndReason):
+            raise ValueError(f"end_reason code must be one of {[int(r) for r in EndReason]}, got {value!r}")
+        name = EndReason(code).name.lower()
+    return "" if name in ("none", "time_limit") else name
+
+
+# ----------------------------------------------------------------------------- inputs
+def _resolve_slots(slots: Any) -> list[tuple[float, float]]:
+    try:
+        out = [(float(a), float(b)) for a, b in slots]
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"slots must be a sequence of (x1*, x2*) pairs, got {slots!r}") from exc
+    if not out or not all(np.isfinite(out).ravel()):
+        raise ValueError(f"slots must hold at least one pair of finite numbers, got {slots!r}")
+    if len(set(out)) != len(out):
+        raise ValueError(f"slots must be distinct, got {slots!r}")
+    return out
+
+
+#: an entry of :func:`run`'s ``policies``: a spec, a ``(name, policy)`` pair, a factory or a policy
+PolicyLike = str | tuple[str, Any] | Callable[[Any], Any] | Any
+
+
+Entry = tuple[str, Callable[[Any], Any], dict[str, Any], bool]
+
+
+def _policy_entry(name: str | None, policy: Any) -> Entry:
+    """``(label, env -> checked policy, env keywords, user code?)`` for one of :func:`run`'s ``policies``."""
+    from agents.policies import build_from_factory, factory_env_keywords, make_policy
+
+    if isinstance(policy, str):
+        alias, _ = parse_spec(policy)
+        label = alias if name is None else name
+        return (label, (lambda env: make_policy(policy, env, name=label)), policy_env_keywords(policy),
+                is_user_spec(parse_spec(policy).spec))
+    if callable(getattr(policy, "predict", None)) and not isinstance(policy, type):
+        label = name or type(policy).__name__
+        checked = checked_policy(policy, label)
+        return label, (lambda env: checked), {}, True
+    if callable(policy):
+        label = name or getattr(policy, "__name__", None) or type(policy).__name__
+        return (label, (lambda env: build_from_factory(policy, env, label)),
+                factory_env_keywords(policy, label), True)
+    raise ValueError(f"policy {name or policy!r}: expected a spec string, a factory env -> policy or an "
+                     f"object with predict, got {type(policy).__name__} {policy!r}")
+
+
+def _policy_entries(policies: Any) -> list[Entry]:
+    if isinstance(policies, str):
+        raise ValueError(f"policies must be a list of specs (or a dict name -> policy), got the string "
+                         f"{policies!r}; write [{policies!r}]")
+    if isinstance(policies, dict):
+        items = [(str(k), v) for k, v in policies.items()]
+    else:
+        items = [(p[0], p[1]) if isinstance(p, tuple) and len(p) == 2 and isinstance(p[0], str)
+                 else (None, p) for p in policies]
+    entries = [_policy_entry(n, p) for n, p in items]
+    if not entries:
+        raise ValueError("policies must not be empty")
+    check_names([e[0] for e in entries])
+    return entries
+
+
+# ----------------------------------------------------------------------------- episodes
+def _no_tick(episodes: int, step: int, horizon: int) -> None:
+    """Progress callback of the rollouts: ``episodes`` just finished, at ``step`` of ``horizon``."""
+
+
+def _rollout_vector(build, env_kwargs: dict, seeds: Sequence[int], start: str,
+                    tick: Callable[[int, int, int], None] = _no_tick) -> dict[str, np.ndarray]:
+    """All seeds of one (policy, scenario) at once; arrays ``(S, T, ...)``, NaN after an end."""
+    from vfl_env import FollowTheLeaderVectorEnv
+
+    env = FollowTheLeaderVectorEnv(num_envs=len(seeds), **env_kwargs)
+    policy = build(env)
+    cfg = env.config
+    options = {"relative_state": np.r_[cfg.zeta * cfg.slots[0], 0.0]} if start == "slot" else None
+    obs, info = env.reset(seed=[int(s) for s in seeds], options=options)
+    s, horizon = len(seeds), cfg.horizon
+    out = {
+        "error": np.full((s, horizon + 1, 1), np.nan),
+        "rel": np.full((s, horizon + 1, 1, 3), np.nan),
+        "action": np.full((s, horizon, 1, 2), np.nan),
+        "leader_xy": np.full((s, horizon + 1, 2), np.nan),
+        "follower_xy": np.full((s, horizon + 1, 1, 2), np.nan),
+    }
+
+    def record(k, rows):
+        out["error"][rows, k, 0] = info["formation_error"][rows]
+        out["rel"][rows, k, 0] = info["relative_state"][rows]
+        out["leader_xy"][rows, k] = info["leader_pose"][rows, :2]
+        out["follower_xy"][rows, k, 0] = info["follower_pose"][rows, :2]
+
+    record(0, np.arange(s))
+    steps = np.zeros(s, dtype=int)
+    reason = np.full(s, "", dtype=object)
+    live = np.ones(s, dtype=bool)
+    state, first = None, True
+    for k in range(horizon):
+        action, state = policy.predict(obs, state=state, episode_start=np.full(s, first), deterministic=True)
+        first = False  # the policy is a CheckedPolicy: action is finite, (S, 2), in [-1, 1]
+        obs, _, terminated, truncated, info = env.step(action)
+        rows = np.flatnonzero(live)
+        out["action"][rows, k, 0] = action[rows]
+        record(k + 1, rows)
+        steps[rows] = k + 1
+        done = (terminated | truncated) & live
+        for i in np.flatnonzero(done):
+            reason[i] = end_reason_name(info["end_reason"][i])
+        live &= ~done
+        tick(int(done.sum()), k + 1, horizon)
+        if not live.any():
+            break
+    env.close()
+    out.update(steps=steps[:, None], end_reason=reason[:, None], dt=cfg.dt, zeta=cfg.zeta, slots=cfg.slots)
+    return out
+
+
+def _record(run: dict, k: int, live: list, agents: list, infos: dict, parents) -> None:
+    for a in live:
+        i = agents.index(a)
+        run["error"][k, i] = infos[a]["formation_error"]
+        run["rel"][k, i] = infos[a]["relative_state"]
+        run["follower_xy"][k, i] = infos[a]["follower_pose"][:2]
+        if parents[i] < 0:
+            run["leader_xy"][k] = infos[a]["leader_pose"][:2]
+
+
+def _rollout_formation(build, env_kwargs: dict, seeds: Sequence[int], start: str,
+                       tick: Callable[[int, int, int], None] = _no_tick) -> dict[str, np.ndarray]:
+    """Each seed in its own ParallelEnv run; the policy sees all N followers as a batch."""
+    from vfl_env import formation_v1
+
+    runs = []
+    for seed in seeds:
+        env = formation_v1.parallel_env(**env_kwargs)
+        policy = build(env)
+        cfg = env.config
+        n, agents, horizon = cfg.n_followers, list(env.possible_agents), env.max_cycles
+        options = {"relative_state": np.c_[cfg.zeta * cfg.slots, np.zeros(n)]} if start == "slot" else None
+        obs, infos = env.reset(seed=int(seed), options=options)
+        run = {"error": np.full((horizon + 1, n), np.nan), "rel": np.full((horizon + 1, n, 3), np.nan),
+               "action": np.full((horizon, n, 2), np.nan), "leader_xy": np.full((horizon + 1, 2), np.nan),
+               "follower_xy": np.full((horizon + 1, n, 2), np.nan),
+               "end_reason": np.full(n, "", dtype=object), "steps": np.zeros(n, dtype=int)}
+
+        last = np.stack([obs[a] for a in agents])
+        _record(run, 0, agents, agents, infos, cfg.parents)
+        state, first = None, True
+        for k in range(horizon):
+            if not env.agents:
+                break
+            action, state = policy.predict(last, state=state, episode_start=np.full(n, first),
+                                           deterministic=True)
+            first = False  # a CheckedPolicy: finite, (N, 2), in [-1, 1]
+            live = list(env.agents)
+            obs, _, term, trunc, infos = env.step({a: action[agents.index(a)] for a in live})
+            for a in live:
+                i = agents.index(a)
+                run["action"][k, i] = action[i]
+                last[i] = obs[a]
+                run["steps"][i] = k + 1
+                if term[a] or trunc[a]:
+                    run["end_reason"][i] = end_reason_name(infos[a]["end_reason"])
+            _record(run, k + 1, live, agents, infos, cfg.parents)
+            if (k + 1) % 100 == 0:
+                tick(0, k + 1, horizon)
+        tick(1, horizon, horizon)
+        env.close()
+        runs.append(run)
+    out = {key: np.stack([r[key] for r in runs]) for key in runs[0]}
+    out.update(dt=cfg.dt, zeta=cfg.zeta, slots=cfg.slots)
+    return out
+
+
+def _episode_metrics(out: dict, j: int, i: int, *, late: float, settle_threshold: float) -> dict[str, Any]:
+    """Metrics of follower ``i`` in seed ``j`` of one rollout ``out``."""
+    steps = int(out["steps"][j, i])
+    reason = str(out["end_reason"][j, i])
+    dt, horizon = out["dt"], out["action"].shape[1]
+    e = out["error"][j, : steps + 1, i]
+    t = np.arange(e.size) * dt
+    a = out["action"][j, :steps, i]
+    sep, bearing = metrics.separation_bearing_errors(out["rel"][j, : steps + 1, i], out["slots"][i],
+                                                     out["zeta"])
+    ended_early = steps < horizon or reason != ""
+    return {
+        "rms": metrics.rms(t, e),
+        "rms_sep": metrics.rms(t, sep),
+        "rms_bearing": metrics.rms(t, bearing),
+        "peak": metrics.peak(t, e),
+        "peak_late": metrics.peak(t, e, late),
+        "final": metrics.final(e),
+        "settling_time": metrics.settling_time(t, e, settle_threshold) if not ended_early else float("inf"),
+        "effort": metrics.effort(a),
+        "action_rate": metrics.action_rate(a, dt),
+        "collision": reason == "collision",
+        "lost_sight": reason == "lost_sight",
+        "success": not ended_early,
+        "steps": steps,
+        "end_reason": reason or "time_limit",
+    }
+
+
+# ----------------------------------------------------------------------------- the harness
+def run(
+    policies: Sequence[PolicyLike] | dict[str, Any] = DEFAULT_POLICIES,
+    maneuvers: Sequence[Any] = DEFAULT_MANEUVERS,
+    seeds: Sequence[int] = DEFAULT_SEEDS,
+    noise_levels: Sequence[float] = DEFAULT_NOISE,
+    *,
+    slots: Sequence[tuple[float, float]] | None = None,
+    n_followers: int = 1,
+    formation: str = "chain",
+    start: str = "random",
+    late: float = 5.0,
+    settle_threshold: float = 0.05,
+    progress: bool = True,
+    **config: Any,
+) -> Benchmark:
+    """Score every policy on every (maneuver, slot, noise level, seed); see the module docstring.
+
+    ``policies``: a list of specs of :func:`agents.policies.make_policy` (``pretrained``,
+    ``sb3:PATH``, ``mine=./my_follower.py:make``, ...), of ``(name, policy)`` pairs, or a dict
+    ``{name: policy}``; a policy there is a spec, a factory ``env -> policy`` (its ``env_keywords``
+    attribute honoured) or an object with ``predict`` (used for every env as it is).  The names
+    label the rows of every table.  A user's policy (not a built-in or saved model) runs one step
+    first, so that a protocol error comes before the run.  ``maneuvers``: names, ``module:fn``,
+    ``file.py:fn`` (each optionally ``NAME=...``), Maneuver objects, callables ``t -> (v, w)`` or
+    ``(name, maneuver)`` pairs (:func:`agents.policies.specs.resolve_maneuver`).  ``slots``: the
+    desired image-plane slots (one scenario column each; for a formation every follower keeps that
+    slot behind its parent); None: :data:`DEFAULT_SLOTS`, or ``[desired]`` when the env keyword
+    ``desired`` is given (one slot; giving both is an error).  ``start``: ``"random"`` (the env's
+    seeded start) or ``"slot"`` (exactly at the desired slot, heading aligned).  Other keywords are
+    env config (``dt``, ``max_steps``, ``dropout``, ...).  ``progress``: a tqdm bar counting
+    episodes (one per seed and scenario; a formation's followers share one).
+    """
+    from tqdm.auto import tqdm
+
+    if start not in ("random", "slot"):
+        raise ValueError(f"start must be 'random' or 'slot', got {start!r}")
+    if not seeds:
+        raise ValueError("seeds must not be empty")
+    if "desired" in config:
+        desired = config.pop("desired")
+        if slots is not None:
+            raise ValueError(f"give the slot either as slots={slots!r} or as desired={desired!r}, not both")
+        slots = [desired]
+    slot_list = _resolve_slots(DEFAULT_SLOTS if slots is None else slots)
+    entries = _policy_entries(policies)
+    scen = [resolve_maneuver(m) for m in maneuvers]
+    if not scen:
+        raise ValueError("maneuvers must not be empty")
+    check_names([m[0] for m in scen], what="maneuver")
+    rollout = _rollout_formation if n_followers > 1 else _rollout_vector
+    group = {"n_followers": n_followers, "formation": formation} if n_followers > 1 else {}
+    first = {**config, "maneuver": scen[0][1], "desired": slot_list[0], "noise_std": float(noise_levels[0])}
+    for _, build, keywords, user in entries:  # a user's policy meets the protocol check before the run
+        if user:
+            rollout(build, {**first, **keywords, **group, "max_steps": 1}, seeds[:1] if group else seeds,
+                    start)
+    jobs = [(m, slot, noise, e) for slot in slot_list for m in scen for noise in noise_levels
+            for e in entries]
+    bench = Benchmark(n_followers=n_followers, formation=formation,
+                      settings={"seeds": [int(s) for s in seeds],
+                                "noise_levels": [float(x) for x in noise_levels],
+                                "slots": [list(s) for s in slot_list],
+                                "start": start, "late": late, "settle_threshold": settle_threshold,
+                                "config": jsonable(config)})
+    bar = tqdm(total=len(jobs) * len(seeds), desc="evaluate", unit="episode", disable=not progress,
+               leave=False)
+    for (mname, maneuver), slot, noise, (pname, build, keywords, _) in jobs:
+        label = slot_label(slot)
+        where = f"{pname} / {mname} / {label} / {noise:g} px"
+        bar.set_postfix_str(where)
+
+        def tick(episodes: int, step: int, horizon: int, where=where) -> None:
+            if step % 100 == 0 or step == horizon:
+                bar.set_postfix_str(f"{where} / step {step}/{horizon}", refresh=not episodes)
+            if episodes:
+                bar.update(episodes)
+
+        kwargs = {**config, "maneuver": maneuver, "desired": slot, "noise_std": float(noise), **keywords,
+                  **group}
+        out = rollout(build, kwargs, seeds, start, tick)
+        for j, seed in enumerate(seeds):
+            for i in range(out["error"].shape[2]):
+                rec = {"policy": pname, "maneuver": mname, "slot": label, "noise_std": float(noise),
+                       "seed": int(seed), "follower": i}
+                rec.update(_episode_metrics(out, j, i, late=late, settle_threshold=settle_threshold))
+                bench.records.append(rec)
+        rel = out["rel"]
+        bench.series[(pname, mname, label, float(noise))] = {
+            "t": np.arange(out["error"].shape[1]) * out["dt"],
+            "error": out["error"], "leader_xy": out["leader_xy"], "follower_xy": out["follower_xy"],
+            "image_xy": rel[..., :2] / out["zeta"], "slots": out["slots"],
+        }
+    bar.close()
+    return bench

@@ -1,0 +1,173 @@
+"""``vfl evaluate``: policies x maneuvers x slots x noise levels x seeds, common random numbers.
+
+Every policy meets the same leader trajectory, start and pixel-noise sequence.  Defaults: the
+shipped learned follower, the tuned baselines (observer-tuned, fl-tuned) and the paper's
+controllers at their defaults (fl-full, which needs the leader's velocity, as a reference row;
+the others see only the camera), on the held-out
+maneuvers (paper, weave, figure_eight, stop_and_go) at each held-out slot ((1.5, 1) the paper's,
+(1, -1), (2.5, 1.5), (2, -0.5)), 5 seeds, noise-free and with 1 px of pixel noise.
+
+Reports a ranking (mean RMS image error over all scenarios, 95 % t-interval over seeds), the
+separation and bearing errors in the leader's frame, action rate and effort, RMS by slot and by
+maneuver; with --n-followers 3 or 5, per-follower late peaks and per-link amplification.
+
+Policies: pretrained, observer-tuned, fl-tuned, observer, fl-full, fl-speed, fl-none, random,
+sb3:PATH (a ``vfl train`` run directory or model zip), rllib:PATH, or your own as module:factory or
+path/to/file.py:factory (factory(env) returns an object with predict; docs/policies.md), each
+optionally NAME=SPEC, the label in the tables, plots and JSON (and for --compare/--against).
+Maneuvers: paper, straight, circle, weave, figure_eight, stop_and_go, random, or your own
+``t -> (v, w)`` as module:fn or path/to/file.py:fn (optionally NAME=...).  module: and file.py:
+are found from the current folder too.
+
+Prints markdown tables; --csv, --json and --out (PNG plots) save the results.
+
+Examples:
+
+    vfl evaluate --out plots                                     # the benchmark of the README
+    vfl evaluate --policies mine=./my_follower.py:make observer-tuned fl-tuned --out plots
+    vfl evaluate --policies mine=sb3:runs/mine observer-tuned --compare mine --seeds 3
+    vfl evaluate --policies observer --maneuvers zig=./my_maneuver.py:zigzag --slots 1.5,1 --noise 0
+    vfl evaluate --n-followers 3 --policies pretrained observer-tuned --seeds 3   # a chain of 3
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def _slot(text: str) -> tuple[float, float]:
+    try:
+        a, b = (float(x) for x in text.strip("()").split(","))
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"a slot is X1,X2 (two numbers), got {text!r}") from exc
+    return a, b
+
+
+def add_parser(sub) -> None:
+    from agents.benchmark.harness import (
+        DEFAULT_MANEUVERS,
+        DEFAULT_NOISE,
+        DEFAULT_POLICIES,
+        DEFAULT_SEEDS,
+        DEFAULT_SLOTS,
+    )
+    from agents.cli.options import policy_help
+
+    p = sub.add_parser("evaluate", help="benchmark policies on maneuvers x seeds (common random numbers)",
+                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--policies", nargs="+", default=list(DEFAULT_POLICIES), metavar="SPEC",
+                   help=f"{policy_help()} (default: %(default)s)")
+    p.add_argument("--maneuvers", nargs="+", default=list(DEFAULT_MANEUVERS), metavar="NAME",
+                   help="maneuver names, module:fn or path/to/file.py:fn (fn(t) -> (v, w)), each "
+                        "optionally NAME=SPEC (default: %(default)s)")
+    p.add_argument("--slots", nargs="+", type=_slot, default=list(DEFAULT_SLOTS), metavar="X1,X2",
+                   help="desired image-plane slots, one scenario column each "
+                        "(default: the held-out slots %(default)s)")
+    p.add_argument("--seeds", type=int, default=len(DEFAULT_SEEDS),
+                   help="number of seeds 0..N-1 (default %(default)s)")
+    p.add_argument("--seed-offset", type=int, default=0, help="first seed (default %(default)s)")
+    p.add_argument("--noise", nargs="+", type=float, default=list(DEFAULT_NOISE), metavar="PX",
+                   help="pixel noise levels (default: %(default)s)")
+    p.add_argument("--n-followers", type=int, default=1, help="followers (default %(default)s)")
+    p.add_argument("--formation", choices=("chain", "wedge"), default="chain",
+                   help="formation for --n-followers > 1 (default %(default)s)")
+    p.add_argument("--start", choices=("random", "slot"), default="random",
+                   help="seeded random start, or exactly at the slot (default %(default)s)")
+    p.add_argument("--dt", type=float, default=None, help="control period in s (default: the env's 0.05)")
+    p.add_argument("--max-steps", type=int, default=None, help="episode length (default: 30 s)")
+    p.add_argument("--dropout", type=float, default=None, help="marker dropout probability")
+    p.add_argument("--csv", metavar="PATH", help="write one row per episode and follower as CSV")
+    p.add_argument("--summary-csv", metavar="PATH", help="write the summary table as CSV")
+    p.add_argument("--json", metavar="PATH", help="write everything as JSON")
+    p.add_argument("--out", metavar="DIR", help="write PNG plots (error vs time, paths; first slot) here")
+    p.add_argument("--readme", metavar="PATH", nargs="+",
+                   help="write the ranking and pivot tables into each PATH between "
+                        "<!-- begin: SECTION --> and <!-- end: SECTION -->")
+    p.add_argument("--readme-section", default="evaluate", metavar="SECTION",
+                   help="section name for --readme (default %(default)s)")
+    p.add_argument("--compare", metavar="POLICY", default=None,
+                   help="add a table of POLICY (a --policies label) against the best of --against "
+                        "per scenario")
+    p.add_argument("--against", nargs="+", metavar="POLICY", default=None,
+                   help="baselines for --compare (labels; default: every other policy)")
+    p.add_argument("--no-progress-bar", "--no-progress", dest="no_progress_bar",
+                   action="store_true", help="no progress bar")
+
+
+def run(args) -> int:
+    from agents.benchmark.harness import run as run_eval
+    from agents.policies.specs import check_names, parse_spec
+
+    if args.seeds < 1:
+        raise SystemExit(f"vfl evaluate: --seeds must be >= 1, got {args.seeds}")
+    if args.n_followers < 1:
+        raise SystemExit(f"vfl evaluate: --n-followers must be >= 1, got {args.n_followers}")
+    if args.n_followers == 1 and args.formation != "chain":
+        raise SystemExit(f"vfl evaluate: --formation {args.formation} needs --n-followers > 1 (one follower "
+                         "has no formation)")
+    try:
+        labels = [parse_spec(p).name for p in args.policies]
+        check_names(labels)
+    except ValueError as exc:
+        raise SystemExit(f"vfl evaluate: --policies: {exc}") from exc
+    for name in ([args.compare] if args.compare else []) + list(args.against or []):
+        if name not in labels:
+            raise SystemExit(f"vfl evaluate: --compare/--against {name!r} is not one of the --policies "
+                             f"labels {labels}")
+    if args.readme:  # refuse a file without the markers before the (long) run
+        from pathlib import Path
+
+        from agents.tools.readme import replace_section
+
+        for path in args.readme:
+            try:
+                if not Path(path).is_file():
+                    raise ValueError(f"no file {path!r} to write section {args.readme_section!r} into")
+                replace_section(Path(path).read_text(), args.readme_section, "")
+            except ValueError as exc:
+                raise SystemExit(f"vfl evaluate: --readme: {exc}") from exc
+    from agents.common.paths import check_distinct, check_output_dir, check_output_file
+
+    try:  # before the (long) run: a bad path would otherwise fail only at the end
+        for flag, value in (("--csv", args.csv), ("--summary-csv", args.summary_csv), ("--json", args.json)):
+            check_output_file(flag, value)
+        if args.out:
+            check_output_dir("--out", args.out)
+        check_distinct({"--csv": args.csv, "--summary-csv": args.summary_csv, "--json": args.json,
+                        "--out": args.out, **{f"--readme {p}": p for p in args.readme or ()}})
+    except ValueError as exc:
+        raise SystemExit(f"vfl evaluate: {exc}") from exc
+    config = {k: v for k, v in (("dt", args.dt), ("max_steps", args.max_steps), ("dropout", args.dropout))
+              if v is not None}
+    try:
+        seeds = range(args.seed_offset, args.seed_offset + args.seeds)
+        bench = run_eval(args.policies, args.maneuvers, seeds, args.noise, slots=args.slots,
+                         n_followers=args.n_followers,
+                         formation=args.formation, start=args.start,
+                         progress=not args.no_progress_bar, **config)
+    except ValueError as exc:
+        raise SystemExit(f"vfl evaluate: {exc}") from exc
+    try:
+        sys.stdout.write(bench.markdown(compare=args.compare, against=args.against))
+    except ValueError as exc:
+        raise SystemExit(f"vfl evaluate: {exc}") from exc
+    if args.csv:
+        bench.write_csv(args.csv)
+    if args.summary_csv:
+        bench.write_csv(args.summary_csv, summary=True)
+    if args.json:
+        bench.write_json(args.json)
+    if args.out:
+        for path in bench.plot(args.out):
+            print(f"wrote {path}", file=sys.stderr)
+    if args.readme:
+        from agents.tools.readme import write_section
+
+        text = bench.markdown(full=False, compare=args.compare, against=args.against)
+        try:
+            for path in args.readme:
+                write_section(path, args.readme_section, text)
+        except ValueError as exc:
+            raise SystemExit(f"vfl evaluate: {exc}") from exc
+    return 0

@@ -1,0 +1,404 @@
+r"""``vfl render``: run a policy in an env and write the rendered frames as a GIF / MP4 (or show them).
+
+Examples::
+
+    vfl render --policy observer --out formation.gif --n-followers 3 --seconds 20  # formation env
+    vfl render --policy random --maneuver weave --out one.gif --steps 200 --size 480x360
+    vfl render --n-followers 2 --set noise_std=2 --set dropout=0.2     # no --out: a pygame window
+    vfl render --maneuver mymod:zigzag --agent follower_1 --n-followers 2 --out mine.gif
+    vfl render --policy observer --n-followers 3 --seconds 20 --stride 4 --size 560x420 \
+        --out docs/media/formation.gif                                  # the README GIF
+
+With one follower the Gymnasium env ``vfl_env/FollowTheLeader-v1`` runs; with more, the PettingZoo
+``formation_v1`` parallel env, where the policy gets every follower's observation stacked
+``(N, D)`` and answers ``(N, 2)`` actions.  Episodes that end are reset (the seed's generator goes
+on), until the step budget is spent; each reset is marked on the frames for about a second by a
+banner ("episode 2: reset after lost sight") and listed under ``resets`` in the ``--json`` summary.
+Env keywords that the policy spec needs (``agents.benchmark.harness.policy_env_keywords``, e.g.
+``leader_velocity="known"``) are set unless ``--set`` overrides them.  Every step is recorded into
+the trails; one frame in ``--stride`` is kept (a ``.png`` keeps only the last).  Without ``--out``
+a pygame window needs a display: on a headless machine give ``--out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["add_parser", "run"]
+
+FORMATS = (".gif", ".mp4", ".png")
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"--size must look like 640x480, got {text!r}") from exc
+    if w < 160 or h < 160:
+        raise argparse.ArgumentTypeError(f"--size must be at least 160x160 pixels, got {text!r}")
+    limit = _max_side()
+    if w > limit or h > limit:
+        raise argparse.ArgumentTypeError(
+            f"--size must be at most {limit}x{limit} pixels (each frame is held in memory), got {text!r}; "
+            "the environment variable VFL_RENDER_MAX_SIDE lifts the limit")
+    return w, h
+
+
+def _max_side() -> int:
+    """The largest frame side ``--size`` accepts: 4096 pixels, or ``VFL_RENDER_MAX_SIDE``."""
+    import os
+
+    value = os.environ.get("VFL_RENDER_MAX_SIDE", "4096")
+    try:
+        return int(value)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"VFL_RENDER_MAX_SIDE must be an integer, got {value!r}") from exc
+
+
+def _positive(kind):
+    def parse(text: str):
+        value = kind(text)
+        if not value > 0:
+            raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
+        return value
+
+    return parse
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    from agents.cli.options import SET_HELP, policy_help
+
+    p = subparsers.add_parser(
+        "render", help="render a policy's run to a GIF/MP4/PNG, or show it in a window",
+        description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="\n\n".join(__doc__.split("\n\n")[1:]),
+    )
+    p.add_argument("--policy", default="random", metavar="SPEC",
+                   help=f"the follower's policy: {policy_help()} (default: random)")
+    p.add_argument("--maneuver", default="paper", metavar="SPEC",
+                   help=f"leader maneuver: a built-in name ({', '.join(_maneuver_names())}), module:function "
+                        "or path/to/file.py:function for your own t -> (v, w) (default: paper)")
+    p.add_argument("--n-followers", type=_positive(int), default=1, metavar="N",
+                   help="1: the Gymnasium env; more: the PettingZoo formation env (default: 1)")
+    p.add_argument("--formation", default="chain", help="chain or wedge, for N > 1 (default: chain)")
+    p.add_argument("--seed", type=int, default=0, help="reset seed (default: 0)")
+    length = p.add_mutually_exclusive_group()
+    length.add_argument("--steps", type=_positive(int), help="number of env steps")
+    length.add_argument("--seconds", type=_positive(float),
+                        help="simulated seconds (default: 20; steps = seconds / dt)")
+    p.add_argument("--stride", type=_positive(int), default=None,
+                   help="keep one frame in STRIDE steps (default: about 10 frames per simulated second)")
+    p.add_argument("--fps", type=_positive(float), default=None,
+                   help="playback frames per second (default: real time, 1 / (dt * stride))")
+    p.add_argument("--size", type=_size, default=(640, 480), metavar="WxH",
+                   help="frame size in pixels (default: 640x480)")
+    p.add_argument("--agent", default="0", metavar="AGENT",
+                   help="follower whose camera image is shown: an agent name (follower_0, follower_1, ... "
+                        "as the PettingZoo env names them) or an index (default: 0)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help=f"an env config keyword, e.g. --set noise_std=2 ({SET_HELP})")
+    p.add_argument("--out", type=Path, default=None,
+                   help="output file: .gif, .mp4 (needs imageio-ffmpeg) or .png (the last frame only); "
+                        "omitted: show a pygame window (needs a display)")
+    p.add_argument("--json", type=Path, default=None, metavar="PATH", help="write a summary as JSON")
+    p.add_argument("--no-progress", "--no-progress-bar", dest="no_progress",
+                   action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+    return p
+
+
+def _maneuver_names() -> list[str]:
+    from vfl_env.sim.maneuvers import MANEUVERS
+
+    return sorted(MANEUVERS)
+
+
+def _fail(message: str):
+    raise SystemExit(f"vfl render: error: {message}")
+
+
+def _check_output(out: Path | None) -> str | None:
+    """An error message for an output file that cannot be written, else None."""
+    if out is None:
+        return None
+    from agents.common.paths import check_output_file
+
+    try:
+        check_output_file("--out", out)
+    except ValueError as exc:
+        return str(exc)
+    suffix = out.suffix.lower()
+    if suffix not in FORMATS:
+        return f"--out must end in one of {', '.join(FORMATS)}, got {str(out)!r}"
+    if suffix == ".mp4" and importlib.util.find_spec("imageio_ffmpeg") is None:
+        return 'writing .mp4 needs imageio-ffmpeg: pip install imageio-ffmpeg (or write a .gif)'
+    return None
+
+
+def headless_reason(environ=None, platform: str | None = None) -> str | None:
+    """Why a pygame window cannot be shown here (None: it can): SDL's dummy/offscreen video driver,
+    or Linux without ``DISPLAY`` and ``WAYLAND_DISPLAY``."""
+    environ = os.environ if environ is None else environ
+    platform = sys.platform if platform is None else platform
+    driver = environ.get("SDL_VIDEODRIVER", "").lower()
+    if driver in ("dummy", "offscreen"):
+        return f"SDL_VIDEODRIVER={driver} shows nothing"
+    if platform.startswith("linux") and driver not in ("kmsdrm", "fbcon", "directfb") and not (
+            environ.get("DISPLAY") or environ.get("WAYLAND_DISPLAY")):
+        return "no display (neither DISPLAY nor WAYLAND_DISPLAY is set)"
+    return None
+
+
+def parse_agent(text: str, n_followers: int) -> int:
+    """The follower index of ``--agent`` given as ``follower_i`` or ``i``; a bad one is a ValueError
+    naming what is allowed."""
+    names = [f"follower_{i}" for i in range(n_followers)]
+    word = str(text).strip()
+    if word in names:
+        return names.index(word)
+    if word.lstrip("+").isdigit() and int(word) < n_followers:
+        return int(word)
+    allowed = f"{names[0]} or 0" if n_followers == 1 else (
+        f"one of {names[0]} .. {names[-1]} or an index 0..{n_followers - 1}")
+    many = f"{n_followers} followers" if n_followers > 1 else "one follower"
+    raise ValueError(f"--agent must be {allowed} (with {many}), got {text!r}")
+
+
+class _Runner:
+    """Steps one env kind with a policy; ``step()`` returns whether an episode ended (then
+    :attr:`end_reason` says why: ``lost_sight``, ``collision``, ``parent_lost`` or ``time_limit``)."""
+
+    def __init__(self, args, render_mode: str, settings: dict[str, Any], maneuver: Any, agent: int):
+        import gymnasium as gym
+
+        import vfl_env
+        from agents.benchmark.harness import policy_env_keywords
+        from agents.policies import registry as policies
+
+        # env keywords the spec needs (e.g. leader_velocity="known"), unless the user --set them
+        config = {**policy_env_keywords(args.policy), "maneuver": maneuver, **settings,
+                  "render_mode": render_mode}
+        self.multi = args.n_followers > 1
+        if self.multi:
+            self.env = vfl_env.formation_v1.parallel_env(
+                n_followers=args.n_followers, formation=args.formation, **config)
+            self.env.render_agent = agent
+        else:
+            self.env = gym.make("vfl_env/FollowTheLeader-v1", **config)
+        self.world = self.env.unwrapped.world
+        self.policy = policies.make_policy(args.policy, self.env)
+        self.seed = args.seed
+        self.episodes = 0
+        self.end_reason = ""
+        self.errors: list[float] = []
+        self.reset()
+
+    def reset(self) -> None:
+        seed = self.seed if self.episodes == 0 else None
+        self.episodes += 1
+        obs, _ = self.env.reset(seed=seed)
+        self.state = None
+        self.end_reason = ""
+        if self.multi:
+            self.obs = np.stack([obs[a] for a in self.env.possible_agents])
+            self.start = np.ones(len(self.obs), dtype=bool)
+        else:
+            self.obs, self.start = obs, np.ones(1, dtype=bool)
+
+    def _ended(self, info: dict) -> None:
+        from agents.benchmark.harness import end_reason_name
+
+        if not self.end_reason or self.end_reason == "time_limit":
+            self.end_reason = end_reason_name(info.get("end_reason", 0)) or "time_limit"
+
+    def step(self) -> bool:
+        action, self.state = self.policy.predict(self.obs, state=self.state, episode_start=self.start,
+                                                 deterministic=True)
+        self.start = np.zeros_like(self.start)
+        action = np.asarray(action, dtype=np.float32)
+        if self.multi:
+            names = self.env.possible_agents
+            acts = {a: action[names.index(a)] for a in self.env.agents}
+            obs, _, terms, truncs, infos = self.env.step(acts)
+            for a, o in obs.items():
+                self.obs[names.index(a)] = o
+            for a, info in infos.items():
+                if terms.get(a) or truncs.get(a):
+                    self._ended(info)
+            self.errors += [float(i["formation_error"]) for i in infos.values()]
+            return not self.env.agents
+        self.obs, _, terminated, truncated, info = self.env.step(action)
+        self.errors.append(float(info["formation_error"]))
+        if terminated or truncated:
+            self._ended(info)
+        return bool(terminated or truncated)
+
+
+def _check_config_keys(settings: dict[str, Any]) -> None:
+    """Refuse a ``--set`` key that is not an env config keyword (or has a flag of its own)."""
+    from vfl_env.sim.config import CONFIG_KEYWORDS
+
+    flags = {"n_followers": "--n-followers", "formation": "--formation", "render_mode": "--out"}
+    known = sorted(set(CONFIG_KEYWORDS) - set(flags) - {"maneuver"})
+    for key in settings:
+        if key in flags:
+            _fail(f"give {key} as {flags[key]}, not --set {key}=...")
+        if key not in known:
+            _fail(f"--set {key}=...: {key!r} is not an env config keyword; known: {', '.join(known)}")
+
+
+def _prepare(args) -> tuple[dict[str, Any], str, Any, int]:
+    """Every check that needs no env: outputs, display, ``--set``, ``--maneuver``, ``--agent``;
+    one-line errors.  Returns the settings, the maneuver's label and maneuver, the agent's index."""
+    problem = _check_output(args.out)
+    if problem is None and args.json is not None:
+        from agents.common.paths import check_distinct, check_output_file
+
+        try:
+            check_output_file("--json", args.json)
+            check_distinct({"--out": args.out, "--json": args.json})
+        except ValueError as exc:
+            problem = str(exc)
+    if problem:
+        _fail(problem)
+    if args.out is None:
+        reason = headless_reason()
+        if reason:
+            _fail(f"cannot show a window: {reason}; give --out FILE.gif, FILE.mp4 or FILE.png to write "
+                  "the frames to a file instead")
+    from agents.benchmark.harness import resolve_maneuver
+    from agents.cli.options import parse_settings
+
+    try:
+        settings = parse_settings(args.set, flag="--set")
+        if "maneuver" in settings:
+            _fail("give the leader's maneuver as --maneuver SPEC, not --set maneuver=...")
+        _check_config_keys(settings)
+        if args.n_followers == 1 and args.formation != "chain":
+            _fail(f"--formation {args.formation} needs --n-followers > 1 (one follower has no formation)")
+        name, maneuver = resolve_maneuver(args.maneuver)
+        agent = parse_agent(args.agent, args.n_followers)
+    except ValueError as exc:
+        _fail(str(exc))
+    if not isinstance(maneuver, str):  # a custom maneuver is labelled by its function's name
+        name = getattr(maneuver, "__name__", None) or name
+    return settings, name, maneuver, agent
+
+
+def run(args: argparse.Namespace) -> int:
+    settings, maneuver_name, maneuver, agent = _prepare(args)
+    from tqdm.auto import tqdm
+
+    from agents.common.text import plural
+    from vfl_env.render import configure
+
+    mode = "rgb_array" if args.out is not None else "human"
+    try:
+        runner = _Runner(args, mode, settings, maneuver, agent)
+    except (ValueError, TypeError) as exc:
+        _fail(str(exc))
+    dt = runner.env.unwrapped.config.dt
+    steps = args.steps if args.steps is not None else max(1, round((args.seconds or 20.0) / dt))
+    stride = args.stride or max(1, round(0.1 / dt))
+    fps = args.fps or 1.0 / (dt * stride)
+    still = args.out is not None and args.out.suffix.lower() == ".png"
+    n = args.n_followers
+    followers = f"{n} followers, {args.formation}" if n > 1 else "1 follower"
+    from agents.policies.specs import parse_spec
+
+    caption = f"policy: {parse_spec(args.policy).name}   leader: {maneuver_name}   {followers}"
+    renderer = configure(runner.env, *args.size, fps=fps if mode == "human" else None, caption=caption)
+    frames: list[np.ndarray] = []
+    resets: list[dict[str, Any]] = []
+    banner_frames = max(1, round(fps))  # the reset banner stays about one second of playback
+    banner_left = 0
+
+    def capture() -> None:
+        nonlocal banner_left
+        renderer.banner = resets[-1]["banner"] if banner_left > 0 else None
+        banner_left -= 1
+        frame = runner.env.render()
+        if frame is not None:
+            frames.append(frame)
+
+    if not still:
+        capture()
+    for k in tqdm(range(1, steps + 1), desc="vfl render", unit="step", disable=args.no_progress):
+        try:
+            ended = runner.step()
+        except ValueError as exc:  # the policy broke the protocol, or a maneuver went non-finite
+            runner.env.close()
+            _fail(f"at step {k}: {exc}")
+        if k == steps or (k % stride == 0 and not still):
+            capture()
+        else:
+            renderer.record(runner.world)
+        if ended and k < steps:
+            after = runner.end_reason
+            runner.reset()
+            resets.append({"step": k, "t": round(k * dt, 6), "episode": runner.episodes, "after": after,
+                           "frame": None if still else len(frames),
+                           "banner": f"episode {runner.episodes}: episode {runner.episodes - 1} ended "
+                                     f"({after.replace('_', ' ')}) at t = {k * dt:.1f} s"})
+            banner_left = banner_frames
+    runner.env.close()
+    if args.out is not None:
+        _write(args.out, frames, fps)
+        size = f"{args.out.stat().st_size / 1024:.0f} KiB"
+        what = (f"1 frame: the last, after {plural(steps, 'step')}" if still
+                else f"{plural(len(frames), 'frame')} of {plural(steps, 'step')}")
+        episodes = f", {plural(runner.episodes, 'episode')}" if runner.episodes > 1 else ""
+        print(f"wrote {args.out} ({what}{episodes}, {size})")
+    if args.json is not None:
+        summary = {"out": None if args.out is None else str(args.out), "frames": len(frames),
+                   "steps": steps, "stride": None if still else stride, "fps": None if still else fps,
+                   "size": list(args.size), "episodes": runner.episodes,
+                   "resets": [{k: v for k, v in r.items() if k != "banner"} for r in resets],
+                   "policy": args.policy, "maneuver": maneuver_name,
+                   "n_followers": args.n_followers, "agent": f"follower_{agent}",
+                   "seed": args.seed,
+                   "mean_formation_error": float(np.nanmean(runner.errors)) if runner.errors else None}
+        from agents.common.paths import write_text
+
+        write_text(args.json, json.dumps(summary, indent=2) + "\n")
+    return 0
+
+
+def _write(out: Path, frames: list[np.ndarray], fps: float) -> None:
+    """Write the frames to ``out`` atomically (a temp file with the same suffix, then renamed)."""
+    from agents.common.paths import atomic_path
+
+    with atomic_path(out) as tmp:
+        _write_to(tmp, out.suffix.lower(), frames, fps)
+
+
+def _write_to(out: Path, suffix: str, frames: list[np.ndarray], fps: float) -> None:
+    if suffix == ".gif":
+        _write_gif(out, frames, fps)
+        return
+    import imageio.v3 as iio
+
+    if suffix == ".png":
+        iio.imwrite(out, frames[-1])
+    else:
+        iio.imwrite(out, np.stack(frames), extension=".mp4", fps=fps, codec="libx264", macro_block_size=1)
+
+
+def _write_gif(out: Path, frames: list[np.ndarray], fps: float, colors: int = 256) -> None:
+    """One palette for all frames (from a sample of them), no dithering: smaller and steadier."""
+    from PIL import Image
+
+    sample = frames[:: max(1, len(frames) // 8)][:8]
+    palette = Image.fromarray(np.concatenate(sample, axis=0)).quantize(
+        colors=colors, method=Image.Quantize.MEDIANCUT)
+    images = [Image.fromarray(f).quantize(palette=palette, dither=Image.Dither.NONE) for f in frames]
+    images[0].save(out, format="GIF", save_all=True, append_images=images[1:],
+                   duration=int(round(1000.0 / fps)), loop=0, optimize=False)

@@ -1,0 +1,423 @@
+"""Throughput of every env kind, and of the peers a user would pick instead, in one interleaved run.
+
+Ours (random actions from a fixed bank, ``noise_std = 1`` px and 5 % dropout so that the sensing path
+is fully exercised; episodes end and reset as they naturally do, about 60 steps under random actions):
+
+- ``single``: ``gym.make("vfl_env/FollowTheLeader-v1").unwrapped`` stepped in a Python loop;
+- ``pettingzoo``: ``formation_v1.parallel_env`` with N followers (agent-steps: one per live agent);
+- ``vector``: ``FollowTheLeaderVectorEnv`` at each batch B (NEXT_STEP autoreset);
+- ``formation_vector``: ``FormationVectorEnv`` with B copies x N followers, at the main size and at
+  every size of the sweep (the plot of cost per agent-step against B * N).
+
+Peers (each only when installed; a missing one is reported as missing), timed alternately with the
+row of ours they are compared with:
+
+- Gymnasium ``Pendulum-v1`` raw env (``.unwrapped``)  vs ``single``;
+- Gymnasium ``CartPole-v1`` vector env (``vector_entry_point``) at the peer batch  vs ``vector``;
+- mpe2 ``simple_spread_v4`` parallel env, N = 3, continuous actions  vs ``pettingzoo``;
+- VMAS ``navigation`` on CPU at the main formation size, ``torch.set_num_threads(1)`` (two threads
+  swing 10x from run to run on a shared 2-core machine)  vs ``formation_vector``.
+
+Method: each case is built and warmed up once (``first_call_s`` is construction plus the first
+step: it includes any JIT compilation), then the number of calls for about ``seconds`` of work is
+calibrated; every repeat times that many calls, and the cases are visited round-robin in each of
+``repeats`` rounds (ours and its peer back to back), so that the load of a shared machine hits all of
+them alike.  Rates are medians over the repeats, with their spread (max - min over median) and each
+ours / peer ratio's range over the repeats (:func:`agents.tools.bench_report.variation` sums them up); a
+timed run shorter than ``MIN_TRUSTED_S`` is flagged.
+SB3 PPO training frames per second compares our vector env (through
+:class:`agents.training.vec.VectorEnvAdapter`) and, through
+:class:`agents.training.vec.FormationVectorAdapter`, the formation, with ``Pendulum-v1`` in SB3's
+``DummyVecEnv``, all with the same PPO settings.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+ENV_ID = "vfl_env/FollowTheLeader-v1"
+MIN_TRUSTED_S = 0.2
+"""A timed run shorter than this (seconds) is too short to trust: it is flagged with a warning."""
+PEERS = ("pendulum", "cartpole", "mpe2", "vmas")
+BANK = 16  # distinct random actions cycled through (drawn once, so drawing them is not timed)
+
+Step = Callable[[], int]  # one env call; returns the agent-steps it made
+
+
+@dataclass
+class Case:
+    """One timed env: ``build()`` makes it and returns its step function."""
+
+    key: str
+    kind: str
+    batch: int
+    agents: int
+    build: Callable[[], Step]
+    peer_of: str | None = None
+    """For a peer: the ``key`` of our case it is compared with."""
+    series: str = ""
+    """Plot series (empty: not plotted as a series)."""
+
+
+@dataclass
+class Result:
+    key: str
+    kind: str
+    batch: int
+    agents: int
+    peer_of: str | None
+    series: str
+    first_call_s: float
+    calls: int
+    runs: list[dict[str, float]] = field(default_factory=list)
+
+    @property
+    def rate(self) -> float:
+        """Median agent-steps per second over the repeats."""
+        return statistics.median(r["agent_steps"] / r["seconds"] for r in self.runs)
+
+    @property
+    def short(self) -> bool:
+        return min(r["seconds"] for r in self.runs) < MIN_TRUSTED_S
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"key": self.key, "kind": self.kind, "batch": self.batch, "agents": self.agents,
+                "batch_x_agents": self.batch * self.agents, "peer_of": self.peer_of, "series": self.series,
+                "first_call_s": self.first_call_s, "calls_per_run": self.calls, "runs": self.runs,
+                "agent_steps_per_s": self.rate, "us_per_agent_step": 1e6 / self.rate,
+                "too_short": self.short}
+
+
+# ------------------------------------------------------------------------------------ our cases
+def _config(noise_std: float, dropout: float) -> dict[str, Any]:
+    return {"noise_std": noise_std, "dropout": dropout}
+
+
+def _single(config: dict[str, Any], seed: int) -> Step:
+    import gymnasium as gym
+
+    import vfl_env  # noqa: F401  (registers the id)
+
+    env = gym.make(ENV_ID, **config).unwrapped
+    env.reset(seed=seed)
+    bank = np.random.default_rng(seed).uniform(-1, 1, (BANK, 2)).astype(np.float32)
+    i = 0
+
+    def step() -> int:
+        nonlocal i
+        i += 1
+        _, _, terminated, truncated, _ = env.step(bank[i % BANK])
+        if terminated or truncated:
+            env.reset()
+        return 1
+
+    return step
+
+
+def _parallel_steps(env: Any, bank: np.ndarray) -> Step:
+    """A PettingZoo ParallelEnv stepped with actions from ``bank`` (agent k's in column k); it
+    resets when no agent is left and returns the agent-steps taken (ours and mpe2 alike)."""
+    names = {a: k for k, a in enumerate(env.possible_agents)}
+    i = 0
+
+    def step() -> int:
+        nonlocal i
+        if not env.agents:
+            env.reset()
+        i += 1
+        acts = bank[i % BANK]
+        live = len(env.agents)
+        env.step({a: acts[names[a]] for a in env.agents})
+        return live
+
+    return step
+
+
+def _pettingzoo(n: int, config: dict[str, Any], seed: int) -> Step:
+    from vfl_env import formation_v1
+
+    env = formation_v1.parallel_env(n_followers=n, **config)
+    env.reset(seed=seed)
+    bank = np.random.default_rng(seed).uniform(-1, 1, (BANK, n, 2)).astype(np.float32)
+    return _parallel_steps(env, bank)
+
+
+def _vector(b: int, config: dict[str, Any], seed: int) -> Step:
+    from vfl_env import FollowTheLeaderVectorEnv
+
+    env = FollowTheLeaderVectorEnv(num_envs=b, **config)
+    env.reset(seed=seed)
+    bank = np.random.default_rng(seed).uniform(-1, 1, (BANK, b, 2)).astype(np.float32)
+    return _batched(env, bank, b)
+
+
+def _formation_vector(b: int, n: int, config: dict[str, Any], seed: int) -> Step:
+    from vfl_env import FormationVectorEnv
+
+    env = FormationVectorEnv(num_envs=b, n_followers=n, **config)
+    env.reset(seed=seed)
+    bank = np.random.default_rng(seed).uniform(-1, 1, (BANK, b, n, 2)).astype(np.float32)
+    return _batched(env, bank, b * n)
+
+
+def _batched(env, bank: np.ndarray, per_call: int) -> Step:
+    i = 0
+
+    def step() -> int:
+        nonlocal i
+        i += 1
+        env.step(bank[i % BANK])
+        return per_call
+
+    return step
+
+
+# ------------------------------------------------------------------------------------- peers
+def _pendulum(seed: int) -> Step:
+    import gymnasium as gym
+
+    env = gym.make("Pendulum-v1").unwrapped
+    env.reset(seed=seed)
+    bank = np.random.default_rng(seed).uniform(-2, 2, (BANK, 1)).astype(np.float32)
+    i = 0
+
+    def step() -> int:
+        nonlocal i
+        i += 1
+        env.step(bank[i % BANK])  # the raw env never ends (its 200-step limit is a wrapper)
+        return 1
+
+    return step
+
+
+def _cartpole(b: int, seed: int) -> Step:
+    import gymnasium as gym
+
+    env = gym.make_vec("CartPole-v1", num_envs=b, vectorization_mode="vector_entry_point")
+    env.reset(seed=seed)
+    bank = np.random.default_rng(seed).integers(0, 2, (BANK, b))
+    return _batched(env, bank, b)
+
+
+def _mpe2(seed: int) -> Step:
+    from mpe2 import simple_spread_v4
+
+    env = simple_spread_v4.parallel_env(N=3, continuous_actions=True)
+    env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    space = env.action_space(env.possible_agents[0])
+    bank = rng.uniform(space.low, space.high, (BANK, 3) + space.shape).astype(np.float32)
+    return _parallel_steps(env, bank)
+
+
+def _vmas(b: int, n: int, seed: int) -> Step:
+    import torch
+    import vmas
+
+    with _torch_threads(1):
+        env = vmas.make_env("navigation", num_envs=b, device="cpu", continuous_actions=True, seed=seed,
+                            n_agents=n)
+        env.reset()
+        gen = torch.Generator().manual_seed(seed)
+        bank = [[torch.rand((b, 2), generator=gen) * 2 - 1 for _ in range(n)] for _ in range(BANK)]
+    i = 0
+
+    def step() -> int:
+        nonlocal i
+        i += 1
+        with _torch_threads(1):
+            _, _, dones, _ = env.step(bank[i % BANK])
+            if dones.any():  # navigation ends when every agent is on its goal (rare under random actions)
+                for j in torch.nonzero(dones).flatten().tolist():
+                    env.reset_at(j)
+        return b * n
+
+    return step
+
+
+class _torch_threads:
+    """``torch.set_num_threads(k)`` inside the block, restored after."""
+
+    def __init__(self, k: int):
+        self.k = k
+
+    def __enter__(self):
+        import torch
+
+        self.old = torch.get_num_threads()
+        torch.set_num_threads(self.k)
+
+    def __exit__(self, *exc):
+        import torch
+
+        torch.set_num_threads(self.old)
+
+
+PEER_MODULES = {"pendulum": "gymnasium", "cartpole": "gymnasium", "mpe2": "mpe2", "vmas": "vmas"}
+
+
+def peer_available(name: str) -> bool:
+    """Whether the package a peer needs imports."""
+    import importlib.util
+
+    module = PEER_MODULES[name]
+    try:
+        return importlib.util.find_spec(module) is not None
+    except (ImportError, ValueError):
+        return False
+
+
+# ---------------------------------------------------------------------------------- the cases
+def make_cases(vector_batches: Sequence[int] = (1, 64, 1024, 16384), peer_batch: int = 1024,
+               formation: tuple[int, int] = (1024, 5), sweep: Sequence[tuple[int, int]] = (),
+               n_followers: int = 5, peers: Sequence[str] = PEERS, noise_std: float = 1.0,
+               dropout: float = 0.05, seed: int = 0) -> tuple[list[Case], list[str]]:
+    """Every case to time, peers next to their row of ours; and the peers that are not installed."""
+    cfg = _config(noise_std, dropout)
+    cases = [Case("single", "single", 1, 1, lambda: _single(cfg, seed))]
+    missing = [p for p in peers if not peer_available(p)]
+    have = [p for p in peers if p not in missing]
+    if "pendulum" in have:
+        cases.append(Case("peer/Pendulum-v1", "Gymnasium Pendulum-v1 (raw env)", 1, 1,
+                          lambda: _pendulum(seed), peer_of="single"))
+    cases.append(Case(f"pettingzoo/N={n_followers}", "pettingzoo", 1, n_followers,
+                      lambda: _pettingzoo(n_followers, cfg, seed)))
+    if "mpe2" in have:
+        cases.append(Case("peer/mpe2-simple_spread_v4", "mpe2 simple_spread_v4 (parallel)", 1, 3,
+                          lambda: _mpe2(seed), peer_of=f"pettingzoo/N={n_followers}"))
+    for b in sorted(set(vector_batches) | {peer_batch}):
+        cases.append(Case(f"vector/B={b}", "vector", b, 1, lambda b=b: _vector(b, cfg, seed),
+                          series="vector"))
+        if b == peer_batch and "cartpole" in have:
+            cases.append(Case(f"peer/CartPole-v1/B={b}", "Gymnasium CartPole-v1 (vector env)", b, 1,
+                              lambda b=b: _cartpole(b, seed), peer_of=f"vector/B={b}"))
+    sizes = list(dict.fromkeys([tuple(formation)] + [tuple(s) for s in sweep]))
+    for b, n in sizes:
+        cases.append(Case(f"formation_vector/{b}x{n}", "formation_vector", b, n,
+                          lambda b=b, n=n: _formation_vector(b, n, cfg, seed), series=_series(sizes, b, n)))
+        if (b, n) == tuple(formation) and "vmas" in have:
+            cases.append(Case(f"peer/vmas-navigation/{b}x{n}", "VMAS navigation (CPU, 1 thread)", b, n,
+                              lambda b=b, n=n: _vmas(b, n, seed), peer_of=f"formation_vector/{b}x{n}"))
+    return cases, missing
+
+
+def _series(sizes: list[tuple[int, int]], b: int, n: int) -> str:
+    """Plot line of a FormationVectorEnv size: B varies at this N, else N varies at this B."""
+    if sum(m == n for _, m in sizes) >= 2:
+        return f"formation_vector, N={n}, B varies"
+    if sum(c == b for c, _ in sizes) >= 2:
+        return f"formation_vector, B={b}, N varies"
+    return f"formation_vector {b}x{n}"
+
+
+# -------------------------------------------------------------------------------- measurement
+def _timed(step: Step, calls: int) -> tuple[int, float]:
+    done = 0
+    start = time.perf_counter()
+    for _ in range(calls):
+        done += step()
+    return done, time.perf_counter() - start
+
+
+def run_cases(cases: Sequence[Case], seconds: float = 1.0, repeats: int = 3, warmup: int = 3,
+              bar: Any = None) -> list[Result]:
+    """Build, warm up and calibrate each case, then time ``repeats`` round-robin rounds."""
+    steps, results = [], []
+    for case in cases:
+        start = time.perf_counter()
+        step = case.build()
+        step()
+        first = time.perf_counter() - start
+        for _ in range(warmup):
+            step()
+        calls, elapsed = 1, _timed(step, 1)[1]
+        while elapsed < min(0.05, seconds / 4):  # calibrate on at least 50 ms of work
+            calls *= 2
+            elapsed = _timed(step, calls)[1]
+        n_calls = max(1, round(calls * seconds / max(elapsed, 1e-9)))
+        steps.append(step)
+        results.append(Result(case.key, case.kind, case.batch, case.agents, case.peer_of, case.series,
+                              first, n_calls))
+        if bar is not None:
+            bar.set_postfix_str(case.key)
+    for _ in range(repeats):
+        for step, result in zip(steps, results):
+            done, elapsed = _timed(step, result.calls)
+            result.runs.append({"agent_steps": done, "seconds": elapsed})
+            if bar is not None:
+                bar.update(1)
+    return results
+
+
+def ppo_fps(steps: int = 4096, n_envs: int = 8, n_followers: int = 4, repeats: int = 3, seed: int = 0,
+            bar: Any = None, **config: Any) -> list[dict[str, Any]]:
+    """SB3 PPO training frames (agent-steps) per second: our vector env, our formation (parameter
+    sharing, ``n_envs // n_followers`` copies), and ``Pendulum-v1`` in ``DummyVecEnv``; interleaved."""
+    import gymnasium as gym
+    from gymnasium.vector import AutoresetMode
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
+
+    from agents.training.vec import FormationVectorAdapter, VectorEnvAdapter
+    from vfl_env import FollowTheLeaderVectorEnv, FormationVectorEnv
+
+    copies = max(1, n_envs // n_followers)
+    makers = {
+        "ppo/vector": lambda: VectorEnvAdapter(FollowTheLeaderVectorEnv(
+            num_envs=n_envs, autoreset_mode=AutoresetMode.SAME_STEP, **config)),
+        "ppo/formation_vector": lambda: FormationVectorAdapter(FormationVectorEnv(
+            num_envs=copies, n_followers=n_followers, autoreset_mode=AutoresetMode.SAME_STEP, **config)),
+        "ppo/Pendulum-v1": lambda: DummyVecEnv([lambda: gym.make("Pendulum-v1")] * n_envs),
+    }
+    runs: dict[str, list[float]] = {k: [] for k in makers}
+    slots: dict[str, int] = {}
+    with _torch_threads(1):
+        for _ in range(repeats):
+            for key, make in makers.items():
+                venv = VecMonitor(make())
+                slots[key] = venv.num_envs
+                n_steps = max(2, steps // venv.num_envs)
+                model = PPO("MlpPolicy", venv, n_steps=n_steps, batch_size=min(256, n_steps * venv.num_envs),
+                            n_epochs=4, seed=seed, device="cpu")
+                start = time.perf_counter()
+                model.learn(total_timesteps=n_steps * venv.num_envs)
+                runs[key].append(model.num_timesteps / (time.perf_counter() - start))
+                venv.close()
+                if bar is not None:
+                    bar.update(1)
+    return [{"key": k, "slots": slots[k], "frames": max(2, steps // slots[k]) * slots[k],
+             "frames_per_s_runs": v, "frames_per_s": statistics.median(v),
+             "peer_of": None if k != "ppo/Pendulum-v1" else "ppo/vector"} for k, v in runs.items()]
+
+
+def run_bench(seconds: float = 1.0, repeats: int = 3, ppo_steps: int = 4096, ppo_envs: int = 8,
+              progress: bool = False, **case_options: Any) -> dict[str, Any]:
+    """Every case of :func:`make_cases` and the PPO comparison; the JSON-ready results."""
+    from tqdm import tqdm
+
+    from agents.tools.bench_report import machine, ratios, variation, warnings_of
+
+    cases, missing = make_cases(**case_options)
+    ppo_runs = 3 * repeats if ppo_steps > 0 else 0
+    bar = tqdm(total=len(cases) * repeats + ppo_runs, desc="bench", unit="run", disable=not progress)
+    about = machine()
+    results = run_cases(cases, seconds=seconds, repeats=repeats, bar=bar)
+    cfg = _config(case_options.get("noise_std", 1.0), case_options.get("dropout", 0.05))
+    ppo = ppo_fps(ppo_steps, ppo_envs, repeats=repeats, bar=bar, **cfg) if ppo_steps > 0 else []
+    bar.close()
+    about["load_1min_at_end"] = machine()["load_1min_at_start"]
+    rows = [r.as_dict() for r in results]
+    data = {"machine": about, "settings": {"seconds": seconds, "repeats": repeats, "ppo_steps": ppo_steps,
+                                           "ppo_envs": ppo_envs, "min_trusted_s": MIN_TRUSTED_S,
+                                           **{k: list(v) if isinstance(v, (tuple, list)) else v
+                                              for k, v in case_options.items()}},
+            "rows": rows, "ratios": ratios(rows, ppo), "ppo": ppo,
+            "missing_peers": missing, "warnings": warnings_of(rows, MIN_TRUSTED_S)}
+    data["variation"] = variation(data)
+    return data

@@ -1,0 +1,99 @@
+"""RL Zoo's hyperparameter-file conventions, read by ``vfl train`` too: one file for both.
+
+``python -m rl_zoo3.train --algo ppo --env vfl_env/FollowTheLeader-v1 --gym-packages vfl_env
+--conf-file agents/hyperparams/ppo.yml`` loads the project's files as they are, and
+:func:`read_entry` turns the same entry into the flat keys :mod:`agents.training.train` builds its envs from.
+An entry (one per env id) holds the algorithm's keyword arguments and the zoo's own keys:
+
+- ``n_timesteps``, ``policy``, ``n_envs``;
+- ``normalize``: ``true`` / ``false``, or VecNormalize keywords as a string,
+  ``"dict(norm_obs=True, norm_reward=True)"``;
+- ``policy_kwargs``: a string, ``"dict(net_arch=[64, 64], activation_fn=nn.Tanh)"``;
+- ``env_wrapper``: the policy input, built inside each env -- a list of
+  ``{agents.policies.wrappers.HistoryObservation: {length: 4}}`` (-> ``history``) and
+  ``{agents.policies.wrappers.FeatureObservation: {features: slot_error}}`` (-> ``features``);
+- ``vec_env_wrapper``: ``{agents.training.shaping.VecRewardShaping: {action_rate_weight: ..,
+  failure_penalty: ..}}`` (-> those two keys);
+- ``noise_type: normal`` with ``noise_std`` (TD3's exploration noise, -> ``action_noise_std``).
+
+The zoo reads only the env-id entries (and ``default``): a top-level ``vfl_train`` block, keyed by
+env id, holds what only ``vfl train`` builds (``scenarios``: the training distribution's groups).
+
+>>> hp = read_entry({"policy": "MlpPolicy", "normalize": "dict(norm_obs=True, norm_reward=False)",
+...                  "env_wrapper": [{"agents.policies.wrappers.HistoryObservation": {"length": 4}}]})
+>>> hp["history"], hp["normalize"]
+(4, {'norm_obs': True, 'norm_reward': False})
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+__all__ = ["read_entry", "ENV_WRAPPERS", "VEC_ENV_WRAPPERS"]
+
+#: env_wrapper class -> {its keyword: the trainer's key}
+ENV_WRAPPERS = {
+    "agents.policies.wrappers.HistoryObservation": {"length": "history"},
+    "agents.policies.wrappers.FeatureObservation": {"features": "features"},
+}
+#: vec_env_wrapper class -> {its keyword: the trainer's key}
+VEC_ENV_WRAPPERS = {
+    "agents.training.shaping.VecRewardShaping": {"action_rate_weight": "action_rate_weight",
+                                                 "failure_penalty": "failure_penalty"},
+}
+# the classes' names before agents was regrouped (files written then; agents.wrappers and
+# agents.shaping still re-export them)
+ENV_WRAPPERS |= {k.replace("agents.policies.wrappers.", "agents.wrappers."): v
+                 for k, v in ENV_WRAPPERS.items()}
+VEC_ENV_WRAPPERS |= {k.replace("agents.training.shaping.", "agents.shaping."): v
+                     for k, v in VEC_ENV_WRAPPERS.items()}
+_ZOO_ONLY = ("env_wrapper", "vec_env_wrapper", "policy_kwargs", "normalize", "noise_type", "noise_std")
+
+
+def _evaluate(key: str, text: str) -> Any:
+    """A zoo string such as ``"dict(net_arch=[64, 64], activation_fn=nn.Tanh)"``: only ``dict`` and
+    ``nn`` (``torch.nn``) are names in it."""
+    import torch.nn as nn
+
+    try:
+        return eval(text, {"__builtins__": {}}, {"dict": dict, "nn": nn, "True": True, "False": False})
+    except Exception as exc:
+        raise ValueError(f"hyperparameter {key} = {text!r} is not a dict(...) expression of numbers, "
+                         f"lists and nn.<Activation>: {exc}") from exc
+
+
+def _wrappers(key: str, value: Any, known: dict[str, dict[str, str]]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for item in value if isinstance(value, list) else [value]:
+        name, kwargs = next(iter(item.items())) if isinstance(item, dict) else (item, {})
+        if isinstance(item, dict) and len(item) != 1:
+            raise ValueError(f"hyperparameter {key}: each entry is one {{class: keywords}}, got {item!r}")
+        if name not in known:
+            raise ValueError(f"hyperparameter {key}: vfl train knows {sorted(known)}, got {name!r}")
+        for arg, value_ in (kwargs or {}).items():
+            if arg not in known[name]:
+                raise ValueError(f"hyperparameter {key}: {name} takes {sorted(known[name])}, got {arg!r}")
+            out[known[name][arg]] = value_
+    return out
+
+
+def read_entry(entry: dict[str, Any], extra: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The flat keys of :mod:`agents.training.train` from one zoo entry (and its ``vfl_train`` block)."""
+    hp = {k: v for k, v in entry.items() if k not in _ZOO_ONLY}
+    if isinstance(entry.get("policy_kwargs"), str):
+        hp["policy_kwargs"] = _evaluate("policy_kwargs", entry["policy_kwargs"])
+    elif entry.get("policy_kwargs") is not None:
+        hp["policy_kwargs"] = dict(entry["policy_kwargs"])
+    norm = entry.get("normalize", True)
+    hp["normalize"] = _evaluate("normalize", norm) if isinstance(norm, str) else norm
+    if "env_wrapper" in entry:
+        hp.update(_wrappers("env_wrapper", entry["env_wrapper"], ENV_WRAPPERS))
+    if "vec_env_wrapper" in entry:
+        hp.update(_wrappers("vec_env_wrapper", entry["vec_env_wrapper"], VEC_ENV_WRAPPERS))
+    if "noise_type" in entry:
+        if entry["noise_type"] != "normal":
+            raise ValueError(f"hyperparameter noise_type: vfl train knows 'normal', "
+                             f"got {entry['noise_type']!r}")
+        hp["action_noise_std"] = float(entry["noise_std"])
+    hp.update(extra or {})
+    return hp
