@@ -70,7 +70,8 @@ class FeedbackLinearizationPolicy:
     a bearing gain of 2, 4 % with 1.5).  The image-plane error, which the env scores, moves the other
     way (a looser bearing loop lets the heading lag less in a turn); ``fl-tuned`` (``vfl tune
     --policy fl``) is the trade-off chosen on the training distribution for that score.  The policy is
-    stateless: ``state`` is passed through unchanged.
+    stateless: ``state`` is passed through unchanged, and ``predict`` is one numpy pass over all rows
+    (each row's slot read from its observation).
 
     Construct with :meth:`from_env` (reads the config of any vfl_env env kind) or with explicit
     parameters (units and defaults as :class:`~vfl_env.sim.config.WorldConfig`; ``s`` is the
@@ -133,6 +134,8 @@ class FeedbackLinearizationPolicy:
         self.k1, self.k2, self.gain = float(k1), float(k2), K
         self.layout = ObservationLayout(p.sensing, p.leader_velocity)
         self._annulus = (p.zeta * p.r_min, p.zeta * p.r_max)
+        self._speed = np.array([p.s, 0.0])
+        self._rows: tuple[np.ndarray, np.ndarray] | None = None
         # validates k1, k2 and that every configured slot lies inside the annulus
         z_star = self._z_star(np.asarray(p.slots))
         navigation_gradient(z_star, z_star, *self._annulus, self.k1, self.k2)
@@ -150,6 +153,17 @@ class FeedbackLinearizationPolicy:
         x_star[..., :2] = self.params.zeta * p_star
         return separation_bearing(x_star)[..., :2]
 
+    def _slot_rows(self, p_star: np.ndarray) -> np.ndarray:
+        """``z* = h(x*)[:2]`` per row for image-plane slots ``p_star (B, 2)``, kept and reused while
+        the rows' slots stay the same (a slot changes only when an episode starts)."""
+        last = self._rows
+        if last is not None and last[0].shape == p_star.shape and np.array_equal(last[0], p_star):
+            return last[1]
+        z_star = self._z_star(p_star)
+        z_star.setflags(write=False)
+        self._rows = (p_star.copy(), z_star)
+        return z_star
+
     def velocity(self, obs: np.ndarray) -> np.ndarray:
         """Physical ``(v_f, w_f)`` ``(B, 2)`` for observations ``(B, D)``, before saturation."""
         p = self.params
@@ -159,13 +173,13 @@ class FeedbackLinearizationPolicy:
         lo, hi = self._annulus
         margin = 1e-6 * (hi - lo)
         z[:, 0] = np.clip(z[:, 0], lo + margin, hi - margin)
-        z_star = self._z_star(self.layout.take(obs, "p1_star", "p2_star"))
+        z_star = self._slot_rows(self.layout.take(obs, "p1_star", "p2_star"))
         grad = navigation_gradient(z, z_star, lo, hi, self.k1, self.k2)
         u_tilde = -np.einsum("ij,bj->bi", self.gain, grad)
         if self.feedforward == "full":
             d = self.layout.take(obs, "v_leader", "w_leader")
         elif self.feedforward == "speed":
-            d = np.broadcast_to(np.array([p.s, 0.0]), u_tilde.shape)
+            d = np.broadcast_to(self._speed, u_tilde.shape)
         else:
             d = None
         return linearizing_input(x, u_tilde, d, p.delta)

@@ -1,10 +1,14 @@
 """Controller 2 of the paper (Sec. IV-B): linear state feedback on a Luenberger observer.
 
-Every formula is in :mod:`vfl_env.sim.linearization`; this module only wires them to the env.
+Every formula is in :mod:`vfl_env.sim.linearization`; this module only wires them to the env.  The
+one exception is :func:`augmented_rk4`, the observer's per-step prediction: the arithmetic of
+:func:`~vfl_env.sim.linearization.augmented_step` with ``substeps=1``, written out on columns for
+speed (``tests/baselines/test_batched.py`` checks that the two agree bit for bit).
 """
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Any
 
@@ -15,7 +19,6 @@ from vfl_env.sim.actions import action_to_velocity, velocity_to_action
 from vfl_env.sim.kinematics import wrap_angle
 from vfl_env.sim.linearization import (
     LEADER_MODELS,
-    augmented_step,
     discrete_observer_gain,
     discrete_state_feedback_gain,
     equilibrium,
@@ -89,6 +92,107 @@ class LinearDesign:
         return loop_radius(self.A, self.B, self.C, self.K, self.L, dt)
 
 
+#: the design arrays ``predict`` gathers per row
+_GATHERED = ("xa_star", "u_star", "K", "L", "Ad", "Bd")
+
+
+def _hashable(matrix: np.ndarray) -> tuple[tuple[float, ...], ...]:
+    return tuple(tuple(row) for row in np.asarray(matrix, dtype=float).tolist())
+
+
+@dataclass(frozen=True)
+class _DesignSpec:
+    """Everything a design depends on besides the slot (hashable: the key of :func:`_design`)."""
+
+    s: float
+    delta: float
+    dt: float
+    leader_model: str
+    use_phi: bool
+    method: str
+    poles: tuple[float, ...]
+    Q: tuple[tuple[float, ...], ...]
+    R: tuple[tuple[float, ...], ...]
+    observer_method: str
+    observer_poles: tuple[float, ...]
+    W: tuple[tuple[float, ...], ...]
+    V: tuple[tuple[float, ...], ...]
+    feedforward: str
+
+
+@functools.lru_cache(maxsize=4096)
+def _design(key: tuple[float, float], spec: _DesignSpec) -> LinearDesign:
+    """The design at the slot ``key`` (metres, rounded to 9 decimals), computed once per process for
+    each distinct ``(slot, spec)`` and shared, read-only, by every policy with that spec."""
+    x_star = np.array(key)
+    A, B, C = linearize(x_star, spec.s, spec.delta, spec.leader_model, measure_phi=spec.use_phi)
+    if not is_observable(A, C):
+        raise ValueError(f"the linearisation at slot {key}, s = {spec.s} is not observable")
+    K = discrete_state_feedback_gain(A, B, spec.dt, spec.method, poles=spec.poles, Q=np.array(spec.Q),
+                                     R=np.array(spec.R), feedforward=spec.feedforward == "linear")
+    L = discrete_observer_gain(A, C, spec.dt, spec.observer_method, poles=spec.observer_poles,
+                               W=np.array(spec.W), V=np.array(spec.V))
+    xa_star, u_star = equilibrium(x_star, spec.s, spec.delta)
+    Ad, Bd = zoh_discretize(A, B, spec.dt)
+    d = LinearDesign(x_star=x_star, s=spec.s, xa_star=xa_star, u_star=u_star, A=A, B=B, C=C, K=K, L=L,
+                     Ad=Ad, Bd=Bd)
+    radius = d.radius(spec.dt)
+    if not radius < 1.0:
+        raise ValueError(
+            f"the sampled loop at slot {key}, dt = {spec.dt} is unstable (spectral "
+            f"radius {radius:.4f}); choose slower poles or a smaller dt"
+        )
+    for arr in (x_star, xa_star, u_star, A, B, C, K, L, Ad, Bd):
+        arr.setflags(write=False)
+    return d
+
+
+def augmented_rk4(xa: np.ndarray, u: np.ndarray, s: float, delta: float, dt: float,
+                  leader_model: str) -> np.ndarray:
+    """``augmented_step(xa, u, s, delta, dt, substeps=1, leader_model=leader_model)``, the same
+    arithmetic in the same order on columns (one RK4 step of the corrected eq. 19 plus the leader
+    model), without the per-call checks: ``xa (B, 5)``, ``u (B, 2)`` -> ``(B, 5)``.
+
+    Each stage is ``x1' = (-v_f + x2 w_f) + cos(x3) v_l``, ``x2' = -(x1 + delta) w_f + sin(x3) v_l``,
+    ``x3' = -w_f + w_l`` (the two products of :func:`~vfl_env.sim.kinematics.relative_dynamics`'s
+    ``f(x) u + g(x) d``, whose other terms are exact zeros), and ``v_l' = -(v_l - s)``,
+    ``w_l' = -w_l`` (``"decaying"``) or 0 (``"random_walk"``, where ``v_l``, ``w_l`` stay exactly as
+    they are).
+    """
+    decaying = leader_model == "decaying"
+    x1, x2, x3, vl, wl = (xa[:, i] for i in range(5))
+    nv, nw, w = -u[:, 0], -u[:, 1], u[:, 1]
+    h, half = dt, 0.5 * dt
+
+    def rates(y1, y2, y3, yv, yw):
+        k = [(nv + y2 * w) + np.cos(y3) * yv, -(y1 + delta) * w + np.sin(y3) * yv, nw + yw]
+        if decaying:
+            k += [-(yv - s), -yw]
+        return k
+
+    k1 = rates(x1, x2, x3, vl, wl)
+    k2 = rates(*_stage(xa, k1, half, decaying))
+    k3 = rates(*_stage(xa, k2, half, decaying))
+    k4 = rates(*_stage(xa, k3, h, decaying))
+    out = np.empty(np.shape(xa))
+    sixth = h / 6.0
+    for i in range(5 if decaying else 3):
+        out[:, i] = xa[:, i] + sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    if not decaying:
+        out[:, 3:5] = xa[:, 3:5]
+    return out
+
+
+def _stage(xa: np.ndarray, k: list[np.ndarray], c: float, decaying: bool) -> list[np.ndarray]:
+    """The RK4 stage point ``xa + c k`` as columns (the leader columns unchanged unless decaying)."""
+    cols = [xa[:, i] + c * k[i] for i in range(3)]
+    if decaying:
+        cols += [xa[:, 3] + c * k[3], xa[:, 4] + c * k[4]]
+    else:
+        cols += [xa[:, 3], xa[:, 4]]
+    return cols
+
+
 class ObserverLinearPolicy:
     """The observer-based linear controller of Sec. IV-B as an SB3-style policy.
 
@@ -140,7 +244,10 @@ class ObserverLinearPolicy:
     m/s, rad/s, and the ``(v, w)`` applied.  Pass it back with the next observation.
     ``state=None``, and rows with ``episode_start`` true, start from the current measurement with
     ``x3^ = phi`` (or 0 without it), ``v_l^ = s``, ``w_l^ = 0``.  Gains are designed per slot (read
-    from the observation) and cached, so one instance serves followers with different slots.
+    from the observation) and cached, so one instance serves followers with different slots: a
+    design is computed once per process for each distinct slot and design parameters (dt, speed,
+    leader model, weights or poles) and shared by every policy built with them, and ``predict`` is
+    one numpy pass over all rows, whatever their slots.
     Weights are given as diagonals (or full matrices); ``V`` has 3 entries, the last for ``phi``
     (only its first 2 are used without ``phi``).
     """
@@ -215,7 +322,13 @@ class ObserverLinearPolicy:
             raise ValueError(f"feedforward must be one of {FEEDFORWARD_MODES}, got {feedforward!r}")
         self.feedforward = feedforward
         self.layout = ObservationLayout(p.sensing, p.leader_velocity)
+        self._spec = _DesignSpec(
+            s=p.s, delta=p.delta, dt=p.dt, leader_model=leader_model, use_phi=self.use_phi,
+            method=method, poles=self.poles, Q=_hashable(self.Q), R=_hashable(self.R),
+            observer_method=observer_method, observer_poles=self.observer_poles, W=_hashable(self.W),
+            V=_hashable(self.V), feedforward=feedforward)
         self._designs: dict[tuple[float, float], LinearDesign] = {}
+        self._rows: tuple[np.ndarray, dict[str, np.ndarray]] | None = None
         for slot in p.slots:  # design (and check) every configured slot now
             self.design(np.asarray(slot) * p.zeta)
 
@@ -231,37 +344,30 @@ class ObserverLinearPolicy:
         """The (cached) design at the slot ``x_star = (x1*, x2*)`` in metres."""
         key = (round(float(x_star[0]), 9), round(float(x_star[1]), 9))
         found = self._designs.get(key)
-        if found is not None:
-            return found
-        p = self.params
-        x_star = np.array(key)
-        A, B, C = linearize(x_star, p.s, p.delta, self.leader_model, measure_phi=self.use_phi)
-        if not is_observable(A, C):
-            raise ValueError(f"the linearisation at slot {key}, s = {p.s} is not observable")
-        K = discrete_state_feedback_gain(A, B, p.dt, self.method, poles=self.poles, Q=self.Q, R=self.R,
-                                         feedforward=self.feedforward == "linear")
-        L = discrete_observer_gain(A, C, p.dt, self.observer_method, poles=self.observer_poles,
-                                   W=self.W, V=self.V)
-        xa_star, u_star = equilibrium(x_star, p.s, p.delta)
-        Ad, Bd = zoh_discretize(A, B, p.dt)
-        d = LinearDesign(x_star=x_star, s=p.s, xa_star=xa_star, u_star=u_star, A=A, B=B, C=C, K=K, L=L,
-                         Ad=Ad, Bd=Bd)
-        radius = d.radius(p.dt)
-        if not radius < 1.0:
-            raise ValueError(
-                f"the sampled loop at slot {key}, dt = {p.dt} is unstable (spectral "
-                f"radius {radius:.4f}); choose slower poles or a smaller dt"
-            )
-        self._designs[key] = d
-        return d
+        if found is None:
+            found = self._designs[key] = _design(key, self._spec)
+        return found
 
-    def _gains(self, x_star: np.ndarray) -> dict[str, np.ndarray]:
-        """Per-row stacks of the design arrays for slots ``(B, 2)`` (metres), ``B >= 1``."""
-        # one design per distinct slot (usually one for all rows), then gathered per row
+    def _gains(self, p_star: np.ndarray) -> dict[str, np.ndarray]:
+        """Per-row stacks ``(B, ...)`` of the design arrays for image-plane slots ``p_star (B, 2)``.
+
+        One design per distinct slot (usually one for all rows), gathered per row; the gathered
+        stacks are kept and reused while the rows' slots stay the same (the usual case: a slot
+        changes only when an episode starts), so a step costs one comparison.
+        """
+        last = self._rows
+        if last is not None and last[0].shape == p_star.shape and np.array_equal(last[0], p_star):
+            return last[1]
+        x_star = self.params.zeta * p_star
         slots, row_of = np.unique(np.round(x_star, 9), axis=0, return_inverse=True)
         designs = [self.design(slot) for slot in slots]
-        return {name: np.stack([getattr(d, name) for d in designs])[row_of.ravel()]
-                for name in ("xa_star", "u_star", "K", "L", "Ad", "Bd")}
+        gains = {}
+        for name in _GATHERED:
+            arr = np.stack([getattr(d, name) for d in designs])[row_of.ravel()]
+            arr.setflags(write=False)
+            gains[name] = arr
+        self._rows = (p_star.copy(), gains)
+        return gains
 
     def measurement(self, obs: np.ndarray) -> np.ndarray:
         """``y`` ``(B, 2)`` or ``(B, 3)``: ``zeta (p1, p2)`` and, with ``use_phi``, ``phi``."""
@@ -287,11 +393,11 @@ class ObserverLinearPolicy:
         if obs.shape[0] == 0:
             return np.zeros((0, 2)), np.zeros((0, 5))
         y = self.measurement(obs)
-        g = self._gains(p.zeta * self.layout.take(obs, "p1_star", "p2_star"))
+        g = self._gains(self.layout.take(obs, "p1_star", "p2_star"))
         xa, u_prev = state[:, :5].copy(), state[:, 5:7]
         if self.observer_model == "nonlinear":
             # one RK4 step per control period: local error < 1e-5 at dt 0.1, |w| 2 rad/s
-            pred = augmented_step(xa, u_prev, p.s, p.delta, p.dt, substeps=1, leader_model=self.leader_model)
+            pred = augmented_rk4(xa, u_prev, p.s, p.delta, p.dt, self.leader_model)
         else:
             dev = xa - g["xa_star"]
             pred = g["xa_star"] + np.einsum("bij,bj->bi", g["Ad"], dev) + np.einsum(
@@ -300,7 +406,8 @@ class ObserverLinearPolicy:
         if self.use_phi:
             innovation[:, 2] = wrap_angle(innovation[:, 2])
         est = pred + np.einsum("bij,bj->bi", g["L"], innovation)
-        est = np.where(fresh[:, None], self.initial_estimate(y), est)
+        if fresh.any():
+            est = np.where(fresh[:, None], self.initial_estimate(y), est)
         est[:, 2] = wrap_angle(est[:, 2])
         dev = est - g["xa_star"]
         if self.feedforward == "exact":  # aim at the steady formation for the estimated (v_l, w_l)
