@@ -19,7 +19,8 @@ import numpy as np
 from vfl_env.sim.config import LEADER_VELOCITY_MODES, SENSING_MODES, WorldConfig, make_config
 from vfl_env.sim.world import observation_names
 
-__all__ = ["EnvParameters", "config_of", "ObservationLayout", "Batch", "DEFAULTS"]
+__all__ = ["EnvParameters", "config_of", "ObservationLayout", "Batch", "DEFAULTS", "Actuator", "GapModel",
+           "check_latency", "check_pair"]
 
 #: the env defaults, which the baselines' explicit-parameter constructors default to as well
 DEFAULTS = WorldConfig()
@@ -204,3 +205,79 @@ class Batch:
         if self.keys is not None:
             return {k: rows[i] for i, k in enumerate(self.keys)}
         return rows[0] if self.single else rows
+
+
+# ------------------------------------------------------------------------------ the reality gap
+def check_latency(value: Any, name: str = "latency_steps") -> int:
+    """``value`` as an ``int >= 0`` (steps), or ``ValueError`` naming ``name``."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < 0:
+        raise ValueError(f"{name} must be an integer >= 0 (steps), got {value!r}")
+    return int(value)
+
+
+def check_pair(value: Any, name: str, unit: str) -> tuple[float, float]:
+    """One number ``>= 0`` (both channels) or two ``(v, w)`` as a float pair, or ``ValueError``."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        arr = np.full(3, np.nan)
+    if isinstance(value, (bool, np.bool_)):
+        arr = np.full(3, np.nan)
+    if arr.ndim == 0:
+        arr = np.array([arr, arr])
+    if arr.shape != (2,) or not np.all(np.isfinite(arr)) or np.any(arr < 0.0):
+        raise ValueError(f"{name} must be one finite number >= 0 or two (v, w) ({unit}), got {value!r}")
+    return float(arr[0]), float(arr[1])
+
+
+class Actuator:
+    """The follower's actuator as the env models it (its nominal ``actuator_tau`` and ``accel_max``).
+
+    From the command ``u`` (after the env's clipping) and the velocity ``a`` applied the step before,
+    the velocity applied this step is ``a' = e^(-dt/tau) a + (1 - e^(-dt/tau)) u`` (the first-order
+    lag, exact over ``dt``; ``a' = u`` where ``tau = 0``), then limited to ``|a' - a| <= a_max dt``
+    (where ``a_max > 0``).  The env's actuator is at rest (``a = 0``) when an episode starts.
+    """
+
+    def __init__(self, dt: float, tau: tuple[float, float] = (0.0, 0.0),
+                 accel_max: tuple[float, float] = (0.0, 0.0)):
+        self.dt = float(dt)
+        self.tau = check_pair(tau, "actuator_tau", "s")
+        self.accel_max = check_pair(accel_max, "accel_max", "m/s^2, rad/s^2")
+        self.lagged = np.array([t > 0.0 for t in self.tau])
+        self.lag = np.array([math.exp(-self.dt / t) if t > 0.0 else 0.0 for t in self.tau])
+        self.gain = np.array([-math.expm1(-self.dt / t) if t > 0.0 else 1.0 for t in self.tau])
+        self.limited = np.array([a > 0.0 for a in self.accel_max])
+        self.limit = np.array([a * self.dt if a > 0.0 else np.inf for a in self.accel_max])
+        #: whether the applied velocity is the command (no lag, no slew limit)
+        self.identity = not (self.lagged.any() or self.limited.any())
+
+    def apply(self, applied: np.ndarray, command: np.ndarray) -> np.ndarray:
+        """The velocity applied this step, ``(B, 2)``, from last step's ``applied`` and ``command``."""
+        out = np.where(self.lagged, self.lag * applied + self.gain * command, command)
+        if self.limited.any():
+            out = np.clip(out, applied - self.limit, applied + self.limit)
+        return out
+
+    def __repr__(self) -> str:
+        return f"Actuator(dt={self.dt}, tau={self.tau}, accel_max={self.accel_max})"
+
+
+class GapModel:
+    """What a compensating baseline is told about the reality gap: the nominal ``latency_steps`` and
+    the :class:`Actuator` (the values of the env config's ``latency_steps``, ``actuator_tau`` and
+    ``accel_max``; all 0 for the nominal model, where a policy behaves exactly as without one)."""
+
+    def __init__(self, dt: float, latency_steps: int = 0, actuator_tau: Any = (0.0, 0.0),
+                 accel_max: Any = (0.0, 0.0)):
+        self.latency_steps = check_latency(latency_steps)
+        self.actuator = Actuator(dt, actuator_tau, accel_max)
+        #: whether there is anything to compensate
+        self.active = self.latency_steps > 0 or not self.actuator.identity
+
+    @staticmethod
+    def options_from(config: WorldConfig) -> dict[str, Any]:
+        """The gap keywords of ``config`` (0 for a config that predates them)."""
+        return {"latency_steps": getattr(config, "latency_steps", 0),
+                "actuator_tau": getattr(config, "actuator_tau", (0.0, 0.0)),
+                "accel_max": getattr(config, "accel_max", (0.0, 0.0))}

@@ -9,8 +9,10 @@ from typing import Any
 
 import numpy as np
 
-from baselines.common import DEFAULTS, Batch, EnvParameters, ObservationLayout
-from vfl_env.sim.actions import velocity_to_action
+from baselines.common import DEFAULTS, Batch, EnvParameters, GapModel, ObservationLayout, config_of
+from baselines.observer_linear import augmented_rk4
+from vfl_env.sim.actions import action_to_velocity, velocity_to_action
+from vfl_env.sim.kinematics import wrap_angle
 from vfl_env.sim.navigation import navigation_gradient
 from vfl_env.sim.separation_bearing import linearizing_input, separation_bearing
 
@@ -18,7 +20,7 @@ __all__ = ["FeedbackLinearizationPolicy", "FEEDFORWARD_MODES"]
 
 FEEDFORWARD_MODES = ("full", "speed", "none")
 
-_ENV_FIELDS = ("delta", "zeta", "r_min", "r_max", "v_max", "w_max", "s", "sensing", "leader_velocity")
+_ENV_FIELDS = ("delta", "zeta", "r_min", "r_max", "v_max", "w_max", "dt", "s", "sensing", "leader_velocity")
 
 
 class FeedbackLinearizationPolicy:
@@ -73,9 +75,18 @@ class FeedbackLinearizationPolicy:
     stateless: ``state`` is passed through unchanged, and ``predict`` is one numpy pass over all rows
     (each row's slot read from its observation).
 
+    **Reality gap** (``docs/baselines.md``).  ``latency_steps`` ``L``, ``actuator_tau`` and
+    ``accel_max`` are the delay and actuator the law compensates (all 0 by default: the nominal,
+    stateless law, bit for bit; ``from_env(env, compensate=True)`` takes the env config's values).
+    With ``L > 0`` the measured relative state is predicted forward over the delay (eq. 19, one RK4
+    step per period, the velocities applied since, the leader at ``d^`` or ``(s, 0)``); with a lag
+    the law's velocity is inverted through the nominal lag.  ``state`` then holds the modelled
+    applied velocities of the last ``max(L, 1)`` steps and, with ``L > 0``, the steps predicted
+    ahead (:attr:`state_size` entries per row).
+
     Construct with :meth:`from_env` (reads the config of any vfl_env env kind) or with explicit
     parameters (units and defaults as :class:`~vfl_env.sim.config.WorldConfig`; ``s`` is the
-    leader's nominal speed in m/s).
+    leader's nominal speed in m/s, ``dt`` the control period, used only when compensating).
     """
 
     def __init__(
@@ -94,10 +105,19 @@ class FeedbackLinearizationPolicy:
         s: float = DEFAULTS.maneuver.nominal_speed,
         sensing: str = "pose",
         leader_velocity: str = DEFAULTS.leader_velocity,
+        dt: float = DEFAULTS.dt,
+        latency_steps: int = 0,
+        actuator_tau: float | tuple[float, float] = (0.0, 0.0),
+        accel_max: float | tuple[float, float] = (0.0, 0.0),
     ):
         self.params = EnvParameters(delta=delta, zeta=zeta, r_min=r_min, r_max=r_max, v_max=v_max,
-                                    w_max=w_max, s=s, sensing=sensing, leader_velocity=leader_velocity)
+                                    w_max=w_max, dt=dt, s=s, sensing=sensing, leader_velocity=leader_velocity)
         p = self.params
+        self.gap = GapModel(p.dt, latency_steps, actuator_tau, accel_max)
+        lat = self.gap.latency_steps
+        #: the width of one row of ``state`` when compensating (the velocities applied over the last
+        #: ``max(L, 1)`` steps, and with latency the number of steps predicted ahead); 0: stateless
+        self.state_size = (2 * max(lat, 1) + (1 if lat else 0)) if self.gap.active else 0
         if feedforward not in FEEDFORWARD_MODES:
             raise ValueError(f"feedforward must be one of {FEEDFORWARD_MODES}, got {feedforward!r}")
         if p.delta == 0.0:
@@ -141,12 +161,20 @@ class FeedbackLinearizationPolicy:
         navigation_gradient(z_star, z_star, *self._annulus, self.k1, self.k2)
 
     @classmethod
-    def from_env(cls, env: Any, **options: Any) -> FeedbackLinearizationPolicy:
+    def from_env(cls, env: Any, compensate: bool = False, **options: Any) -> FeedbackLinearizationPolicy:
         """Build from ``env``'s config (Gymnasium env or wrapper, vector env, PettingZoo env, SB3
         VecEnv, or a ``WorldConfig``); ``options`` are constructor keywords and override the
-        env-derived ones (``s`` is ``config.maneuver.nominal_speed``)."""
-        params = EnvParameters.from_env(env)
-        return cls(**{**{k: getattr(params, k) for k in _ENV_FIELDS}, **options})
+        env-derived ones (``s`` is ``config.maneuver.nominal_speed``).  ``compensate=True`` tells the
+        law the config's nominal ``latency_steps``, ``actuator_tau`` and ``accel_max`` (0 for a
+        config without them); by default it is the nominal law, whatever the env does."""
+        if not isinstance(compensate, (bool, np.bool_)):
+            raise ValueError(f"compensate must be True or False, got {compensate!r}")
+        config = config_of(env)
+        params = EnvParameters.from_config(config)
+        derived = {k: getattr(params, k) for k in _ENV_FIELDS}
+        if compensate:
+            derived.update(GapModel.options_from(config))
+        return cls(**{**derived, **options})
 
     def _z_star(self, p_star: np.ndarray) -> np.ndarray:
         x_star = np.zeros(p_star.shape[:-1] + (3,))
@@ -165,10 +193,27 @@ class FeedbackLinearizationPolicy:
         return z_star
 
     def velocity(self, obs: np.ndarray) -> np.ndarray:
-        """Physical ``(v_f, w_f)`` ``(B, 2)`` for observations ``(B, D)``, before saturation."""
-        p = self.params
+        """Physical ``(v_f, w_f)`` ``(B, 2)`` for observations ``(B, D)``, before saturation (the
+        nominal law, on the measured relative state)."""
+        return self._law(self._measured(obs), obs)
+
+    def _measured(self, obs: np.ndarray) -> np.ndarray:
+        """The measured relative state ``x = (zeta p1, zeta p2, phi)`` ``(B, 3)``."""
         x = self.layout.take(obs, "p1", "p2", "phi")
-        x[:, :2] *= p.zeta
+        x[:, :2] *= self.params.zeta
+        return x
+
+    def _leader(self, obs: np.ndarray) -> np.ndarray | None:
+        """``d^`` of the feed-forward (see the class docstring), ``(B, 2)`` or None."""
+        if self.feedforward == "full":
+            return self.layout.take(obs, "v_leader", "w_leader")
+        if self.feedforward == "speed":
+            return np.broadcast_to(self._speed, (obs.shape[0], 2))
+        return None
+
+    def _law(self, x: np.ndarray, obs: np.ndarray) -> np.ndarray:
+        """``u = F^-1 (-K grad phi(z) - G d^)`` at relative states ``x (B, 3)`` (slots from ``obs``)."""
+        p = self.params
         z = separation_bearing(x)[:, :2]
         lo, hi = self._annulus
         margin = 1e-6 * (hi - lo)
@@ -176,13 +221,51 @@ class FeedbackLinearizationPolicy:
         z_star = self._slot_rows(self.layout.take(obs, "p1_star", "p2_star"))
         grad = navigation_gradient(z, z_star, lo, hi, self.k1, self.k2)
         u_tilde = -np.einsum("ij,bj->bi", self.gain, grad)
-        if self.feedforward == "full":
-            d = self.layout.take(obs, "v_leader", "w_leader")
-        elif self.feedforward == "speed":
-            d = np.broadcast_to(self._speed, u_tilde.shape)
-        else:
-            d = None
-        return linearizing_input(x, u_tilde, d, p.delta)
+        return linearizing_input(x, u_tilde, self._leader(obs), p.delta)
+
+    def _gap_step(self, obs: np.ndarray, state: Any, batch: Batch,
+                  episode_start: Any) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`predict` of a compensating policy: normalised actions and states ``(B, W)``.
+
+        The measured relative state (of the frame ``L`` steps old, or the reset frame in an
+        episode's first ``L`` steps) is predicted forward over the ``c = min(k, L)`` steps since the
+        frame with the velocities the follower applied (the relative kinematics, eq. 19, one RK4
+        step per period, the leader moving with ``d^``, or ``(s, 0)`` without a feed-forward); the
+        law acts on that prediction.  With an actuator lag the law's velocity ``u_d`` is inverted
+        through the nominal lag, ``u = (u_d - e^(-dt/tau) a) / (1 - e^(-dt/tau))`` from the applied
+        ``a``, so that the velocity the follower applies is ``u_d`` unless the command saturates.
+        """
+        p, gap = self.params, self.gap
+        lat, n = gap.latency_steps, batch.n
+        rows, fresh = batch.state_rows(state, self.state_size)
+        fresh = fresh | batch.start_rows(episode_start)
+        size = max(lat, 1)
+        history = rows[:, : 2 * size].reshape(n, size, 2).copy()
+        history[fresh] = 0.0  # the actuator rests at a reset
+        x = self._measured(obs)
+        if lat:
+            ahead = np.where(fresh, 0, np.minimum(rows[:, -1] + 1, lat))
+            d = self._leader(obs)
+            d = np.broadcast_to(self._speed, (n, 2)) if d is None else d
+            xa = np.concatenate([x, d], axis=-1)
+            for i in range(lat):  # rows predict over their last `ahead` steps
+                moving = i >= lat - ahead
+                if moving.any():
+                    xa = np.where(moving[:, None], augmented_rk4(xa, history[:, i], p.s, p.delta, p.dt,
+                                                                 "random_walk"), xa)
+            x = xa[:, :3].copy()
+            x[:, 2] = wrap_angle(x[:, 2])
+        u = self._law(x, obs)
+        act = gap.actuator
+        applied = history[:, -1]
+        if act.lagged.any():
+            u = np.where(act.lagged, (u - act.lag * applied) / act.gain, u)
+        action = velocity_to_action(u, p.v_max, p.w_max)
+        now = act.apply(applied, action_to_velocity(action, p.v_max, p.w_max))
+        parts = [history[:, 1:].reshape(n, 2 * (size - 1)), now]
+        if lat:
+            parts.append(ahead[:, None].astype(float))
+        return action, np.concatenate(parts, axis=-1)
 
     def predict(
         self,
@@ -192,12 +275,19 @@ class FeedbackLinearizationPolicy:
         deterministic: bool = True,
     ) -> tuple[Any, Any]:
         """SB3's interface: observation ``(D,)``, ``(B, D)`` or ``{agent: (D,)}`` -> normalised
-        actions of the same form (float32), and ``state`` unchanged (the law is static)."""
+        actions of the same form (float32), and ``state``: unchanged for the nominal law (it is
+        static), the applied-velocity history ``(B, state_size)`` when compensating."""
         batch = Batch(observation, self.layout.size)
+        if self.gap.active:
+            action, new = self._gap_step(batch.obs, state, batch, episode_start)
+            return batch.out(action), batch.out(new)
         u = self.velocity(batch.obs)
         action = velocity_to_action(u, self.params.v_max, self.params.w_max)
         return batch.out(action), state
 
     def __repr__(self) -> str:
         return (f"FeedbackLinearizationPolicy(feedforward={self.feedforward!r}, k1={self.k1}, "
-                f"k2={self.k2}, delta={self.params.delta}, s={self.params.s})")
+                f"k2={self.k2}, delta={self.params.delta}, s={self.params.s}"
+                + (f", dt={self.params.dt}, latency_steps={self.gap.latency_steps}, actuator_tau="
+                   f"{self.gap.actuator.tau}, accel_max={self.gap.actuator.accel_max}"
+                   if self.gap.active else "") + ")")
