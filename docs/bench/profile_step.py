@@ -4,6 +4,7 @@
     PYTHONPATH=. python docs/bench/profile_step.py --no-profile
     PYTHONPATH=. python docs/bench/profile_step.py --no-profile --kernel --scaling --warmup
     PYTHONPATH=. python docs/bench/profile_step.py --vector-ratio   # VectorEnv B=1024 / CartPole only
+    PYTHONPATH=. python docs/bench/profile_step.py --gap            # the reality gap's cost, 1024 x 5
 
 Numbers in docs/bench/PROFILE.md come from this script.
 """
@@ -150,7 +151,8 @@ def kernel_breakdown(b: int = 1024) -> None:
         us = cpu(lambda w=w: w.step(horizon=10**9))
         print(f"World.step B={b} {kw or 'noise-free'}: {us:.1f} us CPU")
     def observe():
-        kernel.observe(w.raw, w.velocity, w.cmd, w._topo, w.slots, w._static, w._sensing, w._known, w.obs)
+        kernel.observe(w.raw, w.velocity, w.cmd, w._topo, w.slots, w._static, w._sensing, w._known, w.obs,
+                       w.steps, w.ring)
 
     print(f"  of which the observation pass (unwarp, atan2): {cpu(observe):.1f} us CPU")
 
@@ -194,6 +196,48 @@ def vector_ratio(b: int = 1024, rounds: int = 15, steps: int = 100) -> None:
               f"wall {ratios[2]:.2f}x (median {ratios[3]:.2f}x)")
 
 
+#: every reality-gap option on (the levels of the robustness sweeps' middle)
+GAP = {"latency_steps": 2, "latency_jitter": 2, "actuator_tau": (0.1, 0.1), "accel_max": (2.0, 4.0),
+       "slip_std": (0.05, 0.05), "calibration_error": 0.05}
+
+
+def gap_ratio(b: int = 1024, n: int = 5, rounds: int = 15, steps: int = 40) -> None:
+    """The kernel step (``World.step`` of a ``FormationVectorEnv``, B x N) with every reality-gap
+    option on against all off, noise-free and in the bench config (1 px, 5 % dropout), and each option
+    alone (noise-free): rounds that interleave all the loops, median and min over the rounds of this
+    process's CPU time per step.  Nobody ends (r_max huge, no horizon), so every follower does all
+    the work in every step."""
+    base = {"r_max": 1e9, "desired": (1.5, 1.0), "maneuver": "weave"}
+    bench = {"noise_std": 1.0, "dropout": 0.05}
+    cases = {("noise-free", "off"): {}, ("noise-free", "all on"): GAP,
+             ("bench config", "off"): bench, ("bench config", "all on"): {**bench, **GAP}}
+    for key in GAP:
+        alone = {key: GAP[key]}
+        if key == "latency_jitter":
+            alone["latency_steps"] = GAP["latency_steps"]
+        cases[("noise-free", " + ".join(alone))] = alone
+    loops = {}
+    for label, config in cases.items():
+        env = vfl_env.FormationVectorEnv(num_envs=b, n_followers=n, **base, **config)
+        env.reset(seed=0)
+        env.world.action[:] = np.random.default_rng(0).uniform(-0.5, 0.5, (b, n, 2))
+        loops[label] = lambda w=env.world: w.step(horizon=10**9)
+    cpu = {k: [] for k in loops}
+    for f in loops.values():
+        f()
+    for _ in range(rounds):
+        for k, f in loops.items():
+            c = time.process_time()
+            for _ in range(steps):
+                f()
+            cpu[k].append((time.process_time() - c) / steps * 1e6)
+    print(f"kernel step, FormationVectorEnv {b} x {n}; all on = {GAP}")
+    for (config, what), times in cpu.items():
+        off = cpu[(config, "off")]
+        print(f"{config:12s} {what:32s} median {np.median(times):8.1f} us (min {min(times):8.1f}): "
+              f"{np.median(times) / np.median(off):.2f}x off (min {min(times) / min(off):.2f}x)")
+
+
 def scaling() -> None:
     """Reset and step cost of a PettingZoo chain against N (linear: no N^2 left)."""
     for n in (2000, 4000, 8000, 16000):
@@ -232,9 +276,14 @@ def main() -> None:
     parser.add_argument("--warmup", action="store_true", help="JIT warm-up, cold and cached")
     parser.add_argument("--vector-ratio", action="store_true",
                         help="only VectorEnv B=1024 against CartPole-v1's vector env, interleaved")
+    parser.add_argument("--gap", action="store_true",
+                        help="only the kernel step with every reality-gap option on / off, 1024 x 5")
     args = parser.parse_args()
     if args.vector_ratio:
         vector_ratio()
+        return
+    if args.gap:
+        gap_ratio()
         return
     cases = {
         "Pendulum-v1 raw (peer)": lambda: _pendulum(20000),

@@ -13,6 +13,8 @@ CONFIGS = [
     {"sensing": "position"},
     {"sensing": "panoramic", "leader_velocity": "known", "noise_std": 2.0, "dropout": 0.2},
     {"maneuver": "random", "xi": 0.0, "zeta": 0.5, "noise_std": 1.0},
+    {"latency_steps": 2, "latency_jitter": 1, "actuator_tau": (0.1, 0.05), "accel_max": 3.0, "slip_std": 0.05,
+     "calibration_error": 0.1, "noise_std": 1.0},
 ]
 
 

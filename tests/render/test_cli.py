@@ -68,7 +68,8 @@ def test_vfl_render_reports_bad_requests(tmp_path, capsys):
            (["--agent", "1", "--out", str(tmp_path / "x.gif")], "--agent must be follower_0 or 0"),
            (["--agent", "leader", "--n-followers", "3", "--out", str(tmp_path / "x.gif")], "got 'leader'"),
            (["--set", "noise=2", "--out", str(tmp_path / "x.gif")],
-            "--set noise=...: 'noise' is not an env config keyword; known: delta, desired, dropout"),
+            "--set noise=...: 'noise' is not an env config keyword; known: accel_max, actuator_tau, "
+            "calibration_error, delta, desired"),
            (["--formation", "wedge", "--out", str(tmp_path / "x.gif")],
             "--formation wedge needs --n-followers > 1"),
            (["--set", "n_followers=2", "--out", str(tmp_path / "x.gif")],

@@ -19,6 +19,7 @@ from vfl_env.sim.world import World
 _spec = importlib.util.spec_from_file_location("vfl_kernel_oracle",
                                                pathlib.Path(__file__).with_name("oracle.py"))
 oracle = importlib.util.module_from_spec(_spec)
+sys.modules[_spec.name] = oracle  # its dataclass resolves its annotations in its module
 _spec.loader.exec_module(oracle)
 
 TOL = {"rtol": 1e-9, "atol": 1e-9}
@@ -44,12 +45,26 @@ def random_config(seed: int, **fixed):
     return make_config(**kw)
 
 
+def random_gap(seed: int) -> dict:
+    """Reality-gap options drawn at random (each on or off), for :func:`random_config`."""
+    rng = np.random.default_rng(1000 + seed)
+    on = rng.uniform(size=6) < (0.5, 0.5, 0.6, 0.6, 0.6, 0.6)
+    gap = dict(latency_steps=int(rng.integers(1, 4)), latency_jitter=int(rng.integers(1, 4)),
+               actuator_tau=tuple(float(x) for x in rng.choice([0.0, 0.05, 0.3], 2)),
+               accel_max=tuple(float(x) for x in rng.choice([0.0, 0.5, 4.0], 2)),
+               slip_std=tuple(float(x) for x in rng.choice([0.0, 0.05, 0.2], 2)),
+               calibration_error=float(rng.choice([0.02, 0.1, 0.3])))
+    return {k: v for (k, v), keep in zip(gap.items(), on) if keep}
+
+
 def _compare(world: World, state: oracle.State) -> None:
     assert np.allclose(world.poses, state.poses, **TOL)
     assert np.allclose(world.raw, state.raw, **TOL)
     assert np.array_equal(world.seen, state.seen)
     assert np.array_equal(world.keys, state.keys)
     assert np.allclose(world.params, state.params, **TOL)
+    if state.true is not None:
+        assert np.allclose(world.true_camera, state.true, **TOL)
 
 
 def run_both(c, batch=3, steps=60, seed=0):
@@ -80,6 +95,15 @@ def run_both(c, batch=3, steps=60, seed=0):
 @pytest.mark.parametrize("seed", range(12))
 def test_kernel_matches_the_numpy_oracle_on_random_configs(seed):
     run_both(random_config(seed), seed=seed)
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_kernel_matches_the_oracle_with_the_reality_gap(seed):
+    """Latency with jitter, actuator lag, slew limits, slip and calibration error (each on at random)
+    against the oracle's own implementation of their definitions."""
+    gap = random_gap(seed)
+    assert gap
+    run_both(random_config(seed, **gap), seed=seed, steps=50)
 
 
 @pytest.mark.parametrize("name", sorted(MANEUVERS))
@@ -203,32 +227,40 @@ def test_scalar_hash_equals_the_vectorised_one():
 
 
 _SCRIPT = """
-import json, numpy as np
+import json, sys, numpy as np
 from vfl_env.sim.config import make_config
 from vfl_env.sim.jit import ENABLED
 from vfl_env.sim.world import World
 c = make_config(n_followers=3, formation="wedge", maneuver="random", noise_std=1.0, dropout=0.2,
-                sensing="pose", leader_velocity="known")
+                sensing="pose", leader_velocity="known", **json.loads(sys.argv[1]))
 w = World(c, 2)
 w.seed([0, 1], [4, 5])
 w.reset([0, 1])
 rng = np.random.default_rng(0)
-obs = [w.obs.tolist()]
+obs, applied = [w.obs.tolist()], []
 for _ in range(40):
     w.step(rng.uniform(-1, 1, (2, 3, 2)))
     obs.append(w.obs.tolist())
-print(json.dumps({"jit": ENABLED, "obs": obs, "reason": w.reason.tolist()}))
+    applied.append(w.applied.tolist())
+print(json.dumps({"jit": ENABLED, "obs": obs, "reason": w.reason.tolist(), "applied": applied,
+                  "camera": w.true_camera.tolist()}))
 """
 
 
-def _run(jit: str) -> dict:
+def _run(jit: str, **config) -> dict:
     env = {**os.environ, "VFL_ENV_JIT": jit, "PYTHONPATH": os.getcwd()}
-    out = subprocess.run([sys.executable, "-c", _SCRIPT], env=env, capture_output=True, text=True, check=True)
+    out = subprocess.run([sys.executable, "-c", _SCRIPT, json.dumps(config)], env=env, capture_output=True,
+                         text=True, check=True)
     return json.loads(out.stdout)
 
 
-def test_plain_python_kernel_gives_the_compiled_results():
-    plain, compiled = _run("0"), _run("1")
+@pytest.mark.parametrize("config", [{}, {"latency_steps": 2, "latency_jitter": 2, "actuator_tau": [0.2, 0.05],
+                                         "accel_max": [2.0, 5.0], "slip_std": [0.1, 0.1],
+                                         "calibration_error": 0.2}], ids=["nominal", "reality-gap"])
+def test_plain_python_kernel_gives_the_compiled_results(config):
+    plain, compiled = _run("0", **config), _run("1", **config)
     assert plain["jit"] is False
     assert np.allclose(plain["obs"], compiled["obs"], rtol=1e-5, atol=1e-5)
+    assert np.allclose(plain["applied"], compiled["applied"], rtol=1e-9, atol=1e-12)
+    assert np.allclose(plain["camera"], compiled["camera"], rtol=1e-12, atol=0)
     assert plain["reason"] == compiled["reason"]

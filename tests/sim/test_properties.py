@@ -203,3 +203,28 @@ def test_round_trip_edges(xi):
     """At the camera's foot (q = 0) and far away the round trip still holds."""
     for q in (np.zeros(2), np.array([30.0, -40.0])):
         np.testing.assert_allclose(camera.unwarp_ground(camera.project_ground(q, 1.0, xi), xi), q, atol=1e-9)
+
+
+gaps = st.fixed_dictionaries({
+    "latency_steps": st.integers(0, 5),
+    "latency_jitter": st.integers(0, 3),
+    "actuator_tau": st.tuples(st.floats(0.0, 1.0), st.floats(0.0, 1.0)),
+    "accel_max": st.tuples(st.floats(0.0, 20.0), st.floats(0.0, 20.0)),
+    "slip_std": st.tuples(st.floats(0.0, 0.5), st.floats(0.0, 0.5)),
+    "calibration_error": st.floats(0.0, 0.99),
+})
+
+
+@SLOW
+@given(config=configs, gap=gaps, seed=st.integers(0, 2**31))
+def test_observations_stay_finite_and_in_bounds_with_the_reality_gap(config, gap, seed):
+    """Any valid config with any reality gap (a true camera up to 99 % off the nominal one, whose
+    image the nominal camera unwarps): observations finite and inside the space, rewards finite."""
+    env = FormationVectorEnv(num_envs=2, n_followers=2, formation="chain", desired=(1.5, 1.0), **config,
+                             **gap)
+    rng = np.random.default_rng(seed)
+    obs, _ = env.reset(seed=seed)
+    for _ in range(30):
+        assert np.all(np.isfinite(obs)) and env.observation_space.contains(obs), obs
+        obs, reward, *_ = env.step(rng.uniform(-1.5, 1.5, (2, 2, 2)))
+        assert np.all(np.isfinite(reward))

@@ -58,6 +58,12 @@ class FormationParallelEnv(MaxCycles, ParallelEnv):
     Seeding is counter-based as in the single env: ``reset(seed=s)`` starts the stream ``seed_key(s)``
     and each later ``reset()`` its next episode; all followers' starts and noise come from it.
 
+    The reality-gap keywords (``latency_steps``, ``latency_jitter``, ``actuator_tau``, ``accel_max``,
+    ``slip_std``, ``calibration_error``; off by default) act per follower as in the single env: each
+    has its own latency buffer, actuators, slip draws and true camera (drawn per episode, with the
+    true baseline of its own parent's markers, in ``info[agent]["true_camera"]`` when
+    ``calibration_error > 0``).  See ``docs/model.md``.
+
     Version History
 
     * v1 (of the env, the PettingZoo name stays ``formation_v1`` until the coordinated rename):

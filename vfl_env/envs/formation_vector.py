@@ -96,8 +96,10 @@ class FormationVectorEnv(MaxCycles, VectorEnv):
     mask.  The keys are those of the ParallelEnv's per-agent info (``leader_pose`` is each follower's
     parent's pose; ``follower_pose``, ``leader_velocity``, ``follower_velocity``,
     ``relative_state``, ``formation_error``, ``visible``, ``end_reason``: the
-    :class:`vfl_env.EndReason` codes, integers), plus ``agent_mask``.  Ground truth, for metrics
-    and tests, never for policies.
+    :class:`vfl_env.EndReason` codes, integers; ``true_camera`` ``(B, N, 5)`` when
+    ``calibration_error > 0``), plus ``agent_mask``.  Ground truth, for metrics and tests, never
+    for policies.  The reality-gap keywords act per follower as in the ParallelEnv, bit for bit
+    (``docs/model.md``).
 
     ## Arguments
 

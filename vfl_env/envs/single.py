@@ -98,8 +98,28 @@ class FollowTheLeaderEnv(gym.Env):
     ``follower_pose`` (world x, y, theta of the axles), ``leader_velocity`` and ``follower_velocity``
     (the (v, w) held over the step just taken), ``relative_state`` (exact x1, x2, x3 of eq. 19, in
     metres), ``formation_error`` (``e``), ``visible`` (both markers seen this step), ``end_reason``
-    (an int, see above).  Every value is a number or a fresh numpy array (no strings), so TorchRL,
-    RLlib and SB3 can carry it.
+    (an int, see above); with ``calibration_error > 0`` also ``true_camera``, the episode's true
+    ``(xi, zeta, delta, marker_baseline, focal_px)``.  Every value is a number or a fresh numpy array
+    (no strings), so TorchRL, RLlib and SB3 can carry it.
+
+    ## Reality gap
+
+    Each off by default (the streams above unchanged, bit for bit); exact semantics in
+    ``docs/model.md``:
+
+    * ``latency_steps=L``, ``latency_jitter=J``: the camera part of the observation (``p1 .. phi`` or
+      the raw coordinates) is made from a frame taken ``L`` (to ``L + J``, the newest that has
+      arrived) steps earlier; the first ``L`` steps see the reset frame.  The slot and the
+      ``leader_velocity="known"`` channel are not delayed.
+    * ``actuator_tau=(tau_v, tau_w)``: the applied (v, w) follows the command through a first-order
+      lag, exact over ``dt``; ``accel_max=(a_v, a_w)``: slew limits on it, after the lag.  Both
+      start from 0 at every reset.  ``slip_std=(sigma_v, sigma_w)``: the robot moves with
+      ``v (1 + n_v)``, ``w (1 + n_w)``, ``n ~ N(0, sigma^2)`` per step.  ``info["follower_velocity"]``
+      is what the robot did (lagged, limited, slipped); the reward's effort is the command's.
+    * ``calibration_error=e``: per episode the true ``xi``, ``zeta``, ``focal_px``, ``delta`` and
+      ``marker_baseline`` are drawn within ``+-e`` of the config (xi clipped into [0, 1]); the image
+      is the true camera's, unwarped with the nominal ``xi``; ``env.unwrapped.config`` and the
+      ground truth (error, reward, endings) stay nominal.
 
     ## Arguments
 
@@ -119,7 +139,8 @@ class FollowTheLeaderEnv(gym.Env):
     ## Version History
 
     * v1: counter-based starts and a leaner noise stream, same distributions; observations for a
-      given seed differ from v0.  ``info["end_reason"]`` is an integer :class:`vfl_env.EndReason`
+      given seed differ from v0.  Later in v1: the reality-gap keywords, off by default (nothing
+      else changed).  ``info["end_reason"]`` is an integer :class:`vfl_env.EndReason`
       code (v0: a string).
     * v0: initial release.
     """

@@ -42,7 +42,9 @@ class FollowTheLeaderVectorEnv(VectorEnv):
     are those of the single env and apply to every env reset.
 
     ``info`` holds one array per key (leading axis B) and a ``_key`` mask, as Gymnasium's vector
-    envs do; ``end_reason`` holds :class:`vfl_env.EndReason` codes (integers), as in the single env.
+    envs do; ``end_reason`` holds :class:`vfl_env.EndReason` codes (integers), as in the single env
+    (and ``true_camera`` ``(B, 5)`` when ``calibration_error > 0``).  The reality-gap keywords act
+    as in the single env, bit for bit.
 
     Version History: as the single env (v1: counter-based starts and a leaner noise stream, same
     distributions; observations for a given seed differ from v0).

@@ -19,11 +19,13 @@ from vfl_env.sim.maneuvers import Maneuver, make_maneuver
 from vfl_env.sim.validate import check_agents, check_steps
 
 __all__ = ["WorldConfig", "make_config", "with_episode_limit", "SENSING_MODES", "LEADER_VELOCITY_MODES",
-           "CONFIG_KEYWORDS"]
+           "CONFIG_KEYWORDS", "GAP_KEYWORDS", "MAX_LATENCY"]
 
 SENSING_MODES = ("pose", "position", "panoramic")
 LEADER_VELOCITY_MODES = ("hidden", "known")
 RENDER_MODES = ("rgb_array", "human")
+MAX_LATENCY = 1000
+"""Bound on ``latency_steps + latency_jitter`` (each follower keeps that many frames + 1)."""
 
 
 @dataclass(frozen=True)
@@ -76,6 +78,24 @@ class WorldConfig:
     """Reward scale: reward = exp(-error / error_scale) - effort_weight * |a|^2."""
     effort_weight: float = 0.01
     """Weight of the control-effort term (normalised action) in the reward, >= 0."""
+    latency_steps: int = 0
+    """Reality gap: the camera part of the observation at step k is the frame taken at step k - L
+    (integer L >= 0; the first L steps see the reset frame).  0: none."""
+    latency_jitter: int = 0
+    """Reality gap: each frame arrives 0..J extra steps late (uniform, drawn per frame and follower);
+    a follower observes the newest frame that has arrived, so its age is L..L+J.  0: none."""
+    actuator_tau: float | tuple[float, float] = (0.0, 0.0)
+    """Reality gap: first-order lag time constants (tau_v, tau_w) >= 0 (s) from the command to the
+    applied (v, w), exact over dt; one number sets both.  0: the command is applied at once."""
+    accel_max: float | tuple[float, float] = (0.0, 0.0)
+    """Reality gap: slew limits (a_v, a_w) >= 0 (m/s^2, rad/s^2) on the applied (v, w), after the lag;
+    one number sets both.  0: none."""
+    slip_std: float | tuple[float, float] = (0.0, 0.0)
+    """Reality gap: multiplicative process noise (sigma_v, sigma_w) >= 0: a follower moves with
+    v (1 + n_v), w (1 + n_w), n ~ N(0, sigma^2) per step; one number sets both.  0: none."""
+    calibration_error: float = 0.0
+    """Reality gap: relative half-width e in [0, 1) of the per-episode true camera and marker
+    geometry (xi, zeta, focal_px, delta, marker_baseline) around this nominal config.  0: none."""
     render_mode: str | None = None
     """``None``, ``"rgb_array"`` or ``"human"``."""
     _parents: tuple[int, ...] = field(init=False, repr=False, compare=False)
@@ -110,6 +130,19 @@ class WorldConfig:
         number("w_max", 0.0, lo_open=True, allowed="a finite number > 0 (rad/s)")
         number("error_scale", 0.0, lo_open=True, allowed="a finite number > 0")
         number("effort_weight", 0.0, allowed="a finite number >= 0")
+        for name in ("latency_steps", "latency_jitter"):
+            value = getattr(self, name)
+            if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < 0:
+                raise ValueError(f"{name} must be an integer >= 0 (steps), got {value!r}")
+            object.__setattr__(self, name, int(value))
+        if self.latency_steps + self.latency_jitter > MAX_LATENCY:
+            raise ValueError(f"latency_steps + latency_jitter must be <= {MAX_LATENCY} steps (the ring "
+                             f"buffer holds that many frames per follower), got latency_steps="
+                             f"{self.latency_steps!r}, latency_jitter={self.latency_jitter!r}")
+        for name, unit in (("actuator_tau", "s"), ("accel_max", "m/s^2, rad/s^2"), ("slip_std", "")):
+            object.__setattr__(self, name, _pair(name, getattr(self, name), unit))
+        number("calibration_error", 0.0, 1.0, hi_open=True,
+               allowed="a relative half-width in [0, 1) (0.1 = +-10 %)")
         if self.max_steps is not None and (
             isinstance(self.max_steps, bool) or not isinstance(self.max_steps, (int, np.integer))
             or self.max_steps < 1
@@ -187,6 +220,23 @@ class WorldConfig:
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.init}
 
 
+def _pair(name: str, value, unit: str) -> tuple[float, float]:
+    """A (v, w) pair of finite numbers >= 0, or one such number for both, as a tuple of floats."""
+    allowed = (f"a pair (v, w) of finite numbers >= 0{' (' + unit + ')' if unit else ''} or one such "
+               "number for both")
+    try:
+        arr = np.asarray(value)
+        ok = arr.dtype.kind in "iuf" and arr.shape in ((), (2,))
+    except (TypeError, ValueError):
+        ok = False
+    if ok:
+        arr = arr.astype(float)
+        ok = bool(np.all(np.isfinite(arr)) and np.all(arr >= 0))
+    if not ok:
+        raise ValueError(f"{name} must be {allowed}, got {value!r}")
+    return (float(arr), float(arr)) if arr.ndim == 0 else (float(arr[0]), float(arr[1]))
+
+
 def _floats(name: str, value) -> np.ndarray:
     try:
         return np.asarray(value, dtype=float)
@@ -196,6 +246,9 @@ def _floats(name: str, value) -> np.ndarray:
 
 #: the keywords :func:`make_config` (and every env) takes
 CONFIG_KEYWORDS = tuple(f.name for f in dataclasses.fields(WorldConfig) if f.init)
+#: the reality-gap keywords (each off by default: latency, actuator dynamics, slip, miscalibration)
+GAP_KEYWORDS = ("latency_steps", "latency_jitter", "actuator_tau", "accel_max", "slip_std",
+                "calibration_error")
 
 
 def make_config(**kwargs) -> WorldConfig:

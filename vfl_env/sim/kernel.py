@@ -21,6 +21,12 @@ Noise stream: at step ``k`` (0 at reset) follower ``i`` uses counters ``c = (k N
 ``m = 0, 1`` one hash each, whose two 32-bit halves give the two uniforms of one Box-Muller pair,
 i.e. the (u, v) pixel noise of marker ``m``; ``m = 2`` one hash whose halves decide the dropout
 of the two markers (never at reset).
+
+The reality gap (``docs/model.md``): its constants are ``static[C_LAT:C_FOCAL + 1]``, its state
+``gap (B, N, G_SIZE)`` (actuator state, true camera) and ``ring (B, N, L + J + 1, R_SIZE)`` (the
+latency's frames); its draws use counters from ``D_STEP`` on the noise key (slip, jitter) and from
+``D_EPISODE`` on the episode key (the true cameras), apart from every counter above.  :func:`step`
+is compiled without any of it (every option off), :func:`step_gap` with it; both inline ``_step``.
 """
 
 from __future__ import annotations
@@ -30,14 +36,36 @@ import math
 import numpy as np
 
 from vfl_env.sim.jit import jit, jit_helper
+from vfl_env.sim.noise import ZIGGURAT
 
 # ---------------------------------------------------------------- layout of the arrays
 C_DT, C_DELTA, C_BASELINE, C_ZETA, C_XI, C_NOISE, C_DROPOUT = 0, 1, 2, 3, 4, 5, 6
 C_RMIN, C_RMAX, C_VMAX, C_WMAX, C_ESCALE, C_EFFORT, C_LIMIT = 7, 8, 9, 10, 11, 12, 13
 C_SX, C_SY, C_STH = 14, 15, 16  # start_spread
-M_BASE = 20  # maneuver constants start here
+#: the reality gap (all 0 when off): latency L and jitter J (steps), the actuator lag's
+#: e^(-dt / tau) and 1 - e^(-dt / tau) of v and w, the slew limits a_max dt, the slip stds, the
+#: calibration half-width, and the nominal focal length
+C_LAT, C_JIT, C_LAG_V, C_LAG_W, C_GAIN_V, C_GAIN_W = 17, 18, 19, 20, 21, 22
+C_ACC_V, C_ACC_W, C_SLIP_V, C_SLIP_W, C_CALIB, C_FOCAL = 23, 24, 25, 26, 27, 28
+#: the entries that are not 0 when an option is on (the gains are 1 and the focal length > 0 when off)
+C_GAP = (C_LAT, C_JIT, C_LAG_V, C_LAG_W, C_ACC_V, C_ACC_W, C_SLIP_V, C_SLIP_W, C_CALIB)
+M_BASE = 32  # maneuver constants start here
 RESYNC = 64  # every RESYNC-th step recomputes the headings' (cos, sin) with libm (see ``arc``)
 T_PARENT, T_POSE, T_PVEL, T_APPLIED, T_REL, T_ERROR, T_REWARD, T_SIZE = 0, 3, 6, 8, 10, 13, 14, 15
+#: columns of ``gap (B, N, G_SIZE)``: the actuator state (v, w) (applied before slip) and the true
+#: camera (xi, zeta, delta, marker baseline, focal_px, focal_px / nominal focal_px)
+G_ACT, G_TRUE, G_SIZE = 0, 2, 8
+#: ``ring (B, N, L + J + 1, R_SIZE)`` float32, slot ``k % (L + J + 1)`` for frame ``k``: the camera part
+#: of the observation made from it (up to 4 entries), and in ``R_JITTER`` its extra delay ``j_k``
+R_JITTER, R_SIZE = 4, 5
+#: counters of the reality gap's draws, above every counter of the existing streams: per step on the
+#: noise key, ``D_STEP + (k N + i) 4 + m`` (m = 0, 1 the slip of v, w; m = 2 the latency jitter);
+#: per episode on the episode key, ``D_EPISODE + 8 r + d`` (robot r, 0 the leader; d = 0..3 its
+#: camera's xi, zeta, delta, focal_px; d = 4 its markers' baseline)
+D_STEP = 1 << 62
+D_EPISODE = 1 << 62
+_ZIG_W, _ZIG_K, _ZIG_F, _ZIG_R = ZIGGURAT  # numba freezes these global arrays into the code
+_ZIG_INV_R = 1.0 / _ZIG_R
 
 #: maneuver kind codes evaluated here; -1: any other maneuver, evaluated in Python (``cmd`` given)
 K_PYTHON, K_PAPER, K_STRAIGHT, K_CIRCLE, K_WEAVE, K_FIGURE_EIGHT, K_STOP_AND_GO, K_RANDOM = range(-1, 7)
@@ -88,6 +116,33 @@ def normal_pair(h):
     u1, u2 = uniform_pair(h)
     r = math.sqrt(-2.0 * math.log(u1))
     return r * math.cos(_TWO_PI * u2), r * math.sin(_TWO_PI * u2)
+
+
+@jit_helper
+def normal(h):
+    """A standard normal from hash ``h`` by the ziggurat (:func:`vfl_env.sim.noise.normal`, the
+    reference): about 99 % of draws return from the first test, with no libm call."""
+    while True:
+        idx = h & 0xFF
+        rest = h >> 8
+        rabs = (rest >> 1) & 0x000FFFFFFFFFFFFF
+        x = np.int64(rabs) * _ZIG_W[idx]  # exact: 52 bits (a signed conversion is one instruction)
+        if rest & 1:
+            x = -x
+        if rabs < _ZIG_K[idx]:
+            return x
+        if idx == 0:  # the tail beyond r
+            while True:
+                h = mix(h)
+                xx = -_ZIG_INV_R * math.log1p(-uniform53(h))
+                h = mix(h)
+                yy = -math.log1p(-uniform53(h))
+                if yy + yy > xx * xx:
+                    return -(_ZIG_R + xx) if (rabs >> 8) & 1 else _ZIG_R + xx
+        h = mix(h)
+        if (_ZIG_F[idx - 1] - _ZIG_F[idx]) * uniform53(h) + _ZIG_F[idx] < math.exp(-0.5 * x * x):
+            return x
+        h = mix(h)
 
 
 # ---------------------------------------------------------------------- small math
@@ -198,10 +253,15 @@ def unwarp(px, py, xi):
 
 
 @jit_helper
-def _measure(b, i, k, n, poses, heading, velocity, raw, seen, keys, parent_row, slots, static, truth, first):
+def _measure(b, i, k, n, poses, heading, velocity, raw, seen, keys, parent_row, slots, static, truth, first,
+             gap, calib):
     """Follower ``i`` of env ``b`` at step ``k``: its camera's measurement of its parent (robot
     ``parent_row``: raw image of both markers, noise, dropout, clipping) into ``raw`` and
-    ``seen``, and its ground truth into ``truth``; returns the exact image separation ``|p|``."""
+    ``seen``, and its ground truth into ``truth``; returns the exact image separation ``|p|``.
+
+    With ``calib`` the image is that of the follower's true camera (``gap[b, i, G_TRUE:]``: its
+    xi, zeta, delta and focal length, and the true baseline of its parent's markers), read with the
+    nominal focal length; the ground truth stays that of the nominal geometry (the task)."""
     lx, ly, lth = poses[b, parent_row, 0], poses[b, parent_row, 1], poses[b, parent_row, 2]
     fx, fy, fth = poses[b, i + 1, 0], poses[b, i + 1, 1], poses[b, i + 1, 2]
     delta, base = static[C_DELTA], static[C_BASELINE]
@@ -220,11 +280,19 @@ def _measure(b, i, k, n, poses, heading, velocity, raw, seen, keys, parent_row, 
     for m in range(2):
         if (m == 0 and not seen0) or (m == 1 and not seen1):
             continue  # the marker drops out: its last measurement is held
-        ux, uy = to_raw(x1 + m * base * hx, x2 + m * base * hy, zeta, xi)
+        if calib:  # the true camera sits delta_true ahead of the axle: x1 shifts by delta - delta_true
+            tb = gap[b, i, G_TRUE + 3]
+            ux, uy = to_raw(x1 + (delta - gap[b, i, G_TRUE + 2]) + m * tb * hx, x2 + m * tb * hy,
+                            gap[b, i, G_TRUE + 1], gap[b, i, G_TRUE])
+            ux *= gap[b, i, G_TRUE + 5]
+            uy *= gap[b, i, G_TRUE + 5]
+        else:
+            ux, uy = to_raw(x1 + m * base * hx, x2 + m * base * hy, zeta, xi)
         if noise > 0.0:
             ex, ey = normal_pair(hash64(keys[b], counter + m))
             ux += noise * ex
             uy += noise * ey
+        if noise > 0.0 or calib:
             rho2 = ux * ux + uy * uy
             if rho2 > limit * limit * (1.0 - 1e-12):  # the sqrt only near or past the limit
                 rho = math.sqrt(rho2)
@@ -246,24 +314,58 @@ def _measure(b, i, k, n, poses, heading, velocity, raw, seen, keys, parent_row, 
 
 
 @jit_helper
-def _observe_row(b, n, raw, velocity, cmd, topo, slots, static, sensing, known, obs):
-    """Observation of every follower of env ``b`` (see ``world.observation_names``)."""
+def _delay_row(b, i, k, slot, lat, jitter, obs, ring, cam):
+    """Latency: the camera part ``obs[b, i, :cam]`` (made from frame ``k``) into its ring slot
+    ``slot = k % S``, then the camera part of the newest frame that has arrived by step ``k`` back
+    into ``obs``.  Frame ``f`` arrives at ``f + L + j_f`` (``j_f`` in the ring's ``R_JITTER``
+    column; the reset frame, ``f = 0``, at once): the newest is the first of ages ``d = L .. L + J``
+    with ``j_(k - d) <= d - L`` (the one of age ``L + J`` surely has), all still in the ring of
+    ``S = L + J + 1`` slots; before step ``L + 1`` it is the reset frame (slot 0)."""
+    size = ring.shape[2]
+    for c in range(cam):
+        ring[b, i, slot, c] = obs[b, i, c]
+    q = 0
+    for d in range(lat, lat + jitter + 1):
+        if k - d <= 0:
+            q = 0  # the reset frame
+            break
+        q = slot - d
+        if q < 0:
+            q += size
+        if ring[b, i, q, R_JITTER] <= d - lat:
+            break
+    for c in range(cam):
+        obs[b, i, c] = ring[b, i, q, c]
+
+
+@jit_helper
+def _observe_row(b, n, raw, velocity, cmd, topo, slots, static, sensing, known, obs, k, ring, gap_on):
+    """Observation of every follower of env ``b`` (see ``world.observation_names``) at step ``k``:
+    of the raw image ``raw`` taken this step, unwarped with the nominal ``xi`` (what the follower
+    believes its camera is); with latency (``gap_on`` and ``L + J > 0``), the camera part that of an
+    earlier frame (``_delay_row``)."""
     xi = static[C_XI]
     vlim, wlim = 10.0 * static[C_VMAX], 10.0 * static[C_WMAX]
+    lat, jitter = int(static[C_LAT]), int(static[C_JIT])
+    delayed = gap_on and lat + jitter > 0
+    slot = k % ring.shape[2] if delayed else 0
     for i in range(n):
         j = 0
+        r0x, r0y, r1x, r1y = raw[b, i, 0, 0], raw[b, i, 0, 1], raw[b, i, 1, 0], raw[b, i, 1, 1]
         if sensing == S_PANORAMIC:
-            obs[b, i, 0], obs[b, i, 1] = raw[b, i, 0, 0], raw[b, i, 0, 1]
-            obs[b, i, 2], obs[b, i, 3] = raw[b, i, 1, 0], raw[b, i, 1, 1]
+            obs[b, i, 0], obs[b, i, 1] = r0x, r0y
+            obs[b, i, 2], obs[b, i, 3] = r1x, r1y
             j = 4
         else:
-            p0x, p0y = unwarp(raw[b, i, 0, 0], raw[b, i, 0, 1], xi)
+            p0x, p0y = unwarp(r0x, r0y, xi)
             obs[b, i, 0], obs[b, i, 1] = p0x, p0y
             j = 2
             if sensing == S_POSE:
-                p1x, p1y = unwarp(raw[b, i, 1, 0], raw[b, i, 1, 1], xi)
+                p1x, p1y = unwarp(r1x, r1y, xi)
                 obs[b, i, 2] = math.atan2(p1y - p0y, p1x - p0x)
                 j = 3
+        if delayed:
+            _delay_row(b, i, k, slot, lat, jitter, obs, ring, j)
         if known:
             parent = topo[0, i]
             if parent < 0:
@@ -274,6 +376,67 @@ def _observe_row(b, n, raw, velocity, cmd, topo, slots, static, sensing, known, 
             obs[b, i, j + 1] = min(max(w, -wlim), wlim)
             j += 2
         obs[b, i, j], obs[b, i, j + 1] = slots[i, 0], slots[i, 1]
+
+
+@jit_helper
+def _jitter(b, i, k, n, keys, jitter):
+    """The extra delay ``j_k`` of frame ``k`` (>= 1) of follower ``i``: ``floor(u (J + 1))`` for ``u``
+    the top 32 bits of hash ``D_STEP + (k N + i) 4 + 2`` of the noise key over 2^32 (uniform in
+    ``0..J`` up to 2^-32), in integers."""
+    h = hash64(keys[b], D_STEP + (k * n + i) * 4 + 2)
+    return np.int64(((h >> 32) * np.uint64(jitter + 1)) >> 32)
+
+
+@jit_helper
+def _spread(key, counter, e):
+    """``1 + e (2 u - 1)``: a factor uniform in ``[1 - e, 1 + e]`` from draw ``counter`` of ``key``."""
+    return 1.0 + e * (2.0 * uniform53(hash64(key, counter)) - 1.0)
+
+
+@jit_helper
+def _true_camera(b, i, parent_row, ke, static, gap):
+    """Calibration error: follower ``i``'s true camera and its parent's true marker baseline for the
+    episode of key ``ke``, each uniform within ``+-e`` (relative) of the nominal; xi clipped into
+    [0, 1].  Into ``gap[b, i, G_TRUE:]``: xi, zeta, delta, baseline, focal_px, focal ratio."""
+    e = static[C_CALIB]
+    r = D_EPISODE + 8 * (i + 1)
+    gap[b, i, G_TRUE] = min(max(static[C_XI] * _spread(ke, r, e), 0.0), 1.0)
+    gap[b, i, G_TRUE + 1] = static[C_ZETA] * _spread(ke, r + 1, e)
+    gap[b, i, G_TRUE + 2] = static[C_DELTA] * _spread(ke, r + 2, e)
+    scale = _spread(ke, r + 3, e)
+    gap[b, i, G_TRUE + 3] = static[C_BASELINE] * _spread(ke, D_EPISODE + 8 * parent_row + 4, e)
+    gap[b, i, G_TRUE + 4] = static[C_FOCAL] * scale
+    gap[b, i, G_TRUE + 5] = scale
+
+
+@jit_helper
+def _actuate(b, i, v, w, gap, lag_v, lag_w, gain_v, gain_w, acc_v, acc_w):
+    """The actuators between follower ``i``'s command ``(v, w)`` and its motion: the first-order lag,
+    exact over ``dt`` (``a' = e^(-dt/tau) a + (1 - e^(-dt/tau)) u``: ``lag = e^(-dt/tau)``, ``gain =
+    1 - lag``; with ``tau = 0`` lag 0 and gain 1, so ``a' = u`` exactly), then the slew limits
+    ``|a' - a| <= a_max dt`` (``acc = a_max dt``, 0 for none), from the actuator state ``a`` in
+    ``gap[b, i, G_ACT:]``, which takes ``a'``.  Returns ``a'``."""
+    av, aw = gap[b, i, G_ACT], gap[b, i, G_ACT + 1]
+    v = lag_v * av + gain_v * v
+    w = lag_w * aw + gain_w * w
+    if acc_v > 0.0:
+        v = min(max(v, av - acc_v), av + acc_v)
+    if acc_w > 0.0:
+        w = min(max(w, aw - acc_w), aw + acc_w)
+    gap[b, i, G_ACT], gap[b, i, G_ACT + 1] = v, w
+    return v, w
+
+
+@jit_helper
+def _slip(b, i, k, n, v, w, keys, slip_v, slip_w):
+    """Slip at step ``k``: ``(v (1 + n_v), w (1 + n_w))`` with ``n ~ N(0, sigma^2)`` drawn by
+    ``normal`` on the counters ``D_STEP + (k N + i) 4 + 0, 1`` of the noise key."""
+    c = D_STEP + (k * n + i) * 4
+    if slip_v > 0.0:
+        v *= 1.0 + slip_v * normal(hash64(keys[b], c))
+    if slip_w > 0.0:
+        w *= 1.0 + slip_w * normal(hash64(keys[b], c + 1))
+    return v, w
 
 
 # ------------------------------------------------------------------------ episodes
@@ -294,13 +457,34 @@ def next_episode(rows, stream_keys, episodes, draws, episode_keys, u):
 # --------------------------------------------------------------------------- step
 @jit
 def step(action, poses, heading, velocity, steps, params, keys, raw, seen, alive, cmd, topo, slots, static,
-         truth, reason, obs, kind, horizon, sensing, known, do_obs):
+         truth, reason, obs, kind, horizon, sensing, known, do_obs, gap, ring):
     """One step of every env: returns -1 (and changes nothing) if ``action`` has a NaN or inf.
 
     ``action (B, N, 2)``: normalised actions, clipped to [-1, 1] here; a follower that has ended
     stands still.  With ``kind == K_PYTHON`` the caller provides ``cmd`` and, after the step,
-    the new command and the observation (``do_obs`` False).
+    the new command and the observation (``do_obs`` False).  ``gap (B, N, G_SIZE)`` and ``ring
+    (B, N, L + J + 1, R_SIZE)`` hold the reality gap's state (see ``_actuate``, ``_delay_row``),
+    which this variant ignores: with every reality-gap option off, the code of the nominal world
+    alone (``step_gap`` is the same body with them; ``_step``).
     """
+    return _step(action, poses, heading, velocity, steps, params, keys, raw, seen, alive, cmd, topo, slots,
+                 static, truth, reason, obs, kind, horizon, sensing, known, do_obs, gap, ring, False)
+
+
+@jit
+def step_gap(action, poses, heading, velocity, steps, params, keys, raw, seen, alive, cmd, topo, slots,
+             static, truth, reason, obs, kind, horizon, sensing, known, do_obs, gap, ring):
+    """:func:`step` with the reality gap's options (read from ``static``)."""
+    return _step(action, poses, heading, velocity, steps, params, keys, raw, seen, alive, cmd, topo, slots,
+                 static, truth, reason, obs, kind, horizon, sensing, known, do_obs, gap, ring, True)
+
+
+@jit_helper
+def _step(action, poses, heading, velocity, steps, params, keys, raw, seen, alive, cmd, topo, slots, static,
+          truth, reason, obs, kind, horizon, sensing, known, do_obs, gap, ring, gap_on):
+    """The body of :func:`step` and :func:`step_gap`: inlined into each with ``gap_on`` a constant,
+    so that the compiler drops every reality-gap branch from the nominal ``step`` (measured: with
+    the branches in, the nominal step took ~10 % longer at 1024 x 5)."""
     nb, n = alive.shape[0], alive.shape[1]
     for b in range(nb):
         for i in range(n):
@@ -310,6 +494,15 @@ def step(action, poses, heading, velocity, steps, params, keys, raw, seen, alive
     vmax, wmax = static[C_VMAX], static[C_WMAX]
     rmin, rmax = static[C_RMIN], static[C_RMAX]
     escale, effort = static[C_ESCALE], static[C_EFFORT]
+    # the reality gap's constants, read once (the compiler cannot keep static[...] in registers)
+    lag_v, lag_w = (static[C_LAG_V], static[C_LAG_W]) if gap_on else (0.0, 0.0)
+    gain_v, gain_w = (static[C_GAIN_V], static[C_GAIN_W]) if gap_on else (1.0, 1.0)
+    acc_v, acc_w = (static[C_ACC_V], static[C_ACC_W]) if gap_on else (0.0, 0.0)
+    slip_v, slip_w = (static[C_SLIP_V], static[C_SLIP_W]) if gap_on else (0.0, 0.0)
+    actuate = lag_v > 0.0 or lag_w > 0.0 or acc_v > 0.0 or acc_w > 0.0
+    slip = slip_v > 0.0 or slip_w > 0.0
+    calib = gap_on and static[C_CALIB] > 0.0
+    jitter = int(static[C_JIT]) if gap_on else 0
     for b in range(nb):
         exact = (steps[b] + 1) % RESYNC == 0
         velocity[b, 0, 0], velocity[b, 0, 1] = cmd[b, 0], cmd[b, 1]
@@ -318,20 +511,35 @@ def step(action, poses, heading, velocity, steps, params, keys, raw, seen, alive
             if alive[b, i]:
                 v = min(max(action[b, i, 0], -1.0), 1.0) * vmax
                 w = min(max(action[b, i, 1], -1.0), 1.0) * wmax
+                if actuate or slip:  # the effort is the command's; the robot does something else
+                    av, aw = v * (1.0 / vmax), w * (1.0 / wmax)
+                    truth[b, i, T_REWARD] = effort * (av * av + aw * aw)
+                    if actuate:
+                        v, w = _actuate(b, i, v, w, gap, lag_v, lag_w, gain_v, gain_w, acc_v, acc_w)
+                    if slip:
+                        v, w = _slip(b, i, steps[b] + 1, n, v, w, keys, slip_v, slip_w)
             else:
                 v, w = 0.0, 0.0
+                if actuate:
+                    gap[b, i, G_ACT], gap[b, i, G_ACT + 1] = 0.0, 0.0
             velocity[b, i + 1, 0], velocity[b, i + 1, 1] = v, w
             arc(poses, heading, b, i + 1, v, w, dt, exact)
         steps[b] += 1
         k = steps[b]
+        slot = k % ring.shape[2] if jitter > 0 else 0
         if kind >= 0:
             cmd[b, 0], cmd[b, 1] = leader_command(kind, static, k * dt, params, b)
         for i in range(n):
             sep = _measure(b, i, k, n, poses, heading, velocity, raw, seen, keys, topo[0, i] + 1, slots,
-                           static, truth, False)
+                           static, truth, False, gap, calib)
+            if jitter > 0:
+                ring[b, i, slot, R_JITTER] = _jitter(b, i, k, n, keys, jitter)
             if alive[b, i]:
-                av, aw = velocity[b, i + 1, 0] * (1.0 / vmax), velocity[b, i + 1, 1] * (1.0 / wmax)
-                effort_cost = effort * (av * av + aw * aw)
+                if actuate or slip:
+                    effort_cost = truth[b, i, T_REWARD]
+                else:
+                    av, aw = velocity[b, i + 1, 0] * (1.0 / vmax), velocity[b, i + 1, 1] * (1.0 / wmax)
+                    effort_cost = effort * (av * av + aw * aw)
                 truth[b, i, T_REWARD] = math.exp(-truth[b, i, T_ERROR] * (1.0 / escale)) - effort_cost
                 if sep < rmin:
                     reason[b, i] = R_COLLISION
@@ -355,30 +563,34 @@ def step(action, poses, heading, velocity, steps, params, keys, raw, seen, alive
             elif alive[b, i] and k >= horizon:
                 reason[b, i] = R_TIME_LIMIT
         if do_obs:
-            _observe_row(b, n, raw, velocity, cmd, topo, slots, static, sensing, known, obs)
+            _observe_row(b, n, raw, velocity, cmd, topo, slots, static, sensing, known, obs, k, ring, gap_on)
     return 0
 
 
 @jit
-def observe(raw, velocity, cmd, topo, slots, static, sensing, known, obs):
+def observe(raw, velocity, cmd, topo, slots, static, sensing, known, obs, steps, ring):
     """Every env's observation (for maneuvers evaluated in Python, after ``cmd`` is updated)."""
     for b in range(obs.shape[0]):
-        _observe_row(b, obs.shape[1], raw, velocity, cmd, topo, slots, static, sensing, known, obs)
+        _observe_row(b, obs.shape[1], raw, velocity, cmd, topo, slots, static, sensing, known, obs, steps[b],
+                     ring, True)
 
 
 # -------------------------------------------------------------------------- reset
 @jit
 def reset(rows, episode_keys, use_rel, rel_in, leader_in, poses, heading, velocity, steps, params, keys, raw,
-          seen, alive, cmd, topo, slots, static, truth, reason, obs, kind, sensing, known, do_obs):
+          seen, alive, cmd, topo, slots, static, truth, reason, obs, kind, sensing, known, do_obs, gap, ring):
     """Start a new episode in envs ``rows`` from their episode keys (see ``World.reset``).
 
     Draw ``j`` of an episode is ``uniform53(hash64(episode_key, j))``: ``j = 0`` is the noise
     key itself (the raw hash), ``j = 1 + 3 i + d`` the start offset of follower ``i`` in
     ``(x1, x2, x3)`` (uniform, half-width ``start_spread``, halved towards the slot until inside
     ``(r_min, r_max)``, at most 60 times), unless ``use_rel`` (then ``rel_in (R, N, 3)``).  The
-    leader starts at ``leader_in (R, 3)``; the followers are placed in topological order.
+    leader starts at ``leader_in (R, 3)``; the followers are placed in topological order.  The
+    reality gap: the actuator states start at 0, the true cameras are drawn (``_true_camera``,
+    counters from ``D_EPISODE``), and the first measurement fills the latency ring.
     """
     n = alive.shape[1]
+    calib = static[C_CALIB] > 0.0
     zeta, delta = static[C_ZETA], static[C_DELTA]
     rmin, rmax = static[C_RMIN], static[C_RMAX]
     for r in range(rows.shape[0]):
@@ -418,8 +630,11 @@ def reset(rows, episode_keys, use_rel, rel_in, leader_in, poses, heading, veloci
         for i in range(n):
             alive[b, i] = True
             reason[b, i] = R_NONE
+            gap[b, i, G_ACT], gap[b, i, G_ACT + 1] = 0.0, 0.0
+            if calib:
+                _true_camera(b, i, topo[0, i] + 1, ke, static, gap)
             _measure(b, i, 0, n, poses, heading, velocity, raw, seen, keys, topo[0, i] + 1, slots, static,
-                     truth, True)
+                     truth, True, gap, calib)
             truth[b, i, T_REWARD] = 0.0
         if do_obs:
-            _observe_row(b, n, raw, velocity, cmd, topo, slots, static, sensing, known, obs)
+            _observe_row(b, n, raw, velocity, cmd, topo, slots, static, sensing, known, obs, 0, ring, True)

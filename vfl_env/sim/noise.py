@@ -8,13 +8,19 @@ come from (the reset seed) and which counter means what is in :mod:`vfl_env.sim.
 - :func:`uniform`: one uniform in (0, 1) per hash (its top 53 bits): start draws.
 - :func:`uniform_pair`: two uniforms per hash (its two 32-bit halves): dropout of both markers.
 - :func:`normal_pair`: two standard normals per hash (both Box-Muller outputs): pixel noise.
+- :func:`normal`: one standard normal per hash, by the 256-layer ziggurat (the algorithm of numpy's
+  ``Generator.standard_normal``, with these tables): the reality gap's slip.  About 99 % of draws
+  take one hash and a table look-up (no ``log``, ``sqrt`` or ``sin``, about 10x cheaper than
+  Box-Muller in the kernel); the rest go on with the hashes ``mix(h)``, ``mix(mix(h))``, ...
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-__all__ = ["hash64", "uniform", "uniform_pair", "normal_pair", "seed_key"]
+__all__ = ["hash64", "uniform", "uniform_pair", "normal_pair", "normal", "seed_key", "ZIGGURAT"]
 
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
 _M2 = np.uint64(0x94D049BB133111EB)
@@ -70,3 +76,69 @@ def normal_pair(keys: np.ndarray, counters: np.ndarray) -> np.ndarray:
     r = np.sqrt(-2.0 * np.log(u[..., 0]))
     angle = 2.0 * np.pi * u[..., 1]
     return np.stack([r * np.cos(angle), r * np.sin(angle)], axis=-1)
+
+
+def _ziggurat_tables(n: int = 256, r: float = 3.6541528853610088, v: float = 0.00492867323399):
+    """Marsaglia and Tsang's ziggurat of ``f(x) = exp(-x^2 / 2)`` in ``n`` layers of area ``v``:
+    layer 0 the base strip (``[0, r]`` and the tail beyond ``r``), layer ``i >= 1`` the rectangle of
+    width ``x_i`` between heights ``f(x_i)`` and ``f(x_(i-1))`` (``x_0 = 0``, ``x_(n-1) = r``), for
+    52-bit magnitudes: ``w[i] = x_i / 2^52``, ``k[i] = (x_(i-1) / x_i) 2^52`` (the inner part,
+    accepted at once), ``f[i] = f(x_i)``."""
+    m = float(2**52)
+    x = [0.0] * n
+    x[n - 1] = r
+    for i in range(n - 1, 1, -1):
+        x[i - 1] = math.sqrt(-2.0 * math.log(math.exp(-0.5 * x[i] * x[i]) + v / x[i]))
+    base = v / math.exp(-0.5 * r * r)  # the base strip's width, tail included
+    w = np.array([base / m] + [x[i] / m for i in range(1, n)])
+    k = np.array([int(r / base * m), 0] + [int(x[i - 1] / x[i] * m) for i in range(2, n)], dtype=np.uint64)
+    f = np.array([1.0] + [math.exp(-0.5 * x[i] * x[i]) for i in range(1, n)])
+    return w, k, f, r
+
+
+#: ``(w, k, f, r)``: the tables of :func:`normal` (and of the step kernel's scalar form)
+ZIGGURAT = _ziggurat_tables()
+
+
+def _next_uniform(h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    h = _mix(h)
+    return h, ((h >> np.uint64(11)).astype(np.float64) + 0.5) * (1.0 / 9007199254740992.0)
+
+
+def normal(keys: np.ndarray, counters: np.ndarray) -> np.ndarray:
+    """One standard normal per broadcast element of keys x counters, by the ziggurat: from hash ``h``,
+    the layer is its low 8 bits, the sign the next bit, the magnitude the 52 bits above; a draw
+    outside a layer's inner part goes on with the uniforms of ``mix(h)``, ``mix(mix(h))``, ... (as
+    numpy's ``standard_normal`` does with its generator)."""
+    w, k, f, r = ZIGGURAT
+    with np.errstate(over="ignore"):
+        h = np.array(hash64(keys, counters), dtype=np.uint64)
+        out = np.empty(h.shape)
+        todo = np.ones(h.shape, dtype=bool)
+        while todo.any():
+            idx = (h & np.uint64(0xFF)).astype(np.intp)
+            rest = h >> np.uint64(8)
+            rabs = (rest >> np.uint64(1)) & np.uint64(0x000FFFFFFFFFFFFF)
+            x = rabs * w[idx]
+            x = np.where((rest & np.uint64(1)) == 1, -x, x)
+            fast = todo & (rabs < k[idx])
+            out[fast] = x[fast]
+            todo &= ~fast
+            for j in map(tuple, np.argwhere(todo)):  # the slow path, one draw at a time
+                hj, i, xj = h[j], int(idx[j]), float(x[j])
+                if i == 0:  # the tail beyond r
+                    while True:
+                        hj, u1 = _next_uniform(hj)
+                        hj, u2 = _next_uniform(hj)
+                        xx, yy = -math.log1p(-float(u1)) / r, -math.log1p(-float(u2))
+                        if yy + yy > xx * xx:
+                            out[j] = -(r + xx) if int(rabs[j] >> np.uint64(8)) & 1 else r + xx
+                            todo[j] = False
+                            break
+                else:
+                    hj, u = _next_uniform(hj)
+                    if (f[i - 1] - f[i]) * float(u) + f[i] < math.exp(-0.5 * xj * xj):
+                        out[j] = xj
+                        todo[j] = False
+                h[j] = _mix(hj)
+        return out

@@ -18,6 +18,12 @@ preallocated arrays (struct of arrays) and one call of the fused step kernel
 Reward of a follower: ``exp(-e / error_scale) - effort_weight * |a|^2``, with ``e = |p - p*|`` the
 exact image-plane formation error and ``a`` the clipped normalised action.
 
+The reality gap (config keywords, each off by default; ``docs/model.md``): in 1, the command goes
+through the actuators' lag and slew limits (state ``World.actuator``) and the slip before the robot
+moves; in 3, the camera is the episode's true one (``World.true_camera``) and the observation is
+made from an earlier frame (``World.ring``).  With every option off, :func:`kernel.step` runs,
+otherwise :func:`kernel.step_gap` (the same body, with the gap's branches).
+
 Randomness (counter-based, no generator state): :meth:`World.seed` gives env ``b`` a stream key
 (``mix(seed ^ salt)``, or a random one), and every :meth:`World.reset` of that env starts its next
 episode ``e`` (0, 1, ...) from the episode key ``hash64(key, e)``: the start offsets, the
@@ -28,6 +34,7 @@ an env's episodes are the same whether it runs alone or in a batch, and whicheve
 from __future__ import annotations
 
 import contextlib
+import math
 import warnings
 
 import numpy as np
@@ -104,9 +111,12 @@ class World:
     ``heading (B, N+1, 2)`` (cos and sin of each pose's heading), ``velocity (B, N+1, 2)`` (held
     over the last step), ``steps (B,)``, ``params (B, P)``,
     ``keys (B,)`` (the episode's noise key), ``raw (B, N, 2, 2)`` (measured raw image of both
-    markers), ``seen (B, N)``, ``alive (B, N)``, ``reason (B, N)`` (EndReason codes of the last
-    step), ``truth (B, N, kernel.T_SIZE)`` and ``obs (B, N, D)``; ``action (B, N, 2)`` is the
-    input buffer of :meth:`step`.  The properties below are views of ``truth``.
+    markers, the frame taken in the last step), ``seen (B, N)``, ``alive (B, N)``, ``reason (B, N)``
+    (EndReason codes of the last step), ``truth (B, N, kernel.T_SIZE)`` and ``obs (B, N, D)``;
+    ``action (B, N, 2)`` is the input buffer of :meth:`step`.  The reality gap's state: ``gap (B, N,
+    kernel.G_SIZE)`` (actuator state, true camera) and ``ring`` (the latency's frames, ``(B, N, L +
+    J + 1, kernel.R_SIZE)`` float32, or a dummy ``(1, 1, 1, 5)`` without latency).  The properties
+    below are views of ``truth`` and ``gap``.
     """
 
     def __init__(self, config: WorldConfig, batch: int = 1):
@@ -127,6 +137,7 @@ class World:
         self._kind = m.kernel_kind if type(m) in _KERNEL_TYPES else kernel.K_PYTHON
         consts = m.kernel_constants() if self._kind >= 0 else ()
         static = np.zeros(kernel.M_BASE + len(consts))
+        self._gap_static(static)
         static[[kernel.C_DT, kernel.C_DELTA, kernel.C_BASELINE, kernel.C_ZETA, kernel.C_XI]] = (
             c.dt, c.delta, c.marker_baseline, c.zeta, c.xi)
         static[[kernel.C_NOISE, kernel.C_DROPOUT, kernel.C_RMIN, kernel.C_RMAX]] = (
@@ -141,6 +152,12 @@ class World:
         self._known = c.leader_velocity == "known"
         self._dim = len(observation_names(c))
         self._draws = 1 + 3 * n + np.arange(m.n_draws, dtype=np.int64)  # the maneuver's counters
+        self.gap = np.zeros((b, n, kernel.G_SIZE))  # the reality gap's state (see kernel.G_*)
+        self.gap[..., kernel.G_TRUE:kernel.G_TRUE + 6] = (c.xi, c.zeta, c.delta, c.marker_baseline,
+                                                          c.focal_px, 1.0)
+        ring = (b, n, c.latency_steps + c.latency_jitter + 1, kernel.R_SIZE) if self.delayed else (1, 1, 1, 5)
+        self.ring = np.zeros(ring, dtype=np.float32)  # the latency's frames (see kernel.R_*)
+        self._step = kernel.step_gap if any(self._gap_entries(c)[k] for k in kernel.C_GAP) else kernel.step
         self.poses = np.zeros((b, n + 1, 3))
         self.heading = np.zeros((b, n + 1, 2))  # (cos, sin) of each heading, kept by the kernel
         self.velocity = np.zeros((b, n + 1, 2))
@@ -161,6 +178,33 @@ class World:
         self._ready = False  # every env reset at least once (step() refuses to run before)
         self._no_rel = np.zeros((0, n, 3))
         self._quiet = contextlib.nullcontext if JIT_ENABLED else _quiet_overflow
+
+    @staticmethod
+    def _gap_entries(c: WorldConfig) -> dict[int, float]:
+        """The reality gap's ``static`` entries (all 0 when every option is off)."""
+        lag = [math.exp(-c.dt / tau) if tau > 0 else 0.0 for tau in c.actuator_tau]
+        gain = [-math.expm1(-c.dt / tau) if tau > 0 else 1.0 for tau in c.actuator_tau]
+        return {kernel.C_LAT: c.latency_steps, kernel.C_JIT: c.latency_jitter,
+                kernel.C_LAG_V: lag[0], kernel.C_LAG_W: lag[1], kernel.C_GAIN_V: gain[0],
+                kernel.C_GAIN_W: gain[1], kernel.C_ACC_V: c.accel_max[0] * c.dt,
+                kernel.C_ACC_W: c.accel_max[1] * c.dt, kernel.C_SLIP_V: c.slip_std[0],
+                kernel.C_SLIP_W: c.slip_std[1], kernel.C_CALIB: c.calibration_error,
+                kernel.C_FOCAL: c.focal_px}
+
+    def _gap_static(self, static: np.ndarray) -> None:
+        for index, value in self._gap_entries(self.config).items():
+            static[index] = value
+
+    @property
+    def delayed(self) -> bool:
+        """Whether observations are delayed (``latency_steps`` or ``latency_jitter`` > 0)."""
+        return self.config.latency_steps + self.config.latency_jitter > 0
+
+    @property
+    def calibrated(self) -> bool:
+        """Whether each episode draws a true camera (``calibration_error`` > 0); ``info`` then has
+        ``true_camera``."""
+        return self.config.calibration_error > 0
 
     # ----------------------------------------------------------------- seeding
     def seed(self, rows, seeds, rng: np.random.Generator | None = None) -> None:
@@ -225,7 +269,8 @@ class World:
             kernel.reset(rows, episode_keys, relative_state is not None, rel, leader, self.poses,
                          self.heading, self.velocity, self.steps, self.params, self.keys, self.raw,
                          self.seen, self.alive, self.cmd, self._topo, self.slots, self._static, self.truth,
-                         self.reason, self.obs, self._kind, self._sensing, self._known, True)
+                         self.reason, self.obs, self._kind, self._sensing, self._known, True, self.gap,
+                         self.ring)
         self._ready = self._ready or bool((self.episodes >= 0).all())
 
     def _check_relative_state(self, value, r: int) -> np.ndarray:
@@ -264,17 +309,17 @@ class World:
         if action is not None:
             self.action[...] = action
         with self._quiet():
-            status = kernel.step(self.action, self.poses, self.heading, self.velocity, self.steps,
+            status = self._step(self.action, self.poses, self.heading, self.velocity, self.steps,
                                  self.params, self.keys, self.raw, self.seen, self.alive, self.cmd,
                                  self._topo, self.slots, self._static, self.truth, self.reason, self.obs,
                                  self._kind, self.horizon if horizon is None else int(horizon),
-                                 self._sensing, self._known, self._kind >= 0)
+                                 self._sensing, self._known, self._kind >= 0, self.gap, self.ring)
         if status < 0:
             raise NonFiniteActions(f"actions must be finite (no NaN or inf), got {self.action!r}")
         if self._kind < 0:
             self._python_command(slice(None))
             kernel.observe(self.raw, self.velocity, self.cmd, self._topo, self.slots, self._static,
-                           self._sensing, self._known, self.obs)
+                           self._sensing, self._known, self.obs, self.steps, self.ring)
 
     # ------------------------------------------------------------ read-outs
     def time(self, rows=slice(None)) -> np.ndarray:
@@ -307,6 +352,19 @@ class World:
         return self.truth[..., kernel.T_APPLIED:kernel.T_APPLIED + 2]
 
     @property
+    def actuator(self) -> np.ndarray:
+        """``(B, N, 2)`` the actuator state: the (v, w) out of the lag and slew limits over the last
+        step, before slip (a view; 0 at reset; only kept with ``actuator_tau`` or ``accel_max``)."""
+        return self.gap[..., kernel.G_ACT:kernel.G_ACT + 2]
+
+    @property
+    def true_camera(self) -> np.ndarray:
+        """``(B, N, 5)`` each follower's true camera of the episode, ``(xi, zeta, delta,
+        marker_baseline, focal_px)`` (``marker_baseline``: of its parent's markers); the nominal
+        config's values unless ``calibration_error`` > 0 (a view)."""
+        return self.gap[..., kernel.G_TRUE:kernel.G_TRUE + 5]
+
+    @property
     def parent_velocity(self) -> np.ndarray:
         """``(B, N, 2)`` the parent's ``(v, w)`` over the last step."""
         return self.truth[..., kernel.T_PVEL:kernel.T_PVEL + 2]
@@ -333,9 +391,14 @@ class World:
         error = t[:, kernel.T_ERROR].tolist()
         seen = self.seen[b].tolist()
         reason = self.reason[b].tolist()
-        return [{"leader_pose": t[i, 0:3], "follower_pose": t[i, 3:6], "leader_velocity": t[i, 6:8],
-                 "follower_velocity": t[i, 8:10], "relative_state": t[i, 10:13], "formation_error": error[i],
-                 "visible": seen[i], "end_reason": reason[i]} for i in followers]
+        infos = [{"leader_pose": t[i, 0:3], "follower_pose": t[i, 3:6], "leader_velocity": t[i, 6:8],
+                  "follower_velocity": t[i, 8:10], "relative_state": t[i, 10:13], "formation_error": error[i],
+                  "visible": seen[i], "end_reason": reason[i]} for i in followers]
+        if self.calibrated:
+            cam = self.true_camera[b].copy()
+            for i, info in zip(followers, infos):
+                info["true_camera"] = cam[i]
+        return infos
 
     def parent_velocity_now(self) -> np.ndarray:
         """What ``leader_velocity="known"`` reports, ``(B, N, 2)``: the leader's command for the
@@ -355,11 +418,14 @@ def info_arrays(world: World, follower: int | None = None) -> dict[str, np.ndarr
     """
     at = slice(None) if follower is None else follower
     t = world.truth[:, at].copy()
-    return {
+    out = {
         "leader_pose": t[..., 0:3], "follower_pose": t[..., 3:6], "leader_velocity": t[..., 6:8],
         "follower_velocity": t[..., 8:10], "relative_state": t[..., 10:13], "formation_error": t[..., 13],
         "visible": world.seen[:, at].copy(), "end_reason": world.reason[:, at].copy(),
     }
+    if world.calibrated:
+        out["true_camera"] = world.true_camera[:, at].copy()
+    return out
 
 
 @contextlib.contextmanager
