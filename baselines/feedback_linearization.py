@@ -10,9 +10,9 @@ from typing import Any
 import numpy as np
 
 from baselines.common import DEFAULTS, Batch, EnvParameters, GapModel, ObservationLayout, config_of
-from baselines.observer_linear import augmented_rk4
 from vfl_env.sim.actions import action_to_velocity, velocity_to_action
 from vfl_env.sim.kinematics import wrap_angle
+from vfl_env.sim.linearization import augmented_rk4
 from vfl_env.sim.navigation import navigation_gradient
 from vfl_env.sim.separation_bearing import linearizing_input, separation_bearing
 

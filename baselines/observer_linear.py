@@ -1,9 +1,8 @@
 """Controller 2 of the paper (Sec. IV-B): linear state feedback on a Luenberger observer.
 
-Every formula is in :mod:`vfl_env.sim.linearization`; this module only wires them to the env.  The
-one exception is :func:`augmented_rk4`, the observer's per-step prediction: the arithmetic of
-:func:`~vfl_env.sim.linearization.augmented_step` with ``substeps=1``, written out on columns for
-speed (``tests/baselines/test_batched.py`` checks that the two agree bit for bit).
+Every formula is in :mod:`vfl_env.sim.linearization`; this module only wires them to the env (the
+observer's per-step prediction is :func:`~vfl_env.sim.linearization.augmented_rk4`, the unchecked
+step behind :func:`~vfl_env.sim.linearization.augmented_step`, on inputs checked once per call).
 """
 
 from __future__ import annotations
@@ -30,6 +29,7 @@ from vfl_env.sim.actions import action_to_velocity, velocity_to_action
 from vfl_env.sim.kinematics import wrap_angle
 from vfl_env.sim.linearization import (
     LEADER_MODELS,
+    augmented_rk4,
     discrete_observer_gain,
     discrete_state_feedback_gain,
     equilibrium,
@@ -43,7 +43,7 @@ from vfl_env.sim.linearization import (
 )
 
 __all__ = ["ObserverLinearPolicy", "LinearDesign", "STATE_SIZE", "DEFAULT_POLES", "DEFAULT_OBSERVER_POLES",
-           "DEFAULT_Q", "DEFAULT_R", "DEFAULT_W", "DEFAULT_V", "LEADER_MODELS", "augmented_rk4",
+           "DEFAULT_Q", "DEFAULT_R", "DEFAULT_W", "DEFAULT_V", "LEADER_MODELS",
            "lag_coefficients", "lagged_state_feedback_gain"]
 
 #: LQR weights (diagonals) of the regulated block (x1, x2, x3) and the input (v, w), Bryson's rule
@@ -233,52 +233,6 @@ def lagged_state_feedback_gain(
     else:
         K_12 = np.zeros((2, A.shape[0] - 3))
     return np.hstack([K_x, K_12]), Km, Aa - Ba @ Ka
-
-
-def augmented_rk4(xa: np.ndarray, u: np.ndarray, s: float, delta: float, dt: float,
-                  leader_model: str) -> np.ndarray:
-    """``augmented_step(xa, u, s, delta, dt, substeps=1, leader_model=leader_model)``, the same
-    arithmetic in the same order on columns (one RK4 step of the corrected eq. 19 plus the leader
-    model), without the per-call checks: ``xa (B, 5)``, ``u (B, 2)`` -> ``(B, 5)``.
-
-    Each stage is ``x1' = (-v_f + x2 w_f) + cos(x3) v_l``, ``x2' = -(x1 + delta) w_f + sin(x3) v_l``,
-    ``x3' = -w_f + w_l`` (the two products of :func:`~vfl_env.sim.kinematics.relative_dynamics`'s
-    ``f(x) u + g(x) d``, whose other terms are exact zeros), and ``v_l' = -(v_l - s)``,
-    ``w_l' = -w_l`` (``"decaying"``) or 0 (``"random_walk"``, where ``v_l``, ``w_l`` stay exactly as
-    they are).
-    """
-    decaying = leader_model == "decaying"
-    x1, x2, x3, vl, wl = (xa[:, i] for i in range(5))
-    nv, nw, w = -u[:, 0], -u[:, 1], u[:, 1]
-    h, half = dt, 0.5 * dt
-
-    def rates(y1, y2, y3, yv, yw):
-        k = [(nv + y2 * w) + np.cos(y3) * yv, -(y1 + delta) * w + np.sin(y3) * yv, nw + yw]
-        if decaying:
-            k += [-(yv - s), -yw]
-        return k
-
-    k1 = rates(x1, x2, x3, vl, wl)
-    k2 = rates(*_stage(xa, k1, half, decaying))
-    k3 = rates(*_stage(xa, k2, half, decaying))
-    k4 = rates(*_stage(xa, k3, h, decaying))
-    out = np.empty(np.shape(xa))
-    sixth = h / 6.0
-    for i in range(5 if decaying else 3):
-        out[:, i] = xa[:, i] + sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-    if not decaying:
-        out[:, 3:5] = xa[:, 3:5]
-    return out
-
-
-def _stage(xa: np.ndarray, k: list[np.ndarray], c: float, decaying: bool) -> list[np.ndarray]:
-    """The RK4 stage point ``xa + c k`` as columns (the leader columns unchanged unless decaying)."""
-    cols = [xa[:, i] + c * k[i] for i in range(3)]
-    if decaying:
-        cols += [xa[:, 3] + c * k[3], xa[:, 4] + c * k[4]]
-    else:
-        cols += [xa[:, 3], xa[:, 4]]
-    return cols
 
 
 class ObserverLinearPolicy:

@@ -16,7 +16,7 @@ import pytest
 
 from baselines import FeedbackLinearizationPolicy, ObserverLinearPolicy
 from baselines.common import Batch
-from baselines.observer_linear import STATE_SIZE, augmented_rk4
+from baselines.observer_linear import STATE_SIZE
 from vfl_env import FollowTheLeaderVectorEnv
 from vfl_env.sim.actions import action_to_velocity, velocity_to_action
 from vfl_env.sim.kinematics import wrap_angle
@@ -122,19 +122,6 @@ def reference_fl(policy: FeedbackLinearizationPolicy, obs: np.ndarray, state, ep
         d = None
     u = linearizing_input(x, u_tilde, d, p.delta)
     return batch.out(velocity_to_action(u, p.v_max, p.w_max)), state
-
-
-# ------------------------------------------------------------------------------------ the RK4
-@pytest.mark.parametrize("leader_model", ["random_walk", "decaying"])
-def test_augmented_rk4_is_augmented_step_bit_for_bit(leader_model):
-    rng = np.random.default_rng(7)
-    for rows in (1, 5, 64, 1000):
-        xa = rng.normal(size=(rows, 5)) * [2.0, 2.0, 1.5, 1.0, 1.0]
-        u = rng.normal(size=(rows, 2)) * 2.0
-        for dt, s, delta in ((0.01, 1.0, 0.2), (0.05, 0.3, 0.0), (0.0625, 2.0, -0.2), (0.1, 1.0, 0.2)):
-            np.testing.assert_array_equal(
-                augmented_rk4(xa, u, s, delta, dt, leader_model),
-                augmented_step(xa, u, s, delta, dt, substeps=1, leader_model=leader_model))
 
 
 def test_designs_are_the_reference_designs_and_shared_read_only():

@@ -10,6 +10,7 @@ import scipy.linalg
 from vfl_env.sim.kinematics import follower_pose_from_relative, relative_state, unicycle_step
 from vfl_env.sim.linearization import (
     augmented_dynamics,
+    augmented_rk4,
     augmented_step,
     discrete_observer_gain,
     discrete_state_feedback_gain,
@@ -147,6 +148,43 @@ def test_augmented_step_matches_an_ode_solver_off_rest():
     batch = augmented_step(np.stack([xa, xa * 0.5]), np.stack([u, -u]), s, delta, dt)
     np.testing.assert_allclose(batch[0], augmented_step(xa, u, s, delta, dt))
     np.testing.assert_allclose(batch[1], augmented_step(xa * 0.5, -u, s, delta, dt))
+
+
+def _oracle_step(xa, u, s, delta, dt, substeps, leader_model):
+    """``augmented_step`` as the RK4 of the vectorised ``augmented_dynamics`` (the oracle)."""
+    x = np.asarray(xa, dtype=float)
+    h = dt / substeps
+    for _ in range(substeps):
+        k1 = augmented_dynamics(x, u, s, delta, leader_model)
+        k2 = augmented_dynamics(x + 0.5 * h * k1, u, s, delta, leader_model)
+        k3 = augmented_dynamics(x + 0.5 * h * k2, u, s, delta, leader_model)
+        k4 = augmented_dynamics(x + h * k3, u, s, delta, leader_model)
+        x = x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return x
+
+
+@pytest.mark.parametrize("leader_model", ["random_walk", "decaying"])
+def test_augmented_step_is_the_rk4_of_augmented_dynamics_bit_for_bit(leader_model):
+    # augmented_rk4 (the unchecked column form the baselines call) is augmented_step's implementation
+    rng = np.random.default_rng(7)
+    for rows in (1, 5, 64, 1000):
+        xa = rng.normal(size=(rows, 5)) * [2.0, 2.0, 1.5, 1.0, 1.0]
+        u = rng.normal(size=(rows, 2)) * 2.0
+        for dt, s, delta in ((0.01, 1.0, 0.2), (0.05, 0.3, 0.0), (0.0625, 2.0, -0.2), (0.1, 1.0, 0.2)):
+            for substeps in (1, 3):
+                expected = _oracle_step(xa, u, s, delta, dt, substeps, leader_model)
+                got = augmented_step(xa, u, s, delta, dt, substeps, leader_model)
+                np.testing.assert_array_equal(got, expected)
+                assert got.shape == (rows, 5)
+            np.testing.assert_array_equal(augmented_rk4(xa, u, s, delta, dt, leader_model),
+                                          _oracle_step(xa, u, s, delta, dt, 1, leader_model))
+    # leading axes broadcast as in augmented_dynamics: one input for many states, one state alone
+    xa, u = rng.normal(size=(2, 3, 5)), rng.normal(size=2)
+    np.testing.assert_array_equal(augmented_step(xa, u, 1.0, 0.2, 0.05, 2, leader_model),
+                                  _oracle_step(xa, u, 1.0, 0.2, 0.05, 2, leader_model))
+    np.testing.assert_array_equal(augmented_step(xa[0, 0], rng.normal(size=(4, 2)), 1.0, 0.2, 0.05, 1,
+                                                 leader_model).shape, (4, 5))
+    assert augmented_step(list(xa[0, 0]), [0.5, 0.1], 1.0, 0.2, 0.05).shape == (5,)
 
 
 def test_sampled_helpers_refuse_bad_arguments():

@@ -42,7 +42,8 @@ observer estimate ``x^' = A x^ + B u~ + L (y - x*_{1,2} - C x^)``.
 For a controller run at a sampling period ``dt`` through a zero-order hold (as the envs do),
 :func:`discrete_state_feedback_gain` and :func:`discrete_observer_gain` design on the exact
 sampled model (continuous poles ``p`` placed at ``exp(p dt)``), :func:`sampled_closed_loop` is the
-resulting linear loop, and :func:`augmented_step` is the nonlinear model's prediction over ``dt``.
+resulting linear loop, and :func:`augmented_step` is the nonlinear model's prediction over ``dt``
+(:func:`augmented_rk4`, one unchecked RK4 step, is its implementation and the baselines' hot path).
 """
 
 from __future__ import annotations
@@ -70,6 +71,7 @@ __all__ = [
     "sampled_closed_loop",
     "loop_radius",
     "augmented_step",
+    "augmented_rk4",
 ]
 
 #: the leader-velocity models of the augmented state (see the module docstring)
@@ -567,7 +569,8 @@ def augmented_step(
     leader model rests at ``(x4, x5) = (s, 0)`` this is the exact relative motion of two unicycles
     to within the integration error (with ``leader_model="random_walk"`` while ``(x4, x5)`` are the
     leader's constant velocities).  ``xa`` is ``(..., 5)``, ``u`` ``(..., 2)``; returns ``(..., 5)``.
-    Raises ``ValueError`` unless ``dt > 0`` and ``substeps >= 1``.
+    Raises ``ValueError`` unless ``dt > 0`` and ``substeps >= 1``.  Each step is
+    :func:`augmented_rk4` (the baselines call that directly, on inputs they have checked).
     """
     _check_dt(dt)
     _check_leader_model(leader_model)
@@ -577,9 +580,51 @@ def augmented_step(
     u = np.asarray(u, dtype=float)
     h = dt / int(substeps)
     for _ in range(int(substeps)):
-        k1 = augmented_dynamics(x, u, s, delta, leader_model)
-        k2 = augmented_dynamics(x + 0.5 * h * k1, u, s, delta, leader_model)
-        k3 = augmented_dynamics(x + 0.5 * h * k2, u, s, delta, leader_model)
-        k4 = augmented_dynamics(x + h * k3, u, s, delta, leader_model)
-        x = x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        x = augmented_rk4(x, u, s, delta, h, leader_model)
     return x
+
+
+def augmented_rk4(
+    xa: np.ndarray, u: np.ndarray, s: float, delta: float, h: float, leader_model: str
+) -> np.ndarray:
+    """One classical RK4 step of length ``h`` on :func:`augmented_dynamics`, unchecked: the hot path.
+
+    The implementation behind :func:`augmented_step` (which checks its arguments and calls this
+    ``substeps`` times), for callers that have validated their inputs once: ``xa`` float
+    ``(..., 5)``, ``u`` float ``(..., 2)`` (broadcasting), ``h > 0``, ``leader_model`` one of
+    :data:`LEADER_MODELS` (anything but ``"decaying"`` is taken as ``"random_walk"``).  Returns a
+    new ``(..., 5)`` array.
+
+    The stages are written on columns: ``x1' = (-v_f + x2 w_f) + cos(x3) v_l``,
+    ``x2' = -(x1 + delta) w_f + sin(x3) v_l``, ``x3' = -w_f + w_l`` (the two products of
+    :func:`~vfl_env.sim.kinematics.relative_dynamics`'s ``f(x) u + g(x) d``, whose other terms are
+    exact zeros), and ``v_l' = -(v_l - s)``, ``w_l' = -w_l`` (``"decaying"``) or 0
+    (``"random_walk"``, where ``v_l``, ``w_l`` are carried over unchanged).  The vectorised
+    :func:`augmented_dynamics` is its test oracle (``tests/sim/test_sampled_design.py``: the RK4 of
+    it agrees bit for bit on finite inputs, up to the sign of a zero).
+    """
+    decaying = leader_model == "decaying"
+    nv, w = -u[..., 0], u[..., 1]
+    nw = -w
+    half, sixth = 0.5 * h, h / 6.0
+
+    def rates(y1, y2, y3, yv, yw):
+        k = [(nv + y2 * w) + np.cos(y3) * yv, -(y1 + delta) * w + np.sin(y3) * yv, nw + yw]
+        if decaying:
+            k += [-(yv - s), -yw]
+        return k
+
+    def stage(k, c):
+        cols = [xa[..., i] + c * k[i] for i in range(len(k))]
+        return cols if decaying else cols + [xa[..., 3], xa[..., 4]]
+
+    k1 = rates(*(xa[..., i] for i in range(5)))
+    k2 = rates(*stage(k1, half))
+    k3 = rates(*stage(k2, half))
+    k4 = rates(*stage(k3, h))
+    out = np.empty(np.broadcast_shapes(np.shape(xa), np.shape(u)[:-1] + (5,)))
+    for i in range(len(k1)):
+        out[..., i] = xa[..., i] + sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    if not decaying:
+        out[..., 3:5] = xa[..., 3:5]
+    return out
