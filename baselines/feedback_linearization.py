@@ -13,8 +13,8 @@ from baselines.common import DEFAULTS, Batch, EnvParameters, GapModel, Observati
 from vfl_env.sim.actions import action_to_velocity, velocity_to_action
 from vfl_env.sim.kinematics import wrap_angle
 from vfl_env.sim.linearization import augmented_rk4
-from vfl_env.sim.navigation import navigation_gradient
-from vfl_env.sim.separation_bearing import linearizing_input, separation_bearing
+from vfl_env.sim.navigation import navigation_gradient, navigation_gradient_unchecked
+from vfl_env.sim.separation_bearing import check_separation, linearizing_input_unchecked, separation_bearing
 
 __all__ = ["FeedbackLinearizationPolicy", "FEEDFORWARD_MODES"]
 
@@ -155,6 +155,7 @@ class FeedbackLinearizationPolicy:
         self.layout = ObservationLayout(p.sensing, p.leader_velocity)
         self._annulus = (p.zeta * p.r_min, p.zeta * p.r_max)
         self._speed = np.array([p.s, 0.0])
+        self._speed.setflags(write=False)
         self._rows: tuple[np.ndarray, np.ndarray] | None = None
         # validates k1, k2 and that every configured slot lies inside the annulus
         z_star = self._z_star(np.asarray(p.slots))
@@ -188,6 +189,15 @@ class FeedbackLinearizationPolicy:
         if last is not None and last[0].shape == p_star.shape and np.array_equal(last[0], p_star):
             return last[1]
         z_star = self._z_star(p_star)
+        lo, hi = self._annulus
+        outside = ~((z_star[:, 0] > lo) & (z_star[:, 0] < hi))
+        if outside.any():
+            raise ValueError(
+                f"the slot (p1*, p2*) = {tuple(p_star[outside][0].tolist())} of the observation (and "
+                f"{int(outside.sum()) - 1} more) has separation z_star[0] = "
+                f"{float(z_star[outside][0, 0])!r}, not strictly inside the annulus "
+                f"(zeta r_min, zeta r_max) = ({lo}, {hi})"
+            )
         z_star.setflags(write=False)
         self._rows = (p_star.copy(), z_star)
         return z_star
@@ -204,24 +214,33 @@ class FeedbackLinearizationPolicy:
         return x
 
     def _leader(self, obs: np.ndarray) -> np.ndarray | None:
-        """``d^`` of the feed-forward (see the class docstring), ``(B, 2)`` or None."""
+        """``d^`` of the feed-forward (see the class docstring): ``(B, 2)``, ``(2,)`` (the same
+        ``(s, 0)`` for every row) or None."""
         if self.feedforward == "full":
             return self.layout.take(obs, "v_leader", "w_leader")
         if self.feedforward == "speed":
-            return np.broadcast_to(self._speed, (obs.shape[0], 2))
+            return self._speed
         return None
 
     def _law(self, x: np.ndarray, obs: np.ndarray) -> np.ndarray:
-        """``u = F^-1 (-K grad phi(z) - G d^)`` at relative states ``x (B, 3)`` (slots from ``obs``)."""
+        """``u = F^-1 (-K grad phi(z) - G d^)`` at finite relative states ``x (B, 3)`` (slots from
+        ``obs``, already checked finite).
+
+        The inputs of :func:`~vfl_env.sim.navigation.navigation_gradient` and
+        :func:`~vfl_env.sim.separation_bearing.linearizing_input` are checked here once for the
+        batch (``r > 0``; ``z1`` is clamped into the annulus; the slots are checked when they change,
+        ``k1``, ``k2``, ``delta`` at construction), and their unchecked forms do the arithmetic."""
         p = self.params
-        z = separation_bearing(x)[:, :2]
+        y = separation_bearing(x)
+        r = check_separation(y[:, 0].copy())
+        z = y[:, :2]
         lo, hi = self._annulus
         margin = 1e-6 * (hi - lo)
         z[:, 0] = np.clip(z[:, 0], lo + margin, hi - margin)
         z_star = self._slot_rows(self.layout.take(obs, "p1_star", "p2_star"))
-        grad = navigation_gradient(z, z_star, lo, hi, self.k1, self.k2)
+        grad = navigation_gradient_unchecked(z, z_star, lo, hi, self.k1, self.k2)
         u_tilde = -np.einsum("ij,bj->bi", self.gain, grad)
-        return linearizing_input(x, u_tilde, self._leader(obs), p.delta)
+        return linearizing_input_unchecked(x, r, u_tilde, self._leader(obs), p.delta)
 
     def _gap_step(self, obs: np.ndarray, state: Any, batch: Batch,
                   episode_start: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -238,6 +257,8 @@ class FeedbackLinearizationPolicy:
         p, gap = self.params, self.gap
         lat, n = gap.latency_steps, batch.n
         rows, fresh = batch.state_rows(state, self.state_size)
+        if not np.all(np.isfinite(rows)):
+            raise ValueError(f"state must be finite (no NaN or inf), got {state!r}")
         fresh = fresh | batch.start_rows(episode_start)
         size = max(lat, 1)
         history = rows[:, : 2 * size].reshape(n, size, 2).copy()
@@ -246,7 +267,7 @@ class FeedbackLinearizationPolicy:
         if lat:
             ahead = np.where(fresh, 0, np.minimum(rows[:, -1] + 1, lat))
             d = self._leader(obs)
-            d = np.broadcast_to(self._speed, (n, 2)) if d is None else d
+            d = np.broadcast_to(self._speed if d is None else d, (n, 2))
             xa = np.concatenate([x, d], axis=-1)
             for i in range(lat):  # rows predict over their last `ahead` steps
                 moving = i >= lat - ahead

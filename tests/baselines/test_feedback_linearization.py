@@ -60,6 +60,25 @@ def test_bad_options_are_refused():
         FeedbackLinearizationPolicy().predict(np.zeros(3))
 
 
+def test_bad_observations_and_states_are_refused_per_call():
+    # the law checks its batch once per call (the vfl_env.sim functions it calls do not)
+    policy = FeedbackLinearizationPolicy()
+    good = np.array([[1.4, 0.9, 0.1, 1.5, 1.0]])
+    policy.predict(good)
+    with pytest.raises(ValueError, match="observation must be finite"):
+        policy.predict(np.array([[np.nan, 0.9, 0.1, 1.5, 1.0]]))
+    with pytest.raises(ValueError, match="x1\\^2 \\+ x2\\^2 must be > 0"):  # leader at the camera
+        policy.predict(np.array([[0.0, 0.0, 0.1, 1.5, 1.0], good[0]]))
+    with pytest.raises(ValueError, match="z_star.*not strictly inside"):  # a slot outside the annulus
+        policy.predict(np.array([good[0], [1.4, 0.9, 0.1, 0.1, 0.0]]))
+    policy.predict(good)  # and a good batch after the refusals
+    compensating = FeedbackLinearizationPolicy(latency_steps=2)
+    _, state = compensating.predict(good, episode_start=np.array([True]))
+    state[0, 1] = np.inf
+    with pytest.raises(ValueError, match="state must be finite"):
+        compensating.predict(good, state)
+
+
 # ----------------------------------------------------------------------------- the control law
 @pytest.mark.parametrize("zeta", [1.0, 2.0])
 def test_full_feedforward_linearises_the_output(zeta):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vfl_env.sim.navigation import navigation_function, navigation_gradient
+from vfl_env.sim.navigation import navigation_function, navigation_gradient, navigation_gradient_unchecked
 
 # (z_star, r_min, r_max, k1, k2)
 PARAMS = [
@@ -121,3 +121,18 @@ def test_outside_the_annulus_raises(fn):
         fn([1.0, 0.0], (1.5, 0.0), 3.0, 0.5, 1.0, 1.0)
     with pytest.raises(ValueError, match="k1"):
         fn([1.0, 0.0], (1.5, 0.0), 0.5, 3.0, 0.0, 1.0)
+
+
+@pytest.mark.parametrize("z_star, r_min, r_max, k1, k2", PARAMS)
+def test_unchecked_gradient_is_the_checked_one_bit_for_bit(z_star, r_min, r_max, k1, k2):
+    z = _inside(z_star, r_min, r_max, seed=3)
+    star = np.broadcast_to(np.asarray(z_star, dtype=float), z.shape)
+    got = navigation_gradient_unchecked(z, star, r_min, r_max, k1, k2)
+    np.testing.assert_array_equal(got, navigation_gradient(z, z_star, r_min, r_max, k1, k2))
+    # against the formula of the docstring, written out here
+    a, den = z[:, 0] - star[:, 0], (r_max - z[:, 0]) * (z[:, 0] - r_min)
+    chi = k1 * a**2 / den + k2 * (1.0 - np.cos(z[:, 1] - star[:, 1]))
+    scale = 1.0 / (1.0 + chi) ** 2
+    dden = r_max + r_min - 2.0 * z[:, 0]
+    np.testing.assert_array_equal(got[:, 0], scale * k1 * (2.0 * a * den - a**2 * dden) / den**2)
+    np.testing.assert_array_equal(got[:, 1], scale * k2 * np.sin(z[:, 1] - star[:, 1]))

@@ -9,9 +9,11 @@ from hypothesis import strategies as st
 
 from vfl_env.sim.kinematics import relative_dynamics, wrap_angle
 from vfl_env.sim.separation_bearing import (
+    check_separation,
     decoupling_matrices,
     internal_dynamics,
     linearizing_input,
+    linearizing_input_unchecked,
     separation_bearing,
     separation_bearing_inverse,
 )
@@ -146,6 +148,40 @@ def test_linearizing_input_gives_integrator_output(delta):
     eps = 1e-6
     dy = separation_bearing(x + eps * xdot) - separation_bearing(x - eps * xdot)
     np.testing.assert_allclose(wrap_angle(dy[:, :2]) / (2 * eps), u_tilde, atol=1e-6)
+
+
+def _linearizing_input_oracle(x, u_tilde, d, delta):
+    """``F^-1 (u~ - G d)`` with ``G`` from ``decoupling_matrices`` and a batched matrix product."""
+    w = u_tilde if d is None else u_tilde - np.einsum("...ij,...j->...i", decoupling_matrices(x, delta)[1], d)
+    r = np.hypot(x[..., 0], x[..., 1])
+    v_f = -x[..., 0] / r * w[..., 0] + x[..., 1] * w[..., 1]
+    w_f = -x[..., 1] / (delta * r) * w[..., 0] - x[..., 0] / delta * w[..., 1]
+    return np.stack([v_f, w_f], axis=-1)
+
+
+@pytest.mark.parametrize("delta", DELTAS)
+def test_linearizing_input_unchecked_is_the_checked_form_bit_for_bit(delta):
+    rng = np.random.default_rng(6)
+    x = _states(300, seed=6)
+    u_tilde = rng.normal(size=(300, 2))
+    r = separation_bearing(x)[:, 0]
+    for d in (rng.normal(size=(300, 2)), np.broadcast_to([0.7, 0.0], (300, 2)), None):
+        expected = _linearizing_input_oracle(x, u_tilde, d, delta)
+        np.testing.assert_array_equal(linearizing_input(x, u_tilde, d, delta), expected)
+        np.testing.assert_array_equal(linearizing_input_unchecked(x, r, u_tilde, d, delta), expected)
+    # one d for every row (no broadcast copy) is the same as the broadcast rows
+    np.testing.assert_array_equal(linearizing_input_unchecked(x, r, u_tilde, np.array([0.7, 0.0]), delta),
+                                  _linearizing_input_oracle(x, u_tilde, np.broadcast_to([0.7, 0.0], (300, 2)),
+                                                            delta))
+
+
+def test_check_separation():
+    r = np.array([0.5, 1e-300])
+    assert check_separation(r) is r
+    with pytest.raises(ValueError, match="x1\\^2 \\+ x2\\^2 must be > 0"):
+        check_separation(np.array([1.0, 0.0]))
+    with pytest.raises(ValueError, match="x1\\^2 \\+ x2\\^2 must be > 0"):
+        linearizing_input(np.array([[0.0, 0.0, 0.3]]), np.zeros((1, 2)), None, 0.2)
 
 
 @pytest.mark.parametrize("delta", DELTAS)

@@ -14,13 +14,15 @@ Outside the open interval ``(r_min, r_max)`` the formula is not a navigation fun
 changes sign), so both functions here raise ``ValueError`` naming ``z1`` if any ``z1`` is not
 strictly inside; the caller (env or controller) decides what to do at or past the boundary, where
 the limit of ``phi`` is 1.  All functions broadcast over leading axes: ``z`` is ``(..., 2)``.
+:func:`navigation_gradient_unchecked` is the gradient's implementation without those checks, for a
+controller that validates its batch once per call.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["navigation_function", "navigation_gradient"]
+__all__ = ["navigation_function", "navigation_gradient", "navigation_gradient_unchecked"]
 
 
 def _check(
@@ -86,6 +88,20 @@ def navigation_gradient(
     :func:`navigation_function`.
     """
     z, z_star = _check(z, z_star, r_min, r_max, k1, k2)
+    return navigation_gradient_unchecked(z, z_star, r_min, r_max, k1, k2)
+
+
+def navigation_gradient_unchecked(
+    z: np.ndarray, z_star: np.ndarray, r_min: float, r_max: float, k1: float, k2: float
+) -> np.ndarray:
+    """:func:`navigation_gradient` without its checks: the implementation it calls, for a caller
+    that has validated its inputs once (a controller's hot path).
+
+    The caller guarantees what :func:`navigation_gradient` checks: float arrays ``z``, ``z_star``
+    of the same shape ``(..., 2)``, every ``z1`` and ``z1*`` strictly inside ``(r_min, r_max)``,
+    finite bearings, ``0 < r_min < r_max`` and ``k1, k2 > 0``.  Outside that the result is
+    meaningless (not an error).
+    """
     chi, a, den = _chi(z, z_star, r_min, r_max, k1, k2)
     dden = r_max + r_min - 2.0 * z[..., 0]
     scale = 1.0 / (1.0 + chi) ** 2

@@ -10,6 +10,8 @@ This module uses the ERRATA output instead::
 ``y' = D_x h(x) f(x) u + D_x h(x) g(x) d`` with first two rows ``F u + G d`` and third row
 ``-w_f + w_l``; ``det F = delta / r``, so ``u = F^-1 (u~ - G d)`` gives ``(r, psi)' = u~``
 whenever ``delta != 0``.  All functions broadcast over leading axes.
+:func:`linearizing_input_unchecked` is that input's implementation without the checks, for a
+controller that validates its batch once per call (:func:`check_separation` is the ``r > 0`` check).
 """
 
 from __future__ import annotations
@@ -23,6 +25,8 @@ __all__ = [
     "separation_bearing_inverse",
     "decoupling_matrices",
     "linearizing_input",
+    "linearizing_input_unchecked",
+    "check_separation",
     "internal_dynamics",
 ]
 
@@ -53,14 +57,24 @@ def separation_bearing_inverse(y: np.ndarray) -> np.ndarray:
     return x
 
 
-def _separation(x: np.ndarray) -> np.ndarray:
-    r = np.hypot(x[..., 0], x[..., 1])
+def check_separation(r: np.ndarray) -> np.ndarray:
+    """``r`` (the separations ``hypot(x1, x2)``), or ``ValueError`` if any is 0 (outside ``X``)."""
     if np.any(r == 0.0):
         raise ValueError(
             "x1^2 + x2^2 must be > 0: the leader's axle is at the follower's camera, outside the "
             "domain X where separation and bearing are defined"
         )
     return r
+
+
+def _separation(x: np.ndarray) -> np.ndarray:
+    return check_separation(np.hypot(x[..., 0], x[..., 1]))
+
+
+def _g_column(x1, x2, c, s, r):
+    """The first column of ``G`` (its second is ``(0, -1)``): ``(x1 c + x2 s) / r``,
+    ``(x1 s - x2 c) / r^2`` with ``c, s = cos x3, sin x3``."""
+    return (x1 * c + x2 * s) / r, (x1 * s - x2 * c) / r**2
 
 
 def decoupling_matrices(x: np.ndarray, delta: float) -> tuple[np.ndarray, np.ndarray]:
@@ -85,8 +99,7 @@ def decoupling_matrices(x: np.ndarray, delta: float) -> tuple[np.ndarray, np.nda
     F[..., 1, 0] = x2 / r**2
     F[..., 1, 1] = -delta * x1 / r**2
     G = np.zeros(x.shape[:-1] + (2, 2))
-    G[..., 0, 0] = (x1 * c + x2 * s) / r
-    G[..., 1, 0] = (x1 * s - x2 * c) / r**2
+    G[..., 0, 0], G[..., 1, 0] = _g_column(x1, x2, c, s, r)
     G[..., 1, 1] = -1.0
     return F, G
 
@@ -110,14 +123,30 @@ def linearizing_input(
             "(delta != 0); det F = delta / r vanishes at delta = 0"
         )
     x = np.asarray(x, dtype=float)
-    w = np.asarray(u_tilde, dtype=float)
-    if d is not None:
-        _, G = decoupling_matrices(x, delta)
-        w = w - np.einsum("...ij,...j->...i", G, np.asarray(d, dtype=float))
     r = _separation(x)
+    d = None if d is None else np.asarray(d, dtype=float)
+    return linearizing_input_unchecked(x, r, np.asarray(u_tilde, dtype=float), d, delta)
+
+
+def linearizing_input_unchecked(
+    x: np.ndarray, r: np.ndarray, u_tilde: np.ndarray, d: np.ndarray | None, delta: float
+) -> np.ndarray:
+    """:func:`linearizing_input` without its checks: the implementation it calls, for a caller that
+    has validated its inputs once (a controller's hot path).
+
+    The caller guarantees float arrays ``x`` ``(..., 3)``, ``u_tilde`` and ``d`` (or None)
+    ``(..., 2)``, the separations ``r = hypot(x1, x2)`` ``(...)`` (e.g. ``separation_bearing(x)[...,
+    0]``), all > 0, and ``delta`` finite and nonzero.  ``G d`` is formed from ``G``'s columns
+    (the first as in :func:`decoupling_matrices`, the second ``(0, -1)``) and ``F`` is not built.
+    """
     x1, x2 = x[..., 0], x[..., 1]
-    v_f = -x1 / r * w[..., 0] + x2 * w[..., 1]
-    w_f = -x2 / (delta * r) * w[..., 0] - x1 / delta * w[..., 1]
+    w0, w1 = u_tilde[..., 0], u_tilde[..., 1]
+    if d is not None:
+        g0, g1 = _g_column(x1, x2, np.cos(x[..., 2]), np.sin(x[..., 2]), r)
+        w0 = w0 - g0 * d[..., 0]
+        w1 = w1 - (g1 * d[..., 0] - d[..., 1])
+    v_f = -x1 / r * w0 + x2 * w1
+    w_f = -x2 / (delta * r) * w0 - x1 / delta * w1
     return np.stack([v_f, w_f], axis=-1)
 
 
