@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from agents.common.paper import PAPER_SLOT
 from vfl_env.sim.maneuvers import RandomManeuver
 
 __all__ = ["HELD_OUT_MANEUVERS", "HELD_OUT_SLOTS", "PAPER_SLOT", "EXCLUSION_RADIUS", "SEPARATION_RANGE",
@@ -35,8 +36,8 @@ __all__ = ["HELD_OUT_MANEUVERS", "HELD_OUT_SLOTS", "PAPER_SLOT", "EXCLUSION_RADI
 
 #: named maneuvers never seen in training or tuning (evaluation only)
 HELD_OUT_MANEUVERS = ("paper", "weave", "figure_eight", "stop_and_go")
-#: the paper's Sec. V slot (the env default); it is held out of training too
-PAPER_SLOT = (1.5, 1.0)
+#: the paper's Sec. V slot (:data:`agents.common.paper.PAPER_SLOT`, the env default) is held out of
+#: training too
 #: slots never seen in training or tuning: the paper's, one on the other side, one far, one behind
 HELD_OUT_SLOTS = (PAPER_SLOT, (1.0, -1.0), (2.5, 1.5), (2.0, -0.5))
 #: no training slot lies within this image-plane distance of a held-out slot

@@ -61,9 +61,9 @@ import numpy as np
 from agents.benchmark import metrics
 from agents.benchmark.distribution import HELD_OUT_MANEUVERS, HELD_OUT_SLOTS
 from agents.benchmark.results import METRICS, Benchmark, jsonable, slot_label
+from agents.common.end_reason import end_reason_name
 from agents.policies import policy_env_keywords
 from agents.policies.specs import check_names, checked_policy, is_user_spec, parse_spec, resolve_maneuver
-from vfl_env.sim.end_reason import EndReason
 
 __all__ = ["run", "Benchmark", "DEFAULT_POLICIES", "DEFAULT_MANEUVERS", "DEFAULT_SLOTS", "DEFAULT_SEEDS",
            "DEFAULT_NOISE", "METRICS", "resolve_maneuver", "policy_env_keywords", "end_reason_name"]
@@ -78,27 +78,6 @@ DEFAULT_SLOTS = HELD_OUT_SLOTS
 DEFAULT_SEEDS = (0, 1, 2, 3, 4)
 #: noise-free, and 1 px of pixel noise
 DEFAULT_NOISE = (0.0, 1.0)
-
-def end_reason_name(value: Any) -> str:
-    """The name of an end reason given as a string (``""``, ``"collision"``, ...), an int code or an
-    ``IntEnum`` member (NONE=0, COLLISION=1, LOST_SIGHT=2, PARENT_LOST=3, TIME_LIMIT=4); ``""`` for
-    none and for the time limit (the episode did not end early).
-
-    >>> end_reason_name(2), end_reason_name("collision"), end_reason_name(4), end_reason_name("")
-    ('lost_sight', 'collision', '', '')
-    """
-    if isinstance(value, (str, np.str_)):
-        name = str(value).lower()
-    else:
-        try:
-            code = int(value)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"end_reason must be a name or an int code, got {value!r}") from exc
-        if code not in set(EndReason):
-            raise ValueError(f"end_reason code must be one of {[int(r) for r in EndReason]}, got {value!r}")
-        name = EndReason(code).name.lower()
-    return "" if name in ("none", "time_limit") else name
-
 
 # ----------------------------------------------------------------------------- inputs
 def _resolve_slots(slots: Any) -> list[tuple[float, float]]:

@@ -10,7 +10,6 @@ scenarios (every policy meets the same seeds: common random numbers), see
 from __future__ import annotations
 
 import csv
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,8 +18,12 @@ from typing import Any
 import numpy as np
 
 from agents.benchmark import metrics
-from agents.common.paths import write_text
+from agents.common.jsonable import jsonable
+from agents.common.paths import write_json, write_text
 from agents.common.text import plural  # noqa: F401  (in __all__: its old home)
+
+#: old name of :func:`agents.common.paths.write_text` (the same function), kept for its users
+atomic_write = write_text
 
 __all__ = ["Benchmark", "METRICS", "slot_label", "jsonable", "atomic_write", "plural"]
 
@@ -31,11 +34,6 @@ METRICS = ("rms", "rms_sep", "rms_bearing", "peak", "peak_late", "final", "settl
 def slot_label(slot) -> str:
     """``(1.5, 1.0)`` -> ``"(1.5, 1)"``: a slot as a scenario label."""
     return f"({float(slot[0]):g}, {float(slot[1]):g})"
-
-
-def atomic_write(path: str | Path, text: str) -> None:
-    """Write ``text`` to ``path`` atomically (:func:`agents.common.paths.write_text`)."""
-    write_text(path, text)
 
 
 def _mean(values) -> float:
@@ -314,7 +312,7 @@ class Benchmark:
         writer = csv.DictWriter(buf, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
-        atomic_write(path, buf.getvalue())
+        write_text(path, buf.getvalue())
 
     def to_dict(self) -> dict[str, Any]:
         return jsonable({"n_followers": self.n_followers, "formation": self.formation,
@@ -323,7 +321,8 @@ class Benchmark:
                          "records": self.records})
 
     def write_json(self, path: str | Path) -> None:
-        atomic_write(path, json.dumps(self.to_dict(), indent=1, allow_nan=False) + "\n")
+        """:meth:`to_dict` as JSON (:func:`agents.common.paths.write_json`)."""
+        write_json(path, self.to_dict())
 
     def plot(self, out_dir: str | Path, slot: str | None = None) -> list[Path]:
         """PNGs for one slot (default the first): error vs time per policy, and trajectories, one of
@@ -374,23 +373,3 @@ def _md_table(rows: list[dict[str, Any]], cols: list[str],
         out.append("| " + " | ".join(f"{r[c]:g}" if c == "noise_std" else _fmt(r.get(c, ""))
                                      for c in cols) + " |")
     return out
-
-
-def jsonable(value: Any) -> Any:
-    """``value`` with numpy scalars as Python numbers, tuples as lists and ``inf``/``NaN`` as None."""
-    if isinstance(value, dict):
-        return {str(k): jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [jsonable(v) for v in value]
-    if isinstance(value, (np.bool_, bool)):
-        return bool(value)
-    if isinstance(value, (np.floating, float)):
-        v = float(value)
-        return v if math.isfinite(v) else None
-    if isinstance(value, np.integer):
-        return int(value)
-    if isinstance(value, (str, int)) or value is None:
-        return value
-    if isinstance(value, np.ndarray):
-        return jsonable(value.tolist())
-    return repr(value)

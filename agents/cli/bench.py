@@ -155,8 +155,9 @@ def _earlier(path: str | None) -> dict | None:
 def run(args) -> int:
     options = check(args)
     earlier = options.pop("against")
+    from agents.common.paths import write_json, write_text
     from agents.tools.bench import run_bench
-    from agents.tools.bench_report import against, markdown, plot, write_atomic, write_json
+    from agents.tools.bench_report import against, markdown, plot
 
     data = run_bench(progress=not args.no_progress, **options)
     if earlier is not None:
@@ -168,7 +169,7 @@ def run(args) -> int:
     if args.json:
         write_json(args.json, data)
     if args.table:
-        write_atomic(args.table, table)
+        write_text(args.table, table)
     if args.plot:
         plot(data, args.plot)
     return 0

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
-import json
 import os
 import sys
 from pathlib import Path
@@ -366,9 +365,9 @@ def run(args: argparse.Namespace) -> int:
                    "n_followers": args.n_followers, "agent": f"follower_{agent}",
                    "seed": args.seed,
                    "mean_formation_error": float(np.nanmean(runner.errors)) if runner.errors else None}
-        from agents.common.paths import write_text
+        from agents.common.paths import write_json
 
-        write_text(args.json, json.dumps(summary, indent=2) + "\n")
+        write_json(args.json, summary, indent=2)
     return 0
 
 

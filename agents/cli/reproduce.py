@@ -33,7 +33,6 @@ only; the claims' settings are documented on their pages (``agents/paper/claims/
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 import time
@@ -43,17 +42,24 @@ from typing import Any
 
 import numpy as np
 
-from agents.common.paths import check_distinct, check_output_dir, check_output_file, save_figure, write_text
-from vfl_env.sim.end_reason import EndReason
+from agents.common.end_reason import end_reason_name
+from agents.common.jsonable import jsonable
+from agents.common.paper import CONVERGED, PAPER_SLOT, PAPER_TURN, SEC5_DT, SEC5_SECONDS, SETTLE_TIME
+from agents.common.paths import (
+    check_distinct,
+    check_output_dir,
+    check_output_file,
+    save_figure,
+    write_json,
+    write_text,
+)
 
-SLOT = (1.5, 1.0)
+SLOT, TURN, THRESHOLD = PAPER_SLOT, PAPER_TURN, CONVERGED
 START = (2.0, 0.5, 0.2)
-TURN = (10.0, 15.0)
-THRESHOLD = 0.05
 #: what ``--only`` can choose: the Sec. V run and the claims of ``agents.paper.claims``
 PARTS = ("sec5", "string", "lfs", "attraction", "sensitivity")
 #: Sec. V's ``(dt, seconds)`` by default and with ``--quick``
-SEC5_DEFAULTS = {False: (0.01, 30.0), True: (0.05, 16.0)}
+SEC5_DEFAULTS = {False: (SEC5_DT, SEC5_SECONDS), True: (0.05, 16.0)}
 
 #: spec -> (label, env keywords)
 RUNS: dict[str, tuple[str, dict[str, str]]] = {
@@ -148,7 +154,7 @@ def simulate(spec: str, dt: float, seconds: float, start: tuple[float, float, fl
         leader_pose=np.array([i["leader_pose"] for i in infos]),
         follower_pose=np.array([i["follower_pose"] for i in infos]),
         velocity=np.array([i["follower_velocity"] for i in infos]),
-        end_reason=_end_label(infos[-1]["end_reason"]),
+        end_reason=end_reason_name(infos[-1]["end_reason"]),
     )
 
 
@@ -162,11 +168,6 @@ def separation_bearing_error(trace: Trace, zeta: float = 1.0) -> tuple[np.ndarra
     return (z[:, 0] - z_star[0]) / zeta, wrap_angle(z[:, 1] - z_star[1])
 
 
-def _end_label(code: int) -> str:
-    """``""`` for an episode that lasted (EndReason NONE or TIME_LIMIT), else the reason's name."""
-    code = EndReason(int(code))
-    return "" if code in (EndReason.NONE, EndReason.TIME_LIMIT) else code.name.lower()
-
 
 def metrics_of(trace: Trace, seconds: float) -> dict[str, Any]:
     from agents.benchmark.metrics import episode_metrics
@@ -179,7 +180,8 @@ def metrics_of(trace: Trace, seconds: float) -> dict[str, Any]:
     m["final_separation_error"] = float(sep[-1])
     m["final_bearing_error"] = float(bear[-1])
     m["final_x3"] = float(trace.relative_state[-1, 2])
-    m["peak_error_after_5s"] = float(np.max(trace.error[trace.t >= 5.0])) if trace.t[-1] >= 5.0 else math.nan
+    after = trace.t >= SETTLE_TIME
+    m["peak_error_after_5s"] = float(np.max(trace.error[after])) if after.any() else math.nan
     return m
 
 
@@ -438,18 +440,6 @@ def sec5_claims(results: dict[str, dict[str, Any]]) -> list[str]:
     return out
 
 
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, (np.floating, np.integer, np.bool_)):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    return value
-
-
 def _command(args: argparse.Namespace) -> str:
     """The command line that reproduces this output (as far as the pages depend on it)."""
     out = "vfl reproduce"
@@ -514,7 +504,6 @@ def run(args: argparse.Namespace) -> int:
         write_text(args.out / "README.md", markdown(results, args, plots, claim_results))
     elapsed["total"] = time.perf_counter() - tic
     if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
         payload: dict[str, Any] = {"command": _command(args), "quick": bool(args.quick), "parts": parts}
         if results is not None:
             payload.update({
@@ -522,16 +511,16 @@ def run(args: argparse.Namespace) -> int:
                 "maneuver": "paper", "dt": args.dt, "seconds": args.seconds, "steps": steps,
                 "slot": list(SLOT), "start": list(args.start), "turn": list(TURN),
                 "settling_threshold": THRESHOLD,
-                "runs": {spec: {"label": RUNS[spec][0], "env": RUNS[spec][1], **_jsonable(m)}
+                "runs": {spec: {"label": RUNS[spec][0], "env": RUNS[spec][1], **jsonable(m)}
                          for spec, m in results.items()},
                 "figures": ["fig3_errors.png", "fig4_trajectories.png"] if plots else [],
             })
         if claim_results:
-            payload["claims"] = {c: _jsonable({k: r[k] for k in ("verdict", "settings", "summary", "records",
+            payload["claims"] = {c: jsonable({k: r[k] for k in ("verdict", "settings", "summary", "records",
                                                                   "files")})
                                  for c, r in claim_results.items()}
         payload["elapsed_s"] = {k: round(v, 1) for k, v in elapsed.items()}
-        write_text(args.json, json.dumps(payload, indent=2) + "\n")
+        write_json(args.json, payload, indent=2)
     if results is not None:
         width = max(len(RUNS[s][0]) for s in results)
         print(f"{'controller':{width}s}  RMS e   peak(turn)  final e   settle(s)  |v|max  |w|max")

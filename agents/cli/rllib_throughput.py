@@ -34,10 +34,7 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
-    import json
-    from pathlib import Path
-
-    from agents.common.paths import write_text
+    from agents.common.paths import write_json
     from agents.tools.rllib_throughput import env_table, ppo_table
 
     if args.what == "env":
@@ -46,6 +43,5 @@ def run(args) -> int:
         out = ppo_table(args.env_runners, args.envs_per_runner, args.rllib_env, args.copies,
                         args.iterations, args.repeats, args.address)
     if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        write_text(args.json, json.dumps(out, indent=1) + "\n")
+        write_json(args.json, out)
     return 0

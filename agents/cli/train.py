@@ -142,7 +142,7 @@ def run(args) -> int:
         from agents.training.rllib.cli import run as run_rllib
 
         return run_rllib(args, _overrides(args.set))
-    from agents.common.paths import check_output_file, write_text
+    from agents.common.paths import check_output_file, write_json
     from agents.training.train import TrainArgs, check_resume, main
 
     try:  # before any work: a bad --json would otherwise fail only after the whole run
@@ -169,5 +169,5 @@ def run(args) -> int:
 
         print("\n".join(score_lines(summary["held_out"])))
     if args.json:
-        write_text(args.json, json.dumps(summary, indent=2) + "\n")
+        write_json(args.json, summary, indent=2)
     return 0

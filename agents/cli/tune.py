@@ -37,7 +37,8 @@ def add_parser(sub) -> None:
 def run(args) -> int:
     from pathlib import Path
 
-    from agents.tuning.tune import TuneArgs, main, write_json
+    from agents.common.paths import write_json
+    from agents.tuning.tune import TuneArgs, main
 
     targs = TuneArgs(policy=args.policy, seed=args.seed, budget=args.budget, out=args.out or "",
                      population=args.population, elite=args.elite, scenarios=args.scenarios,
@@ -47,7 +48,7 @@ def run(args) -> int:
     except ValueError as exc:
         raise SystemExit(f"vfl tune: {exc}") from exc
     if args.json:
-        write_json(Path(args.json), result)
+        write_json(Path(args.json), result, sort_keys=True)
     print(f"{args.policy}: score {result['score']:.4f} (default design {result['default_score']:.4f}) "
           f"after {result['env_steps']} env steps, {result['generations']} generations")
     return 0

@@ -5,21 +5,25 @@ flag and the path, a path whose parent is a file, a folder where a file is expec
 folder is), a folder that cannot be written, and (for run directories) an existing non-empty folder
 unless overwriting was asked for.  :func:`atomic_path` yields a temporary path in the target's folder
 (same suffix, so that writers that pick the format from it, such as matplotlib, still do) and moves it
-into place with ``os.replace`` only when the block finished; :func:`write_text` and :func:`save_figure`
-use it.  A reader never sees a half-written file, and an interrupted write leaves the old file.
+into place with ``os.replace`` only when the block finished; :func:`write_text`, :func:`write_json` (by
+the one rule of :mod:`agents.common.jsonable`) and :func:`save_figure` use it.  A reader never sees a
+half-written file, and an interrupted write leaves the old file.
 """
 
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+from agents.common.jsonable import jsonable
+
 __all__ = ["check_output_file", "check_output_dir", "check_distinct", "atomic_path", "write_text",
-           "save_figure"]
+           "write_json", "save_figure"]
 
 
 def _writable_parent(flag: str, path: Path) -> None:
@@ -115,6 +119,13 @@ def write_text(path: str | Path, text: str) -> Path:
     with atomic_path(path) as tmp, open(tmp, "w", newline="") as fh:
         fh.write(text)
     return path
+
+
+def write_json(path: str | Path, data: Any, *, indent: int = 1, sort_keys: bool = False) -> Path:
+    """Write ``jsonable(data)`` (:mod:`agents.common.jsonable`: NaN and inf as null, numpy as Python) to
+    ``path`` atomically as strict JSON with a final newline; returns the path."""
+    text = json.dumps(jsonable(data), indent=indent, sort_keys=sort_keys, allow_nan=False)
+    return write_text(path, text + "\n")
 
 
 def save_figure(fig: Any, path: str | Path, **kwargs: Any) -> Path:

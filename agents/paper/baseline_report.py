@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from agents.benchmark.distribution import HELD_OUT_MANEUVERS, HELD_OUT_SLOTS
+from agents.common.paper import PAPER_SLOT
 
 #: the paper's design, as the options of today's ObserverLinearPolicy
 PAPER_DESIGN = {"method": "place", "observer_method": "place", "leader_model": "decaying", "use_phi": False,
@@ -42,7 +43,7 @@ def gains_table(speeds=(0.2, 0.3, 0.5, 1.0, 2.0), dt: float = 0.05) -> list[dict
     for s in speeds:
         row: dict[str, Any] = {"s": s}
         for name, options in (("place", PAPER_DESIGN), ("lqr", {})):
-            d = ObserverLinearPolicy(s=s, dt=dt, sensing="pose", **options).design(np.array([1.5, 1.0]))
+            d = ObserverLinearPolicy(s=s, dt=dt, sensing="pose", **options).design(np.array(PAPER_SLOT))
             row[f"{name}_w_x3"] = float(d.K[1, 2])
             row[f"{name}_max_K"] = float(np.abs(d.K[:, :3]).max())
             row[f"{name}_max_L"] = float(np.abs(d.L).max())
@@ -129,7 +130,7 @@ def circle_table() -> list[dict[str, Any]]:
                           ("random_walk (default)", {}),
                           ("random_walk, linear feed-forward", {"feedforward": "linear"})):
         out = _rollout(Circle(speed=1.0, turn_rate=0.3), 0.0, [0], _observer(**options), seconds=40.0,
-                       start=(1.5, 1.0, 0.0))
+                       start=(*PAPER_SLOT, 0.0))
         rows.append({"design": name, "late_error": out["late_error"],
                      "w_l_estimate": float(out["state"][0, 4])})
     return rows
@@ -205,9 +206,9 @@ def report(quick: bool = False, json_path: str | None = None) -> dict[str, Any]:
     print(_md(out["fl"], ["maneuver", "noise_std", "gain_psi", "r_error", "psi_error", "image_error",
                           "w_saturated"]))
     if json_path:
-        from agents.tuning.tune import write_json
+        from agents.common.paths import write_json
 
-        write_json(json_path, out)
+        write_json(json_path, out, sort_keys=True)
     return out
 
 

@@ -1,22 +1,20 @@
 """What ``vfl bench`` reports: the machine, ratios against the peers, the markdown table, the plot.
 
-Every file is written atomically (a temporary file in the same folder, then ``os.replace``).
+``vfl bench`` writes its files with :mod:`agents.common.paths` (atomically).
 """
 
 from __future__ import annotations
 
-import json
 import os
 import platform
 from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-from agents.common.paths import save_figure, write_text
+from agents.common.paths import save_figure
 from agents.common.text import plural
 
-__all__ = ["machine", "spread", "ratios", "variation", "against", "warnings_of", "markdown", "plot",
-           "write_atomic", "write_json"]
+__all__ = ["machine", "spread", "ratios", "variation", "against", "warnings_of", "markdown", "plot"]
 
 VERSIONS = ("numpy", "numba", "gymnasium", "pettingzoo", "stable_baselines3", "torch", "mpe2", "vmas")
 
@@ -266,11 +264,3 @@ def plot(data: dict[str, Any], path: str | Path) -> Path:
     finally:
         plt.close(fig)
 
-
-def write_atomic(path: str | Path, text: str) -> Path:
-    """Write ``text`` to ``path`` atomically (:func:`agents.common.paths.write_text`)."""
-    return write_text(path, text)
-
-
-def write_json(path: str | Path, data: dict[str, Any]) -> Path:
-    return write_atomic(path, json.dumps(data, indent=1) + "\n")

@@ -23,6 +23,7 @@ import gymnasium as gym
 import numpy as np
 
 import vfl_env
+from agents.common.paper import PAPER_SLOT
 from vfl_env import formation_v1
 
 
@@ -196,7 +197,7 @@ def vector_ratio(b: int = 1024, rounds: int = 15, steps: int = 100) -> None:
 def scaling() -> None:
     """Reset and step cost of a PettingZoo chain against N (linear: no N^2 left)."""
     for n in (2000, 4000, 8000, 16000):
-        env = formation_v1.parallel_env(n_followers=n, formation="chain", r_max=1e9, desired=(1.5, 1.0))
+        env = formation_v1.parallel_env(n_followers=n, formation="chain", r_max=1e9, desired=PAPER_SLOT)
         env.reset(seed=0)
         t = time.perf_counter()
         env.reset(seed=1)

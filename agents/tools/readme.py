@@ -17,7 +17,7 @@ import re
 import sys
 from pathlib import Path
 
-from agents.benchmark.results import atomic_write
+from agents.common.paths import write_text
 
 __all__ = ["replace_section", "write_section", "main"]
 
@@ -50,7 +50,7 @@ def write_section(path: str | Path, name: str, body: str) -> None:
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"no file {str(path)!r} to write section {name!r} into")
-    atomic_write(path, replace_section(path.read_text(), name, body))
+    write_text(path, replace_section(path.read_text(), name, body))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -27,7 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
-from agents.common.paths import save_figure, write_text
+from agents.common.paper import PAPER_SLOT
+from agents.common.paths import save_figure, write_json
 from baselines import FeedbackLinearizationPolicy, ObserverLinearPolicy
 from vfl_env import FollowTheLeaderVectorEnv, FormationVectorEnv
 from vfl_env.sim.end_reason import EndReason
@@ -67,7 +68,7 @@ def _make_env(s: dict, num_envs: int):
               "sensing": s["sensing"], "max_steps": 200}
     if s["kind"] == "vector":
         return FollowTheLeaderVectorEnv(num_envs=num_envs, **config)
-    return FormationVectorEnv(num_envs=num_envs, n_followers=3, formation="chain", desired=(1.5, 1.0),
+    return FormationVectorEnv(num_envs=num_envs, n_followers=3, formation="chain", desired=PAPER_SLOT,
                               **config)
 
 
@@ -176,13 +177,9 @@ def run_soak(steps: int, out: str | Path, num_envs: int = 32, chunk: int = 250, 
     }
     summary["ok"] = bool(summary["max_drift"] <= DRIFT_TOL and summary["nonfinite_steps"] == 0
                          and summary["out_of_bounds_steps"] == 0 and summary["bad_controller_steps"] == 0)
-    _write_text(out / "soak.json", json.dumps(summary, indent=1) + "\n")
+    write_json(out / "soak.json", summary)
     _write_figure(out / "soak.png", summary)
     return summary
-
-
-def _write_text(path: Path, text: str) -> None:
-    write_text(path, text)
 
 
 def _write_figure(path: Path, summary: dict) -> None:

@@ -41,6 +41,8 @@ from typing import Any
 import numpy as np
 
 from agents.benchmark import distribution
+from agents.common.jsonable import jsonable
+from agents.common.paths import write_json
 
 __all__ = ["TuneArgs", "SearchSpace", "SEARCH_SPACES", "main", "score_settings", "policy_options",
            "ACTION_RATE_WEIGHT", "FAILURE_PENALTY", "PRETRAINED_DIR"]
@@ -280,7 +282,7 @@ def main(args: TuneArgs) -> dict[str, Any]:
     bar.close()
     result = {
         "policy": args.policy, "settings": settings,
-        "options": _jsonable(policy_options(args.policy, settings)),
+        "options": jsonable(policy_options(args.policy, settings), digits=9),
         "seed": int(args.seed), "budget": int(args.budget), "env_steps": int(used), "generations": generation,
         "score": round(float(val_scores[0]), 6), "default_score": round(float(val_scores[1]), 6),
         "score_definition": (f"mean over {args.validation} validation training scenarios of RMS |p - p*| + "
@@ -291,7 +293,8 @@ def main(args: TuneArgs) -> dict[str, Any]:
         "timing": {"seconds": round(time.time() - started, 1)},
     }
     if args.out is not None:
-        write_json(Path(args.out) if args.out else PRETRAINED_DIR / f"{args.policy}-tuned.json", result)
+        write_json(Path(args.out) if args.out else PRETRAINED_DIR / f"{args.policy}-tuned.json", result,
+                   sort_keys=True)
     return result
 
 
@@ -302,25 +305,6 @@ def _command(args: TuneArgs) -> str:
         if getattr(args, name) != getattr(defaults, name):
             parts += [f"--{name.replace('_', '-')}", str(getattr(args, name))]
     return shlex.join(parts)
-
-
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {k: _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _jsonable(value.tolist())
-    if isinstance(value, (np.floating, float)):
-        return round(float(value), 9)
-    return value
-
-
-def write_json(path: Path, payload: dict[str, Any]) -> None:
-    """Write ``payload`` atomically (a temp file in the same folder, then ``os.replace``)."""
-    from agents.common.paths import write_text
-
-    write_text(path, json.dumps(payload, indent=1, sort_keys=True) + "\n")
 
 
 def load_tuned(policy: str, path: str | Path | None = None) -> dict[str, Any]:

@@ -29,7 +29,9 @@ from typing import Any
 
 import numpy as np
 
-from agents.paper.claims.rollout import CONTROLLERS, Group, end_label, env_keywords, simulate
+from agents.common.end_reason import end_reason_name
+from agents.common.paper import CONVERGED, PAPER_SLOT, SEC5_DT, SEC5_SECONDS
+from agents.paper.claims.rollout import CONTROLLERS, Group, env_keywords, simulate
 from vfl_env.sim.config import make_config
 from vfl_env.sim.maneuvers import Paper, Straight
 
@@ -47,15 +49,15 @@ class AttractionSettings:
 
     n_starts: int = 200
     seed: int = 2003
-    dt: float = 0.01
-    seconds: float = 30.0
-    slot: tuple[float, float] = (1.5, 1.0)
+    dt: float = SEC5_DT
+    seconds: float = SEC5_SECONDS
+    slot: tuple[float, float] = PAPER_SLOT
     maneuvers: tuple[tuple[str, Any], ...] = (
         ("straight", Straight()), ("paper", Paper()),
         ("paper, turn on [0, 5) s", Paper(turn_start=0.0, turn_end=5.0)))
     interior: tuple[float, float] = (1.0, 3.5)
     immediate: float = 0.5
-    threshold: float = 0.05
+    threshold: float = CONVERGED
     controllers: tuple[str, ...] = CONTROLLERS
 
     @classmethod
@@ -112,7 +114,7 @@ def attraction_records(settings: AttractionSettings, progress: Any = None,
             p_end = run.image_position()[-1, :, 0]  # (n + 1, 2), NaN where ended
             p_ref = p_end[n]
             for i in range(n):
-                reason = end_label(run.end_reason[i, 0])
+                reason = end_reason_name(run.end_reason[i, 0], lasted="truncated")
                 final = float(run.error[-1, i, 0])
                 if reason != "truncated":
                     outcome = reason if reason in OUTCOMES else "lost_sight"

@@ -34,7 +34,9 @@ from typing import Any
 
 import numpy as np
 
-from agents.paper.claims.rollout import CONTROLLERS, Group, Mixture, end_label, env_keywords, simulate
+from agents.common.end_reason import end_reason_name
+from agents.common.paper import PAPER_SLOT, PAPER_TURN, SEC5_DT, SEC5_SECONDS, SETTLE_TIME
+from agents.paper.claims.rollout import CONTROLLERS, Group, Mixture, env_keywords, simulate
 from vfl_env.sim.config import make_config
 from vfl_env.sim.maneuvers import Circle, Paper, RandomManeuver, StopAndGo
 
@@ -45,17 +47,17 @@ __all__ = ["LFSSettings", "lfs_records", "lfs_summary"]
 class LFSSettings:
     """Settings of the LFS sweeps (units: m, rad, s)."""
 
-    dt: float = 0.01
-    seconds: float = 30.0
-    slot: tuple[float, float] = (1.5, 1.0)
+    dt: float = SEC5_DT
+    seconds: float = SEC5_SECONDS
+    slot: tuple[float, float] = PAPER_SLOT
     turn_rates: tuple[float, ...] = (-0.6, -0.45, -0.3, -0.2, -0.1, -0.05,
                                      0.05, 0.1, 0.2, 0.3, 0.45, 0.6)
-    turn: tuple[float, float] = (10.0, 15.0)
+    turn: tuple[float, float] = PAPER_TURN
     periods: tuple[float, ...] = (40.0, 20.0, 10.0, 6.0, 4.0, 3.0)
     min_speed: float = 0.2
     frequencies: tuple[float, ...] = (0.05, 0.1, 0.2, 0.3, 0.5)
     seeds: int = 6
-    settle: float = 5.0
+    settle: float = SETTLE_TIME
     controllers: tuple[str, ...] = CONTROLLERS
 
     @classmethod
@@ -140,7 +142,7 @@ def lfs_records(settings: LFSSettings, progress: Any = None) -> list[dict[str, A
                 "steady": float(np.mean(e[last])),
                 "bound_slot": _max(es[after]),
                 "steady_slot": float(np.mean(es[last])),
-                "end_reason": end_label(run.end_reason[j, 0]),
+                "end_reason": end_reason_name(run.end_reason[j, 0], lasted="truncated"),
             })
     return records
 

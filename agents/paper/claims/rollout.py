@@ -29,7 +29,7 @@ from vfl_env.sim.end_reason import EndReason
 from vfl_env.sim.maneuvers import Maneuver, make_maneuver
 from vfl_env.sim.world import World
 
-__all__ = ["CONTROLLERS", "env_keywords", "slot_error", "end_label", "Mixture", "Group", "Rollout",
+__all__ = ["CONTROLLERS", "env_keywords", "slot_error", "Mixture", "Group", "Rollout",
            "simulate"]
 
 #: the four baselines every claim is measured for (specs of ``agents.policies.make_policy``)
@@ -41,13 +41,6 @@ def env_keywords(spec: str) -> dict[str, str]:
     from agents.policies import ENV_REQUIREMENTS
 
     return dict(ENV_REQUIREMENTS.get(spec, {}))
-
-
-def end_label(code: int) -> str:
-    """The claims' label of an ``EndReason`` code: ``"truncated"`` for a follower that lasted the run
-    (``NONE`` or ``TIME_LIMIT``), else the reason's lower-case name (``"collision"``, ...)."""
-    code = EndReason(int(code))
-    return "truncated" if code in (EndReason.NONE, EndReason.TIME_LIMIT) else code.name.lower()
 
 
 def slot_error(relative_state: np.ndarray, slot: np.ndarray, zeta: float = 1.0) -> np.ndarray:

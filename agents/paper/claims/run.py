@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -11,29 +13,30 @@ from agents.common.paths import write_text
 from agents.paper.claims import attraction, lfs, sensitivity, string_stability
 from agents.paper.claims import plots as P
 
-__all__ = ["CLAIMS", "settings_for", "run_claims", "overview"]
-
-#: claim name -> page (markdown file in the output directory)
-CLAIMS = {"string": "string_stability.md", "lfs": "lfs.md", "attraction": "attraction.md",
-          "sensitivity": "sensitivity.md"}
-TITLES = {"string": "1. String stability", "lfs": "2. Leader-to-formation stability",
-          "attraction": "3. Domain of attraction",
-          "sensitivity": "4. Sensitivity to pixel noise and sampling"}
+__all__ = ["Claim", "REGISTRY", "CLAIMS", "TITLES", "settings_for", "run_claims", "overview"]
 
 
-def settings_for(claim: str, quick: bool = False) -> Any:
-    """The default (or ``--quick``) settings of ``claim``."""
-    cls = {"string": string_stability.StringSettings, "lfs": lfs.LFSSettings,
-           "attraction": attraction.AttractionSettings, "sensitivity": sensitivity.SensitivitySettings}[claim]
-    return cls.quick() if quick else cls()
+@dataclass(frozen=True)
+class Claim:
+    """One claim of the paper as ``vfl reproduce`` runs it."""
+
+    page: str
+    """its markdown page in the output folder"""
+    title: str
+    settings: type
+    """its settings dataclass (``Settings()`` the default run, ``Settings.quick()`` the small one)"""
+    run: Callable[[Any, Path, Any, bool], dict[str, Any]]
+    """``run(settings, out, bar, plots)``: records, summary, verdict and files; writes the page"""
+    steps: Callable[[Any], int]
+    """env steps of a run with these settings (the progress bar's total)"""
 
 
-def _steps(claim: str, s: Any) -> int:
-    if claim == "string":
-        return (len(s.controllers) + len(s.wide_controllers)) * len(s.geometries) * s.steps
-    if claim == "sensitivity":
-        return s.total_steps()
+def _steps_per_controller(s: Any) -> int:
     return len(s.controllers) * s.steps
+
+
+def _string_steps(s: string_stability.StringSettings) -> int:
+    return (len(s.controllers) + len(s.wide_controllers)) * len(s.geometries) * s.steps
 
 
 def _bar(claim: str, total: int, enabled: bool):
@@ -59,10 +62,10 @@ def run_claims(out: Path, claims: list[str] | None = None, quick: bool = False, 
             raise ValueError(f"claim must be one of {list(CLAIMS)}, got {claim!r}")
         s = settings_for(claim, quick)
         tic = time.perf_counter()
-        with _bar(claim, _steps(claim, s), progress) as bar:
-            results[claim] = globals()[f"_{claim}"](s, out, bar, plots)
+        with _bar(claim, REGISTRY[claim].steps(s), progress) as bar:
+            results[claim] = REGISTRY[claim].run(s, out, bar, plots)
         results[claim]["elapsed_s"] = time.perf_counter() - tic
-        results[claim]["settings"] = _jsonable_settings(s)
+        results[claim]["settings"] = _settings_dict(s)
     if set(results) == set(CLAIMS):  # the index lists every claim: a partial run leaves it alone
         write_text(out / "README.md", "\n".join(
             ["# The paper's claims, measured", "",
@@ -71,7 +74,9 @@ def run_claims(out: Path, claims: list[str] | None = None, quick: bool = False, 
     return results
 
 
-def _jsonable_settings(s: Any) -> dict[str, Any]:
+def _settings_dict(s: Any) -> dict[str, Any]:
+    """The fields of a settings dataclass; a nested dataclass (a maneuver) as ``{"type": name, ...}``."""
+
     def conv(v: Any) -> Any:
         if dataclasses.is_dataclass(v) and not isinstance(v, type):
             return {"type": type(v).__name__, **{k: conv(x) for k, x in dataclasses.asdict(v).items()}}
@@ -145,6 +150,27 @@ def _sensitivity(s: sensitivity.SensitivitySettings, out: Path, bar: Any, plots:
     write_text(out / CLAIMS["sensitivity"], sensitivity.markdown(s, records, summary, figures))
     return {"records": records, "summary": summary, "files": [CLAIMS["sensitivity"], *figures.values()],
             "verdict": sensitivity.verdict(summary, s, CLAIMS["sensitivity"], list(figures.values()))}
+
+
+#: claim name -> how to run it, in the order of the pages
+REGISTRY: dict[str, Claim] = {
+    "string": Claim("string_stability.md", "1. String stability", string_stability.StringSettings, _string,
+                    _string_steps),
+    "lfs": Claim("lfs.md", "2. Leader-to-formation stability", lfs.LFSSettings, _lfs, _steps_per_controller),
+    "attraction": Claim("attraction.md", "3. Domain of attraction", attraction.AttractionSettings,
+                        _attraction, _steps_per_controller),
+    "sensitivity": Claim("sensitivity.md", "4. Sensitivity to pixel noise and sampling",
+                         sensitivity.SensitivitySettings, _sensitivity, lambda s: s.total_steps()),
+}
+#: claim name -> page (markdown file in the output directory)
+CLAIMS = {name: c.page for name, c in REGISTRY.items()}
+TITLES = {name: c.title for name, c in REGISTRY.items()}
+
+
+def settings_for(claim: str, quick: bool = False) -> Any:
+    """The default (or ``--quick``) settings of ``claim``."""
+    cls = REGISTRY[claim].settings
+    return cls.quick() if quick else cls()
 
 
 def overview(results: dict[str, dict[str, Any]], prefix: str = "claims/") -> list[str]:

@@ -23,7 +23,9 @@ from typing import Any
 import numpy as np
 
 from agents.benchmark.metrics import peak, rms
-from agents.paper.claims.rollout import CONTROLLERS, Group, end_label, env_keywords, simulate
+from agents.common.end_reason import end_reason_name
+from agents.common.paper import PAPER_SLOT, SEC5_DT, SEC5_SECONDS
+from agents.paper.claims.rollout import CONTROLLERS, Group, env_keywords, simulate
 from vfl_env.sim.config import make_config
 from vfl_env.sim.maneuvers import Paper
 
@@ -36,13 +38,13 @@ class SensitivitySettings:
 
     noise_levels: tuple[float, ...] = (0.0, 0.5, 1.0, 2.0, 4.0)
     dts: tuple[float, ...] = (0.005, 0.01, 0.02, 0.05, 0.1)
-    base_dt: float = 0.01
+    base_dt: float = SEC5_DT
     dt_noise: tuple[float, ...] = (0.0, 1.0)
     seeds: int = 4
-    seconds: float = 30.0
+    seconds: float = SEC5_SECONDS
     window: tuple[float, float] = (20.0, 30.0)
     maneuver: Paper = field(default_factory=Paper)
-    slot: tuple[float, float] = (1.5, 1.0)
+    slot: tuple[float, float] = PAPER_SLOT
     controllers: tuple[str, ...] = CONTROLLERS
 
     @classmethod
@@ -97,7 +99,7 @@ def sensitivity_records(settings: SensitivitySettings, progress: Any = None) -> 
                 for seed in range(s.seeds):
                     e = run.error[:, seed, 0]
                     ok = ~np.isnan(e)
-                    reason = end_label(run.end_reason[seed, 0])
+                    reason = end_reason_name(run.end_reason[seed, 0], lasted="truncated")
                     records.append({
                         "claim": "sensitivity", "controller": spec, "dt": dt, "noise_std": noise,
                         "seed": seed,

@@ -37,7 +37,9 @@ from typing import Any
 
 import numpy as np
 
-from agents.paper.claims.rollout import CONTROLLERS, end_label, env_keywords, slot_error
+from agents.common.end_reason import end_reason_name
+from agents.common.paper import PAPER_SLOT, SEC5_DT, SEC5_SECONDS, SETTLE_TIME
+from agents.paper.claims.rollout import CONTROLLERS, env_keywords, slot_error
 from vfl_env.sim.maneuvers import Paper
 
 __all__ = ["StringSettings", "run_chain", "string_records", "string_summary", "wide_records", "TOLERANCE"]
@@ -53,12 +55,12 @@ class StringSettings:
     """Settings of the string-stability experiment (units: m, rad, s)."""
 
     n_followers: int = 5
-    dt: float = 0.01
-    seconds: float = 30.0
+    dt: float = SEC5_DT
+    seconds: float = SEC5_SECONDS
     maneuver: Paper = field(default_factory=Paper)
-    geometries: tuple[tuple[str, tuple[float, float]], ...] = (("echelon", (1.5, 1.0)),
+    geometries: tuple[tuple[str, tuple[float, float]], ...] = (("echelon", PAPER_SLOT),
                                                                ("column", (1.5, 0.0)))
-    settle: float = 5.0
+    settle: float = SETTLE_TIME
     controllers: tuple[str, ...] = CONTROLLERS
     #: (v_max, w_max) of the rerun without effective actuator limits, and who is rerun
     wide_limits: tuple[float, float] = (100.0, 100.0)
@@ -117,8 +119,8 @@ def run_chain(spec: str, slot: tuple[float, float], settings: StringSettings,
             rel[k, i] = info["relative_state"]
             if k > 0:
                 applied[k, i] = info["follower_velocity"]
-            if end_label(info["end_reason"]) != "truncated":
-                reason[i] = end_label(info["end_reason"])
+            if end_reason_name(info["end_reason"]):  # "" while it lasts
+                reason[i] = end_reason_name(info["end_reason"])
 
     record(0, infos)
     state = None

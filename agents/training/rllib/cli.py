@@ -3,9 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
-import tempfile
-from pathlib import Path
 
 
 def add_arguments(parser) -> None:
@@ -72,13 +69,9 @@ def run(args, overrides: dict) -> int:
         summary = main(RLlibTrainArgs(**values))
     except (ValueError, TypeError) as exc:  # TypeError: a --set key PPOConfig.training does not take
         raise SystemExit(f"vfl train: {exc}") from exc
-    text = json.dumps(summary, indent=2)
-    print(text)
+    print(json.dumps(summary, indent=2))
     if args.json:
-        path = Path(args.json)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text + "\n")
-        os.replace(tmp, path)
+        from agents.common.paths import write_json
+
+        write_json(args.json, summary, indent=2)
     return 0

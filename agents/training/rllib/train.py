@@ -39,6 +39,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from agents.common.jsonable import jsonable
+from agents.common.paths import write_json, write_text
+
 __all__ = ["RLlibTrainArgs", "main", "build_config", "RLLIB_ENVS"]
 
 #: ``rllib_env`` choices: RLlib's PettingZoo wrapper, B formations of FormationVectorEnv per env, or
@@ -225,20 +228,12 @@ def _meta(args: RLlibTrainArgs) -> dict[str, Any]:
             "formation": args.formation}
 
 
-def _write_text(path: Path, text: str) -> None:
-    """Write atomically (:func:`agents.common.paths.write_text`), making the folder first."""
-    from agents.common.paths import write_text
-
-    path.parent.mkdir(parents=True, exist_ok=True)
-    write_text(path, text)
-
-
 def _save(algo, target: Path, meta: dict[str, Any]) -> Path:
     """``algo.save_to_path`` into a fresh folder next to ``target``, then swapped in (never half-written)."""
     target.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(dir=target.parent, prefix=f".{target.name}."))
     algo.save_to_path(str(tmp))
-    _write_text(tmp / "vfl_meta.json", json.dumps(meta, indent=2) + "\n")
+    write_json(tmp / "vfl_meta.json", meta, indent=2)
     old = None
     if target.exists():
         old = target.with_name(f".{target.name}.old")
@@ -321,7 +316,7 @@ def main(args: RLlibTrainArgs) -> dict[str, Any]:
                    "episode_return_mean": _num(result.get("env_runners", {}).get("episode_return_mean"))}
             rows.append(row)
             lines.append(json.dumps(row))
-            _write_text(log, "\n".join(lines) + "\n")
+            write_text(log, "\n".join(lines) + "\n")
             if args.progress_bar:
                 print(f"rllib iter {row['iteration']}: {agent_total} follower steps, "
                       f"{row['follower_steps_per_s']:.0f} follower steps/s, return "
@@ -348,8 +343,7 @@ def main(args: RLlibTrainArgs) -> dict[str, Any]:
     }
     if args.eval_seeds:
         summary["evaluation"] = _evaluate(args, ckpt, save)
-    _write_text(save / "train_summary.json", json.dumps(
-        {"args": _jsonable(dataclasses.asdict(args)), "summary": summary}, indent=2) + "\n")
+    write_json(save / "train_summary.json", {"args": dataclasses.asdict(args), "summary": summary}, indent=2)
     return summary
 
 
@@ -374,7 +368,7 @@ def _evaluate(args: RLlibTrainArgs, ckpt: Path, save: Path) -> dict[str, Any]:
     table = bench.rms_table()
     if args.progress_bar:
         print(bench.markdown(), flush=True)
-    return {"file": str(save / "evaluation.json"), "rms_table": _jsonable(table)}
+    return {"file": str(save / "evaluation.json"), "rms_table": jsonable(table)}
 
 
 def _median(values: list[float]) -> float | None:
@@ -387,10 +381,3 @@ def _num(value: Any) -> float | None:
     except (TypeError, ValueError):
         return None
     return round(v, 4) if math.isfinite(v) else None
-
-
-def _jsonable(value: Any) -> Any:
-    from agents.benchmark.results import jsonable
-
-    return jsonable(value)
-
