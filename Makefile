@@ -103,9 +103,11 @@ docs-readme: $(STAMP)
 	$(BIN)/vfl readme README.md bench --from docs/bench/table.md
 	$(BIN)/vfl readme README.md bench-noise-free --from docs/bench/table-noise-free.md
 
+# ruff, codespell, and the import contracts of pyproject.toml [tool.importlinter] (layers, no cycles)
 lint: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/codespell vfl_env baselines agents tests README.md docs
+	$(BIN)/lint-imports --no-cache
 
 clean:
 	rm -rf $(VENV) $(RLLIB) $(CLIENTS) .pytest_cache .ruff_cache

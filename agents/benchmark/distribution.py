@@ -32,7 +32,7 @@ from vfl_env.sim.maneuvers import RandomManeuver
 __all__ = ["HELD_OUT_MANEUVERS", "HELD_OUT_SLOTS", "PAPER_SLOT", "EXCLUSION_RADIUS", "SEPARATION_RANGE",
            "BEARING_LIMIT", "TRAIN_DTS", "NOISE_RANGE", "DROPOUT_RANGE", "SPEED_RANGE", "Scenario",
            "sample_scenarios", "sample_slot", "is_held_out_slot", "check_training", "check_mix",
-           "RANDOM_LEADER"]
+           "RANDOM_LEADER", "TRAIN_GROUPS"]
 
 #: named maneuvers never seen in training or tuning (evaluation only)
 HELD_OUT_MANEUVERS = ("paper", "weave", "figure_eight", "stop_and_go")
@@ -54,6 +54,24 @@ DROPOUT_RANGE = (0.0, 0.05)
 SPEED_RANGE = (0.2, 1.8)
 #: the name of the random leader of the default distribution in a maneuver mix
 RANDOM_LEADER = "random"
+
+#: The formation trainers' groups (``vfl train --env formation`` with SB3, and the RLlib backend):
+#: ``(leader maneuver, slot, pixel noise std)`` per group (the single follower draws from
+#: :func:`sample_scenarios` instead).  Envs are dealt to the groups in turn (env j joins group j mod 8),
+#: so ``n_envs >= 8`` uses all of them.  Speeds 0.2-1.6 m/s, turn rates up to 0.8 rad/s, noise 0-2 px.
+#: The trainers apply the maneuver and the noise only: every formation keeps its default slots
+#: (:func:`vfl_env.sim.formation.default_slots`: :data:`PAPER_SLOT` behind each parent, an echelon for a
+#: chain, a V for a wedge), so the slot column is a record, not a setting.
+TRAIN_GROUPS: tuple[tuple[RandomManeuver, tuple[float, float], float], ...] = (
+    (RandomManeuver(speed_range=(0.6, 1.4), max_turn_rate=0.5), PAPER_SLOT, 0.0),
+    (RandomManeuver(speed_range=(0.6, 1.4), max_turn_rate=0.5), PAPER_SLOT, 1.0),
+    (RandomManeuver(speed_range=(0.2, 0.9), max_turn_rate=0.4), PAPER_SLOT, 0.5),
+    (RandomManeuver(speed_range=(0.9, 1.6), max_turn_rate=0.4), PAPER_SLOT, 2.0),
+    (RandomManeuver(speed_range=(0.5, 1.2), max_turn_rate=0.8, max_frequency=0.25), PAPER_SLOT, 1.0),
+    (RandomManeuver(speed_range=(0.6, 1.4), max_turn_rate=0.5), (1.5, -1.0), 0.0),
+    (RandomManeuver(speed_range=(0.6, 1.4), max_turn_rate=0.5), (2.0, 0.0), 1.0),
+    (RandomManeuver(speed_range=(0.4, 1.2), max_turn_rate=0.6, max_frequency=0.3), (1.2, 1.2), 0.5),
+)
 
 
 @dataclass(frozen=True)

@@ -72,7 +72,7 @@ def held_out_table(seeds, slots, policies=None) -> list[dict[str, Any]]:
 def training_table() -> list[dict[str, Any]]:
     import json
 
-    from agents.tuning.tune import PRETRAINED_DIR
+    from agents.policies.tuned import PRETRAINED_DIR
 
     rows = []
     for policy in ("observer", "fl"):
@@ -210,16 +210,3 @@ def report(quick: bool = False, json_path: str | None = None) -> dict[str, Any]:
 
         write_json(json_path, out, sort_keys=True)
     return out
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``vfl baselines-report`` (its arguments: :mod:`agents.cli.baselines_report`)."""
-    import sys
-
-    from agents.cli import main as vfl
-
-    return vfl(["baselines-report", *(sys.argv[1:] if argv is None else argv)])
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -86,7 +86,7 @@ _PREFIXES: dict[str, Callable[[str, Any], Any]] = {"sb3": lambda path, env: _sb3
 
 def _tuned(policy: str) -> dict[str, Any]:
     """Constructor keywords from the shipped ``agents/pretrained/{policy}-tuned.json``."""
-    from agents.tuning.tune import load_tuned
+    from agents.policies.tuned import load_tuned
 
     return load_tuned(policy)
 

@@ -265,14 +265,3 @@ def run_profile(no_profile: bool = False, with_kernel: bool = False, with_scalin
         for name in ("single env", "VectorEnv B=1024", "PettingZoo N=5"):
             print(f"\n=== cProfile: {name} (sorted by own time) ===")
             print(profile(cases[name]))
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``vfl profile`` (its arguments: :mod:`agents.cli.profile`)."""
-    from agents.cli import main as vfl
-
-    return vfl(["profile", *(sys.argv[1:] if argv is None else argv)])
-
-
-if __name__ == "__main__":
-    sys.exit(main())

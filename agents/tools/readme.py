@@ -14,12 +14,11 @@ pipe its markdown in:
 from __future__ import annotations
 
 import re
-import sys
 from pathlib import Path
 
 from agents.common.paths import write_text
 
-__all__ = ["replace_section", "write_section", "main"]
+__all__ = ["replace_section", "write_section"]
 
 _NAME = re.compile(r"^[A-Za-z0-9_.-]+$")
 
@@ -51,14 +50,3 @@ def write_section(path: str | Path, name: str, body: str) -> None:
     if not path.is_file():
         raise ValueError(f"no file {str(path)!r} to write section {name!r} into")
     write_text(path, replace_section(path.read_text(), name, body))
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``vfl readme`` (its arguments: :mod:`agents.cli.readme`)."""
-    from agents.cli import main as vfl
-
-    return vfl(["readme", *(sys.argv[1:] if argv is None else argv)])
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -102,16 +102,3 @@ def ppo_table(env_runners=(0, 1, 2), envs_per_runner: int = 1, rllib_env: str = 
               f"{max(r['env_runner_nodes'] for r in rows)} |", flush=True)
         out.append({"env_runners": runners, "median": med, "rows": rows})
     return out
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``vfl rllib-throughput`` (its arguments: :mod:`agents.cli.rllib_throughput`)."""
-    import sys
-
-    from agents.cli import main as vfl
-
-    return vfl(["rllib-throughput", *(sys.argv[1:] if argv is None else argv)])
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import json
 import os
-import sys
 import time
 from pathlib import Path
 
@@ -34,7 +33,7 @@ from vfl_env import FollowTheLeaderVectorEnv, FormationVectorEnv
 from vfl_env.sim.end_reason import EndReason
 from vfl_env.sim.kinematics import relative_state, wrap_angle
 
-__all__ = ["run_soak", "replot", "main"]
+__all__ = ["run_soak", "replot"]
 
 MANEUVERS = ("paper", "straight", "circle", "weave", "figure_eight", "stop_and_go", "random")
 NOISE = (0.0, 1.0, 3.0)
@@ -252,14 +251,3 @@ def replot(out: str | Path) -> dict:
     summary = json.loads((Path(out) / "soak.json").read_text())
     _write_figure(Path(out) / "soak.png", summary)
     return summary
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``vfl soak`` (its arguments: :mod:`agents.cli.soak`)."""
-    from agents.cli import main as vfl
-
-    return vfl(["soak", *(sys.argv[1:] if argv is None else argv)])
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -2,7 +2,8 @@
 
 ``python -m rl_zoo3.train --algo ppo --env vfl_env/FollowTheLeader-v1 --gym-packages vfl_env
 --conf-file agents/hyperparams/ppo.yml`` loads the project's files as they are, and
-:func:`read_entry` turns the same entry into the flat keys :mod:`agents.training.train` builds its envs from.
+:func:`read_entry` turns the same entry into the flat keys :mod:`agents.training.build` builds its envs from
+(:func:`load_hyperparams` reads a file's entry for an algorithm and env kind).
 An entry (one per env id) holds the algorithm's keyword arguments and the zoo's own keys:
 
 - ``n_timesteps``, ``policy``, ``n_envs``;
@@ -27,9 +28,12 @@ env id, holds what only ``vfl train`` builds (``scenarios``: the training distri
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
-__all__ = ["read_entry", "ENV_WRAPPERS", "VEC_ENV_WRAPPERS"]
+from agents.training.args import ENV_IDS
+
+__all__ = ["read_entry", "load_hyperparams", "default_hyperparams_path", "ENV_WRAPPERS", "VEC_ENV_WRAPPERS"]
 
 #: env_wrapper class -> {its keyword: the trainer's key}
 ENV_WRAPPERS = {
@@ -78,7 +82,7 @@ def _wrappers(key: str, value: Any, known: dict[str, dict[str, str]]) -> dict[st
 
 
 def read_entry(entry: dict[str, Any], extra: dict[str, Any] | None = None) -> dict[str, Any]:
-    """The flat keys of :mod:`agents.training.train` from one zoo entry (and its ``vfl_train`` block)."""
+    """The flat keys of :mod:`agents.training.build` from one zoo entry (and its ``vfl_train`` block)."""
     hp = {k: v for k, v in entry.items() if k not in _ZOO_ONLY}
     if isinstance(entry.get("policy_kwargs"), str):
         hp["policy_kwargs"] = _evaluate("policy_kwargs", entry["policy_kwargs"])
@@ -97,3 +101,24 @@ def read_entry(entry: dict[str, Any], extra: dict[str, Any] | None = None) -> di
         hp["action_noise_std"] = float(entry["noise_std"])
     hp.update(extra or {})
     return hp
+
+
+def default_hyperparams_path(algo: str) -> Path:
+    """The shipped file of ``algo``: ``agents/hyperparams/{algo}.yml``."""
+    return Path(__file__).resolve().parents[1] / "hyperparams" / f"{algo}.yml"
+
+
+def load_hyperparams(algo: str, env: str = "single", path: str | Path | None = None) -> dict[str, Any]:
+    """The hyperparameters for ``algo`` on ``env`` from an RL Zoo hyperparameter file, as the flat keys
+    :mod:`agents.training.build` builds from (:func:`read_entry`; the file's ``vfl_train`` block adds
+    ours)."""
+    import yaml
+
+    path = Path(path) if path is not None else default_hyperparams_path(algo)
+    if not path.is_file():
+        raise ValueError(f"hyperparams file {str(path)!r} does not exist")
+    table = yaml.safe_load(path.read_text()) or {}
+    key = ENV_IDS[env]
+    if key not in table:
+        raise ValueError(f"hyperparams file {str(path)!r} has no entry {key!r}; it has {sorted(table)}")
+    return read_entry(table[key], (table.get("vfl_train") or {}).get(key))

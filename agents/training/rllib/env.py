@@ -14,8 +14,8 @@ remote runner on another machine) builds the env from the registered name alone.
 needs no registration: ``"vfl_env:vfl_env/FollowTheLeader-v1"`` makes Gymnasium import ``vfl_env``
 first (a bare ``"vfl_env/FollowTheLeader-v1"`` fails there with ``NamespaceNotFound``).
 
-The training distribution is that of the SB3 backend (:data:`agents.training.train.TRAIN_GROUPS`, eight
-groups of leader maneuver ranges and pixel noise).  Every env holds one formation env per group and
+The training distribution is that of the SB3 backend (:data:`agents.benchmark.distribution.TRAIN_GROUPS`,
+eight groups of leader maneuver ranges and pixel noise).  Every env holds one formation env per group and
 plays them in turn, one episode each: episode e of env j (runner ``w``, its k-th env,
 ``j = (w - 1) * K + k`` for K envs per runner; ``w = 0``, the driver's own runner, counts as 1)
 uses group ``(j + e) mod 8``, so any number of runners and envs sees every group.  A seeded
@@ -65,7 +65,7 @@ def _base_kwargs(env_ctx: Any) -> dict[str, Any]:
 
 def _groups(env_ctx: Any) -> list[dict[str, Any]]:
     """Per training group, the env keywords it changes (one empty dict when ``train`` is off)."""
-    from agents.training.train import TRAIN_GROUPS
+    from agents.benchmark.distribution import TRAIN_GROUPS
 
     if not env_ctx.get("train", True):
         return [{}]

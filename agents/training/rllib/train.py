@@ -1,13 +1,13 @@
 """Train followers with Ray RLlib's PPO: ``vfl train --backend rllib``, ``main(RLlibTrainArgs())``.
 
-One PPO policy (RLModule ``"shared"``) drives every follower of the formation env (parameter sharing,
-as the SB3 backend's ``--env formation``), on the SB3 backend's training distribution
-(:data:`agents.training.train.TRAIN_GROUPS`, dealt over the envs as :mod:`agents.training.rllib.env`
-says) and its PPO
-hyperparameters (``agents/hyperparams/ppo.yml``, entry ``vfl_env/formation_v1``: gamma, GAE lambda,
-learning rate, clip range, epochs, minibatch, [64, 64] tanh network); ``overrides`` replaces any
-``PPOConfig.training`` keyword.  Differences from the SB3 backend: the policy sees the current
-observation only (no history frames) and observations and rewards are not normalised.
+One PPO policy (RLModule ``"shared"``) drives every follower of the formation env (parameter sharing, as
+the SB3 backend's ``--env formation``), on the SB3 backend's training distribution
+(:data:`agents.benchmark.distribution.TRAIN_GROUPS`, dealt over the envs as
+:mod:`agents.training.rllib.env` says) and its PPO hyperparameters (``agents/hyperparams/ppo.yml``,
+entry ``vfl_env/formation_v1``: gamma, GAE lambda, learning rate, clip range, epochs, minibatch,
+[64, 64] tanh network); ``overrides`` replaces any ``PPOConfig.training`` keyword.  Differences from
+the SB3 backend: the policy sees the current observation only (no history frames) and observations and
+rewards are not normalised.
 ``env="single"`` trains one follower on ``"vfl_env:vfl_env/FollowTheLeader-v1"`` with the
 ``random`` maneuver (the id form cannot deal the eight groups), module ``"default_policy"``.
 
@@ -145,7 +145,7 @@ def resolve_env(args: RLlibTrainArgs) -> RLlibTrainArgs:
 
 
 def _hyperparams() -> dict[str, Any]:
-    from agents.training.train import load_hyperparams
+    from agents.training.zoo import load_hyperparams
 
     return load_hyperparams("ppo", "formation")
 
@@ -355,15 +355,16 @@ def _node_id(runner) -> str:
 
 def _evaluate(args: RLlibTrainArgs, ckpt: Path, save: Path) -> dict[str, Any]:
     """The held-out maneuvers through the ``vfl evaluate`` harness, with the final checkpoint."""
+    from agents.benchmark.distribution import HELD_OUT_MANEUVERS
     from agents.benchmark.harness import run
-    from agents.training.train import HELD_OUT
 
     config = {"sensing": args.sensing, "leader_velocity": args.leader_velocity}
     if args.eval_max_steps is not None:
         config["max_steps"] = args.eval_max_steps
     n = args.n_followers if args.env == "formation" else 1
-    bench = run([f"rllib:{ckpt}"], HELD_OUT, seeds=range(args.eval_seeds), noise_levels=args.eval_noise,
-                n_followers=n, formation=args.formation, progress=False, **config)
+    bench = run([f"rllib:{ckpt}"], HELD_OUT_MANEUVERS, seeds=range(args.eval_seeds),
+                noise_levels=args.eval_noise, n_followers=n, formation=args.formation, progress=False,
+                **config)
     bench.write_json(save / "evaluation.json")
     table = bench.rms_table()
     if args.progress_bar:

@@ -201,13 +201,13 @@ def test_end_reason_names_accept_strings_and_int_codes():
 
 
 def test_readme_sections_are_replaced_between_markers(tmp_path):
-    from agents.tools.readme import main as readme_main
+    from agents.cli import main as vfl
     from agents.tools.readme import replace_section
 
     path = tmp_path / "README.md"
     path.write_text("# t\n<!-- begin: bench -->\nold\n<!-- end: bench -->\ntail\n")
     (tmp_path / "body.md").write_text("| a |\n")
-    readme_main([str(path), "bench", "--from", str(tmp_path / "body.md")])
+    assert vfl(["readme", str(path), "bench", "--from", str(tmp_path / "body.md")]) == 0
     assert path.read_text() == "# t\n<!-- begin: bench -->\n| a |\n<!-- end: bench -->\ntail\n"
     with pytest.raises(ValueError, match="exactly one"):
         replace_section("no markers", "bench", "x")

@@ -1,5 +1,6 @@
 """Every tool is a ``vfl`` subcommand (``vfl soak``, ``vfl readme``, ``vfl profile``,
-``vfl baselines-report``, ``vfl rllib-throughput``), with ``--help``; ``python -m`` still reaches it."""
+``vfl baselines-report``, ``vfl rllib-throughput``), with ``--help``; ``python -m agents.cli`` reaches
+it too (the one command line: the tools' modules have no ``python -m`` entry of their own)."""
 
 import subprocess
 import sys
@@ -32,7 +33,7 @@ def test_vfl_readme_replaces_a_section(tmp_path):
 
 
 def test_python_m_reaches_the_same_command():
-    out = subprocess.run([sys.executable, "-m", "agents.tools.soak", "--help"], capture_output=True,
+    out = subprocess.run([sys.executable, "-m", "agents.cli", "soak", "--help"], capture_output=True,
                          text=True, check=True).stdout
     assert out.startswith("usage: vfl soak")
     out = subprocess.run([sys.executable, "-m", "agents.cli", "--help"], capture_output=True, text=True,

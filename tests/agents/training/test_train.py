@@ -174,10 +174,10 @@ def test_cli_refuses_bad_output_paths_before_training(tmp_path):
 
 def test_an_interrupted_run_resumes_to_its_total(tmp_path, tiny_args, monkeypatch):
     """Ctrl-C after the 256-step checkpoint; --resume continues from it to the run's 512 steps."""
-    import agents.training.train
+    import agents.training.build
 
     run = tmp_path / "run"
-    original = agents.training.train._checkpoint_callback
+    original = agents.training.build.checkpoint_callback
 
     def interrupted(*args):
         callback = original(*args)
@@ -192,7 +192,7 @@ def test_an_interrupted_run_resumes_to_its_total(tmp_path, tiny_args, monkeypatc
         callback._on_step = step
         return callback
 
-    monkeypatch.setattr(agents.training.train, "_checkpoint_callback", interrupted)
+    monkeypatch.setattr(agents.training.build, "checkpoint_callback", interrupted)
     with pytest.raises(KeyboardInterrupt):
         main(tiny_args(run, total_timesteps=512, checkpoint_freq=128))
     monkeypatch.undo()

@@ -5,6 +5,7 @@ import json
 
 import pytest
 
+import agents.training.build
 import agents.training.train
 from agents.training.train import TrainArgs, main, make_train_env
 
@@ -53,7 +54,7 @@ def test_the_training_mix_reaches_every_scenario_and_resumes(tmp_path, tiny_args
     assert stored["maneuvers"] == ["random", "circle", user_module]
     assert stored["maneuver_weights"] == [1.0, 1.0, 2.0]
 
-    original = agents.training.train._checkpoint_callback
+    original = agents.training.build.checkpoint_callback
 
     def interrupted(*args):
         callback = original(*args)
@@ -68,7 +69,7 @@ def test_the_training_mix_reaches_every_scenario_and_resumes(tmp_path, tiny_args
         return callback
 
     with monkeypatch.context() as patch:
-        patch.setattr(agents.training.train, "_checkpoint_callback", interrupted)
+        patch.setattr(agents.training.build, "checkpoint_callback", interrupted)
         with pytest.raises(KeyboardInterrupt):
             main(tiny_args(tmp_path / "cut", **mix))
     resumed = main(TrainArgs(resume=str(tmp_path / "cut"), progress_bar=False))

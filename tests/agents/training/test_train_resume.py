@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import torch
 
-import agents.training.train
+import agents.training.build
 from agents.policies.sb3 import SB3Policy
 from agents.training.train import TrainArgs, main
 
@@ -13,7 +13,7 @@ OFF_POLICY = {"learning_starts": 100, "batch_size": 32, "buffer_size": 2000}
 
 def _interrupted_at(monkeypatch, steps: int) -> None:
     """Make the next run raise KeyboardInterrupt (Ctrl-C) at the first step past ``steps``."""
-    original = agents.training.train._checkpoint_callback
+    original = agents.training.build.checkpoint_callback
 
     def interrupted(*args):
         callback = original(*args)
@@ -27,7 +27,7 @@ def _interrupted_at(monkeypatch, steps: int) -> None:
         callback._on_step = step
         return callback
 
-    monkeypatch.setattr(agents.training.train, "_checkpoint_callback", interrupted)
+    monkeypatch.setattr(agents.training.build, "checkpoint_callback", interrupted)
 
 
 @pytest.mark.parametrize("env, algo, eval_freq", [("single", "ppo", 256), ("formation", "ppo", 0),
