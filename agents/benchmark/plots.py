@@ -136,61 +136,78 @@ def trajectory_figure(bench, noise: float, slot: str, seed_index: int = 0, zoom:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.lines import Line2D
 
     mans, pols = bench.maneuvers, bench.policies
     colors = _colors(pols)
-    styles = ["-", "--", "-.", ":"]
     fig, axes = plt.subplots(len(mans), 2, figsize=(12.0, 3.9 * len(mans)), squeeze=False,
                              gridspec_kw={"width_ratios": [1.6, 1.0]})
     drawn: list[str] = []
     slots = None
     for (ax, axi), man in zip(axes, mans):
-        lxy = leader_path(bench, man, slot, noise, seed_index)
-        if lxy is not None:
-            ax.plot(lxy[:, 0], lxy[:, 1], color="black", lw=2.4, label="leader")
-            ax.plot(*lxy[0], "ko", ms=5)
-        for j, pol in enumerate(pols):
-            s = bench.series.get((pol, man, slot, noise))
-            if s is None:
-                continue
-            slots = s["slots"]
-            if pol not in drawn:
-                drawn.append(pol)
-            fxy, ixy = s["follower_xy"][seed_index], s["image_xy"][seed_index]
-            for i in range(fxy.shape[1]):
-                kw = {"color": colors[pol], "ls": styles[j % len(styles)], "lw": 1.3}
-                ax.plot(fxy[:, i, 0], fxy[:, i, 1], label=pol if i == 0 else None, **kw)
-                axi.plot(ixy[:, i, 0], ixy[:, i, 1], **kw)
-                axi.plot(*ixy[0, i], "o", color=colors[pol], ms=4)
-                end = np.flatnonzero(~np.isnan(fxy[:, i, 0]))
-                if end.size and end[-1] < fxy.shape[0] - 1:
-                    ax.plot(*fxy[end[-1], i], "x", color=colors[pol], ms=9, mew=2)
-        if slots is not None:
-            axi.plot(slots[:, 0], slots[:, 1], "k+", ms=16, mew=2.5, ls="none", zorder=5, label="slot p*")
-            centre = slots.mean(axis=0)
-            half = zoom + 0.5 * float(np.ptp(slots, axis=0).max())
-            axi.set_xlim(centre[0] - half, centre[0] + half)
-            axi.set_ylim(centre[1] - half, centre[1] + half)
-        ax.set_title(f"{man}: paths")
-        ax.set_aspect("equal", adjustable="datalim")
-        ax.set_xlabel("x (m)")
-        ax.set_ylabel("y (m)")
-        axi.set_title(f"{man}: leader's image p (slot p* \u00b1 {zoom:g})")
-        axi.set_aspect("equal")
-        axi.set_xlabel("p1 (ahead)")
-        axi.set_ylabel("p2 (left)")
-        for a in (ax, axi):
-            a.grid(alpha=0.3)
+        slots = _maneuver_panels(ax, axi, bench, man, slot, noise, seed_index, zoom, colors, drawn, slots)
     seed = bench.settings.get("seeds", [0])[seed_index]
     fig.suptitle(f"Paths at slot {slot}, pixel noise {noise:g} px, seed {seed} "
                  "(dot: start; x: episode ended early)")
+    _trajectory_legend(fig, colors, pols, drawn)
+    return fig
+
+
+_STYLES = ["-", "--", "-.", ":"]
+
+
+def _maneuver_panels(ax, axi, bench, man: str, slot: str, noise: float, seed_index: int, zoom: float,
+                     colors: dict[str, Any], drawn: list[str], slots: np.ndarray | None) -> np.ndarray | None:
+    """One row of :func:`trajectory_figure`: the paths (``ax``) and the leader's image (``axi``) of
+    maneuver ``man``; appends the policies drawn to ``drawn``; returns the slots drawn (``slots`` if
+    none of this maneuver's runs was recorded)."""
+    lxy = leader_path(bench, man, slot, noise, seed_index)
+    if lxy is not None:
+        ax.plot(lxy[:, 0], lxy[:, 1], color="black", lw=2.4, label="leader")
+        ax.plot(*lxy[0], "ko", ms=5)
+    for j, pol in enumerate(bench.policies):
+        s = bench.series.get((pol, man, slot, noise))
+        if s is None:
+            continue
+        slots = s["slots"]
+        if pol not in drawn:
+            drawn.append(pol)
+        fxy, ixy = s["follower_xy"][seed_index], s["image_xy"][seed_index]
+        for i in range(fxy.shape[1]):
+            kw = {"color": colors[pol], "ls": _STYLES[j % len(_STYLES)], "lw": 1.3}
+            ax.plot(fxy[:, i, 0], fxy[:, i, 1], label=pol if i == 0 else None, **kw)
+            axi.plot(ixy[:, i, 0], ixy[:, i, 1], **kw)
+            axi.plot(*ixy[0, i], "o", color=colors[pol], ms=4)
+            end = np.flatnonzero(~np.isnan(fxy[:, i, 0]))
+            if end.size and end[-1] < fxy.shape[0] - 1:
+                ax.plot(*fxy[end[-1], i], "x", color=colors[pol], ms=9, mew=2)
+    if slots is not None:
+        axi.plot(slots[:, 0], slots[:, 1], "k+", ms=16, mew=2.5, ls="none", zorder=5, label="slot p*")
+        centre = slots.mean(axis=0)
+        half = zoom + 0.5 * float(np.ptp(slots, axis=0).max())
+        axi.set_xlim(centre[0] - half, centre[0] + half)
+        axi.set_ylim(centre[1] - half, centre[1] + half)
+    ax.set_title(f"{man}: paths")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    axi.set_title(f"{man}: leader's image p (slot p* \u00b1 {zoom:g})")
+    axi.set_aspect("equal")
+    axi.set_xlabel("p1 (ahead)")
+    axi.set_ylabel("p2 (left)")
+    for a in (ax, axi):
+        a.grid(alpha=0.3)
+    return slots
+
+
+def _trajectory_legend(fig, colors: dict[str, Any], pols: list[str], drawn: list[str]) -> None:
+    """One legend under every panel (leader, the policies drawn, slot p*), and the layout above it."""
+    from matplotlib.lines import Line2D
+
     handles = [Line2D([], [], color="black", lw=2.4, label="leader")]
-    handles += [Line2D([], [], color=colors[p], ls=styles[pols.index(p) % len(styles)], lw=1.3, label=p)
+    handles += [Line2D([], [], color=colors[p], ls=_STYLES[pols.index(p) % len(_STYLES)], lw=1.3, label=p)
                 for p in drawn]
     handles.append(Line2D([], [], color="black", marker="+", ms=12, mew=2.5, ls="none", label="slot p*"))
     per_row = 9
     fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), per_row), frameon=False)
     legend_inches = 0.32 * math.ceil(len(handles) / per_row) + 0.1  # a legend row is about 0.3 inch
     fig.tight_layout(rect=(0, legend_inches / fig.get_figheight(), 1, 1 - 0.4 / fig.get_figheight()))
-    return fig

@@ -97,6 +97,28 @@ def add_parser(sub) -> None:
 
 def run(args) -> int:
     from agents.benchmark.harness import run as run_eval
+
+    _check(args)
+    config = {k: v for k, v in (("dt", args.dt), ("max_steps", args.max_steps), ("dropout", args.dropout))
+              if v is not None}
+    try:
+        seeds = range(args.seed_offset, args.seed_offset + args.seeds)
+        bench = run_eval(args.policies, args.maneuvers, seeds, args.noise, slots=args.slots,
+                         n_followers=args.n_followers,
+                         formation=args.formation, start=args.start,
+                         progress=not args.no_progress_bar, **config)
+    except ValueError as exc:
+        raise SystemExit(f"vfl evaluate: {exc}") from exc
+    try:
+        sys.stdout.write(bench.markdown(compare=args.compare, against=args.against))
+    except ValueError as exc:
+        raise SystemExit(f"vfl evaluate: {exc}") from exc
+    _write(bench, args)
+    return 0
+
+
+def _check(args) -> None:
+    """Refuse bad flags and outputs before the (long) run: ``SystemExit`` naming the flag."""
     from agents.policies.specs import check_names, parse_spec
 
     if args.seeds < 1:
@@ -129,7 +151,7 @@ def run(args) -> int:
                 raise SystemExit(f"vfl evaluate: --readme: {exc}") from exc
     from agents.common.paths import check_distinct, check_output_dir, check_output_file
 
-    try:  # before the (long) run: a bad path would otherwise fail only at the end
+    try:  # a bad path would otherwise fail only at the end
         for flag, value in (("--csv", args.csv), ("--summary-csv", args.summary_csv), ("--json", args.json)):
             check_output_file(flag, value)
         if args.out:
@@ -138,20 +160,11 @@ def run(args) -> int:
                         "--out": args.out, **{f"--readme {p}": p for p in args.readme or ()}})
     except ValueError as exc:
         raise SystemExit(f"vfl evaluate: {exc}") from exc
-    config = {k: v for k, v in (("dt", args.dt), ("max_steps", args.max_steps), ("dropout", args.dropout))
-              if v is not None}
-    try:
-        seeds = range(args.seed_offset, args.seed_offset + args.seeds)
-        bench = run_eval(args.policies, args.maneuvers, seeds, args.noise, slots=args.slots,
-                         n_followers=args.n_followers,
-                         formation=args.formation, start=args.start,
-                         progress=not args.no_progress_bar, **config)
-    except ValueError as exc:
-        raise SystemExit(f"vfl evaluate: {exc}") from exc
-    try:
-        sys.stdout.write(bench.markdown(compare=args.compare, against=args.against))
-    except ValueError as exc:
-        raise SystemExit(f"vfl evaluate: {exc}") from exc
+
+
+def _write(bench, args) -> None:
+    """The run's files: ``--csv``, ``--summary-csv``, ``--json``, the figures in ``--out``, the
+    ``--readme`` sections."""
     if args.csv:
         bench.write_csv(args.csv)
     if args.summary_csv:
@@ -170,4 +183,3 @@ def run(args) -> int:
                 write_section(path, args.readme_section, text)
         except ValueError as exc:
             raise SystemExit(f"vfl evaluate: {exc}") from exc
-    return 0

@@ -66,42 +66,9 @@ def add_parser(sub) -> None:
     p.add_argument("--n-envs", type=int, default=None, help="parallel envs / copies (default: from file)")
     p.add_argument("--history", type=int, default=None,
                    help="frames of observation and action history (default: from file)")
-    p.add_argument("--sensing", choices=("pose", "position", "panoramic"), default=d.sensing,
-                   help="observation kind (default %(default)s)")
-    p.add_argument("--leader-velocity", choices=("hidden", "known"), default=d.leader_velocity,
-                   help="is the leader's (v, w) observed (default %(default)s)")
-    p.add_argument("--n-followers", type=int, default=d.n_followers,
-                   help="followers per copy with --env formation (default %(default)s)")
-    p.add_argument("--formation", choices=("chain", "wedge"), default=d.formation,
-                   help="formation with --env formation (default %(default)s)")
-    p.add_argument("--maneuvers", nargs="+", metavar="SPEC", default=list(d.maneuvers),
-                   help="the leaders of the training distribution, one drawn per scenario: random (the "
-                        "random leader, the default), a built-in name that is not held out (straight, "
-                        "circle) or module:function (default: random)")
-    p.add_argument("--maneuver-weights", nargs="+", type=float, metavar="W", default=None,
-                   help="one positive weight per --maneuvers entry (default: equal)")
-    p.add_argument("--save-dir", default=d.save_dir,
-                   help="output directory; an existing non-empty one is refused unless --overwrite "
-                        "(default %(default)s)")
-    p.add_argument("--overwrite", action="store_true",
-                   help="write into an existing non-empty --save-dir: the previous run's vfl train files "
-                        "there are removed first, other files are kept")
-    p.add_argument("--resume", metavar="DIR", default=None,
-                   help="continue an interrupted run: an SB3 run folder (its train_args.json gives every "
-                        "other setting; only --no-progress-bar, --verbose and --json may be given too), "
-                        "or with --backend rllib a checkpoint or run directory")
-    p.add_argument("--checkpoint-freq", type=int, default=d.checkpoint_freq,
-                   help="checkpoint every N env steps, 0: none (default %(default)s)")
-    p.add_argument("--eval-freq", type=int, default=50_000,
-                   help="score the held-out maneuvers every N env steps, 0: never (default %(default)s)")
-    p.add_argument("--eval-episodes", type=int, default=d.eval_episodes,
-                   help="episodes per evaluation (default %(default)s)")
-    p.add_argument("--eval-seeds", type=int, default=d.eval_seeds,
-                   help="seeds of the held-out score printed at the end, 0: none (default %(default)s)")
-    p.add_argument("--eval-noise", type=float, nargs="+", default=list(d.eval_noise), metavar="PX",
-                   help="pixel noise levels of that score (default %(default)s)")
-    p.add_argument("--eval-max-steps", type=int, default=d.eval_max_steps,
-                   help="episode length of that score (default: the env's 30 s)")
+    _add_env_flags(p, d)
+    _add_folder_flags(p, d)
+    _add_eval_flags(p, d)
     p.add_argument("--tensorboard", action="store_true", help="write TensorBoard logs to SAVE_DIR/tb")
     p.add_argument("--no-progress-bar", "--no-progress", dest="no_progress_bar",
                    action="store_true", help="no progress bar")
@@ -119,6 +86,54 @@ def add_parser(sub) -> None:
 
     add_rllib_arguments(p)
     _record_given(p)
+
+
+def _add_env_flags(p, d) -> None:
+    """The env and the training distribution."""
+    p.add_argument("--sensing", choices=("pose", "position", "panoramic"), default=d.sensing,
+                   help="observation kind (default %(default)s)")
+    p.add_argument("--leader-velocity", choices=("hidden", "known"), default=d.leader_velocity,
+                   help="is the leader's (v, w) observed (default %(default)s)")
+    p.add_argument("--n-followers", type=int, default=d.n_followers,
+                   help="followers per copy with --env formation (default %(default)s)")
+    p.add_argument("--formation", choices=("chain", "wedge"), default=d.formation,
+                   help="formation with --env formation (default %(default)s)")
+    p.add_argument("--maneuvers", nargs="+", metavar="SPEC", default=list(d.maneuvers),
+                   help="the leaders of the training distribution, one drawn per scenario: random (the "
+                        "random leader, the default), a built-in name that is not held out (straight, "
+                        "circle) or module:function (default: random)")
+    p.add_argument("--maneuver-weights", nargs="+", type=float, metavar="W", default=None,
+                   help="one positive weight per --maneuvers entry (default: equal)")
+
+
+def _add_folder_flags(p, d) -> None:
+    """The run folder: where, overwriting, resuming, checkpoints."""
+    p.add_argument("--save-dir", default=d.save_dir,
+                   help="output directory; an existing non-empty one is refused unless --overwrite "
+                        "(default %(default)s)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="write into an existing non-empty --save-dir: the previous run's vfl train files "
+                        "there are removed first, other files are kept")
+    p.add_argument("--resume", metavar="DIR", default=None,
+                   help="continue an interrupted run: an SB3 run folder (its train_args.json gives every "
+                        "other setting; only --no-progress-bar, --verbose and --json may be given too), "
+                        "or with --backend rllib a checkpoint or run directory")
+    p.add_argument("--checkpoint-freq", type=int, default=d.checkpoint_freq,
+                   help="checkpoint every N env steps, 0: none (default %(default)s)")
+
+
+def _add_eval_flags(p, d) -> None:
+    """The held-out evaluation during the run and the score at its end."""
+    p.add_argument("--eval-freq", type=int, default=50_000,
+                   help="score the held-out maneuvers every N env steps, 0: never (default %(default)s)")
+    p.add_argument("--eval-episodes", type=int, default=d.eval_episodes,
+                   help="episodes per evaluation (default %(default)s)")
+    p.add_argument("--eval-seeds", type=int, default=d.eval_seeds,
+                   help="seeds of the held-out score printed at the end, 0: none (default %(default)s)")
+    p.add_argument("--eval-noise", type=float, nargs="+", default=list(d.eval_noise), metavar="PX",
+                   help="pixel noise levels of that score (default %(default)s)")
+    p.add_argument("--eval-max-steps", type=int, default=d.eval_max_steps,
+                   help="episode length of that score (default: the env's 30 s)")
 
 
 def _record_given(parser) -> None:

@@ -24,7 +24,8 @@ calibrated; every repeat times that many calls, and the cases are visited round-
 ``repeats`` rounds (ours and its peer back to back), so that the load of a shared machine hits all of
 them alike.  Rates are medians over the repeats, with their spread (max - min over median) and each
 ours / peer ratio's range over the repeats (:func:`agents.tools.bench_report.variation` sums them up); a
-timed run shorter than ``MIN_TRUSTED_S`` is flagged.
+timed run shorter than ``MIN_TRUSTED_S`` is flagged.  Each case's step function is built in
+:mod:`agents.tools.bench_cases`.
 SB3 PPO training frames per second compares our vector env (through
 :class:`agents.training.vec.VectorEnvAdapter`) and, through
 :class:`agents.training.vec.FormationVectorAdapter`, the formation, with ``Pendulum-v1`` in SB3's
@@ -39,15 +40,27 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-import numpy as np
+from agents.tools.bench_cases import (
+    PEERS,
+    Step,
+    env_config,
+    ours_formation_vector,
+    ours_pettingzoo,
+    ours_single,
+    ours_vector,
+    peer_available,
+    peer_cartpole,
+    peer_mpe2,
+    peer_pendulum,
+    peer_vmas,
+    torch_threads,
+)
 
-ENV_ID = "vfl_env/FollowTheLeader-v1"
+__all__ = ["Case", "Result", "make_cases", "run_cases", "ppo_fps", "run_bench", "PEERS", "peer_available",
+           "MIN_TRUSTED_S"]
+
 MIN_TRUSTED_S = 0.2
 """A timed run shorter than this (seconds) is too short to trust: it is flagged with a warning."""
-PEERS = ("pendulum", "cartpole", "mpe2", "vmas")
-BANK = 16  # distinct random actions cycled through (drawn once, so drawing them is not timed)
-
-Step = Callable[[], int]  # one env call; returns the agent-steps it made
 
 
 @dataclass
@@ -94,216 +107,38 @@ class Result:
                 "too_short": self.short}
 
 
-# ------------------------------------------------------------------------------------ our cases
-def _config(noise_std: float, dropout: float) -> dict[str, Any]:
-    return {"noise_std": noise_std, "dropout": dropout}
-
-
-def _single(config: dict[str, Any], seed: int) -> Step:
-    import gymnasium as gym
-
-    import vfl_env  # noqa: F401  (registers the id)
-
-    env = gym.make(ENV_ID, **config).unwrapped
-    env.reset(seed=seed)
-    bank = np.random.default_rng(seed).uniform(-1, 1, (BANK, 2)).astype(np.float32)
-    i = 0
-
-    def step() -> int:
-        nonlocal i
-        i += 1
-        _, _, terminated, truncated, _ = env.step(bank[i % BANK])
-        if terminated or truncated:
-            env.reset()
-        return 1
-
-    return step
-
-
-def _parallel_steps(env: Any, bank: np.ndarray) -> Step:
-    """A PettingZoo ParallelEnv stepped with actions from ``bank`` (agent k's in column k); it
-    resets when no agent is left and returns the agent-steps taken (ours and mpe2 alike)."""
-    names = {a: k for k, a in enumerate(env.possible_agents)}
-    i = 0
-
-    def step() -> int:
-        nonlocal i
-        if not env.agents:
-            env.reset()
-        i += 1
-        acts = bank[i % BANK]
-        live = len(env.agents)
-        env.step({a: acts[names[a]] for a in env.agents})
-        return live
-
-    return step
-
-
-def _pettingzoo(n: int, config: dict[str, Any], seed: int) -> Step:
-    from vfl_env import formation_v1
-
-    env = formation_v1.parallel_env(n_followers=n, **config)
-    env.reset(seed=seed)
-    bank = np.random.default_rng(seed).uniform(-1, 1, (BANK, n, 2)).astype(np.float32)
-    return _parallel_steps(env, bank)
-
-
-def _vector(b: int, config: dict[str, Any], seed: int) -> Step:
-    from vfl_env import FollowTheLeaderVectorEnv
-
-    env = FollowTheLeaderVectorEnv(num_envs=b, **config)
-    env.reset(seed=seed)
-    bank = np.random.default_rng(seed).uniform(-1, 1, (BANK, b, 2)).astype(np.float32)
-    return _batched(env, bank, b)
-
-
-def _formation_vector(b: int, n: int, config: dict[str, Any], seed: int) -> Step:
-    from vfl_env import FormationVectorEnv
-
-    env = FormationVectorEnv(num_envs=b, n_followers=n, **config)
-    env.reset(seed=seed)
-    bank = np.random.default_rng(seed).uniform(-1, 1, (BANK, b, n, 2)).astype(np.float32)
-    return _batched(env, bank, b * n)
-
-
-def _batched(env, bank: np.ndarray, per_call: int) -> Step:
-    i = 0
-
-    def step() -> int:
-        nonlocal i
-        i += 1
-        env.step(bank[i % BANK])
-        return per_call
-
-    return step
-
-
-# ------------------------------------------------------------------------------------- peers
-def _pendulum(seed: int) -> Step:
-    import gymnasium as gym
-
-    env = gym.make("Pendulum-v1").unwrapped
-    env.reset(seed=seed)
-    bank = np.random.default_rng(seed).uniform(-2, 2, (BANK, 1)).astype(np.float32)
-    i = 0
-
-    def step() -> int:
-        nonlocal i
-        i += 1
-        env.step(bank[i % BANK])  # the raw env never ends (its 200-step limit is a wrapper)
-        return 1
-
-    return step
-
-
-def _cartpole(b: int, seed: int) -> Step:
-    import gymnasium as gym
-
-    env = gym.make_vec("CartPole-v1", num_envs=b, vectorization_mode="vector_entry_point")
-    env.reset(seed=seed)
-    bank = np.random.default_rng(seed).integers(0, 2, (BANK, b))
-    return _batched(env, bank, b)
-
-
-def _mpe2(seed: int) -> Step:
-    from mpe2 import simple_spread_v4
-
-    env = simple_spread_v4.parallel_env(N=3, continuous_actions=True)
-    env.reset(seed=seed)
-    rng = np.random.default_rng(seed)
-    space = env.action_space(env.possible_agents[0])
-    bank = rng.uniform(space.low, space.high, (BANK, 3) + space.shape).astype(np.float32)
-    return _parallel_steps(env, bank)
-
-
-def _vmas(b: int, n: int, seed: int) -> Step:
-    import torch
-    import vmas
-
-    with _torch_threads(1):
-        env = vmas.make_env("navigation", num_envs=b, device="cpu", continuous_actions=True, seed=seed,
-                            n_agents=n)
-        env.reset()
-        gen = torch.Generator().manual_seed(seed)
-        bank = [[torch.rand((b, 2), generator=gen) * 2 - 1 for _ in range(n)] for _ in range(BANK)]
-    i = 0
-
-    def step() -> int:
-        nonlocal i
-        i += 1
-        with _torch_threads(1):
-            _, _, dones, _ = env.step(bank[i % BANK])
-            if dones.any():  # navigation ends when every agent is on its goal (rare under random actions)
-                for j in torch.nonzero(dones).flatten().tolist():
-                    env.reset_at(j)
-        return b * n
-
-    return step
-
-
-class _torch_threads:
-    """``torch.set_num_threads(k)`` inside the block, restored after."""
-
-    def __init__(self, k: int):
-        self.k = k
-
-    def __enter__(self):
-        import torch
-
-        self.old = torch.get_num_threads()
-        torch.set_num_threads(self.k)
-
-    def __exit__(self, *exc):
-        import torch
-
-        torch.set_num_threads(self.old)
-
-
-PEER_MODULES = {"pendulum": "gymnasium", "cartpole": "gymnasium", "mpe2": "mpe2", "vmas": "vmas"}
-
-
-def peer_available(name: str) -> bool:
-    """Whether the package a peer needs imports."""
-    import importlib.util
-
-    module = PEER_MODULES[name]
-    try:
-        return importlib.util.find_spec(module) is not None
-    except (ImportError, ValueError):
-        return False
-
-
 # ---------------------------------------------------------------------------------- the cases
 def make_cases(vector_batches: Sequence[int] = (1, 64, 1024, 16384), peer_batch: int = 1024,
                formation: tuple[int, int] = (1024, 5), sweep: Sequence[tuple[int, int]] = (),
                n_followers: int = 5, peers: Sequence[str] = PEERS, noise_std: float = 1.0,
                dropout: float = 0.05, seed: int = 0) -> tuple[list[Case], list[str]]:
     """Every case to time, peers next to their row of ours; and the peers that are not installed."""
-    cfg = _config(noise_std, dropout)
-    cases = [Case("single", "single", 1, 1, lambda: _single(cfg, seed))]
+    cfg = env_config(noise_std, dropout)
+    cases = [Case("single", "single", 1, 1, lambda: ours_single(cfg, seed))]
     missing = [p for p in peers if not peer_available(p)]
     have = [p for p in peers if p not in missing]
     if "pendulum" in have:
         cases.append(Case("peer/Pendulum-v1", "Gymnasium Pendulum-v1 (raw env)", 1, 1,
-                          lambda: _pendulum(seed), peer_of="single"))
+                          lambda: peer_pendulum(seed), peer_of="single"))
     cases.append(Case(f"pettingzoo/N={n_followers}", "pettingzoo", 1, n_followers,
-                      lambda: _pettingzoo(n_followers, cfg, seed)))
+                      lambda: ours_pettingzoo(n_followers, cfg, seed)))
     if "mpe2" in have:
         cases.append(Case("peer/mpe2-simple_spread_v4", "mpe2 simple_spread_v4 (parallel)", 1, 3,
-                          lambda: _mpe2(seed), peer_of=f"pettingzoo/N={n_followers}"))
+                          lambda: peer_mpe2(seed), peer_of=f"pettingzoo/N={n_followers}"))
     for b in sorted(set(vector_batches) | {peer_batch}):
-        cases.append(Case(f"vector/B={b}", "vector", b, 1, lambda b=b: _vector(b, cfg, seed),
+        cases.append(Case(f"vector/B={b}", "vector", b, 1, lambda b=b: ours_vector(b, cfg, seed),
                           series="vector"))
         if b == peer_batch and "cartpole" in have:
             cases.append(Case(f"peer/CartPole-v1/B={b}", "Gymnasium CartPole-v1 (vector env)", b, 1,
-                              lambda b=b: _cartpole(b, seed), peer_of=f"vector/B={b}"))
+                              lambda b=b: peer_cartpole(b, seed), peer_of=f"vector/B={b}"))
     sizes = list(dict.fromkeys([tuple(formation)] + [tuple(s) for s in sweep]))
     for b, n in sizes:
         cases.append(Case(f"formation_vector/{b}x{n}", "formation_vector", b, n,
-                          lambda b=b, n=n: _formation_vector(b, n, cfg, seed), series=_series(sizes, b, n)))
+                          lambda b=b, n=n: ours_formation_vector(b, n, cfg, seed),
+                          series=_series(sizes, b, n)))
         if (b, n) == tuple(formation) and "vmas" in have:
             cases.append(Case(f"peer/vmas-navigation/{b}x{n}", "VMAS navigation (CPU, 1 thread)", b, n,
-                              lambda b=b, n=n: _vmas(b, n, seed), peer_of=f"formation_vector/{b}x{n}"))
+                              lambda b=b, n=n: peer_vmas(b, n, seed), peer_of=f"formation_vector/{b}x{n}"))
     return cases, missing
 
 
@@ -377,7 +212,7 @@ def ppo_fps(steps: int = 4096, n_envs: int = 8, n_followers: int = 4, repeats: i
     }
     runs: dict[str, list[float]] = {k: [] for k in makers}
     slots: dict[str, int] = {}
-    with _torch_threads(1):
+    with torch_threads(1):
         for _ in range(repeats):
             for key, make in makers.items():
                 venv = VecMonitor(make())
@@ -408,7 +243,7 @@ def run_bench(seconds: float = 1.0, repeats: int = 3, ppo_steps: int = 4096, ppo
     bar = tqdm(total=len(cases) * repeats + ppo_runs, desc="bench", unit="run", disable=not progress)
     about = machine()
     results = run_cases(cases, seconds=seconds, repeats=repeats, bar=bar)
-    cfg = _config(case_options.get("noise_std", 1.0), case_options.get("dropout", 0.05))
+    cfg = env_config(case_options.get("noise_std", 1.0), case_options.get("dropout", 0.05))
     ppo = ppo_fps(ppo_steps, ppo_envs, repeats=repeats, bar=bar, **cfg) if ppo_steps > 0 else []
     bar.close()
     about["load_1min_at_end"] = machine()["load_1min_at_start"]

@@ -27,10 +27,9 @@ from agents.common.paper import PAPER_SLOT
 from vfl_env import formation_v1
 
 
-def _single(steps: int):
-    env = gym.make("vfl_env/FollowTheLeader-v1").unwrapped
+def _raw_loop(env, a: np.ndarray, steps: int):
+    """``steps`` steps of a raw env with the constant action ``a``, reset when an episode ends."""
     env.reset(seed=0)
-    a = np.zeros(2, dtype=np.float32)
 
     def run():
         for _ in range(steps):
@@ -40,15 +39,23 @@ def _single(steps: int):
     return run, steps
 
 
-def _vector(b: int, steps: int):
-    env = vfl_env.FollowTheLeaderVectorEnv(num_envs=b, max_steps=50)
+def _batched_loop(env, a: np.ndarray, steps: int):
+    """``steps`` calls of a vector env (it resets its sub-envs itself) with the constant actions ``a``."""
     env.reset(seed=0)
-    a = np.zeros((b, 2), dtype=np.float32)
 
     def run():
         for _ in range(steps):
             env.step(a)
     return run, steps
+
+
+def _single(steps: int):
+    return _raw_loop(gym.make("vfl_env/FollowTheLeader-v1").unwrapped, np.zeros(2, dtype=np.float32), steps)
+
+
+def _vector(b: int, steps: int):
+    return _batched_loop(vfl_env.FollowTheLeaderVectorEnv(num_envs=b, max_steps=50),
+                         np.zeros((b, 2), dtype=np.float32), steps)
 
 
 def _formation(n: int, steps: int):
@@ -65,14 +72,8 @@ def _formation(n: int, steps: int):
 
 
 def _cartpole_vector(b: int, steps: int):
-    env = gym.make_vec("CartPole-v1", num_envs=b, vectorization_mode="vector_entry_point")
-    env.reset(seed=0)
-    a = np.zeros(b, dtype=np.int64)
-
-    def run():
-        for _ in range(steps):
-            env.step(a)
-    return run, steps
+    return _batched_loop(gym.make_vec("CartPole-v1", num_envs=b, vectorization_mode="vector_entry_point"),
+                         np.zeros(b, dtype=np.int64), steps)
 
 
 def _simple_spread(steps: int):
@@ -89,14 +90,8 @@ def _simple_spread(steps: int):
 
 
 def _pendulum(steps: int):
-    env = gym.make("Pendulum-v1").unwrapped
-    env.reset(seed=0)
-    a = np.zeros(1, dtype=np.float32)
-
-    def run():
-        for _ in range(steps):
-            env.step(a)
-    return run, steps
+    # the raw env never ends (its 200-step limit is a wrapper): no reset is ever timed
+    return _raw_loop(gym.make("Pendulum-v1").unwrapped, np.zeros(1, dtype=np.float32), steps)
 
 
 def timed(make, repeats: int = 5) -> tuple[float, float]:

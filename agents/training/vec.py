@@ -85,23 +85,50 @@ def _target_list(indices: VecEnvIndices, num_envs: int) -> list[int]:
     return list(indices)
 
 
-class _BatchedSlots:
-    """SB3's queries on sub-envs, for adapters whose slots ``offsets[j] ..`` belong to batched env
-    ``envs[j]``: a slot is addressed through the env that holds it, as a whole."""
+def _check_autoreset(j: int, env: Any) -> None:
+    mode = env.metadata.get("autoreset_mode")
+    if mode != AutoresetMode.SAME_STEP:
+        raise ValueError(f"envs[{j}] must use autoreset_mode=AutoresetMode.SAME_STEP, got {mode!r}")
 
-    envs: list
-    offsets: np.ndarray
+
+def _check_spaces(j: int, env: Any, first: Any) -> None:
+    for what in ("single_observation_space", "single_action_space"):
+        if not _spaces_equal(getattr(env, what), getattr(first, what)):
+            raise ValueError(
+                f"envs[{j}].{what} {getattr(env, what)} differs from envs[0].{what} "
+                f"{getattr(first, what)}; concatenated envs must share their spaces"
+            )
+
+
+def _copy_seeds(seed: int | None, n_copies: int) -> list[int]:
+    """``seed + c`` for copy ``c`` (a random ``seed`` if None)."""
+    if seed is None:
+        seed = int(np.random.randint(0, np.iinfo(np.uint32).max, dtype=np.uint32))
+    return [seed + c for c in range(n_copies)]
+
+
+class _Slots:
+    """SB3's queries on sub-envs, for the adapters below: slot ``i`` is addressed through the env that
+    holds it (:meth:`_env_of`), as a whole; ``_members`` are the envs :meth:`close` closes."""
+
     num_envs: int
+    _actions: np.ndarray | None
+
+    def _members(self) -> list:
+        raise NotImplementedError
+
+    def _env_of(self, i: int) -> Any:
+        raise NotImplementedError
 
     def close(self) -> None:
-        for env in self.envs:
+        for env in self._members():
             env.close()
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.asarray(actions)
 
     def _targets(self, indices: VecEnvIndices) -> list[int]:
         return _target_list(indices, self.num_envs)
-
-    def _env_of(self, i: int) -> Any:
-        return self.envs[int(np.searchsorted(self.offsets, i, side="right") - 1)]
 
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
         return [getattr(self._env_of(i), attr_name) for i in self._targets(indices)]
@@ -120,6 +147,31 @@ class _BatchedSlots:
         return [None for _ in range(self.num_envs)]
 
 
+class _BatchedSlots(_Slots):
+    """Adapters whose slots ``offsets[j] ..`` belong to batched env ``envs[j]``."""
+
+    envs: list
+    offsets: np.ndarray
+    observation_space: Any
+
+    def _members(self) -> list:
+        return self.envs
+
+    def _env_of(self, i: int) -> Any:
+        return self.envs[int(np.searchsorted(self.offsets, i, side="right") - 1)]
+
+    def _reset_envs(self, per_env: list[tuple[list, dict | None]]) -> np.ndarray:
+        """Reset ``envs[j]`` with its ``(seeds, options)`` (no seed if every one is None); the
+        observations of every slot, concatenated."""
+        obs = []
+        for env, (seeds, options) in zip(self.envs, per_env):
+            o, _ = env.reset(seed=None if all(s is None for s in seeds) else seeds, options=options or None)
+            obs.append(o.reshape((-1, *self.observation_space.shape)))
+        self._reset_seeds()
+        self._reset_options()
+        return np.concatenate(obs).astype(self.observation_space.dtype, copy=False)
+
+
 class VectorEnvAdapter(_BatchedSlots, VecEnv):
     """Gymnasium ``VectorEnv`` (SAME_STEP autoreset) -> SB3 ``VecEnv``; several are concatenated.
 
@@ -134,17 +186,8 @@ class VectorEnvAdapter(_BatchedSlots, VecEnv):
             raise ValueError("envs must hold at least one VectorEnv, got none")
         first = self.envs[0]
         for j, env in enumerate(self.envs):
-            mode = env.metadata.get("autoreset_mode")
-            if mode != AutoresetMode.SAME_STEP:
-                raise ValueError(
-                    f"envs[{j}] must use autoreset_mode=AutoresetMode.SAME_STEP, got {mode!r}"
-                )
-            for what in ("single_observation_space", "single_action_space"):
-                if not _spaces_equal(getattr(env, what), getattr(first, what)):
-                    raise ValueError(
-                        f"envs[{j}].{what} {getattr(env, what)} differs from envs[0].{what} "
-                        f"{getattr(first, what)}; concatenated envs must share their spaces"
-                    )
+            _check_autoreset(j, env)
+            _check_spaces(j, env, first)
         self.sizes = [env.num_envs for env in self.envs]
         self.offsets = np.cumsum([0] + self.sizes)
         self.render_mode = None
@@ -155,18 +198,8 @@ class VectorEnvAdapter(_BatchedSlots, VecEnv):
         return [list(values[a:b]) for a, b in zip(self.offsets[:-1], self.offsets[1:])]
 
     def reset(self) -> np.ndarray:
-        obs = []
-        for env, seeds, options in zip(self.envs, self._split(self._seeds), self._split(self._options)):
-            seed = None if all(s is None for s in seeds) else seeds
-            opts = options[0] if options and options[0] else None
-            o, info = env.reset(seed=seed, options=opts)
-            obs.append(o)
-        self._reset_seeds()
-        self._reset_options()
-        return np.concatenate(obs).astype(self.observation_space.dtype, copy=False)
-
-    def step_async(self, actions: np.ndarray) -> None:
-        self._actions = np.asarray(actions)
+        per_env = zip(self._split(self._seeds), self._split(self._options))
+        return self._reset_envs([(seeds, options[0] if options else None) for seeds, options in per_env])
 
     def step_wait(self) -> VecEnvStepReturn:
         if self._actions is None:
@@ -214,18 +247,11 @@ class FormationVectorAdapter(_BatchedSlots, VecEnv):
         for j, env in enumerate(self.envs):
             if not hasattr(env, "agent_mask") or not hasattr(env, "n_followers"):
                 raise ValueError(f"envs[{j}] must be a vfl_env.FormationVectorEnv, got {type(env).__name__}")
-            mode = env.metadata.get("autoreset_mode")
-            if mode != AutoresetMode.SAME_STEP:
-                raise ValueError(f"envs[{j}] must use autoreset_mode=AutoresetMode.SAME_STEP, got {mode!r}")
+            _check_autoreset(j, env)
             if env.n_followers != first.n_followers:
                 raise ValueError(f"envs[{j}].n_followers={env.n_followers} differs from envs[0]'s "
                                  f"{first.n_followers}; concatenated envs must share it")
-            for what in ("single_observation_space", "single_action_space"):
-                if not _spaces_equal(getattr(env, what), getattr(first, what)):
-                    raise ValueError(
-                        f"envs[{j}].{what} {getattr(env, what)} differs from envs[0].{what} "
-                        f"{getattr(first, what)}; concatenated envs must share their spaces"
-                    )
+            _check_spaces(j, env, first)
         self.n_agents = first.n_followers
         self.copy_offsets = np.cumsum([0] + [env.num_envs for env in self.envs])
         self.offsets = self.copy_offsets * self.n_agents
@@ -235,25 +261,14 @@ class FormationVectorAdapter(_BatchedSlots, VecEnv):
 
     def seed(self, seed: int | None = None) -> list[int | None]:
         """Seed copy ``c`` with ``seed + c`` at the next ``reset()``; returns the copies' seeds."""
-        if seed is None:
-            seed = int(np.random.randint(0, np.iinfo(np.uint32).max, dtype=np.uint32))
-        seeds = [seed + c for c in range(int(self.copy_offsets[-1]))]
+        seeds = _copy_seeds(seed, int(self.copy_offsets[-1]))
         self._seeds = [s for s in seeds for _ in range(self.n_agents)]
         return seeds
 
     def reset(self) -> np.ndarray:
-        obs = []
-        for env, c0, c1 in zip(self.envs, self.copy_offsets[:-1], self.copy_offsets[1:]):
-            seeds = [self._seeds[c * self.n_agents] for c in range(c0, c1)]
-            options = self._options[c0 * self.n_agents]
-            o, _ = env.reset(seed=None if all(s is None for s in seeds) else seeds, options=options or None)
-            obs.append(o.reshape(-1, o.shape[-1]))
-        self._reset_seeds()
-        self._reset_options()
-        return np.concatenate(obs).astype(self.observation_space.dtype, copy=False)
-
-    def step_async(self, actions: np.ndarray) -> None:
-        self._actions = np.asarray(actions)
+        n = self.n_agents
+        return self._reset_envs([([self._seeds[c * n] for c in range(c0, c1)], self._options[c0 * n])
+                                 for c0, c1 in zip(self.copy_offsets[:-1], self.copy_offsets[1:])])
 
     def step_wait(self) -> VecEnvStepReturn:
         if self._actions is None:
@@ -288,7 +303,7 @@ class FormationVectorAdapter(_BatchedSlots, VecEnv):
                 np.concatenate(rewards), np.concatenate(dones), infos)
 
 
-class ParallelEnvAdapter(VecEnv):
+class ParallelEnvAdapter(_Slots, VecEnv):
     """Copies of a PettingZoo ``ParallelEnv`` -> SB3 ``VecEnv``, one slot per (copy, agent).
 
     ``copies``: distinct env instances (or a factory ``make()`` and ``n_copies``), all with the same
@@ -344,14 +359,9 @@ class ParallelEnvAdapter(VecEnv):
 
     def seed(self, seed: int | None = None) -> list[int | None]:
         """Seed copy ``c`` with ``seed + c`` at the next ``reset()``; returns the copies' seeds."""
-        if seed is None:
-            seed = int(np.random.randint(0, np.iinfo(np.uint32).max, dtype=np.uint32))
-        seeds = [seed + c for c in range(len(self.copies))]
+        seeds = _copy_seeds(seed, len(self.copies))
         self._seeds = [s for s in seeds for _ in range(self.n_agents)]
         return seeds
-
-    def step_async(self, actions: np.ndarray) -> None:
-        self._actions = np.asarray(actions)
 
     def step_wait(self) -> VecEnvStepReturn:
         if self._actions is None:
@@ -380,26 +390,8 @@ class ParallelEnvAdapter(VecEnv):
         self._actions = None
         return self._obs.copy(), rewards, dones, infos
 
-    def close(self) -> None:
-        for env in self.copies:
-            env.close()
+    def _members(self) -> list:
+        return self.copies
 
-    def _targets(self, indices: VecEnvIndices) -> list[int]:
-        return _target_list(indices, self.num_envs)
-
-    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
-        return [getattr(self.copies[i // self.n_agents], attr_name) for i in self._targets(indices)]
-
-    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
-        for i in self._targets(indices):
-            setattr(self.copies[i // self.n_agents], attr_name, value)
-
-    def env_method(self, method_name: str, *args, indices: VecEnvIndices = None, **kwargs) -> list[Any]:
-        return [getattr(self.copies[i // self.n_agents], method_name)(*args, **kwargs)
-                for i in self._targets(indices)]
-
-    def env_is_wrapped(self, wrapper_class, indices: VecEnvIndices = None) -> list[bool]:
-        return [False for _ in self._targets(indices)]
-
-    def get_images(self):
-        return [None for _ in range(self.num_envs)]
+    def _env_of(self, i: int) -> Any:
+        return self.copies[i // self.n_agents]

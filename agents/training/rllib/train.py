@@ -264,6 +264,36 @@ def _copies_per_env(args: RLlibTrainArgs) -> int:
     return args.copies if args.env == "formation" and args.rllib_env == "vector" else 1
 
 
+def _iteration_row(result: dict[str, Any], done: int, args: RLlibTrainArgs) -> dict[str, Any]:
+    """One line of ``progress.jsonl`` from ``algo.train()``'s result (``done``: iterations before it)."""
+    env_steps, agent_steps = _steps(result)
+    timers = result.get("timers", {})
+    wall = float(result.get("time_this_iter_s", 0.0)) or 1e-9
+    sample_t = float(timers.get("env_runner_sampling_timer", math.nan))
+    return {"iteration": int(result.get("training_iteration", done + 1)),
+            "env_steps": env_steps, "follower_steps": agent_steps,
+            "formation_steps": env_steps * _copies_per_env(args),
+            "iter_s": round(wall, 3), "sample_s": round(sample_t, 3),
+            "learn_s": round(float(timers.get("learner_update_timer", math.nan)), 3),
+            "env_steps_per_s": round(env_steps / wall, 1),
+            "follower_steps_per_s": round(agent_steps / wall, 1),
+            "episode_return_mean": _num(result.get("env_runners", {}).get("episode_return_mean"))}
+
+
+def _cluster(args: RLlibTrainArgs, rows: list[dict[str, Any]], runner_nodes: list) -> dict[str, Any]:
+    """The summary's throughput medians and where the run ran (Ray nodes, env runners, learners)."""
+    import ray
+
+    return {
+        "follower_steps_per_s_median": _median([r["follower_steps_per_s"] for r in rows]),
+        "env_steps_per_s_median": _median([r["env_steps_per_s"] for r in rows]),
+        "env_runners": args.env_runners, "envs_per_runner": args.envs_per_runner, "learners": args.learners,
+        "ray_address": args.address or "local",
+        "ray_nodes": len([n for n in ray.nodes() if n.get("Alive")]),
+        "env_runner_nodes": len(runner_nodes),
+    }
+
+
 def main(args: RLlibTrainArgs) -> dict[str, Any]:
     """Train, checkpoint and evaluate; returns the summary (also in ``save_dir/train_summary.json``)."""
     _check(args)
@@ -271,16 +301,15 @@ def main(args: RLlibTrainArgs) -> dict[str, Any]:
     from agents.training.rllib import loopback_if_local
 
     loopback_if_local(args.address)
-    import ray
+    import ray  # noqa: F401  (after loopback_if_local and before torch, as it always was)
     import torch
 
     from agents.policies.rllib import find_checkpoint
 
     torch.set_num_threads(args.threads)
-    hp = _hyperparams()
     total = args.total_timesteps
     if total is None and args.iterations is None:
-        total = int(float(hp.get("n_timesteps", 1e6)))
+        total = int(float(_hyperparams().get("n_timesteps", 1e6)))
     save = Path(args.save_dir)
     save.mkdir(parents=True, exist_ok=True)
     meta = _meta(args)
@@ -294,26 +323,12 @@ def main(args: RLlibTrainArgs) -> dict[str, Any]:
         start = time.perf_counter()
         log = save / "progress.jsonl"
         lines = []
-        while True:
-            if args.iterations is not None and len(rows) >= args.iterations:
-                break
+        while args.iterations is None or len(rows) < args.iterations:
             if total is not None and agent_total >= total:
                 break
-            result = algo.train()
-            env_steps, agent_steps = _steps(result)
-            env_total += env_steps
-            agent_total += agent_steps
-            timers = result.get("timers", {})
-            wall = float(result.get("time_this_iter_s", 0.0)) or 1e-9
-            sample_t = float(timers.get("env_runner_sampling_timer", math.nan))
-            row = {"iteration": int(result.get("training_iteration", len(rows) + 1)),
-                   "env_steps": env_steps, "follower_steps": agent_steps,
-                   "formation_steps": env_steps * _copies_per_env(args),
-                   "iter_s": round(wall, 3), "sample_s": round(sample_t, 3),
-                   "learn_s": round(float(timers.get("learner_update_timer", math.nan)), 3),
-                   "env_steps_per_s": round(env_steps / wall, 1),
-                   "follower_steps_per_s": round(agent_steps / wall, 1),
-                   "episode_return_mean": _num(result.get("env_runners", {}).get("episode_return_mean"))}
+            row = _iteration_row(algo.train(), len(rows), args)
+            env_total += row["env_steps"]
+            agent_total += row["follower_steps"]
             rows.append(row)
             lines.append(json.dumps(row))
             write_text(log, "\n".join(lines) + "\n")
@@ -333,13 +348,7 @@ def main(args: RLlibTrainArgs) -> dict[str, Any]:
         "backend": "rllib", "checkpoint": str(ckpt), "policy_spec": f"rllib:{ckpt}",
         "env": args.env, "rllib_env": args.rllib_env if args.env == "formation" else None, "seed": args.seed,
         "iterations": len(rows), "env_steps": env_total, "follower_steps": agent_total,
-        "wall_time_s": round(wall_total, 1),
-        "follower_steps_per_s_median": _median([r["follower_steps_per_s"] for r in rows]),
-        "env_steps_per_s_median": _median([r["env_steps_per_s"] for r in rows]),
-        "env_runners": args.env_runners, "envs_per_runner": args.envs_per_runner, "learners": args.learners,
-        "ray_address": args.address or "local",
-        "ray_nodes": len([n for n in ray.nodes() if n.get("Alive")]),
-        "env_runner_nodes": len(runner_nodes),
+        "wall_time_s": round(wall_total, 1), **_cluster(args, rows, runner_nodes),
     }
     if args.eval_seeds:
         summary["evaluation"] = _evaluate(args, ckpt, save)
