@@ -67,7 +67,7 @@ test-clients: $(CLIENTS_STAMP)
 # Every generated number in README.md and docs/ (about half an hour on 2 cores; run it on a quiet
 # machine). Its inputs are made by their own commands: the tuned baselines' settings by
 # `vfl tune --policy observer|fl --seed 0 --budget 1000000`, the shipped follower as its model card says.
-docs: docs-reproduce docs-evaluate docs-bench docs-readme
+docs: docs-reproduce docs-evaluate docs-bench docs-readme docs-architecture
 
 docs-reproduce: $(STAMP)
 	$(BIN)/vfl reproduce --json docs/reproduce/results.json --no-progress
@@ -102,6 +102,10 @@ docs-readme: $(STAMP)
 	sed -n '/^| controller | spec/,/^$$/p' docs/reproduce/README.md | $(BIN)/vfl readme README.md reproduce
 	$(BIN)/vfl readme README.md bench --from docs/bench/table.md
 	$(BIN)/vfl readme README.md bench-noise-free --from docs/bench/table-noise-free.md
+
+# docs/architecture.md's picture: the package-level import graph, read from the code
+docs-architecture: $(STAMP)
+	$(BIN)/vfl architecture --out docs/architecture.png
 
 # ruff, codespell, and the import contracts of pyproject.toml [tool.importlinter] (layers, no cycles)
 lint: $(STAMP)

@@ -1,6 +1,6 @@
 """The ``vfl`` command line: :mod:`.vfl` builds the parser and dispatches; one module per subcommand
 (``evaluate``, ``train``, ``tune``, ``render``, ``reproduce``, ``bench``, and the tools ``soak``,
-``readme``, ``profile``, ``baselines_report``, ``rllib_throughput``), each with
+``readme``, ``profile``, ``baselines_report``, ``rllib_throughput``, ``architecture``), each with
 ``add_parser(subparsers)`` and ``run(args) -> int``; ``options`` holds what several commands share."""
 
 from agents.cli.vfl import COMMANDS, build_parser, main

@@ -20,6 +20,7 @@ COMMANDS: dict[str, str] = {
     "profile": "profile",
     "baselines-report": "baselines_report",
     "rllib-throughput": "rllib_throughput",
+    "architecture": "architecture",
 }
 
 

@@ -1,6 +1,7 @@
 """Every tool is a ``vfl`` subcommand (``vfl soak``, ``vfl readme``, ``vfl profile``,
-``vfl baselines-report``, ``vfl rllib-throughput``), with ``--help``; ``python -m agents.cli`` reaches
-it too (the one command line: the tools' modules have no ``python -m`` entry of their own)."""
+``vfl baselines-report``, ``vfl rllib-throughput``, ``vfl architecture``), with ``--help``;
+``python -m agents.cli`` reaches it too (the one command line: the tools' modules have no
+``python -m`` entry of their own)."""
 
 import subprocess
 import sys
@@ -10,7 +11,7 @@ import pytest
 from agents.cli import main as vfl
 
 TOOLS = {"soak": "--num-envs", "readme": "section", "profile": "--vector-ratio",
-         "baselines-report": "--quick", "rllib-throughput": "ppo"}
+         "baselines-report": "--quick", "rllib-throughput": "ppo", "architecture": "--out"}
 
 
 @pytest.mark.parametrize("command,flag", sorted(TOOLS.items()))
