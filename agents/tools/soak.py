@@ -21,19 +21,19 @@ from __future__ import annotations
 
 import json
 import os
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from agents.common.paths import save_figure, write_text
+from agents.common.paper import PAPER_SLOT
+from agents.common.paths import save_figure, write_json
 from baselines import FeedbackLinearizationPolicy, ObserverLinearPolicy
 from vfl_env import FollowTheLeaderVectorEnv, FormationVectorEnv
 from vfl_env.sim.end_reason import EndReason
 from vfl_env.sim.kinematics import relative_state, wrap_angle
 
-__all__ = ["run_soak", "replot", "main"]
+__all__ = ["run_soak", "replot"]
 
 MANEUVERS = ("paper", "straight", "circle", "weave", "figure_eight", "stop_and_go", "random")
 NOISE = (0.0, 1.0, 3.0)
@@ -67,7 +67,7 @@ def _make_env(s: dict, num_envs: int):
               "sensing": s["sensing"], "max_steps": 200}
     if s["kind"] == "vector":
         return FollowTheLeaderVectorEnv(num_envs=num_envs, **config)
-    return FormationVectorEnv(num_envs=num_envs, n_followers=3, formation="chain", desired=(1.5, 1.0),
+    return FormationVectorEnv(num_envs=num_envs, n_followers=3, formation="chain", desired=PAPER_SLOT,
                               **config)
 
 
@@ -176,13 +176,9 @@ def run_soak(steps: int, out: str | Path, num_envs: int = 32, chunk: int = 250, 
     }
     summary["ok"] = bool(summary["max_drift"] <= DRIFT_TOL and summary["nonfinite_steps"] == 0
                          and summary["out_of_bounds_steps"] == 0 and summary["bad_controller_steps"] == 0)
-    _write_text(out / "soak.json", json.dumps(summary, indent=1) + "\n")
+    write_json(out / "soak.json", summary)
     _write_figure(out / "soak.png", summary)
     return summary
-
-
-def _write_text(path: Path, text: str) -> None:
-    write_text(path, text)
 
 
 def _write_figure(path: Path, summary: dict) -> None:
@@ -255,14 +251,3 @@ def replot(out: str | Path) -> dict:
     summary = json.loads((Path(out) / "soak.json").read_text())
     _write_figure(Path(out) / "soak.png", summary)
     return summary
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``vfl soak`` (its arguments: :mod:`agents.cli.soak`)."""
-    from agents.cli import main as vfl
-
-    return vfl(["soak", *(sys.argv[1:] if argv is None else argv)])
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -1,13 +1,13 @@
 """Train followers with Ray RLlib's PPO: ``vfl train --backend rllib``, ``main(RLlibTrainArgs())``.
 
-One PPO policy (RLModule ``"shared"``) drives every follower of the formation env (parameter sharing,
-as the SB3 backend's ``--env formation``), on the SB3 backend's training distribution
-(:data:`agents.training.train.TRAIN_GROUPS`, dealt over the envs as :mod:`agents.training.rllib.env`
-says) and its PPO
-hyperparameters (``agents/hyperparams/ppo.yml``, entry ``vfl_env/formation_v1``: gamma, GAE lambda,
-learning rate, clip range, epochs, minibatch, [64, 64] tanh network); ``overrides`` replaces any
-``PPOConfig.training`` keyword.  Differences from the SB3 backend: the policy sees the current
-observation only (no history frames) and observations and rewards are not normalised.
+One PPO policy (RLModule ``"shared"``) drives every follower of the formation env (parameter sharing, as
+the SB3 backend's ``--env formation``), on the SB3 backend's training distribution
+(:data:`agents.benchmark.distribution.TRAIN_GROUPS`, dealt over the envs as
+:mod:`agents.training.rllib.env` says) and its PPO hyperparameters (``agents/hyperparams/ppo.yml``,
+entry ``vfl_env/formation_v1``: gamma, GAE lambda, learning rate, clip range, epochs, minibatch,
+[64, 64] tanh network); ``overrides`` replaces any ``PPOConfig.training`` keyword.  Differences from
+the SB3 backend: the policy sees the current observation only (no history frames) and observations and
+rewards are not normalised.
 ``env="single"`` trains one follower on ``"vfl_env:vfl_env/FollowTheLeader-v1"`` with the
 ``random`` maneuver (the id form cannot deal the eight groups), module ``"default_policy"``.
 
@@ -38,6 +38,9 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+from agents.common.jsonable import jsonable
+from agents.common.paths import write_json, write_text
 
 __all__ = ["RLlibTrainArgs", "main", "build_config", "RLLIB_ENVS"]
 
@@ -142,7 +145,7 @@ def resolve_env(args: RLlibTrainArgs) -> RLlibTrainArgs:
 
 
 def _hyperparams() -> dict[str, Any]:
-    from agents.training.train import load_hyperparams
+    from agents.training.zoo import load_hyperparams
 
     return load_hyperparams("ppo", "formation")
 
@@ -225,20 +228,12 @@ def _meta(args: RLlibTrainArgs) -> dict[str, Any]:
             "formation": args.formation}
 
 
-def _write_text(path: Path, text: str) -> None:
-    """Write atomically (:func:`agents.common.paths.write_text`), making the folder first."""
-    from agents.common.paths import write_text
-
-    path.parent.mkdir(parents=True, exist_ok=True)
-    write_text(path, text)
-
-
 def _save(algo, target: Path, meta: dict[str, Any]) -> Path:
     """``algo.save_to_path`` into a fresh folder next to ``target``, then swapped in (never half-written)."""
     target.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(dir=target.parent, prefix=f".{target.name}."))
     algo.save_to_path(str(tmp))
-    _write_text(tmp / "vfl_meta.json", json.dumps(meta, indent=2) + "\n")
+    write_json(tmp / "vfl_meta.json", meta, indent=2)
     old = None
     if target.exists():
         old = target.with_name(f".{target.name}.old")
@@ -269,6 +264,36 @@ def _copies_per_env(args: RLlibTrainArgs) -> int:
     return args.copies if args.env == "formation" and args.rllib_env == "vector" else 1
 
 
+def _iteration_row(result: dict[str, Any], done: int, args: RLlibTrainArgs) -> dict[str, Any]:
+    """One line of ``progress.jsonl`` from ``algo.train()``'s result (``done``: iterations before it)."""
+    env_steps, agent_steps = _steps(result)
+    timers = result.get("timers", {})
+    wall = float(result.get("time_this_iter_s", 0.0)) or 1e-9
+    sample_t = float(timers.get("env_runner_sampling_timer", math.nan))
+    return {"iteration": int(result.get("training_iteration", done + 1)),
+            "env_steps": env_steps, "follower_steps": agent_steps,
+            "formation_steps": env_steps * _copies_per_env(args),
+            "iter_s": round(wall, 3), "sample_s": round(sample_t, 3),
+            "learn_s": round(float(timers.get("learner_update_timer", math.nan)), 3),
+            "env_steps_per_s": round(env_steps / wall, 1),
+            "follower_steps_per_s": round(agent_steps / wall, 1),
+            "episode_return_mean": _num(result.get("env_runners", {}).get("episode_return_mean"))}
+
+
+def _cluster(args: RLlibTrainArgs, rows: list[dict[str, Any]], runner_nodes: list) -> dict[str, Any]:
+    """The summary's throughput medians and where the run ran (Ray nodes, env runners, learners)."""
+    import ray
+
+    return {
+        "follower_steps_per_s_median": _median([r["follower_steps_per_s"] for r in rows]),
+        "env_steps_per_s_median": _median([r["env_steps_per_s"] for r in rows]),
+        "env_runners": args.env_runners, "envs_per_runner": args.envs_per_runner, "learners": args.learners,
+        "ray_address": args.address or "local",
+        "ray_nodes": len([n for n in ray.nodes() if n.get("Alive")]),
+        "env_runner_nodes": len(runner_nodes),
+    }
+
+
 def main(args: RLlibTrainArgs) -> dict[str, Any]:
     """Train, checkpoint and evaluate; returns the summary (also in ``save_dir/train_summary.json``)."""
     _check(args)
@@ -276,16 +301,15 @@ def main(args: RLlibTrainArgs) -> dict[str, Any]:
     from agents.training.rllib import loopback_if_local
 
     loopback_if_local(args.address)
-    import ray
+    import ray  # noqa: F401  (after loopback_if_local and before torch, as it always was)
     import torch
 
     from agents.policies.rllib import find_checkpoint
 
     torch.set_num_threads(args.threads)
-    hp = _hyperparams()
     total = args.total_timesteps
     if total is None and args.iterations is None:
-        total = int(float(hp.get("n_timesteps", 1e6)))
+        total = int(float(_hyperparams().get("n_timesteps", 1e6)))
     save = Path(args.save_dir)
     save.mkdir(parents=True, exist_ok=True)
     meta = _meta(args)
@@ -299,29 +323,15 @@ def main(args: RLlibTrainArgs) -> dict[str, Any]:
         start = time.perf_counter()
         log = save / "progress.jsonl"
         lines = []
-        while True:
-            if args.iterations is not None and len(rows) >= args.iterations:
-                break
+        while args.iterations is None or len(rows) < args.iterations:
             if total is not None and agent_total >= total:
                 break
-            result = algo.train()
-            env_steps, agent_steps = _steps(result)
-            env_total += env_steps
-            agent_total += agent_steps
-            timers = result.get("timers", {})
-            wall = float(result.get("time_this_iter_s", 0.0)) or 1e-9
-            sample_t = float(timers.get("env_runner_sampling_timer", math.nan))
-            row = {"iteration": int(result.get("training_iteration", len(rows) + 1)),
-                   "env_steps": env_steps, "follower_steps": agent_steps,
-                   "formation_steps": env_steps * _copies_per_env(args),
-                   "iter_s": round(wall, 3), "sample_s": round(sample_t, 3),
-                   "learn_s": round(float(timers.get("learner_update_timer", math.nan)), 3),
-                   "env_steps_per_s": round(env_steps / wall, 1),
-                   "follower_steps_per_s": round(agent_steps / wall, 1),
-                   "episode_return_mean": _num(result.get("env_runners", {}).get("episode_return_mean"))}
+            row = _iteration_row(algo.train(), len(rows), args)
+            env_total += row["env_steps"]
+            agent_total += row["follower_steps"]
             rows.append(row)
             lines.append(json.dumps(row))
-            _write_text(log, "\n".join(lines) + "\n")
+            write_text(log, "\n".join(lines) + "\n")
             if args.progress_bar:
                 print(f"rllib iter {row['iteration']}: {agent_total} follower steps, "
                       f"{row['follower_steps_per_s']:.0f} follower steps/s, return "
@@ -338,18 +348,11 @@ def main(args: RLlibTrainArgs) -> dict[str, Any]:
         "backend": "rllib", "checkpoint": str(ckpt), "policy_spec": f"rllib:{ckpt}",
         "env": args.env, "rllib_env": args.rllib_env if args.env == "formation" else None, "seed": args.seed,
         "iterations": len(rows), "env_steps": env_total, "follower_steps": agent_total,
-        "wall_time_s": round(wall_total, 1),
-        "follower_steps_per_s_median": _median([r["follower_steps_per_s"] for r in rows]),
-        "env_steps_per_s_median": _median([r["env_steps_per_s"] for r in rows]),
-        "env_runners": args.env_runners, "envs_per_runner": args.envs_per_runner, "learners": args.learners,
-        "ray_address": args.address or "local",
-        "ray_nodes": len([n for n in ray.nodes() if n.get("Alive")]),
-        "env_runner_nodes": len(runner_nodes),
+        "wall_time_s": round(wall_total, 1), **_cluster(args, rows, runner_nodes),
     }
     if args.eval_seeds:
         summary["evaluation"] = _evaluate(args, ckpt, save)
-    _write_text(save / "train_summary.json", json.dumps(
-        {"args": _jsonable(dataclasses.asdict(args)), "summary": summary}, indent=2) + "\n")
+    write_json(save / "train_summary.json", {"args": dataclasses.asdict(args), "summary": summary}, indent=2)
     return summary
 
 
@@ -361,20 +364,21 @@ def _node_id(runner) -> str:
 
 def _evaluate(args: RLlibTrainArgs, ckpt: Path, save: Path) -> dict[str, Any]:
     """The held-out maneuvers through the ``vfl evaluate`` harness, with the final checkpoint."""
+    from agents.benchmark.distribution import HELD_OUT_MANEUVERS
     from agents.benchmark.harness import run
-    from agents.training.train import HELD_OUT
 
     config = {"sensing": args.sensing, "leader_velocity": args.leader_velocity}
     if args.eval_max_steps is not None:
         config["max_steps"] = args.eval_max_steps
     n = args.n_followers if args.env == "formation" else 1
-    bench = run([f"rllib:{ckpt}"], HELD_OUT, seeds=range(args.eval_seeds), noise_levels=args.eval_noise,
-                n_followers=n, formation=args.formation, progress=False, **config)
+    bench = run([f"rllib:{ckpt}"], HELD_OUT_MANEUVERS, seeds=range(args.eval_seeds),
+                noise_levels=args.eval_noise, n_followers=n, formation=args.formation, progress=False,
+                **config)
     bench.write_json(save / "evaluation.json")
     table = bench.rms_table()
     if args.progress_bar:
         print(bench.markdown(), flush=True)
-    return {"file": str(save / "evaluation.json"), "rms_table": _jsonable(table)}
+    return {"file": str(save / "evaluation.json"), "rms_table": jsonable(table)}
 
 
 def _median(values: list[float]) -> float | None:
@@ -387,10 +391,3 @@ def _num(value: Any) -> float | None:
     except (TypeError, ValueError):
         return None
     return round(v, 4) if math.isfinite(v) else None
-
-
-def _jsonable(value: Any) -> Any:
-    from agents.benchmark.results import jsonable
-
-    return jsonable(value)
-

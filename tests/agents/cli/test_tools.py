@@ -1,5 +1,7 @@
 """Every tool is a ``vfl`` subcommand (``vfl soak``, ``vfl readme``, ``vfl profile``,
-``vfl baselines-report``, ``vfl rllib-throughput``), with ``--help``; ``python -m`` still reaches it."""
+``vfl baselines-report``, ``vfl rllib-throughput``, ``vfl architecture``), with ``--help``;
+``python -m agents.cli`` reaches it too (the one command line: the tools' modules have no
+``python -m`` entry of their own)."""
 
 import subprocess
 import sys
@@ -9,7 +11,7 @@ import pytest
 from agents.cli import main as vfl
 
 TOOLS = {"soak": "--num-envs", "readme": "section", "profile": "--vector-ratio",
-         "baselines-report": "--quick", "rllib-throughput": "ppo"}
+         "baselines-report": "--quick", "rllib-throughput": "ppo", "architecture": "--out"}
 
 
 @pytest.mark.parametrize("command,flag", sorted(TOOLS.items()))
@@ -32,7 +34,7 @@ def test_vfl_readme_replaces_a_section(tmp_path):
 
 
 def test_python_m_reaches_the_same_command():
-    out = subprocess.run([sys.executable, "-m", "agents.tools.soak", "--help"], capture_output=True,
+    out = subprocess.run([sys.executable, "-m", "agents.cli", "soak", "--help"], capture_output=True,
                          text=True, check=True).stdout
     assert out.startswith("usage: vfl soak")
     out = subprocess.run([sys.executable, "-m", "agents.cli", "--help"], capture_output=True, text=True,
