@@ -13,11 +13,23 @@ both.  A model trained elsewhere (no ``vfl_meta``) must have exactly the env's o
 ``(B, D)``; ``state`` carries the observation-and-action history (:class:`agents.policies.history.History`)
 as a ``(B, H)`` array, and ``episode_start`` (or ``state=None``) restarts it, as SB3's
 ``evaluate_policy`` does for recurrent policies.
+
+**Deterministic actions are a numpy pass** (:class:`NumpyActor`): the model's actor network
+(PPO/A2C: ``mlp_extractor.policy_net`` and ``action_net``, the Gaussian's mean; SAC: ``latent_pi``,
+``mu`` and ``tanh``; TD3/DDPG: ``mu``), in float64, each row its own matrix product of one shape
+(``numpy.matmul`` over a stack of ``(1, D)`` rows), then SB3's clip or unscale.  So a row's action
+does not depend on the batch it came in, torch's thread count or the number of cores (torch's
+batched matmuls differ in the last bits with both, up to 3e-7 here), and it agrees with
+``model.predict`` to ~1e-6 (float32 against float64 arithmetic).  Across CPU architectures the
+BLAS and numpy kernels may still round differently.  An actor this pass does not cover (another
+features extractor, gSDE, a layer other than Linear / Tanh / ReLU / Identity, a recurrent policy)
+runs through torch, with a warning saying why; sampled actions (``deterministic=False``) always do.
 """
 
 from __future__ import annotations
 
 import pickle
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -26,8 +38,8 @@ import numpy as np
 from agents.policies.features import add_features, feature_names
 from agents.policies.history import History
 
-__all__ = ["SB3Policy", "load_policy", "read_meta", "follower_observation", "check_follower_observation",
-           "observation_batch", "PRETRAINED_DIR"]
+__all__ = ["SB3Policy", "NumpyActor", "load_policy", "read_meta", "follower_observation",
+           "check_follower_observation", "observation_batch", "PRETRAINED_DIR"]
 
 #: the shipped follower
 PRETRAINED_DIR = Path(__file__).parents[1] / "pretrained"
@@ -139,6 +151,101 @@ def observation_batch(observation: Any, loaded: Any, what: str) -> tuple[np.ndar
     return batch, single
 
 
+class _Unsupported(Exception):
+    """An actor the numpy pass does not cover (the message says why)."""
+
+
+def _layers(module: Any, what: str) -> list[tuple[str, Any]]:
+    """``module`` (a Linear, an activation or a Sequential of them) as numpy steps."""
+    from torch import nn
+
+    if isinstance(module, nn.Sequential):
+        return [step for i, m in enumerate(module) for step in _layers(m, f"{what}[{i}]")]
+    if isinstance(module, nn.Linear):
+        weight = module.weight.detach().cpu().numpy().astype(np.float64)
+        bias = (module.bias.detach().cpu().numpy().astype(np.float64) if module.bias is not None
+                else np.zeros(weight.shape[0]))
+        return [("linear", (np.ascontiguousarray(weight.T), bias))]
+    if isinstance(module, nn.Tanh):
+        return [("tanh", None)]
+    if isinstance(module, nn.ReLU):
+        return [("relu", None)]
+    if isinstance(module, (nn.Identity, nn.Flatten)):
+        return []
+    raise _Unsupported(f"{what} is a {type(module).__name__} (the numpy pass knows Linear, Tanh, ReLU, "
+                       "Identity)")
+
+
+def _flat_extractor(extractor: Any, what: str) -> None:
+    from stable_baselines3.common.torch_layers import FlattenExtractor
+
+    if not isinstance(extractor, FlattenExtractor):
+        raise _Unsupported(f"{what} is a {type(extractor).__name__}, not a FlattenExtractor")
+
+
+class NumpyActor:
+    """The deterministic action of an SB3 model's actor as a numpy pass (see the module docstring):
+    ``actor(obs)`` with ``obs (B, D)`` float32 (normalised, as the model sees it) gives SB3's
+    ``model.predict(obs, deterministic=True)[0]``, ``(B, A)`` float32, each row on its own.
+    :meth:`of` builds it, or raises ``ValueError`` saying why the model is not covered."""
+
+    def __init__(self, steps: list[tuple[str, Any]], squash: bool, action_space: Any):
+        self.steps = steps
+        self.squash = squash
+        self.low = np.asarray(action_space.low, dtype=np.float32)
+        self.high = np.asarray(action_space.high, dtype=np.float32)
+        self.shape = tuple(action_space.shape)
+
+    @classmethod
+    def of(cls, model: Any) -> NumpyActor:
+        from gymnasium import spaces
+        from stable_baselines3.common.distributions import DiagGaussianDistribution
+        from stable_baselines3.common.policies import ActorCriticPolicy
+
+        policy = model.policy
+        try:
+            if not isinstance(policy.action_space, spaces.Box):
+                raise _Unsupported(f"the action space is a {type(policy.action_space).__name__}, not a Box")
+            if isinstance(policy, ActorCriticPolicy):  # PPO, A2C
+                if type(policy.action_dist) is not DiagGaussianDistribution:
+                    raise _Unsupported(f"the action distribution is a {type(policy.action_dist).__name__} "
+                                       "(gSDE or not Gaussian)")
+                _flat_extractor(policy.pi_features_extractor, "the policy's features extractor")
+                steps = (_layers(policy.mlp_extractor.policy_net, "mlp_extractor.policy_net")
+                         + _layers(policy.action_net, "action_net"))
+                if type(policy.mlp_extractor).__name__ != "MlpExtractor":
+                    raise _Unsupported(f"the extractor is a {type(policy.mlp_extractor).__name__}")
+                return cls(steps, bool(policy.squash_output), policy.action_space)
+            actor = getattr(policy, "actor", None)
+            if actor is None:
+                raise _Unsupported(f"{type(policy).__name__} has neither an actor-critic MLP nor an actor")
+            _flat_extractor(actor.features_extractor, "the actor's features extractor")
+            if hasattr(actor, "latent_pi"):  # SAC: tanh of the squashed Gaussian's mean
+                if getattr(actor, "use_sde", False):
+                    raise _Unsupported("the SAC actor uses gSDE")
+                steps = _layers(actor.latent_pi, "actor.latent_pi") + _layers(actor.mu, "actor.mu")
+                return cls(steps + [("tanh", None)], bool(policy.squash_output), policy.action_space)
+            return cls(_layers(actor.mu, "actor.mu"), bool(policy.squash_output), policy.action_space)  # TD3
+        except _Unsupported as exc:
+            raise ValueError(f"{type(model).__name__} with {type(policy).__name__}: {exc}") from None
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        h = np.asarray(obs, dtype=np.float64).reshape(len(obs), 1, -1)
+        for kind, arg in self.steps:
+            if kind == "linear":
+                weight, bias = arg
+                h = np.matmul(h, weight)  # one (1, D) @ (D, E) product per row: no row sees another
+                h += bias
+            elif kind == "tanh":
+                np.tanh(h, out=h)
+            else:
+                np.maximum(h, 0.0, out=h)
+        actions = h.astype(np.float32).reshape((-1, *self.shape))
+        if self.squash:  # SB3's unscale_action, in its float32
+            return self.low + (0.5 * (actions + 1.0) * (self.high - self.low))
+        return np.clip(actions, self.low, self.high)
+
+
 class SB3Policy:
     """A loaded SB3 model, its VecNormalize statistics and its observation history."""
 
@@ -168,6 +275,16 @@ class SB3Policy:
         else:
             self.obs_dim = self.model_shape[0] if frame is None else len(self.observation_names)
             self._history = None
+        #: the numpy pass of deterministic actions, or None (then ``numpy_note`` says why)
+        self.actor: NumpyActor | None = None
+        self.numpy_note = ""
+        try:
+            self.actor = NumpyActor.of(model)
+        except ValueError as exc:
+            self.numpy_note = str(exc)
+            warnings.warn(f"model {path!r}: {exc}; its deterministic actions come from torch, whose "
+                          "rows may differ in the last bits with the batch size and torch's threads",
+                          stacklevel=2)
 
     @classmethod
     def load(cls, path: str | Path, env: Any | None = None) -> SB3Policy:
@@ -203,12 +320,20 @@ class SB3Policy:
             return x.astype(np.float32)
         return self.normalizer.normalize_obs(x).astype(np.float32)
 
+    def _act(self, x: np.ndarray, deterministic: bool) -> np.ndarray:
+        """The model's actions for its inputs ``x`` (B, model input), normalised here."""
+        x = self._normalize(x)
+        if deterministic and self.actor is not None:
+            return self.actor(x)
+        action, _ = self.model.predict(x, deterministic=deterministic)
+        return action
+
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
         obs, single = observation_batch(observation, self, f"model {self.path!r}")
         if self.features is not None:
             obs = add_features(obs, self.observation_names, self.features)
         if self._history is None:
-            action, _ = self.model.predict(self._normalize(obs), deterministic=deterministic)
+            action = self._act(obs, deterministic)
             return (action[0] if single else action), state
         n = obs.shape[0]
         h = self._history
@@ -223,7 +348,7 @@ class SB3Policy:
             h.push(obs, last_action)
             if starts.any():
                 h.reset(obs, rows=np.flatnonzero(starts))
-        action, _ = self.model.predict(self._normalize(h.value), deterministic=deterministic)
+        action = self._act(h.value, deterministic)
         action = np.clip(np.asarray(action, dtype=np.float32).reshape(n, h.act_dim), -1.0, 1.0)
         new_state = np.concatenate([h.value, action], axis=1)
         return (action[0] if single else action), new_state

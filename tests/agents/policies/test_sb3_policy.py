@@ -119,3 +119,62 @@ def test_normaliser_the_metadata_names_must_be_there_and_readable(tiny_run, tmp_
         make_policy(f"sb3:{run}", gym.make(ENV_ID))
     with pytest.raises(ValueError, match="is missing"):  # the zip on its own, too
         SB3Policy.load(run / "model.zip")
+
+
+def test_numpy_pass_matches_torch_and_gives_a_row_the_same_action_in_any_batch():
+    """The shipped follower's deterministic actions: numpy against torch (~1e-6), and bit for bit the
+    same for a row whether it comes alone or among others, at any offset."""
+    import torch
+
+    from agents.policies.sb3 import PRETRAINED_DIR
+
+    policy = SB3Policy.load(PRETRAINED_DIR)
+    assert policy.actor is not None and policy.numpy_note == ""
+    rng = np.random.default_rng(0)
+    x = (2 * rng.standard_normal((200, policy.model_shape[0]))).astype(np.float32)
+    full = policy.actor(x)
+    with torch.no_grad():
+        expected, _ = policy.model.predict(x, deterministic=True)
+    assert full.dtype == np.float32 and full.shape == (200, 2)
+    np.testing.assert_allclose(full, expected, atol=1e-6)
+    for n in (1, 2, 3, 5, 17, 64, 160):
+        for start in (0, 7):
+            assert np.array_equal(policy.actor(x[start:start + n]), full[start:start + n]), (n, start)
+    # through predict, with the history: a batch of 12 rows equals 12 batches of one
+    obs = rng.uniform(-1, 1, (12, 5)).astype(np.float32)
+    together, state = policy.predict(obs, None, np.ones(12, dtype=bool))
+    alone = [policy.predict(obs[i:i + 1], None, np.ones(1, dtype=bool))[0] for i in range(12)]
+    assert np.array_equal(together, np.concatenate(alone))
+    again, _ = policy.predict(obs[::-1], state[::-1], np.zeros(12, dtype=bool))
+    one, _ = policy.predict(obs[-1:], state[-1:], np.zeros(1, dtype=bool))
+    assert np.array_equal(again[:1], one)
+
+
+@pytest.mark.parametrize("algo", ["sac", "td3", "a2c"])
+def test_numpy_pass_covers_sac_td3_and_a2c_actors(algo):
+    import torch
+    from stable_baselines3 import A2C, SAC, TD3
+
+    from agents.policies.sb3 import NumpyActor
+
+    env = gym.make(ENV_ID)
+    cls = {"sac": SAC, "td3": TD3, "a2c": A2C}[algo]
+    extra = {"policy_kwargs": {"activation_fn": torch.nn.ReLU}} if algo == "a2c" else {}
+    model = cls("MlpPolicy", env, device="cpu", seed=0, **extra)
+    x = np.random.default_rng(1).standard_normal((32, 5)).astype(np.float32)
+    expected, _ = model.predict(x, deterministic=True)
+    actor = NumpyActor.of(model)
+    np.testing.assert_allclose(actor(x), expected, atol=1e-6)
+    assert np.array_equal(actor(x[3:4]), actor(x)[3:4])
+
+
+def test_an_actor_the_numpy_pass_does_not_cover_runs_through_torch_with_a_warning(tmp_path):
+    env = gym.make(ENV_ID)
+    model = PPO("MlpPolicy", env, n_steps=16, batch_size=16, seed=0, device="cpu", use_sde=True)
+    model.save(tmp_path / "sde.zip")
+    with pytest.warns(UserWarning, match="StateDependentNoiseDistribution.*come from torch"):
+        policy = SB3Policy.load(tmp_path / "sde.zip")
+    assert policy.actor is None and "gSDE" in policy.numpy_note
+    obs = env.reset(seed=0)[0]
+    action, _ = policy.predict(obs)
+    np.testing.assert_allclose(action, model.predict(obs, deterministic=True)[0], atol=0)
