@@ -53,7 +53,8 @@ denominator is below 1e-3 (a ratio of noise).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+import dataclasses
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -61,6 +62,7 @@ import numpy as np
 from agents.benchmark import metrics
 from agents.benchmark.distribution import HELD_OUT_MANEUVERS, HELD_OUT_SLOTS
 from agents.benchmark.results import METRICS, Benchmark, jsonable, slot_label
+from agents.common.rollout import Episodes, Step
 from agents.policies import policy_env_keywords
 from agents.policies.specs import check_names, checked_policy, is_user_spec, parse_spec, resolve_maneuver
 from vfl_env.sim.end_reason import EndReason
@@ -78,6 +80,8 @@ DEFAULT_SLOTS = HELD_OUT_SLOTS
 DEFAULT_SEEDS = (0, 1, 2, 3, 4)
 #: noise-free, and 1 px of pixel noise
 DEFAULT_NOISE = (0.0, 1.0)
+#: the series each rollout keeps (the metrics' and the plots')
+_RECORD = ("formation_error", "relative_state", "action", "leader_pose", "follower_pose")
 
 def end_reason_name(value: Any) -> str:
     """The name of an end reason given as a string (``""``, ``"collision"``, ...), an int code or an
@@ -158,115 +162,51 @@ def _policy_entries(policies: Any) -> list[Entry]:
 
 
 # ----------------------------------------------------------------------------- episodes
-def _no_tick(episodes: int, step: int, horizon: int) -> None:
-    """Progress callback of the rollouts: ``episodes`` just finished, at ``step`` of ``horizon``."""
+def _as_episode_dict(ep: Episodes) -> dict[str, Any]:
+    """One :class:`agents.common.rollout.Episodes` in the form :func:`_episode_metrics` and the
+    series read: ``error (S, T + 1, N)``, ``rel``, ``action (S, T, N, 2)``, ``leader_xy (S, T + 1, 2)``
+    (the leader seen by the followers that follow it, NaN once they all ended), ``follower_xy``,
+    ``steps``/``end_reason (S, N)`` (names, ``""`` for the time limit), ``dt``, ``zeta``, ``slots``."""
+    roots = np.flatnonzero(ep.parents < 0)
+    return {"error": ep["formation_error"], "rel": ep["relative_state"], "action": ep["action"],
+            "leader_xy": np.fmax.reduce(ep["leader_pose"][:, :, roots, :2], axis=2),
+            "follower_xy": ep["follower_pose"][..., :2], "steps": ep.steps,
+            "end_reason": np.array([[end_reason_name(c) for c in row] for row in ep.end_reason],
+                                   dtype=object),
+            "dt": ep.dt, "zeta": ep.zeta, "slots": ep.slots}
 
 
-def _rollout_vector(build, env_kwargs: dict, seeds: Sequence[int], start: str,
-                    tick: Callable[[int, int, int], None] = _no_tick) -> dict[str, np.ndarray]:
-    """All seeds of one (policy, scenario) at once; arrays ``(S, T, ...)``, NaN after an end."""
-    from vfl_env import FollowTheLeaderVectorEnv
+def _start_options(config: dict[str, Any], start: str) -> dict[str, Any] | None:
+    """The reset options of ``start``: None (the seeded start) or every follower exactly at its slot."""
+    if start != "slot":
+        return None
+    from vfl_env.sim.config import make_config
 
-    env = FollowTheLeaderVectorEnv(num_envs=len(seeds), **env_kwargs)
-    policy = build(env)
-    cfg = env.config
-    options = {"relative_state": np.r_[cfg.zeta * cfg.slots[0], 0.0]} if start == "slot" else None
-    obs, info = env.reset(seed=[int(s) for s in seeds], options=options)
-    s, horizon = len(seeds), cfg.horizon
-    out = {
-        "error": np.full((s, horizon + 1, 1), np.nan),
-        "rel": np.full((s, horizon + 1, 1, 3), np.nan),
-        "action": np.full((s, horizon, 1, 2), np.nan),
-        "leader_xy": np.full((s, horizon + 1, 2), np.nan),
-        "follower_xy": np.full((s, horizon + 1, 1, 2), np.nan),
-    }
-
-    def record(k, rows):
-        out["error"][rows, k, 0] = info["formation_error"][rows]
-        out["rel"][rows, k, 0] = info["relative_state"][rows]
-        out["leader_xy"][rows, k] = info["leader_pose"][rows, :2]
-        out["follower_xy"][rows, k, 0] = info["follower_pose"][rows, :2]
-
-    record(0, np.arange(s))
-    steps = np.zeros(s, dtype=int)
-    reason = np.full(s, "", dtype=object)
-    live = np.ones(s, dtype=bool)
-    state, first = None, True
-    for k in range(horizon):
-        action, state = policy.predict(obs, state=state, episode_start=np.full(s, first), deterministic=True)
-        first = False  # the policy is a CheckedPolicy: action is finite, (S, 2), in [-1, 1]
-        obs, _, terminated, truncated, info = env.step(action)
-        rows = np.flatnonzero(live)
-        out["action"][rows, k, 0] = action[rows]
-        record(k + 1, rows)
-        steps[rows] = k + 1
-        done = (terminated | truncated) & live
-        for i in np.flatnonzero(done):
-            reason[i] = end_reason_name(info["end_reason"][i])
-        live &= ~done
-        tick(int(done.sum()), k + 1, horizon)
-        if not live.any():
-            break
-    env.close()
-    out.update(steps=steps[:, None], end_reason=reason[:, None], dt=cfg.dt, zeta=cfg.zeta, slots=cfg.slots)
-    return out
+    c = make_config(**config)
+    slots = np.asarray(c.slots, dtype=float)
+    if c.n_followers == 1:
+        return {"relative_state": np.r_[c.zeta * slots[0], 0.0]}
+    return {"relative_state": np.c_[c.zeta * slots, np.zeros(c.n_followers)]}
 
 
-def _record(run: dict, k: int, live: list, agents: list, infos: dict, parents) -> None:
-    for a in live:
-        i = agents.index(a)
-        run["error"][k, i] = infos[a]["formation_error"]
-        run["rel"][k, i] = infos[a]["relative_state"]
-        run["follower_xy"][k, i] = infos[a]["follower_pose"][:2]
-        if parents[i] < 0:
-            run["leader_xy"][k] = infos[a]["leader_pose"][:2]
+class _Progress:
+    """The rollouts' callback: counts episodes (a seed of a scenario; a formation's followers share
+    one) as their last follower ends, and shows the step."""
 
+    def __init__(self, bar: Any, labels: list[str]):
+        self.bar, self.labels = bar, labels
+        self.done: dict[int, int] = {}
 
-def _rollout_formation(build, env_kwargs: dict, seeds: Sequence[int], start: str,
-                       tick: Callable[[int, int, int], None] = _no_tick) -> dict[str, np.ndarray]:
-    """Each seed in its own ParallelEnv run; the policy sees all N followers as a batch."""
-    from vfl_env import formation_v1
-
-    runs = []
-    for seed in seeds:
-        env = formation_v1.parallel_env(**env_kwargs)
-        policy = build(env)
-        cfg = env.config
-        n, agents, horizon = cfg.n_followers, list(env.possible_agents), env.max_cycles
-        options = {"relative_state": np.c_[cfg.zeta * cfg.slots, np.zeros(n)]} if start == "slot" else None
-        obs, infos = env.reset(seed=int(seed), options=options)
-        run = {"error": np.full((horizon + 1, n), np.nan), "rel": np.full((horizon + 1, n, 3), np.nan),
-               "action": np.full((horizon, n, 2), np.nan), "leader_xy": np.full((horizon + 1, 2), np.nan),
-               "follower_xy": np.full((horizon + 1, n, 2), np.nan),
-               "end_reason": np.full(n, "", dtype=object), "steps": np.zeros(n, dtype=int)}
-
-        last = np.stack([obs[a] for a in agents])
-        _record(run, 0, agents, agents, infos, cfg.parents)
-        state, first = None, True
-        for k in range(horizon):
-            if not env.agents:
-                break
-            action, state = policy.predict(last, state=state, episode_start=np.full(n, first),
-                                           deterministic=True)
-            first = False  # a CheckedPolicy: finite, (N, 2), in [-1, 1]
-            live = list(env.agents)
-            obs, _, term, trunc, infos = env.step({a: action[agents.index(a)] for a in live})
-            for a in live:
-                i = agents.index(a)
-                run["action"][k, i] = action[i]
-                last[i] = obs[a]
-                run["steps"][i] = k + 1
-                if term[a] or trunc[a]:
-                    run["end_reason"][i] = end_reason_name(infos[a]["end_reason"])
-            _record(run, k + 1, live, agents, infos, cfg.parents)
-            if (k + 1) % 100 == 0:
-                tick(0, k + 1, horizon)
-        tick(1, horizon, horizon)
-        env.close()
-        runs.append(run)
-    out = {key: np.stack([r[key] for r in runs]) for key in runs[0]}
-    out.update(dt=cfg.dt, zeta=cfg.zeta, slots=cfg.slots)
-    return out
+    def __call__(self, step: Step) -> None:
+        if step.k == 0:
+            return
+        finished = int((~(step.live & ~step.ended)).all(axis=1).sum())
+        new = finished - self.done.get(step.group, 0)
+        self.done[step.group] = finished
+        if step.k % 100 == 0 or new:
+            self.bar.set_postfix_str(f"{self.labels[step.group]} / step {step.k}", refresh=not new)
+        if new:
+            self.bar.update(new)
 
 
 def _episode_metrics(out: dict, j: int, i: int, *, late: float, settle_threshold: float) -> dict[str, Any]:
@@ -312,7 +252,9 @@ def run(
     late: float = 5.0,
     settle_threshold: float = 0.05,
     progress: bool = True,
-    **config: Any,
+    workers: int | None = 1,
+    config: Mapping[str, Any] | None = None,
+    **env_config: Any,
 ) -> Benchmark:
     """Score every policy on every (maneuver, slot, noise level, seed); see the module docstring.
 
@@ -327,16 +269,36 @@ def run(
     desired image-plane slots (one scenario column each; for a formation every follower keeps that
     slot behind its parent); None: :data:`DEFAULT_SLOTS`, or ``[desired]`` when the env keyword
     ``desired`` is given (one slot; giving both is an error).  ``start``: ``"random"`` (the env's
-    seeded start) or ``"slot"`` (exactly at the desired slot, heading aligned).  Other keywords are
-    env config (``dt``, ``max_steps``, ``dropout``, ...).  ``progress``: a tqdm bar counting
-    episodes (one per seed and scenario; a formation's followers share one).
+    seeded start) or ``"slot"`` (exactly at the desired slot, heading aligned).  ``config`` (a dict)
+    and the other keywords are env config applied to every scenario (``dt``, ``max_steps``,
+    ``dropout``, ...; a key in both is an error).  ``progress``: a tqdm bar counting episodes (one
+    per seed and scenario; a formation's followers share one).
+
+    Each policy runs as ONE batched rollout (:func:`agents.common.rollout.rollout`): every
+    scenario x seed x noise level a row of one lockstep batch, one ``predict`` per step, the policy
+    built once per spec (once per :func:`agents.common.rollout.policy_key`: e.g. per ``dt``).
+    ``workers``: processes for the policies (:func:`agents.common.parallel.run_jobs`, one job per
+    policy; None: every core; 1, the default: this process, with per-episode progress); the
+    results do not depend on it.
     """
     from tqdm.auto import tqdm
+
+    from agents.common.parallel import Job, default_workers, run_jobs
+    from agents.common.rollout import Group, rollout
 
     if start not in ("random", "slot"):
         raise ValueError(f"start must be 'random' or 'slot', got {start!r}")
     if not seeds:
         raise ValueError("seeds must not be empty")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, (int, np.integer))
+                                or workers < 1):
+        raise ValueError(f"workers must be an integer >= 1 (or None: every core), got {workers!r}")
+    if config is not None and not isinstance(config, Mapping):
+        raise ValueError(f"config must be a dict of env keywords, got {config!r}")
+    both = sorted(set(config or {}) & set(env_config))
+    if both:
+        raise ValueError(f"env keywords {both} given both in config= and as keywords; give each once")
+    config = {**(config or {}), **env_config}
     if "desired" in config:
         desired = config.pop("desired")
         if slots is not None:
@@ -348,48 +310,60 @@ def run(
     if not scen:
         raise ValueError("maneuvers must not be empty")
     check_names([m[0] for m in scen], what="maneuver")
-    rollout = _rollout_formation if n_followers > 1 else _rollout_vector
     group = {"n_followers": n_followers, "formation": formation} if n_followers > 1 else {}
+    seeds = [int(s) for s in seeds]
     first = {**config, "maneuver": scen[0][1], "desired": slot_list[0], "noise_std": float(noise_levels[0])}
     for _, build, keywords, user in entries:  # a user's policy meets the protocol check before the run
         if user:
-            rollout(build, {**first, **keywords, **group, "max_steps": 1}, seeds[:1] if group else seeds,
-                    start)
-    jobs = [(m, slot, noise, e) for slot in slot_list for m in scen for noise in noise_levels
-            for e in entries]
+            check = {**first, **keywords, **group, "max_steps": 1}
+            rollout(build, [Group(check, seeds[:1] if group else seeds, _start_options(check, start))],
+                    record=())
+    cells = [(m, slot, float(noise)) for slot in slot_list for m in scen for noise in noise_levels]
+    jobs, labels = [], []
+    for pname, build, keywords, _ in entries:
+        groups = []
+        for (_, maneuver), slot, noise in cells:
+            kwargs = {**config, "maneuver": maneuver, "desired": slot, "noise_std": noise, **keywords,
+                      **group}
+            groups.append(Group(kwargs, seeds, _start_options(kwargs, start)))
+        jobs.append(Job(build, groups, {"record": _RECORD}))
+        labels.append([f"{pname} / {m[0]} / {slot_label(slot)} / {noise:g} px" for m, slot, noise in cells])
     bench = Benchmark(n_followers=n_followers, formation=formation,
-                      settings={"seeds": [int(s) for s in seeds],
-                                "noise_levels": [float(x) for x in noise_levels],
+                      settings={"seeds": seeds, "noise_levels": [float(x) for x in noise_levels],
                                 "slots": [list(s) for s in slot_list],
                                 "start": start, "late": late, "settle_threshold": settle_threshold,
                                 "config": jsonable(config)})
-    bar = tqdm(total=len(jobs) * len(seeds), desc="evaluate", unit="episode", disable=not progress,
-               leave=False)
-    for (mname, maneuver), slot, noise, (pname, build, keywords, _) in jobs:
+    bar = tqdm(total=len(jobs) * len(cells) * len(seeds), desc="evaluate", unit="episode",
+               disable=not progress, leave=False)
+    workers = min(default_workers() if workers is None else int(workers), len(jobs))
+    try:
+        if workers == 1:  # in this process: the bar follows every episode
+            results = [run_jobs([dataclasses.replace(job, options={**job.options,
+                                                                   "callback": _Progress(bar, names)})])[0]
+                       for job, names in zip(jobs, labels)]
+        else:
+            def finished(i: int, result: list[Episodes]) -> None:
+                bar.set_postfix_str(labels[i][-1].split(" / ")[0])
+                bar.update(len(cells) * len(seeds))
+
+            results = run_jobs(jobs, workers=workers, on_result=finished)
+    finally:
+        bar.close()
+    outs = [[_as_episode_dict(ep) for ep in result] for result in results]
+    for c, ((mname, _), slot, noise) in enumerate(cells):  # the records in the order of the tables
         label = slot_label(slot)
-        where = f"{pname} / {mname} / {label} / {noise:g} px"
-        bar.set_postfix_str(where)
-
-        def tick(episodes: int, step: int, horizon: int, where=where) -> None:
-            if step % 100 == 0 or step == horizon:
-                bar.set_postfix_str(f"{where} / step {step}/{horizon}", refresh=not episodes)
-            if episodes:
-                bar.update(episodes)
-
-        kwargs = {**config, "maneuver": maneuver, "desired": slot, "noise_std": float(noise), **keywords,
-                  **group}
-        out = rollout(build, kwargs, seeds, start, tick)
-        for j, seed in enumerate(seeds):
-            for i in range(out["error"].shape[2]):
-                rec = {"policy": pname, "maneuver": mname, "slot": label, "noise_std": float(noise),
-                       "seed": int(seed), "follower": i}
-                rec.update(_episode_metrics(out, j, i, late=late, settle_threshold=settle_threshold))
-                bench.records.append(rec)
-        rel = out["rel"]
-        bench.series[(pname, mname, label, float(noise))] = {
-            "t": np.arange(out["error"].shape[1]) * out["dt"],
-            "error": out["error"], "leader_xy": out["leader_xy"], "follower_xy": out["follower_xy"],
-            "image_xy": rel[..., :2] / out["zeta"], "slots": out["slots"],
-        }
-    bar.close()
+        for (pname, *_), per_policy in zip(entries, outs):
+            out = per_policy[c]
+            for j, seed in enumerate(seeds):
+                for i in range(out["error"].shape[2]):
+                    rec = {"policy": pname, "maneuver": mname, "slot": label, "noise_std": noise,
+                           "seed": seed, "follower": i}
+                    rec.update(_episode_metrics(out, j, i, late=late, settle_threshold=settle_threshold))
+                    bench.records.append(rec)
+            rel = out["rel"]
+            bench.series[(pname, mname, label, noise)] = {
+                "t": np.arange(out["error"].shape[1]) * out["dt"],
+                "error": out["error"], "leader_xy": out["leader_xy"], "follower_xy": out["follower_xy"],
+                "image_xy": rel[..., :2] / out["zeta"], "slots": out["slots"],
+            }
     return bench

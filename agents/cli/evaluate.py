@@ -21,6 +21,11 @@ are found from the current folder too.
 
 Prints markdown tables; --csv, --json and --out (PNG plots) save the results.
 
+Each policy runs as one batched rollout (every scenario x seed x noise level a row of one batch,
+one predict per step); --workers spreads the policies over processes (default: every core), with
+results identical to --workers 1 (which shows per-episode progress; more workers advance the bar
+a policy at a time).
+
 Examples:
 
     vfl evaluate --out plots                                     # the benchmark of the README
@@ -91,6 +96,9 @@ def add_parser(sub) -> None:
                         "per scenario")
     p.add_argument("--against", nargs="+", metavar="POLICY", default=None,
                    help="baselines for --compare (labels; default: every other policy)")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="processes to spread the policies over (default: every core this process may "
+                        "use); the results do not depend on it")
     p.add_argument("--no-progress-bar", "--no-progress", dest="no_progress_bar",
                    action="store_true", help="no progress bar")
 
@@ -103,6 +111,8 @@ def run(args) -> int:
         raise SystemExit(f"vfl evaluate: --seeds must be >= 1, got {args.seeds}")
     if args.n_followers < 1:
         raise SystemExit(f"vfl evaluate: --n-followers must be >= 1, got {args.n_followers}")
+    if args.workers is not None and args.workers < 1:
+        raise SystemExit(f"vfl evaluate: --workers must be >= 1, got {args.workers}")
     if args.n_followers == 1 and args.formation != "chain":
         raise SystemExit(f"vfl evaluate: --formation {args.formation} needs --n-followers > 1 (one follower "
                          "has no formation)")
@@ -145,7 +155,7 @@ def run(args) -> int:
         bench = run_eval(args.policies, args.maneuvers, seeds, args.noise, slots=args.slots,
                          n_followers=args.n_followers,
                          formation=args.formation, start=args.start,
-                         progress=not args.no_progress_bar, **config)
+                         progress=not args.no_progress_bar, workers=args.workers, **config)
     except ValueError as exc:
         raise SystemExit(f"vfl evaluate: {exc}") from exc
     try:

@@ -33,7 +33,8 @@ __all__ = ["Job", "run_jobs", "default_workers"]
 class Job:
     """One :func:`rollout` for :func:`run_jobs`: ``policy`` (a factory ``env -> policy``, built in the
     worker; picklable for the ``"spawn"`` context), its groups, and :func:`rollout`'s keywords
-    (``record``, ``steps``, ``autoreset``, ``share``, ``batch``, ``deterministic``; no ``callback``)."""
+    (``record``, ``steps``, ``autoreset``, ``share``, ``batch``, ``deterministic``; a ``callback``
+    only where the jobs run in this process, ``workers=1``)."""
 
     policy: Any
     groups: Sequence[Group]
@@ -124,12 +125,14 @@ def run_jobs(jobs: Sequence[Job], *, workers: int | None = None, context: str | 
     for i, job in enumerate(jobs):
         if not isinstance(job, Job):
             raise ValueError(f"jobs[{i}] must be a Job, got {type(job).__name__} {job!r}")
-        if "callback" in job.options:
-            raise ValueError(f"jobs[{i}].options: a callback cannot cross processes; use on_result")
     if workers is None:
         workers = default_workers()
     if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
         raise ValueError(f"workers must be an integer >= 1 (or None: every core), got {workers!r}")
+    for i, job in enumerate(jobs):
+        if "callback" in job.options and min(int(workers), len(jobs)) > 1:
+            raise ValueError(f"jobs[{i}].options: a callback cannot cross processes (workers = {workers}); "
+                             "use on_result, or workers=1")
     if isinstance(torch_threads, bool) or not isinstance(torch_threads, (int, np.integer)) \
             or torch_threads < 1:
         raise ValueError(f"torch_threads must be an integer >= 1, got {torch_threads!r}")

@@ -341,4 +341,6 @@ def test_progress_counts_episodes(monkeypatch):
     run(["observer"], ["paper"], seeds=[0, 1, 2], noise_levels=[0.0], slots=[(1.5, 1.0)], max_steps=20,
         n_followers=2)
     bar = _Bar.made[-1]
-    assert bar.total == 3 and bar.updates == [1, 1, 1]  # a formation: one per seed
+    # a formation: one episode per seed (its followers share it); the seeds run as rows of one batch
+    # and all last the 20 steps, so they end together
+    assert bar.total == 3 and bar.updates == [3]

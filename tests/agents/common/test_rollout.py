@@ -1,20 +1,24 @@
-"""The batched rollout (agents.common.rollout) against today's per-scenario rollouts, bit for bit.
+"""The batched rollout (agents.common.rollout) against the per-scenario rollouts it replaced, bit for bit.
 
-The references are the harness's own loops (``agents.evaluate._rollout_vector`` and
-``_rollout_formation``, imported inside the tests so that their new home can be put in one place).
-The grid: 3 maneuvers x 2 slots x 2 noise levels x 3 seeds, 100 steps, with ``r_max = 3.2`` so that
-the far slot at 3 px loses some followers early (ended rows inside a live group, and groups that end
-before the others).
+The references are the harness's loops before the batched rollout (``_rollout_vector``: all seeds of
+one scenario in one vector env; ``_rollout_formation``: one ``formation_v1.parallel_env`` per seed),
+kept here, and only here, as the oracle.  The grid: 3 maneuvers x 2 slots x 2 noise levels x 3 seeds,
+100 steps, with ``r_max = 3.2`` so that the far slot at 3 px loses some followers early (ended rows
+inside a live group, and groups that end before the others).  The harness itself
+(:func:`agents.benchmark.harness.run`) is checked against the same oracle, record for record, and
+with two workers against one.
 """
 
 from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import pytest
 
+from agents.benchmark import harness
 from agents.common.parallel import Job, run_jobs
 from agents.common.rollout import Group, Step, policy_key, rollout
 from baselines import FeedbackLinearizationPolicy, ObserverLinearPolicy
@@ -30,10 +34,128 @@ POLICIES = {"observer": ObserverLinearPolicy.from_env, "fl": FeedbackLinearizati
 SERIES = ("formation_error", "relative_state", "action", "leader_pose", "follower_pose")
 
 
-def _harness():
-    from agents import evaluate  # the per-scenario loops of today
+# ----------------------------------------------------------------------------- the oracle
+# the harness's per-scenario loops before agents.common.rollout, verbatim
+def _no_tick(episodes: int, step: int, horizon: int) -> None:
+    """Progress callback of the rollouts: ``episodes`` just finished, at ``step`` of ``horizon``."""
 
-    return evaluate
+
+def _rollout_vector(build, env_kwargs: dict, seeds: Sequence[int], start: str,
+                    tick: Callable[[int, int, int], None] = _no_tick) -> dict[str, np.ndarray]:
+    """All seeds of one (policy, scenario) at once; arrays ``(S, T, ...)``, NaN after an end."""
+    from vfl_env import FollowTheLeaderVectorEnv
+
+    env = FollowTheLeaderVectorEnv(num_envs=len(seeds), **env_kwargs)
+    policy = build(env)
+    cfg = env.config
+    options = {"relative_state": np.r_[cfg.zeta * cfg.slots[0], 0.0]} if start == "slot" else None
+    obs, info = env.reset(seed=[int(s) for s in seeds], options=options)
+    s, horizon = len(seeds), cfg.horizon
+    out = {
+        "error": np.full((s, horizon + 1, 1), np.nan),
+        "rel": np.full((s, horizon + 1, 1, 3), np.nan),
+        "action": np.full((s, horizon, 1, 2), np.nan),
+        "leader_xy": np.full((s, horizon + 1, 2), np.nan),
+        "follower_xy": np.full((s, horizon + 1, 1, 2), np.nan),
+    }
+
+    def record(k, rows):
+        out["error"][rows, k, 0] = info["formation_error"][rows]
+        out["rel"][rows, k, 0] = info["relative_state"][rows]
+        out["leader_xy"][rows, k] = info["leader_pose"][rows, :2]
+        out["follower_xy"][rows, k, 0] = info["follower_pose"][rows, :2]
+
+    record(0, np.arange(s))
+    steps = np.zeros(s, dtype=int)
+    reason = np.full(s, "", dtype=object)
+    live = np.ones(s, dtype=bool)
+    state, first = None, True
+    for k in range(horizon):
+        action, state = policy.predict(obs, state=state, episode_start=np.full(s, first), deterministic=True)
+        first = False  # the policy is a CheckedPolicy: action is finite, (S, 2), in [-1, 1]
+        obs, _, terminated, truncated, info = env.step(action)
+        rows = np.flatnonzero(live)
+        out["action"][rows, k, 0] = action[rows]
+        record(k + 1, rows)
+        steps[rows] = k + 1
+        done = (terminated | truncated) & live
+        for i in np.flatnonzero(done):
+            reason[i] = harness.end_reason_name(info["end_reason"][i])
+        live &= ~done
+        tick(int(done.sum()), k + 1, horizon)
+        if not live.any():
+            break
+    env.close()
+    out.update(steps=steps[:, None], end_reason=reason[:, None], dt=cfg.dt, zeta=cfg.zeta, slots=cfg.slots)
+    return out
+
+
+def _record(run: dict, k: int, live: list, agents: list, infos: dict, parents) -> None:
+    for a in live:
+        i = agents.index(a)
+        run["error"][k, i] = infos[a]["formation_error"]
+        run["rel"][k, i] = infos[a]["relative_state"]
+        run["follower_xy"][k, i] = infos[a]["follower_pose"][:2]
+        if parents[i] < 0:
+            run["leader_xy"][k] = infos[a]["leader_pose"][:2]
+
+
+def _rollout_formation(build, env_kwargs: dict, seeds: Sequence[int], start: str,
+                       tick: Callable[[int, int, int], None] = _no_tick) -> dict[str, np.ndarray]:
+    """Each seed in its own ParallelEnv run; the policy sees all N followers as a batch."""
+    from vfl_env import formation_v1
+
+    runs = []
+    for seed in seeds:
+        env = formation_v1.parallel_env(**env_kwargs)
+        policy = build(env)
+        cfg = env.config
+        n, agents, horizon = cfg.n_followers, list(env.possible_agents), env.max_cycles
+        options = {"relative_state": np.c_[cfg.zeta * cfg.slots, np.zeros(n)]} if start == "slot" else None
+        obs, infos = env.reset(seed=int(seed), options=options)
+        run = {"error": np.full((horizon + 1, n), np.nan), "rel": np.full((horizon + 1, n, 3), np.nan),
+               "action": np.full((horizon, n, 2), np.nan), "leader_xy": np.full((horizon + 1, 2), np.nan),
+               "follower_xy": np.full((horizon + 1, n, 2), np.nan),
+               "end_reason": np.full(n, "", dtype=object), "steps": np.zeros(n, dtype=int)}
+
+        last = np.stack([obs[a] for a in agents])
+        _record(run, 0, agents, agents, infos, cfg.parents)
+        state, first = None, True
+        for k in range(horizon):
+            if not env.agents:
+                break
+            action, state = policy.predict(last, state=state, episode_start=np.full(n, first),
+                                           deterministic=True)
+            first = False  # a CheckedPolicy: finite, (N, 2), in [-1, 1]
+            live = list(env.agents)
+            obs, _, term, trunc, infos = env.step({a: action[agents.index(a)] for a in live})
+            for a in live:
+                i = agents.index(a)
+                run["action"][k, i] = action[i]
+                last[i] = obs[a]
+                run["steps"][i] = k + 1
+                if term[a] or trunc[a]:
+                    run["end_reason"][i] = harness.end_reason_name(infos[a]["end_reason"])
+            _record(run, k + 1, live, agents, infos, cfg.parents)
+            if (k + 1) % 100 == 0:
+                tick(0, k + 1, horizon)
+        tick(1, horizon, horizon)
+        env.close()
+        runs.append(run)
+    out = {key: np.stack([r[key] for r in runs]) for key in runs[0]}
+    out.update(dt=cfg.dt, zeta=cfg.zeta, slots=cfg.slots)
+    return out
+
+
+
+
+def _harness():
+    """The oracle's loops and the harness's metrics, as one namespace."""
+    import types
+
+    return types.SimpleNamespace(_rollout_vector=_rollout_vector, _rollout_formation=_rollout_formation,
+                                 _episode_metrics=harness._episode_metrics,
+                                 end_reason_name=harness.end_reason_name)
 
 
 def grid(**extra) -> list[dict]:
@@ -261,8 +383,89 @@ def test_bad_input_is_refused_before_any_work():
         (lambda: rollout(None, [good]), "has no policy"),
         (lambda: rollout(lambda env: None, [good]), "has no predict"),
         (lambda: run_jobs([Job(build, [good])], workers=0), "workers must be"),
-        (lambda: run_jobs([Job(build, [good], {"callback": print})]), "cannot cross processes"),
+        (lambda: run_jobs([Job(build, [good], {"callback": print})] * 2, workers=2),
+         "cannot cross processes"),
     ]
     for call, message in cases:
         with pytest.raises(ValueError, match=message):
             call()
+
+
+# ----------------------------------------------------------------------------- the harness
+def reference_run(specs, maneuvers, seeds, noise_levels, slots, n_followers=1, start="random", **config):
+    """``harness.run``'s records and series as the per-scenario harness made them (its loop over
+    slot x maneuver x noise x policy, one rollout each, a fresh policy per scenario)."""
+    from agents.policies import make_policy, policy_env_keywords
+
+    loop = _rollout_formation if n_followers > 1 else _rollout_vector
+    group = {"n_followers": n_followers, "formation": "chain"} if n_followers > 1 else {}
+    records, series = [], {}
+    for slot in slots:
+        for m in maneuvers:
+            for noise in noise_levels:
+                for spec in specs:
+                    kwargs = {**config, "maneuver": m, "desired": slot, "noise_std": float(noise),
+                              **policy_env_keywords(spec), **group}
+                    out = loop(functools.partial(make_policy, spec), kwargs, seeds, start)
+                    label = harness.slot_label(slot)
+                    for j, seed in enumerate(seeds):
+                        for i in range(out["error"].shape[2]):
+                            rec = {"policy": spec, "maneuver": m, "slot": label, "noise_std": float(noise),
+                                   "seed": int(seed), "follower": i}
+                            rec.update(harness._episode_metrics(out, j, i, late=5.0, settle_threshold=0.05))
+                            records.append(rec)
+                    series[(spec, m, label, float(noise))] = out
+    return records, series
+
+
+def assert_same_records(new: list[dict], old: list[dict]) -> None:
+    assert len(new) == len(old)
+    for a, b in zip(new, old):
+        assert a.keys() == b.keys() and all(same_value(a[k], b[k]) for k in a), (a, b)
+
+
+@pytest.mark.parametrize("n_followers", [1, 3])
+def test_the_harness_equals_the_per_scenario_harness(n_followers, one_torch_thread):
+    """Every record and series of ``harness.run`` (one batched rollout per policy) equals the old
+    per-scenario harness's, the shipped SB3 follower included (its numpy pass gives a row the same
+    action in any batch)."""
+    specs = ["observer", "fl-speed", "fl-full"] + (["pretrained"] if n_followers == 1 else [])
+    grid_ = {"maneuvers": ["paper", "stop_and_go"], "seeds": [0, 1], "noise_levels": [0.0, 3.0],
+             "slots": list(SLOTS)}
+    extra = {"max_steps": 80 if n_followers == 1 else 60, "r_max": 3.2}
+    bench = harness.run(specs, **grid_, n_followers=n_followers, progress=False, **extra)
+    records, series = reference_run(specs, **grid_, n_followers=n_followers, **extra)
+    assert_same_records(bench.records, records)
+    assert list(bench.series) == list(series)
+    for key, old in series.items():
+        new = bench.series[key]
+        for name in ("error", "leader_xy", "follower_xy"):
+            assert np.array_equal(new[name], old[name], equal_nan=True), (key, name)
+        assert np.array_equal(new["image_xy"], old["rel"][..., :2] / old["zeta"], equal_nan=True), key
+    assert {r["end_reason"] for r in bench.records} > {"time_limit"}  # some episodes ended early
+
+
+def test_the_harness_with_a_slot_start_and_a_config_dict(one_torch_thread):
+    kw = {"seeds": [3, 4], "noise_levels": [1.0], "slots": [(2.5, 1.5)], "start": "slot"}
+    bench = harness.run(["observer", "fl-tuned"], ["weave"], progress=False, config={"dt": 0.1},
+                        max_steps=50, **kw)
+    records, _ = reference_run(["observer", "fl-tuned"], ["weave"], **kw, dt=0.1, max_steps=50)
+    assert_same_records(bench.records, records)
+    assert bench.settings["config"] == {"dt": 0.1, "max_steps": 50}
+    with pytest.raises(ValueError, match="both in config= and as keywords"):
+        harness.run(["observer"], ["weave"], config={"dt": 0.1}, dt=0.2, progress=False)
+    with pytest.raises(ValueError, match="workers must be"):
+        harness.run(["observer"], ["weave"], workers=0, progress=False)
+
+
+def test_the_harness_with_two_workers_equals_one():
+    kw = {"maneuvers": ["paper", "weave"], "seeds": [0, 1], "noise_levels": [0.0, 1.0],
+          "slots": [(1.5, 1.0), (1.0, -1.0)], "max_steps": 60, "progress": False}
+    specs = ["pretrained", "observer-tuned", "fl-speed"]
+    one = harness.run(specs, workers=1, **kw)
+    two = harness.run(specs, workers=2, **kw)
+    assert_same_records(two.records, one.records)
+    assert list(two.series) == list(one.series)
+    for key in one.series:
+        for name, value in one.series[key].items():
+            assert np.array_equal(two.series[key][name], value, equal_nan=True), (key, name)
