@@ -18,8 +18,9 @@ final validation: every generation scores ``population`` candidates (the current
 ``scenarios`` fresh scenarios; when the budget is spent, the final mean and the default design are
 scored on ``validation`` further scenarios, and the JSON keeps both scores.
 
-Rollouts are batched: one :class:`vfl_env.FollowTheLeaderVectorEnv` per scenario holds every candidate
-x seed as a row (same config, same seeds per candidate), and each candidate's policy serves its rows.
+Rollouts are batched: a generation's scenarios run as one :func:`agents.common.rollout.rollout`, one
+vector env per scenario holding every candidate x seed as a row (same config, same seeds per
+candidate), and each candidate's policy serves its rows of every scenario in one ``predict`` per step.
 
 >>> args = TuneArgs(policy="fl", budget=400, population=2, elite=1, scenarios=1, validation=1, max_steps=50,
 ...                 out=None, progress=False)
@@ -156,72 +157,72 @@ def _builder(policy: str, settings: dict[str, Any] | None):
 
 
 # ----------------------------------------------------------------------------- rollouts
-def _make_env(num_envs: int, config: dict[str, Any]):
-    """The one place this module builds an env: after :func:`agents.benchmark.distribution.check_training`."""
-    from vfl_env import FollowTheLeaderVectorEnv
+class _Clipped:
+    """A candidate's factory: its policy's actions as float32 clipped to [-1, 1] (what the env gets)."""
 
-    distribution.check_training(config)
-    return FollowTheLeaderVectorEnv(num_envs=num_envs, **config)
+    def __init__(self, build):
+        self.build = build
+
+    def __call__(self, env):
+        return _ClippedPolicy(self.build(env))
 
 
-def _scenario_scores(builders: list, scenario: distribution.Scenario, seeds: list[int], policy: str,
-                     max_steps: int | None) -> tuple[np.ndarray, int]:
-    """Per-candidate mean episode score on one scenario, and the env steps used."""
-    from agents.benchmark.metrics import rms
+class _ClippedPolicy:
+    def __init__(self, policy):
+        self.policy = policy
 
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        action, state = self.policy.predict(obs, state, episode_start=episode_start)
+        return np.clip(np.asarray(action, dtype=np.float32).reshape(len(obs), 2), -1.0, 1.0), state
+
+
+def _scenario_config(scenario: distribution.Scenario, policy: str, max_steps: int | None) -> dict[str, Any]:
+    """The env config of one scenario, checked by :func:`agents.benchmark.distribution.check_training`
+    (every env this module builds is): never a held-out maneuver or slot."""
     config = {**scenario.config(), **_ENV_KEYWORDS[policy]}
     if max_steps is not None:
         config["max_steps"] = max_steps
-    n_c, n_s = len(builders), len(seeds)
-    env = _make_env(n_c * n_s, config)
-    policies = [b(env) for b in builders]
-    obs, info = env.reset(seed=[int(s) for c in range(n_c) for s in seeds])
-    horizon, dt = env.config.horizon, env.config.dt
-    rows = n_c * n_s
-    err = np.full((rows, horizon + 1), np.nan)
-    err[:, 0] = info["formation_error"]
-    rate_sq, n_rate = np.zeros(rows), np.zeros(rows)
-    last = np.full((rows, 2), np.nan)
-    live, failed, steps = np.ones(rows, dtype=bool), np.zeros(rows, dtype=bool), 0
-    states = [None] * n_c
-    for k in range(horizon):
-        action = np.zeros((rows, 2), dtype=np.float32)
-        for c, pol in enumerate(policies):
-            sl = slice(c * n_s, (c + 1) * n_s)
-            a, states[c] = pol.predict(obs[sl], states[c], episode_start=np.full(n_s, k == 0))
-            action[sl] = np.clip(np.asarray(a, dtype=np.float32).reshape(n_s, 2), -1.0, 1.0)
-        obs, _, terminated, truncated, info = env.step(action)
-        steps += int(live.sum())
-        if k > 0:
-            rate_sq[live] += np.sum(((action[live] - last[live]) / dt) ** 2, axis=-1)
-            n_rate[live] += 1
-        last = action.astype(float)
-        err[live, k + 1] = info["formation_error"][live]
-        done = (terminated | truncated) & live
-        failed |= done & terminated
-        live &= ~done
-        if not live.any():
-            break
-    env.close()
-    t = np.arange(horizon + 1) * dt
-    scores = np.empty(rows)
-    for i in range(rows):
+    distribution.check_training(config)
+    return config
+
+
+def _episode_scores(ep) -> np.ndarray:
+    """Each row's score (see the module docstring) from its recorded error and actions."""
+    from agents.benchmark.metrics import rms
+
+    err, action, steps = ep["formation_error"][:, :, 0], ep["action"][:, :, 0], ep.steps[:, 0]
+    failed = (ep.end_reason[:, 0] > 0) & (ep.end_reason[:, 0] < 4)  # ended by a collision or lost sight
+    rate = np.sum(((action[:, 1:] - action[:, :-1]) / ep.dt) ** 2, axis=-1)
+    rate_sq = np.cumsum(np.nan_to_num(rate, nan=0.0), axis=1)[:, -1] if rate.shape[1] else np.zeros(len(err))
+    n_rate = np.maximum(steps - 1, 0)
+    t = ep.t
+    scores = np.empty(len(err))
+    for i in range(len(err)):
         ok = np.isfinite(err[i])
         action_rate = math.sqrt(rate_sq[i] / n_rate[i]) if n_rate[i] else 0.0
         scores[i] = rms(t[ok], err[i, ok]) + ACTION_RATE_WEIGHT * action_rate + FAILURE_PENALTY * failed[i]
-    return scores.reshape(n_c, n_s).mean(axis=1), steps
+    return scores
 
 
 def score_settings(policy: str, candidates: list[dict[str, Any] | None], scenarios: list,
                    seeds: list[int], max_steps: int | None = None) -> tuple[np.ndarray, int]:
     """Mean score of each candidate (None: the default design) over ``scenarios`` x ``seeds``, and
-    the env steps used.  Scenarios must come from :func:`agents.benchmark.distribution.sample_scenarios`."""
-    builders = [_builder(policy, c) for c in candidates]
-    total, steps = np.zeros(len(candidates)), 0
-    for sc in scenarios:
-        s, n = _scenario_scores(builders, sc, seeds, policy, max_steps)
-        total += s
-        steps += n
+    the env steps used.  Scenarios must come from :func:`agents.benchmark.distribution.sample_scenarios`.
+
+    One batched rollout (:func:`agents.common.rollout.rollout`) for all of them: a group per scenario
+    whose rows are every candidate x seed, each candidate's policy predicting once per step for its
+    rows of every scenario (built once per scenario design: :func:`agents.common.rollout.policy_key`).
+    """
+    from agents.common.rollout import Group, rollout
+
+    factories = [_Clipped(_builder(policy, c)) for c in candidates]
+    n_c, n_s = len(candidates), len(seeds)
+    groups = [Group(_scenario_config(sc, policy, max_steps), [int(s) for _ in range(n_c) for s in seeds],
+                    policy=[f for f in factories for _ in range(n_s)]) for sc in scenarios]
+    total, steps = np.zeros(n_c), 0
+    for ep in rollout(None, groups, record=("formation_error", "action")):
+        total += _episode_scores(ep).reshape(n_c, n_s).mean(axis=1)
+        steps += int(ep.steps.sum())
     return total / len(scenarios), steps
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -89,3 +90,80 @@ def test_bad_arguments_are_refused():
         tune.TuneArgs(population=2, elite=3).validate()
     with pytest.raises(ValueError, match="budget"):
         tune.TuneArgs(budget=0).validate()
+
+
+def _old_env(num_envs, config):
+    distribution.check_training(config)
+    return vfl_env.FollowTheLeaderVectorEnv(num_envs=num_envs, **config)
+
+
+# the per-scenario scoring loop before agents.common.rollout, verbatim: the oracle of the batched one
+def _scenario_scores(builders: list, scenario: distribution.Scenario, seeds: list[int], policy: str,
+                     max_steps: int | None) -> tuple[np.ndarray, int]:
+    """Per-candidate mean episode score on one scenario, and the env steps used."""
+    from agents.benchmark.metrics import rms
+
+    config = {**scenario.config(), **tune._ENV_KEYWORDS[policy]}
+    if max_steps is not None:
+        config["max_steps"] = max_steps
+    n_c, n_s = len(builders), len(seeds)
+    env = _old_env(n_c * n_s, config)
+    policies = [b(env) for b in builders]
+    obs, info = env.reset(seed=[int(s) for c in range(n_c) for s in seeds])
+    horizon, dt = env.config.horizon, env.config.dt
+    rows = n_c * n_s
+    err = np.full((rows, horizon + 1), np.nan)
+    err[:, 0] = info["formation_error"]
+    rate_sq, n_rate = np.zeros(rows), np.zeros(rows)
+    last = np.full((rows, 2), np.nan)
+    live, failed, steps = np.ones(rows, dtype=bool), np.zeros(rows, dtype=bool), 0
+    states = [None] * n_c
+    for k in range(horizon):
+        action = np.zeros((rows, 2), dtype=np.float32)
+        for c, pol in enumerate(policies):
+            sl = slice(c * n_s, (c + 1) * n_s)
+            a, states[c] = pol.predict(obs[sl], states[c], episode_start=np.full(n_s, k == 0))
+            action[sl] = np.clip(np.asarray(a, dtype=np.float32).reshape(n_s, 2), -1.0, 1.0)
+        obs, _, terminated, truncated, info = env.step(action)
+        steps += int(live.sum())
+        if k > 0:
+            rate_sq[live] += np.sum(((action[live] - last[live]) / dt) ** 2, axis=-1)
+            n_rate[live] += 1
+        last = action.astype(float)
+        err[live, k + 1] = info["formation_error"][live]
+        done = (terminated | truncated) & live
+        failed |= done & terminated
+        live &= ~done
+        if not live.any():
+            break
+    env.close()
+    t = np.arange(horizon + 1) * dt
+    scores = np.empty(rows)
+    for i in range(rows):
+        ok = np.isfinite(err[i])
+        action_rate = math.sqrt(rate_sq[i] / n_rate[i]) if n_rate[i] else 0.0
+        scores[i] = (rms(t[ok], err[i, ok]) + tune.ACTION_RATE_WEIGHT * action_rate
+                     + tune.FAILURE_PENALTY * failed[i])
+    return scores.reshape(n_c, n_s).mean(axis=1), steps
+
+
+
+
+@pytest.mark.parametrize("policy", ["observer", "fl"])
+def test_one_batched_rollout_scores_as_the_per_scenario_loop(policy):
+    """score_settings (all scenarios x candidates x seeds in one rollout) against the loop it replaced,
+    bit for bit, with candidates at the search space's corners (for controller 1, some episodes end
+    early)."""
+    space = tune.SEARCH_SPACES[policy]
+    choices = [dict(zip(space.choice_names, values)) for values in zip(*space.choices)]
+    cands = [None, {**dict(zip(space.names, space.low)), **choices[-1]},
+             {**dict(zip(space.names, space.high)), **choices[0]}]
+    scenarios = distribution.sample_scenarios(4, seed=3)
+    seeds = [0, 1]
+    builders = [tune._builder(policy, c) for c in cands]
+    old = [_scenario_scores(builders, sc, seeds, policy, 300) for sc in scenarios]
+    new, steps = tune.score_settings(policy, cands, scenarios, seeds, 300)
+    assert np.array_equal(new, sum(s for s, _ in old) / len(scenarios))
+    assert steps == sum(n for _, n in old)
+    if policy == "fl":  # controller 1's corner designs lose the leader in some episodes
+        assert steps < len(cands) * len(seeds) * len(scenarios) * 300
