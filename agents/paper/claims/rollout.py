@@ -1,16 +1,16 @@
-"""Batched closed-loop runs on the simulator, one policy instance predicting for every env at once.
+"""Batched closed-loop runs for the claims, one policy instance predicting for every env at once.
 
-The claims need many runs that differ only in their start, their leader maneuver's parameters or
-their noise level.  :func:`simulate` runs them together: each :class:`Group` is one
-:class:`vfl_env.sim.World` (one config, B envs with N followers each; every env its own start and
+The claims need many runs that differ only in their start, their leader maneuver or their noise
+level.  :func:`simulate` runs them together through the one rollout loop,
+:func:`agents.common.rollout.rollout`: each :class:`Group` is one vector env (one config, B envs
+with N followers each; every env its own start, ``reset(options={"relative_state": ...})``, and
 seed), and all groups advance in lockstep, their observations stacked into a single ``predict``
 call of one policy (``agents.policies.make_policy(spec, config)``), so that a sweep costs about
-as much as one run.  This is the loop of the vector env (``FollowTheLeaderVectorEnv``) without
-its autoreset: the same counter-based streams (``World.seed`` with each env's seed, episode 0),
-the same ``World.step``, hence the same trajectories (``tests/agents/paper/test_claims.py`` checks
-it), but every env starts where it is told and a terminated follower stays terminated.
+as much as one run.  A follower's series end where it ends (NaN after).
 
-:class:`Mixture` lets envs of one group drive different maneuvers (e.g. one turn rate each).
+:class:`Mixture` lets envs of one group drive different maneuvers (e.g. one turn rate each), with
+:class:`Group` ``params`` given (one row per env: each its own env, with the maneuver's
+parameters :class:`Pinned`).
 """
 
 from __future__ import annotations
@@ -23,13 +23,11 @@ from typing import Any
 import numpy as np
 
 from baselines.common import EnvParameters
-from vfl_env.sim.actions import check_action
 from vfl_env.sim.config import WorldConfig
 from vfl_env.sim.end_reason import EndReason
 from vfl_env.sim.maneuvers import Maneuver, make_maneuver
-from vfl_env.sim.world import World
 
-__all__ = ["CONTROLLERS", "env_keywords", "slot_error", "end_label", "Mixture", "Group", "Rollout",
+__all__ = ["CONTROLLERS", "env_keywords", "slot_error", "end_label", "Mixture", "Pinned", "Group", "Rollout",
            "simulate"]
 
 #: the four baselines every claim is measured for (specs of ``agents.policies.make_policy``)
@@ -118,11 +116,34 @@ class Mixture(Maneuver):
         return f"Mixture({list(self.maneuvers)!r})"
 
 
+class Pinned(Maneuver):
+    """``maneuver`` with its per-episode parameters fixed to ``params`` (evaluated in Python): an env
+    drives exactly these parameters instead of drawing them from its seed."""
+
+    def __init__(self, maneuver: Maneuver, params: np.ndarray):
+        self.maneuver = maneuver
+        self.params = np.asarray(params, dtype=float).reshape(maneuver.n_params)
+
+    @property
+    def nominal_speed(self) -> float:
+        return self.maneuver.nominal_speed
+
+    def velocity(self, t, params):
+        t = np.asarray(t, dtype=float)
+        v, w = np.zeros(t.shape), np.zeros(t.shape)
+        v[...], w[...] = self.maneuver.velocity(t, np.broadcast_to(self.params, (*t.shape, self.params.size)))
+        return v, w
+
+    def __repr__(self) -> str:
+        return f"Pinned({self.maneuver!r}, {self.params.tolist()!r})"
+
+
 @dataclass(frozen=True)
 class Group:
     """B envs of one config: the start ``relative_state`` of every follower ``(B, N, 3)`` or
     ``(B, 3)`` (x1, x2 in metres, x3 in rad), a seed per env (its noise and maneuver draws), and
-    optionally the maneuver parameters ``(B, n_params)`` (else drawn by the maneuver)."""
+    optionally the maneuver parameters ``(B, n_params)`` (else drawn by the maneuver; given, each env
+    runs with its own :class:`Pinned` maneuver)."""
 
     config: WorldConfig
     relative_state: np.ndarray
@@ -138,7 +159,7 @@ class Group:
 class Rollout:
     """The recorded run of one :class:`Group`; sample ``k`` is at ``t[k] = k dt`` (0: the reset).
 
-    ``error`` is NaN after a follower's termination; ``end_reason`` is the
+    Every series is NaN after its follower's termination; ``end_reason`` is the
     :class:`~vfl_env.sim.end_reason.EndReason` code: ``NONE`` for a follower that lasted the run,
     else ``COLLISION``, ``LOST_SIGHT`` or ``PARENT_LOST``, and ``end_step`` the step it ended in
     (``steps`` if it did not).
@@ -148,8 +169,8 @@ class Rollout:
     t: np.ndarray  #: (T + 1,) s
     error: np.ndarray  #: (T + 1, B, N) image-plane |p - p*|
     relative_state: np.ndarray  #: (T + 1, B, N, 3) exact (x1, x2, x3)
-    parent_velocity: np.ndarray  #: (T, B, N, 2) the parent's (v, w) over each step
-    applied: np.ndarray  #: (T, B, N, 2) the follower's applied (v, w)
+    parent_velocity: np.ndarray  #: (T, B, N, 2) the parent's (v, w) over each step (info leader_velocity)
+    applied: np.ndarray  #: (T, B, N, 2) the follower's applied (v, w) (info follower_velocity)
     end_reason: np.ndarray  #: (B, N) int, EndReason codes
     end_step: np.ndarray  #: (B, N) int
 
@@ -171,17 +192,31 @@ def _policy_parameters(config: WorldConfig) -> EnvParameters:
     return dataclasses.replace(EnvParameters.from_config(config), slots=((0.0, 0.0),))
 
 
-def _start(group: Group, world: World) -> None:
-    """Every env of ``group`` at its given start, its seed's episode 0 (noise and maneuver draws)."""
-    c = group.config
+def _reset_options(group: Group) -> list[dict[str, np.ndarray]]:
+    """One reset option per env of ``group``: its followers' start ``(N, 3)``."""
+    n = group.config.n_followers
     rel = np.asarray(group.relative_state, dtype=float)
-    rel = np.broadcast_to(rel[:, None] if rel.ndim == 2 else rel, (group.batch, c.n_followers, 3))
-    if group.params is not None and np.shape(group.params) != (group.batch, c.maneuver.n_params):
-        raise ValueError(f"params must have shape ({group.batch}, {c.maneuver.n_params}), "
-                         f"got {np.shape(group.params)}")
-    rows = np.arange(group.batch)
-    world.seed(rows, [int(s) for s in group.seeds])
-    world.reset(rows, relative_state=rel, params=group.params)
+    rel = np.broadcast_to(rel[:, None] if rel.ndim == 2 else rel, (group.batch, n, 3))
+    return [{"relative_state": rel[b]} for b in range(group.batch)]
+
+
+def _keywords(config: WorldConfig, steps: int) -> dict[str, Any]:
+    """The env keywords of ``config``, its episode ``steps`` long."""
+    from vfl_env.sim.config import CONFIG_KEYWORDS
+
+    return {**{k: getattr(config, k) for k in CONFIG_KEYWORDS}, "max_steps": steps}
+
+
+class _Bar:
+    """The rollout's callback: one tick of ``progress`` per step of the longest-running group."""
+
+    def __init__(self, progress: Any):
+        self.progress, self.k = progress, 0
+
+    def __call__(self, step: Any) -> None:
+        if step.k > self.k:
+            self.progress.update(step.k - self.k)
+            self.k = step.k
 
 
 def simulate(spec: str, groups: Sequence[Group], steps: int, progress: Any = None,
@@ -190,9 +225,12 @@ def simulate(spec: str, groups: Sequence[Group], steps: int, progress: Any = Non
 
     The policy is ``make_policy(spec, groups[0].config)`` (or ``policy``); the groups must agree on
     every parameter it is built from (``baselines.common.EnvParameters`` except the slots, which
-    the policies read from the observation), else ``ValueError``.  ``progress``: a tqdm bar,
-    advanced by one per step.
+    the policies read from the observation), else ``ValueError``.  Each group runs as the vector
+    env of its config with ``max_steps = steps``.  ``progress``: a tqdm bar, advanced by one per
+    step.
     """
+    from agents.common.rollout import Group as EnvGroup
+    from agents.common.rollout import rollout
     from agents.policies import make_policy
 
     if not groups:
@@ -204,42 +242,38 @@ def simulate(spec: str, groups: Sequence[Group], steps: int, progress: Any = Non
                              f"{_policy_parameters(g.config)}")
     if policy is None:
         policy = make_policy(spec, groups[0].config)
-    worlds = []
-    for g in groups:
-        w = World(g.config, batch=g.batch)
-        _start(g, w)
-        worlds.append(w)
-    shapes = [(g.batch, g.config.n_followers) for g in groups]
-    sizes = [b * n for b, n in shapes]
-    cuts = np.cumsum(sizes)[:-1]
-    error = [np.full((steps + 1, *s), np.nan) for s in shapes]
-    rel = [np.full((steps + 1, *s, 3), np.nan) for s in shapes]
-    parent_v = [np.zeros((steps, *s, 2)) for s in shapes]
-    applied = [np.zeros((steps, *s, 2)) for s in shapes]
-    reason = [np.zeros(s, dtype=np.int64) for s in shapes]
-    end_step = [np.full(s, steps, dtype=np.int64) for s in shapes]
-    for j, w in enumerate(worlds):
-        error[j][0], rel[j][0] = w.error, w.relative_state
-    c0 = groups[0].config
-    state = None
-    for k in range(steps):
-        obs = np.concatenate([w.observe().reshape(n, -1) for w, n in zip(worlds, sizes)])
-        action, state = policy.predict(obs, state=state, episode_start=k == 0)
-        a = check_action(action, (obs.shape[0], 2), name="policy action")
-        for j, (w, a_j) in enumerate(zip(worlds, np.split(a, cuts))):
-            alive = w.alive.copy()
-            w.step(a_j.reshape(*shapes[j], 2), horizon=steps + 1)  # no truncation inside the run
-            error[j][k + 1] = w.error
-            rel[j][k + 1] = np.where(alive[..., None], w.relative_state, np.nan)
-            parent_v[j][k] = w.parent_velocity
-            applied[j][k] = w.applied
-            ended = alive & w.terminated
-            reason[j][ended] = w.reason[ended]
-            end_step[j][ended] = k + 1
-        if progress is not None:
-            progress.update(1)
-    t = np.arange(steps + 1) * c0.dt
-    return [Rollout(config=g.config, t=t, error=error[j], relative_state=rel[j],
-                    parent_velocity=parent_v[j], applied=applied[j],
-                    end_reason=reason[j], end_step=end_step[j])
-            for j, g in enumerate(groups)]
+    env_groups, owner = [], []
+    for j, g in enumerate(groups):
+        keywords, options = _keywords(g.config, steps), _reset_options(g)
+        if g.params is None:
+            env_groups.append(EnvGroup(keywords, list(g.seeds), options))
+            owner.append(j)
+            continue
+        params = np.asarray(g.params, dtype=float)
+        if params.shape != (g.batch, g.config.maneuver.n_params) or not np.all(np.isfinite(params)):
+            raise ValueError(f"params must be finite of shape ({g.batch}, {g.config.maneuver.n_params}), "
+                             f"got {np.shape(g.params)}")
+        for b in range(g.batch):  # an env of its own per row, its maneuver's parameters pinned
+            env_groups.append(EnvGroup({**keywords, "maneuver": Pinned(g.config.maneuver, params[b])},
+                                       [int(g.seeds[b])], [options[b]]))
+            owner.append(j)
+    bar = _Bar(progress) if progress is not None else None
+    episodes = rollout(policy, env_groups, callback=bar,
+                       record=("formation_error", "relative_state", "leader_velocity", "follower_velocity"))
+    if bar is not None and bar.k < steps:  # every group ended early: keep the bar honest
+        progress.update(steps - bar.k)
+    t = np.arange(steps + 1) * groups[0].config.dt
+    out = []
+    for j, g in enumerate(groups):
+        eps = [ep for ep, o in zip(episodes, owner) if o == j]
+
+        def cat(key: str, skip: int = 0, eps=eps) -> np.ndarray:  # (T(+1), B, N, ...)
+            return np.moveaxis(np.concatenate([ep[key][:, skip:] for ep in eps]), 1, 0)
+
+        codes = np.concatenate([ep.end_reason for ep in eps])
+        reason = np.where(codes == EndReason.TIME_LIMIT, EndReason.NONE, codes).astype(np.int64)
+        out.append(Rollout(config=g.config, t=t, error=cat("formation_error"),
+                           relative_state=cat("relative_state"), parent_velocity=cat("leader_velocity", 1),
+                           applied=cat("follower_velocity", 1), end_reason=reason,
+                           end_step=np.concatenate([ep.steps for ep in eps]).astype(np.int64)))
+    return out

@@ -4,11 +4,13 @@ Sec. IV-A: *"consider a string of vision-based robots, each following the robot 
 Since the robots are kinematic unicycles, and each pair in the string is exponentially stable,
 one can see that the interconnected system is exponentially string stable."*
 
-Setup: the PettingZoo env (``vfl_env.formation_v1.parallel_env``), ``formation="chain"`` of N
-followers, every follower at the same slot behind its parent (an *echelon* (1.5, 1.0) or a
-*column* (1.5, 0.0)), all started exactly on their slots (``reset(options={"relative_state":
-...})`` with x3 = 0) so that the only excitation is the leader's maneuver (the paper's: 1 m/s, an
-unannounced turn).  One policy instance predicts for the dict of all agents.  Per follower ``i``
+Setup: the formation env (:class:`vfl_env.FormationVectorEnv`, one copy per run: trajectory-identical
+to ``vfl_env.formation_v1.parallel_env``), ``formation="chain"`` of N followers, every follower at the
+same slot behind its parent (an *echelon* (1.5, 1.0) or a *column* (1.5, 0.0)), all started exactly
+on their slots (``reset(options={"relative_state": ...})`` with x3 = 0) so that the only excitation
+is the leader's maneuver (the paper's: 1 m/s, an unannounced turn).  Every run of a study is one
+batched rollout (:func:`run_chains`); one policy instance per controller predicts for all its
+followers.  Per follower ``i``
 (1 = the leader's follower) the image-plane error ``e_i = |p_i - p*|`` to its own parent:
 
 - ``peak_turn``: max ``e_i`` while the leader turns;
@@ -40,7 +42,8 @@ import numpy as np
 from agents.paper.claims.rollout import CONTROLLERS, end_label, env_keywords, slot_error
 from vfl_env.sim.maneuvers import Paper
 
-__all__ = ["StringSettings", "run_chain", "string_records", "string_summary", "wide_records", "TOLERANCE"]
+__all__ = ["StringSettings", "run_chain", "run_chains", "string_records", "string_summary", "wide_records",
+           "TOLERANCE"]
 
 #: a ratio above 1 + TOLERANCE counts as amplification (below it: equal within rounding)
 TOLERANCE = 0.005
@@ -87,58 +90,58 @@ class StringSettings:
                 f"x3 = 0; settling window t < {self.settle:g} s excluded from `peak`.")
 
 
+def run_chains(runs: list[tuple[str, tuple[float, float]]], settings: StringSettings, progress: Any = None,
+               **limits: float) -> list[dict[str, np.ndarray]]:
+    """The chain runs ``(spec, slot)`` as one batched rollout (:func:`agents.common.rollout.rollout`,
+    one :class:`vfl_env.FormationVectorEnv` row per run, one policy per spec); each as
+    :func:`run_chain` returns it."""
+    import functools
+
+    from agents.common.rollout import Group, rollout
+    from agents.policies import make_policy
+    from vfl_env.sim.config import make_config
+
+    s = settings
+    factories = {spec: functools.partial(make_policy, spec) for spec, _ in runs}
+    groups, w_max = [], []
+    for spec, slot in runs:
+        config = {"n_followers": s.n_followers, "formation": "chain", "desired": slot, "maneuver": s.maneuver,
+                  "dt": s.dt, "max_steps": s.steps, "noise_std": 0.0, "dropout": 0.0, **env_keywords(spec),
+                  **limits}
+        c = make_config(**config)
+        w_max.append(c.w_max)
+        start = [(slot[0] * c.zeta, slot[1] * c.zeta, 0.0)] * s.n_followers
+        groups.append(Group(config, [0], {"relative_state": start}, policy=factories[spec]))
+    ticks = [0]
+
+    def tick(step: Any) -> None:
+        if progress is not None and step.k > 0:
+            progress.update(1)
+            ticks[0] += 1
+
+    episodes = rollout(None, groups, record=("formation_error", "relative_state", "follower_velocity"),
+                       callback=tick)
+    if progress is not None and ticks[0] < s.steps * len(runs):  # a chain ended early: keep the bar honest
+        progress.update(s.steps * len(runs) - ticks[0])
+    out = []
+    for (_, slot), ep, limit in zip(runs, episodes, w_max):
+        applied = ep["follower_velocity"][0].copy()
+        applied[0] = np.nan  # no step ends at t = 0
+        out.append({"t": np.arange(s.steps + 1) * s.dt, "error": ep["formation_error"][0],
+                    "relative_state": ep["relative_state"][0], "applied": applied,
+                    "w_max": limit, "slot": np.asarray(slot, dtype=float),
+                    "zeta": ep.zeta, "end_reason": np.array([end_label(c) for c in ep.end_reason[0]])})
+    return out
+
+
 def run_chain(spec: str, slot: tuple[float, float], settings: StringSettings,
               progress: Any = None, **limits: float) -> dict[str, np.ndarray]:
     """One chain run: ``t`` ``(T+1,)``, ``error`` ``(T+1, N)`` (``info["formation_error"]``),
     ``relative_state`` ``(T+1, N, 3)`` (exact x1, x2, x3 of each follower to its parent),
     ``applied`` ``(T+1, N, 2)`` (the (v, w) held over the step ending at each sample; NaN at 0 and
-    after a follower ended) and ``end_reason`` ``(N,)``.  ``limits``: ``v_max``, ``w_max`` env keywords."""
-    from agents.policies import make_policy
-    from vfl_env import formation_v1
-
-    s = settings
-    env = formation_v1.parallel_env(n_followers=s.n_followers, formation="chain", desired=slot,
-                                    maneuver=s.maneuver, dt=s.dt, max_cycles=s.steps,
-                                    noise_std=0.0, dropout=0.0, **env_keywords(spec), **limits)
-    policy = make_policy(spec, env)
-    agents = list(env.possible_agents)
-    start = [(slot[0] * env.config.zeta, slot[1] * env.config.zeta, 0.0)] * s.n_followers
-    obs, infos = env.reset(seed=0, options={"relative_state": start})
-    n = s.n_followers
-    error = np.full((s.steps + 1, n), np.nan)
-    rel = np.full((s.steps + 1, n, 3), np.nan)
-    applied = np.full((s.steps + 1, n, 2), np.nan)
-    reason = np.array(["truncated"] * n, dtype=object)
-
-    def record(k: int, infos: dict) -> None:
-        for a, info in infos.items():
-            i = agents.index(a)
-            error[k, i] = info["formation_error"]
-            rel[k, i] = info["relative_state"]
-            if k > 0:
-                applied[k, i] = info["follower_velocity"]
-            if end_label(info["end_reason"]) != "truncated":
-                reason[i] = end_label(info["end_reason"])
-
-    record(0, infos)
-    state = None
-    for k in range(s.steps):
-        if not env.agents:
-            break
-        live = {a: obs[a] for a in env.agents}  # obs also holds agents that ended last step
-        actions, state = policy.predict(live, state=state, episode_start=k == 0)
-        obs, _, _, _, infos = env.step(actions)
-        record(k + 1, infos)
-        if progress is not None:
-            progress.update(1)
-    if progress is not None and k + 1 < s.steps:
-        progress.update(s.steps - k - 1)
-    env.close()
-    return {"t": np.arange(s.steps + 1) * s.dt, "error": error, "relative_state": rel,
-            "applied": applied, "w_max": env.config.w_max,
-            "slot": np.asarray(slot, dtype=float), "zeta": env.config.zeta,
-            "end_reason": reason.astype(str)}
-
+    after a follower ended) and ``end_reason`` ``(N,)``.  ``limits``: ``v_max``, ``w_max`` env keywords.
+    The env: :class:`vfl_env.FormationVectorEnv` (one copy, seed 0; as ``formation_v1.parallel_env``)."""
+    return run_chains([(spec, slot)], settings, progress, **limits)[0]
 
 
 def _peak(t: np.ndarray, x: np.ndarray, start: float, end: float | None = None) -> float:
@@ -187,13 +190,13 @@ def string_records(settings: StringSettings, progress: Any = None,
                    runs: dict | None = None) -> list[dict[str, Any]]:
     """Run every controller on every geometry; the per-follower records (``runs``, if given, is
     filled with the raw series keyed ``(controller, geometry)`` for the plots)."""
+    keys = [(spec, geometry, slot) for spec in settings.controllers for geometry, slot in settings.geometries]
+    chains = run_chains([(k[0], k[2]) for k in keys], settings, progress)
     records = []
-    for spec in settings.controllers:
-        for geometry, slot in settings.geometries:
-            run = run_chain(spec, slot, settings, progress)
-            if runs is not None:
-                runs[(spec, geometry)] = run
-            records += chain_records(spec, geometry, slot, run, settings)
+    for (spec, geometry, slot), run in zip(keys, chains):
+        if runs is not None:
+            runs[(spec, geometry)] = run
+        records += chain_records(spec, geometry, slot, run, settings)
     return records
 
 
@@ -201,12 +204,13 @@ def wide_records(settings: StringSettings, progress: Any = None) -> list[dict[st
     """``wide_controllers`` on every geometry with ``v_max, w_max = wide_limits``: per-follower records
     as :func:`chain_records` (``limits`` = the pair)."""
     v_max, w_max = settings.wide_limits
+    keys = [(spec, geometry, slot) for spec in settings.wide_controllers
+            for geometry, slot in settings.geometries]
+    chains = run_chains([(k[0], k[2]) for k in keys], settings, progress, v_max=v_max, w_max=w_max)
     records = []
-    for spec in settings.wide_controllers:
-        for geometry, slot in settings.geometries:
-            run = run_chain(spec, slot, settings, progress, v_max=v_max, w_max=w_max)
-            for rec in chain_records(spec, geometry, slot, run, settings):
-                records.append({**rec, "limits": [v_max, w_max]})
+    for (spec, geometry, slot), run in zip(keys, chains):
+        for rec in chain_records(spec, geometry, slot, run, settings):
+            records.append({**rec, "limits": [v_max, w_max]})
     return records
 
 
