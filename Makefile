@@ -70,7 +70,7 @@ test-clients: $(CLIENTS_STAMP)
 docs: docs-reproduce docs-evaluate docs-bench docs-readme
 
 docs-reproduce: $(STAMP)
-	$(BIN)/vfl reproduce --json docs/reproduce/results.json --no-progress
+	$(BIN)/vfl reproduce --out docs/reproduce --json docs/reproduce/results.json --no-progress
 
 docs-evaluate: $(STAMP)
 	$(BIN)/vfl evaluate --compare pretrained --against observer-tuned fl-tuned observer fl-speed fl-none \

@@ -123,7 +123,7 @@ def test_bench_refuses_bad_files_before_the_run(bad, flag, monkeypatch):
 
 
 def test_reproduce_refuses_bad_paths_before_the_run(bad, monkeypatch):
-    import agents.cli.reproduce as reproduce
+    import agents.paper.reproduce as reproduce
 
     monkeypatch.setattr(reproduce, "simulate", _never)
     with pytest.raises(SystemExit, match="vfl reproduce: --out .*a_file' is a file; give a folder"):
