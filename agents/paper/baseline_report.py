@@ -81,28 +81,35 @@ def training_table() -> list[dict[str, Any]]:
     return rows
 
 
-def _rollout(maneuver, noise_std: float, seeds, build, seconds: float = 30.0, dt: float = 0.05,
-             start=None) -> dict[str, Any]:
-    from vfl_env import FollowTheLeaderVectorEnv
+def _rollouts(cells: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One batched rollout (:func:`agents.common.rollout.rollout`) of every cell: ``maneuver``,
+    ``noise_std``, ``seeds``, ``build`` (a factory env -> policy), ``seconds`` (30), ``dt`` (0.05),
+    ``start`` (None: the seeded start).  Per cell: the mean over seeds of the RMS error, the episodes
+    lost, the share of steps at ``w_max``, the mean error over the last 200 samples and the policy's
+    final state; a follower's samples end where it ends."""
+    from agents.common.rollout import Group, rollout
+    from vfl_env.sim.config import make_config
 
-    env = FollowTheLeaderVectorEnv(num_envs=len(seeds), maneuver=maneuver, noise_std=noise_std, dt=dt,
-                                   max_steps=round(seconds / dt))
-    policy = build(env)
-    obs, info = env.reset(seed=list(seeds), options=None if start is None else {"relative_state": start})
-    err, sat, state = [info["formation_error"]], [], None
-    ended, lost = np.zeros(len(seeds), dtype=bool), np.zeros(len(seeds), dtype=bool)
-    for _ in range(env.config.horizon):
-        action, state = policy.predict(obs, state)
-        obs, _, terminated, truncated, info = env.step(action)
-        at_limit = np.abs(info["follower_velocity"][:, 1]) >= 0.999 * env.config.w_max
-        sat.append(np.where(ended, np.nan, at_limit))
-        err.append(np.where(ended, np.nan, info["formation_error"]))
-        lost |= terminated & ~ended
-        ended |= terminated | truncated
-    err = np.array(err)
-    return {"rms": float(np.mean(np.sqrt(np.nanmean(err**2, axis=0)))), "lost": int(lost.sum()),
-            "w_saturated": float(np.nanmean(np.array(sat))), "late_error": float(np.nanmean(err[-200:])),
-            "state": state}
+    groups = []
+    for c in cells:
+        dt = c.get("dt", 0.05)
+        config = {"maneuver": c["maneuver"], "noise_std": c["noise_std"], "dt": dt,
+                  "max_steps": round(c.get("seconds", 30.0) / dt)}
+        start = c.get("start")
+        groups.append(Group(config, list(c["seeds"]), None if start is None else {"relative_state": start},
+                            policy=c["build"]))
+    w_max = make_config().w_max
+    out = []
+    for ep in rollout(None, groups, record=("formation_error", "follower_velocity")):
+        # time-major C-ordered arrays, as the reductions below always summed them
+        err = np.ascontiguousarray(ep["formation_error"][:, :, 0].T)  # (T + 1, B), NaN after an end
+        w = np.ascontiguousarray(ep["follower_velocity"][:, 1:, 0, 1].T)  # (T, B)
+        sat = np.where(np.isnan(w), np.nan, np.abs(w) >= 0.999 * w_max)
+        lost = (ep.end_reason[:, 0] > 0) & (ep.end_reason[:, 0] < 4)
+        out.append({"rms": float(np.mean(np.sqrt(np.nanmean(err**2, axis=0)))), "lost": int(lost.sum()),
+                    "w_saturated": float(np.nanmean(sat)), "late_error": float(np.nanmean(err[-200:])),
+                    "state": ep.final_state})
+    return out
 
 
 def slow_table(seeds) -> list[dict[str, Any]]:
@@ -111,62 +118,65 @@ def slow_table(seeds) -> list[dict[str, Any]]:
 
     designs = [("paper design", _observer(**PAPER_DESIGN)), ("observer", _observer()),
                ("observer-tuned", lambda env: make_policy("observer-tuned", env))]
-    rows = []
-    for name, maneuver in (("straight 0.3 m/s", Straight(speed=0.3)), ("paper 0.3 m/s", Paper(speed=0.3)),
-                           ("paper 1 m/s", Paper(speed=1.0))):
-        for pname, build in designs:
-            out = _rollout(maneuver, 1.0, seeds, build)
-            rows.append({"maneuver": name, "policy": pname, "rms": out["rms"], "lost": out["lost"],
-                         "episodes": len(seeds), "w_saturated": out["w_saturated"]})
-    return rows
+    maneuvers = (("straight 0.3 m/s", Straight(speed=0.3)), ("paper 0.3 m/s", Paper(speed=0.3)),
+                 ("paper 1 m/s", Paper(speed=1.0)))
+    cells = [(name, pname, {"maneuver": maneuver, "noise_std": 1.0, "seeds": seeds, "build": build})
+             for name, maneuver in maneuvers for pname, build in designs]
+    return [{"maneuver": name, "policy": pname, "rms": out["rms"], "lost": out["lost"],
+             "episodes": len(seeds), "w_saturated": out["w_saturated"]}
+            for (name, pname, _), out in zip(cells, _rollouts([c for *_, c in cells]))]
 
 
 def circle_table() -> list[dict[str, Any]]:
     from vfl_env.sim.maneuvers import Circle
 
-    rows = []
-    for name, options in (("paper design", PAPER_DESIGN), ("decaying", {"leader_model": "decaying"}),
-                          ("random_walk (default)", {}),
-                          ("random_walk, linear feed-forward", {"feedforward": "linear"})):
-        out = _rollout(Circle(speed=1.0, turn_rate=0.3), 0.0, [0], _observer(**options), seconds=40.0,
-                       start=(1.5, 1.0, 0.0))
-        rows.append({"design": name, "late_error": out["late_error"],
-                     "w_l_estimate": float(out["state"][0, 4])})
-    return rows
+    designs = (("paper design", PAPER_DESIGN), ("decaying", {"leader_model": "decaying"}),
+               ("random_walk (default)", {}), ("random_walk, linear feed-forward", {"feedforward": "linear"}))
+    cells = [{"maneuver": Circle(speed=1.0, turn_rate=0.3), "noise_std": 0.0, "seeds": [0],
+              "build": _observer(**options), "seconds": 40.0, "start": (1.5, 1.0, 0.0)}
+             for _, options in designs]
+    return [{"design": name, "late_error": out["late_error"], "w_l_estimate": float(out["state"][0, 4])}
+            for (name, _), out in zip(designs, _rollouts(cells))]
 
 
 def fl_table(seeds, gains=(3.0, 2.0, 1.5, 1.0)) -> list[dict[str, Any]]:
+    """Controller 1's gain against noise, from t = 5 s: every row's samples through the env's
+    autoresets, as the table always took them (none of its episodes ends early at these settings)."""
+    from agents.common.rollout import Group, rollout
     from baselines import FeedbackLinearizationPolicy
-    from vfl_env import FollowTheLeaderVectorEnv
     from vfl_env.sim.kinematics import wrap_angle
     from vfl_env.sim.separation_bearing import separation_bearing
 
+    def factory(gain: float):
+        return lambda env: FeedbackLinearizationPolicy.from_env(env, gain=np.diag([3.0, gain]))
+
+    from vfl_env.sim.config import make_config
+
+    cells = [(maneuver, noise, gain) for maneuver in ("paper", "weave") for noise in (0.0, 1.0)
+             for gain in gains]
+    groups = [Group({"maneuver": maneuver, "noise_std": noise, "dt": 0.05}, list(seeds), policy=factory(gain))
+              for maneuver, noise, gain in cells]
+    c = make_config(maneuver="paper", dt=0.05)
+    horizon, dt, w_max = c.horizon, c.dt, c.w_max
+    z_star = separation_bearing(np.r_[np.asarray(c.slots[0]) * c.zeta, 0.0])
+    episodes = rollout(None, groups, steps=horizon,
+                       record=("relative_state", "formation_error", "follower_velocity"))
+
+    def rms(x):  # over a time-major C-ordered (K, B) array, as the table always summed it
+        return float(np.sqrt(np.mean(np.square(np.ascontiguousarray(x)))))
+
+    def late(x: np.ndarray) -> np.ndarray:  # (B, T + 1, ...) -> the samples after step k, k dt >= 5 s
+        return np.ascontiguousarray(np.moveaxis(x[:, 1:][:, np.arange(horizon) * dt >= 5.0], 0, 1))
+
     rows = []
-    for maneuver in ("paper", "weave"):
-        for noise in (0.0, 1.0):
-            for gain in gains:
-                env = FollowTheLeaderVectorEnv(num_envs=len(seeds), maneuver=maneuver, noise_std=noise,
-                                               dt=0.05)
-                policy = FeedbackLinearizationPolicy.from_env(env, gain=np.diag([3.0, gain]))
-                obs, _ = env.reset(seed=list(seeds))
-                z_star = separation_bearing(np.r_[np.asarray(env.config.slots[0]) * env.config.zeta, 0.0])
-                er, ep, ei, sat = [], [], [], []
-                for k in range(env.config.horizon):
-                    action, _ = policy.predict(obs)
-                    obs, _, _, _, info = env.step(action)
-                    z = separation_bearing(info["relative_state"])
-                    sat.append(np.abs(info["follower_velocity"][:, 1]) >= 0.999 * env.config.w_max)
-                    if k * env.config.dt >= 5.0:
-                        er.append(z[:, 0] - z_star[0])
-                        ep.append(wrap_angle(z[:, 1] - z_star[1]))
-                        ei.append(info["formation_error"])
-
-                def rms(x):
-                    return float(np.sqrt(np.mean(np.square(x))))
-
-                rows.append({"maneuver": maneuver, "noise_std": noise, "gain_psi": gain, "r_error": rms(er),
-                             "psi_error": rms(ep), "image_error": rms(ei),
-                             "w_saturated": float(np.mean(sat))})
+    for (maneuver, noise, gain), ep in zip(cells, episodes):
+        z = separation_bearing(late(ep["relative_state"][:, :, 0]))  # (K, B, 2)
+        w = np.ascontiguousarray(ep["follower_velocity"][:, 1:, 0, 1].T)  # (T, B)
+        rows.append({"maneuver": maneuver, "noise_std": noise, "gain_psi": gain,
+                     "r_error": rms(z[..., 0] - z_star[0]),
+                     "psi_error": rms(wrap_angle(z[..., 1] - z_star[1])),
+                     "image_error": rms(late(ep["formation_error"][:, :, 0])),
+                     "w_saturated": float(np.mean(np.abs(w) >= 0.999 * w_max))})
     return rows
 
 
