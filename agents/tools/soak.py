@@ -29,7 +29,6 @@ import numpy as np
 
 from agents.common.paths import save_figure, write_text
 from baselines import FeedbackLinearizationPolicy, ObserverLinearPolicy
-from vfl_env import FollowTheLeaderVectorEnv, FormationVectorEnv
 from vfl_env.sim.end_reason import EndReason
 from vfl_env.sim.kinematics import relative_state, wrap_angle
 
@@ -62,75 +61,86 @@ def _setting(rng: np.random.Generator, k: int) -> dict:
     return s
 
 
-def _make_env(s: dict, num_envs: int):
+def _config(s: dict) -> dict:
+    """The env keywords of setting ``s`` (a FormationVectorEnv of 3 followers for ``kind="formation"``)."""
     config = {"maneuver": s["maneuver"], "noise_std": s["noise_std"], "dropout": s["dropout"],
               "sensing": s["sensing"], "max_steps": 200}
-    if s["kind"] == "vector":
-        return FollowTheLeaderVectorEnv(num_envs=num_envs, **config)
-    return FormationVectorEnv(num_envs=num_envs, n_followers=3, formation="chain", desired=(1.5, 1.0),
-                              **config)
+    if s["kind"] == "formation":
+        config.update(n_followers=3, formation="chain", desired=(1.5, 1.0))
+    return config
 
 
-def _start_options(env, start: str) -> dict | None:
-    """An exact start 5 % inside r_min or r_max along the slot's direction (image plane, zeta = 1)."""
+def _start_options(config, start: str) -> dict | None:
+    """An exact start 5 % inside r_min or r_max along the slot's direction (image plane, zeta = 1)
+    for an env of ``config`` (a WorldConfig)."""
     if start == "random":
         return None
-    c = env.config
+    c = config
     slot = c.slots[0]
     sep = 1.05 * c.r_min if start == "near_r_min" else 0.95 * c.r_max
     x12 = slot / np.linalg.norm(slot) * sep * c.zeta
     return {"relative_state": (float(x12[0]), float(x12[1]), 0.0)}
 
 
-def _chunk(s: dict, num_envs: int, steps: int, seed: int) -> dict:
-    env = _make_env(s, num_envs)
-    policy = CONTROLLERS[s["controller"]].from_env(env)
-    low, high = env.single_observation_space.low, env.single_observation_space.high
-    obs, info = env.reset(seed=seed, options=_start_options(env, s["start"]))
-    delta, zeta = env.config.delta, env.config.zeta
-    shape = obs.shape[:-1]  # (B,) or (B, N)
-    dim = obs.shape[-1]
-    state, starts = None, np.ones(int(np.prod(shape)), dtype=bool)
-    prev_done = np.zeros_like(starts)
-    streak = np.zeros(shape, dtype=np.int64)
-    rec = {"drift": 0.0, "obs_abs": 0.0, "obs_frac": 0.0, "nonfinite": 0, "out_of_bounds": 0,
-           "bad_controller": 0, "streak": 0, "sep_min": np.inf, "sep_max": 0.0,
-           "ends": {r.name: 0 for r in EndReason if r}, "steps": 0}
-    for _ in range(steps):
-        flat = obs.reshape(-1, dim)
-        action, state = policy.predict(flat, state=state, episode_start=starts)
-        if not (np.all(np.isfinite(action)) and (state is None or np.all(np.isfinite(state)))):
+class _Checks:
+    """The per-step checks of one chunk, as the rollout's callback (see the module docstring)."""
+
+    def __init__(self):
+        self.rec = {"drift": 0.0, "obs_abs": 0.0, "obs_frac": 0.0, "nonfinite": 0, "out_of_bounds": 0,
+                    "bad_controller": 0, "streak": 0, "sep_min": np.inf, "sep_max": 0.0,
+                    "ends": {r.name: 0 for r in EndReason if r}, "steps": 0}
+
+    def __call__(self, step) -> None:
+        if step.k == 0:
+            env = step.env
+            self.low, self.high = env.single_observation_space.low, env.single_observation_space.high
+            self.delta, self.zeta = env.config.delta, env.config.zeta
+            self.shape = step.obs.shape[:-1]  # (B,) or (B, N)
+            self.streak = np.zeros(self.shape, dtype=np.int64)
+            return
+        rec, obs, info, state = self.rec, step.obs, step.info, step.state
+        if not (np.all(np.isfinite(step.action)) and (state is None or np.all(np.isfinite(state)))):
             rec["bad_controller"] += 1
-        obs, reward, terminated, truncated, info = env.step(action.reshape(shape + (2,)))
-        rec["steps"] += num_envs
-        rec["nonfinite"] += int(not (np.all(np.isfinite(obs)) and np.all(np.isfinite(reward))))
-        rec["out_of_bounds"] += int(np.any(obs < low) or np.any(obs > high))
+        rec["steps"] += self.shape[0]
+        rec["nonfinite"] += int(not (np.all(np.isfinite(obs)) and np.all(np.isfinite(step.reward))))
+        rec["out_of_bounds"] += int(np.any(obs < self.low) or np.any(obs > self.high))
         rec["obs_abs"] = max(rec["obs_abs"], float(np.max(np.abs(obs))))
-        rec["obs_frac"] = max(rec["obs_frac"], float(np.max(np.abs(obs) / high)))
-        rel = relative_state(info["leader_pose"], info["follower_pose"], delta)
+        rec["obs_frac"] = max(rec["obs_frac"], float(np.max(np.abs(obs) / self.high)))
+        rel = relative_state(info["leader_pose"], info["follower_pose"], self.delta)
         diff = np.abs(rel - info["relative_state"])
         diff[..., 2] = np.abs(wrap_angle(rel[..., 2] - info["relative_state"][..., 2]))
         rec["drift"] = max(rec["drift"], float(np.max(diff)))
         live = info["agent_mask"] | (info["end_reason"] != 0) if "agent_mask" in info else slice(None)
-        sep = np.hypot(info["relative_state"][..., 0], info["relative_state"][..., 1])[live] / zeta
+        sep = np.hypot(info["relative_state"][..., 0], info["relative_state"][..., 1])[live] / self.zeta
         if sep.size:
             rec["sep_min"] = min(rec["sep_min"], float(sep.min()))
             rec["sep_max"] = max(rec["sep_max"], float(sep.max()))
-        streak = np.where(info["visible"], 0, streak + 1)
-        rec["streak"] = max(rec["streak"], int(streak.max()))
+        self.streak = np.where(info["visible"], 0, self.streak + 1)
+        rec["streak"] = max(rec["streak"], int(self.streak.max()))
         codes, counts = np.unique(info["end_reason"], return_counts=True)
         for code, count in zip(codes.tolist(), counts.tolist()):
             if code:
                 rec["ends"][EndReason(code).name] += count
-        done = terminated | truncated
+        done = step.terminated | step.truncated
         if done.ndim == 2:  # a formation copy restarts when all its followers have ended
-            done = np.repeat(~info["agent_mask"].any(axis=1), shape[1])
-        # NEXT_STEP autoreset: the step after `done` ignores the action and returns the new
-        # episode's first observation, so the controller restarts over both steps
-        starts, prev_done = done.reshape(-1) | prev_done, done.reshape(-1)
-        streak[done.reshape(shape)] = 0
-    env.close()
-    return {**s, "seed": seed, "r_min": env.config.r_min, "r_max": env.config.r_max, **rec}
+            done = np.repeat(~info["agent_mask"].any(axis=1), self.shape[1])
+        self.streak[done.reshape(self.shape)] = 0
+
+
+def _chunk(s: dict, num_envs: int, steps: int, seed: int) -> dict:
+    """One chunk: ``steps`` batched steps of setting ``s`` through the envs' autoresets (NEXT_STEP:
+    the controller restarts over the ending step and the next), as one fixed-step rollout
+    (:func:`agents.common.rollout.rollout`, ``steps=K``); row i seeded ``seed + i``."""
+    from agents.common.rollout import Group, rollout
+    from vfl_env.sim.config import make_config
+
+    config = _config(s)
+    world = make_config(**config)
+    checks = _Checks()
+    rollout(CONTROLLERS[s["controller"]].from_env,
+            [Group(config, [seed + i for i in range(num_envs)], _start_options(world, s["start"]))],
+            steps=steps, record=(), callback=checks)
+    return {**s, "seed": seed, "r_min": world.r_min, "r_max": world.r_max, **checks.rec}
 
 
 def run_soak(steps: int, out: str | Path, num_envs: int = 32, chunk: int = 250, seed: int = 0,
