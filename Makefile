@@ -67,7 +67,7 @@ test-clients: $(CLIENTS_STAMP)
 # Every generated number in README.md and docs/ (about half an hour on 2 cores; run it on a quiet
 # machine). Its inputs are made by their own commands: the tuned baselines' settings by
 # `vfl tune --policy observer|fl --seed 0 --budget 1000000`, the shipped follower as its model card says.
-docs: docs-reproduce docs-evaluate docs-bench docs-readme
+docs: docs-reproduce docs-evaluate docs-robustness docs-bench docs-readme
 
 docs-reproduce: $(STAMP)
 	$(BIN)/vfl reproduce --json docs/reproduce/results.json --no-progress
@@ -86,6 +86,16 @@ docs-evaluate: $(STAMP)
 	mkdir -p docs/benchmark/offdist
 	$(BIN)/vfl evaluate --policies pretrained observer-tuned observer --dt 0.1 --noise 0 3 --no-progress \
 		--readme docs/benchmark/README.md --readme-section offdist > docs/benchmark/offdist/table.md
+
+# the reality gap (issue 19): every shipped policy, each keyword swept alone, common random numbers
+ROBUSTNESS := docs/benchmark/robustness
+docs-robustness: $(STAMP)
+	$(BIN)/vfl evaluate --policies pretrained observer-tuned fl-tuned observer fl-speed observer-comp fl-comp \
+		--slots 1.5,1 1,-1 --seeds 5 --noise 0 1 --dt 0.05 \
+		--sweep latency_steps=0,1,2,3,4 --sweep actuator_tau=0,0.05,0.1,0.2,0.3 \
+		--sweep slip_std=0,0.025,0.05,0.1 --sweep calibration_error=0,0.025,0.05,0.1 \
+		--out $(ROBUSTNESS) --json $(ROBUSTNESS)/results.json --summary-csv $(ROBUSTNESS)/summary.csv \
+		--readme $(ROBUSTNESS)/README.md --readme-section robustness --no-progress > $(ROBUSTNESS)/table.md
 
 docs-bench: $(STAMP)
 	$(BIN)/python -m pip install -q -e ".[bench]"  # the peers: mpe2, VMAS

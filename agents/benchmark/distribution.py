@@ -12,6 +12,13 @@ drawn uniformly from the usable annulus sector (separation :data:`SEPARATION_RAN
 held-out slot, a control period from :data:`TRAIN_DTS`, pixel noise and marker dropout drawn from
 :data:`NOISE_RANGE` and :data:`DROPOUT_RANGE`, and a start spread that includes heading errors.
 
+Domain randomisation over the reality gap is off by default (the default draw is unchanged, bit for
+bit): ``sample_scenarios(n, seed, gap={"latency_steps": (0, 4), "actuator_tau": (0, 0.3)})`` also
+draws each named env keyword of :data:`GAP_RANGE_KEYWORDS` uniformly within its ``(low, high)`` per
+scenario (integers for the latency keywords; one value for both channels of a ``(v, w)`` keyword),
+from a stream of its own, so the leader, slot, ``dt``, noise and dropout of a seed stay the same;
+:data:`GAP_RANGES` is the range of issue 19's robustness sweeps (:func:`check_gap` says what is allowed).
+
 >>> s = sample_scenarios(3, seed=0)
 >>> len(s), all(not is_held_out_slot(x.desired) for x in s)
 (3, True)
@@ -21,7 +28,7 @@ held-out slot, a control period from :data:`TRAIN_DTS`, pixel noise and marker d
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -31,7 +38,7 @@ from vfl_env.sim.maneuvers import RandomManeuver
 __all__ = ["HELD_OUT_MANEUVERS", "HELD_OUT_SLOTS", "PAPER_SLOT", "EXCLUSION_RADIUS", "SEPARATION_RANGE",
            "BEARING_LIMIT", "TRAIN_DTS", "NOISE_RANGE", "DROPOUT_RANGE", "SPEED_RANGE", "Scenario",
            "sample_scenarios", "sample_slot", "is_held_out_slot", "check_training", "check_mix",
-           "RANDOM_LEADER"]
+           "RANDOM_LEADER", "GAP_RANGE_KEYWORDS", "GAP_RANGES", "check_gap"]
 
 #: named maneuvers never seen in training or tuning (evaluation only)
 HELD_OUT_MANEUVERS = ("paper", "weave", "figure_eight", "stop_and_go")
@@ -53,6 +60,15 @@ DROPOUT_RANGE = (0.0, 0.05)
 SPEED_RANGE = (0.2, 1.8)
 #: the name of the random leader of the default distribution in a maneuver mix
 RANDOM_LEADER = "random"
+#: the reality-gap env keywords the distribution can draw (``sample_scenarios(gap=...)``); the first two
+#: are integers (steps), the ``(v, w)`` ones get one value for both channels
+GAP_RANGE_KEYWORDS = ("latency_steps", "latency_jitter", "actuator_tau", "accel_max", "slip_std",
+                      "calibration_error")
+_INTEGER_GAP = ("latency_steps", "latency_jitter")
+#: the ranges of the robustness sweeps (docs/benchmark/robustness): latency 0-4 steps, actuator lag
+#: 0-0.3 s, slip 0-10 %, calibration error 0-10 %
+GAP_RANGES = {"latency_steps": (0, 4), "actuator_tau": (0.0, 0.3), "slip_std": (0.0, 0.1),
+              "calibration_error": (0.0, 0.1)}
 
 
 @dataclass(frozen=True)
@@ -66,11 +82,25 @@ class Scenario:
     noise_std: float
     dropout: float
     start_spread: tuple[float, float, float] = (0.4, 0.4, 0.6)
+    gap: tuple[tuple[str, float], ...] = field(default=(), repr=False)
+    """the reality-gap env keywords drawn for this scenario, ``((name, value), ...)``; () when off"""
 
     def config(self) -> dict[str, Any]:
         """The env keywords of this scenario (add the observation keywords yourself)."""
         return {"maneuver": self.maneuver, "desired": self.desired, "dt": self.dt,
-                "noise_std": self.noise_std, "dropout": self.dropout, "start_spread": self.start_spread}
+                "noise_std": self.noise_std, "dropout": self.dropout, "start_spread": self.start_spread,
+                **dict(self.gap)}
+
+
+_scenario_repr = Scenario.__repr__
+
+
+def _repr_with_gap(self: Scenario) -> str:  # the repr of a scenario without a gap stays as it was
+    text = _scenario_repr(self)
+    return text if not self.gap else f"{text[:-1]}, gap={self.gap!r})"
+
+
+Scenario.__repr__ = _repr_with_gap
 
 
 def is_held_out_slot(slot: Any) -> bool:
@@ -130,11 +160,61 @@ def check_mix(maneuvers: Any, weights: Any = None) -> tuple[list[Any], np.ndarra
     return items, w / w.sum()
 
 
-def sample_scenarios(n: int, seed: int = 0, maneuvers: Any = None, weights: Any = None) -> list[Scenario]:
+def check_gap(gap: Any) -> dict[str, tuple[float, float]]:
+    """``{name: (low, high)}`` of a reality-gap draw; ``ValueError`` naming what is wrong.
+
+    ``gap``: None or a dict of :data:`GAP_RANGE_KEYWORDS` -> ``(low, high)``, finite numbers with
+    ``0 <= low <= high`` (integers for ``latency_steps`` and ``latency_jitter``); both ends must be
+    values the env takes (checked with :func:`vfl_env.make_config`, whose message a bad one gets)."""
+    if gap is None:
+        return {}
+    if not isinstance(gap, dict):
+        raise ValueError(f"gap must be a dict of reality-gap keyword -> (low, high), got {gap!r}")
+    out = {}
+    for name, bounds in gap.items():
+        if name not in GAP_RANGE_KEYWORDS:
+            raise ValueError(f"gap keyword {name!r} is not one the distribution draws; allowed: "
+                             f"{', '.join(GAP_RANGE_KEYWORDS)}")
+        integer = name in _INTEGER_GAP
+        kind = "integers" if integer else "numbers"
+        ok = isinstance(bounds, (list, tuple)) and len(bounds) == 2 and all(
+            isinstance(b, (int, float, np.integer, np.floating)) and not isinstance(b, (bool, np.bool_))
+            and math.isfinite(b) and (not integer or float(b).is_integer()) for b in bounds)
+        if not ok or not 0 <= bounds[0] <= bounds[1]:
+            raise ValueError(f"gap {name} must be a range (low, high) of finite {kind} with "
+                             f"0 <= low <= high, got {bounds!r}")
+        lo, hi = (int(b) for b in bounds) if integer else (float(b) for b in bounds)
+        from vfl_env import make_config
+
+        for end in (lo, hi):
+            try:
+                make_config(**{name: end})
+            except (TypeError, ValueError) as exc:
+                raise ValueError(f"gap {name} range {bounds!r}: {exc}") from None
+        out[name] = (lo, hi)
+    return out
+
+
+def _gap_draw(rng: np.random.Generator, ranges: dict[str, tuple[Any, Any]]) -> tuple[tuple[str, Any], ...]:
+    out = []
+    for name, (lo, hi) in ranges.items():
+        if name in _INTEGER_GAP:
+            out.append((name, int(rng.integers(lo, hi + 1))))
+        else:
+            out.append((name, round(float(rng.uniform(lo, hi)), 4)))
+    return tuple(out)
+
+
+def sample_scenarios(n: int, seed: int = 0, maneuvers: Any = None, weights: Any = None,
+                     gap: dict[str, tuple[float, float]] | None = None) -> list[Scenario]:
     """``n`` scenarios of the training distribution, a pure function of ``seed`` (and the mix:
-    ``maneuvers`` and ``weights`` as :func:`check_mix` takes them; None: the random leader only)."""
+    ``maneuvers`` and ``weights`` as :func:`check_mix` takes them; None: the random leader only; and
+    ``gap``: reality-gap keywords drawn per scenario, as :func:`check_gap` takes them; None or ``{}``:
+    none, the draw of today bit for bit)."""
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
         raise ValueError(f"n must be an integer >= 1, got {n!r}")
+    ranges = check_gap(gap)
+    gap_rng = np.random.default_rng([int(seed), 0x7D15, 3]) if ranges else None
     mix = None if maneuvers is None else check_mix(maneuvers, weights)
     if mix is not None and mix[0] == [RANDOM_LEADER]:
         mix = None
@@ -149,7 +229,8 @@ def sample_scenarios(n: int, seed: int = 0, maneuvers: Any = None, weights: Any 
         out.append(Scenario(
             maneuver=leader, desired=sample_slot(rng), dt=float(rng.choice(TRAIN_DTS)),
             noise_std=round(float(rng.uniform(*NOISE_RANGE)), 4),
-            dropout=round(float(rng.uniform(*DROPOUT_RANGE)), 4)))
+            dropout=round(float(rng.uniform(*DROPOUT_RANGE)), 4),
+            gap=_gap_draw(gap_rng, ranges) if gap_rng is not None else ()))
     return out
 
 

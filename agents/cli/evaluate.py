@@ -12,6 +12,7 @@ separation and bearing errors in the leader's frame, action rate and effort, RMS
 maneuver; with --n-followers 3 or 5, per-follower late peaks and per-link amplification.
 
 Policies: pretrained, observer-tuned, fl-tuned, observer, fl-full, fl-speed, fl-none, random,
+observer-comp and fl-comp (the tuned ones told the env's nominal latency and actuator lag),
 sb3:PATH (a ``vfl train`` run directory or model zip), rllib:PATH, or your own as module:factory or
 path/to/file.py:factory (factory(env) returns an object with predict; docs/policies.md), each
 optionally NAME=SPEC, the label in the tables, plots and JSON (and for --compare/--against).
@@ -28,6 +29,16 @@ Examples:
     vfl evaluate --policies mine=sb3:runs/mine observer-tuned --compare mine --seeds 3
     vfl evaluate --policies observer --maneuvers zig=./my_maneuver.py:zigzag --slots 1.5,1 --noise 0
     vfl evaluate --n-followers 3 --policies pretrained observer-tuned --seeds 3   # a chain of 3
+    vfl evaluate --sweep latency_steps=0,1,2,4 --sweep calibration_error=0,0.05,0.1 --out robustness
+
+--sweep NAME=V1,V2,... (repeatable) runs the benchmark at each level of the env keyword NAME, one
+sweep at a time (every other keyword at its default), with the same seeds, leaders and noise at
+every level (common random numbers); a tuple keyword such as actuator_tau takes one number for both
+channels (actuator_tau=0,0.1,0.3) or the components joined by ':' (actuator_tau=0:0,0.1:0.05).  It
+prints a table per sweep (policy x level: mean RMS [95 % CI] and episodes lost of the total) and
+where each policy breaks; --out gets sweep_NAME.md and sweep_NAME.png (mean RMS with CI against the
+level, one line per policy, lost episodes ringed, a panel per --noise level) and breaking_points.md,
+--json and --csv the records with their sweep and level (agents/benchmark/sweep.py).
 """
 
 from __future__ import annotations
@@ -91,6 +102,10 @@ def add_parser(sub) -> None:
                         "per scenario")
     p.add_argument("--against", nargs="+", metavar="POLICY", default=None,
                    help="baselines for --compare (labels; default: every other policy)")
+    p.add_argument("--sweep", action="append", default=None, metavar="NAME=V1,V2,...",
+                   help="run the benchmark at each level of the env keyword NAME (repeatable, one sweep at a "
+                        "time; a tuple keyword's level: one number for both channels or the components "
+                        "joined by ':'); tables, plots and JSON per sweep (see above)")
     p.add_argument("--no-progress-bar", "--no-progress", dest="no_progress_bar",
                    action="store_true", help="no progress bar")
 
@@ -111,6 +126,17 @@ def run(args) -> int:
         check_names(labels)
     except ValueError as exc:
         raise SystemExit(f"vfl evaluate: --policies: {exc}") from exc
+    sweeps = None
+    if args.sweep:
+        from agents.benchmark.sweep import parse_sweeps
+
+        if args.compare or args.against:
+            raise SystemExit("vfl evaluate: --compare/--against do not apply with --sweep (a sweep's table "
+                             "compares every policy at each level); drop them")
+        try:
+            sweeps = parse_sweeps(args.sweep)
+        except ValueError as exc:
+            raise SystemExit(f"vfl evaluate: {exc}") from exc
     for name in ([args.compare] if args.compare else []) + list(args.against or []):
         if name not in labels:
             raise SystemExit(f"vfl evaluate: --compare/--against {name!r} is not one of the --policies "
@@ -140,6 +166,8 @@ def run(args) -> int:
         raise SystemExit(f"vfl evaluate: {exc}") from exc
     config = {k: v for k, v in (("dt", args.dt), ("max_steps", args.max_steps), ("dropout", args.dropout))
               if v is not None}
+    if sweeps is not None:
+        return _run_sweeps(args, sweeps, config)
     try:
         seeds = range(args.seed_offset, args.seed_offset + args.seeds)
         bench = run_eval(args.policies, args.maneuvers, seeds, args.noise, slots=args.slots,
@@ -168,6 +196,40 @@ def run(args) -> int:
         try:
             for path in args.readme:
                 write_section(path, args.readme_section, text)
+        except ValueError as exc:
+            raise SystemExit(f"vfl evaluate: {exc}") from exc
+    return 0
+
+
+def _run_sweeps(args, sweeps, config: dict) -> int:
+    """``--sweep``: every level checked against the env first, then the benchmark per level."""
+    from agents.benchmark.sweep import check_sweeps, run_sweeps
+
+    group = {"n_followers": args.n_followers, "formation": args.formation} if args.n_followers > 1 else {}
+    try:  # a bad level gets the env's own message before any episode
+        check_sweeps(sweeps, {**config, **group}, args.slots)
+        seeds = range(args.seed_offset, args.seed_offset + args.seeds)
+        result = run_sweeps(args.policies, args.maneuvers, seeds, args.noise, sweeps, slots=args.slots,
+                            n_followers=args.n_followers, formation=args.formation, start=args.start,
+                            progress=not args.no_progress_bar, **config)
+    except ValueError as exc:
+        raise SystemExit(f"vfl evaluate: {exc}") from exc
+    sys.stdout.write(result.markdown() + "\n" + result.breaking_markdown())
+    if args.csv:
+        result.write_csv(args.csv)
+    if args.summary_csv:
+        result.write_csv(args.summary_csv, summary=True)
+    if args.json:
+        result.write_json(args.json)
+    if args.out:
+        for path in result.write(args.out):
+            print(f"wrote {path}", file=sys.stderr)
+    if args.readme:
+        from agents.tools.readme import write_section
+
+        try:
+            for path in args.readme:
+                write_section(path, args.readme_section, result.section(path, args.out))
         except ValueError as exc:
             raise SystemExit(f"vfl evaluate: {exc}") from exc
     return 0

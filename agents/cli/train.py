@@ -7,7 +7,10 @@ distribution (random leader maneuvers, speeds, turn rates, slots and pixel noise
 held-out maneuvers paper, weave, figure_eight and stop_and_go; --maneuvers sets the leaders instead
 (random: that random leader; built-in names that are not held out; module:function or
 file.py:function from the current folder), drawn per
-scenario by --maneuver-weights.  The same --seed gives identical parameters.  At the end it prints
+scenario by --maneuver-weights.  --gap NAME=LOW:HIGH ... draws reality-gap env keywords (latency_steps,
+latency_jitter: integers; actuator_tau, accel_max, slip_std: one value for both channels;
+calibration_error) uniformly per scenario: domain randomisation, off by default (single env only).
+The same --seed gives identical parameters.  At the end it prints
 the held-out score: the model next to observer-tuned on the held-out maneuvers x slots, noise-free
 and at 1 px, with --eval-seeds seeds (0: skip).  --resume, --eval-seeds, --eval-noise and --eval-max-steps
 apply to both backends.
@@ -16,6 +19,8 @@ Examples (the first is the shipped follower, see agents/pretrained/MODEL_CARD.md
 
     vfl train --algo ppo --seed 0 --save-dir runs/ppo
     vfl train --maneuvers random circle mymod:zigzag --maneuver-weights 2 1 1 --save-dir runs/mix
+    vfl train --gap latency_steps=0:4 actuator_tau=0:0.3 slip_std=0:0.1 calibration_error=0:0.1 \
+        --save-dir runs/dr    # domain randomisation over the reality gap
     vfl train --algo sac --set learning_rate=0.001 --set batch_size=256 --save-dir runs/sac
     vfl train --checkpoint-freq 50000 --save-dir runs/long      # interrupted? then:
     vfl train --resume runs/long
@@ -46,6 +51,34 @@ def _overrides(items: list[str] | None) -> dict:
         return parse_settings(items, flag="--set")
     except ValueError as exc:
         raise SystemExit(f"vfl train: {exc}") from exc
+
+
+def parse_gap(items: list[str] | None, flag: str = "--gap") -> dict[str, tuple]:
+    """``{NAME: (low, high)}`` from ``NAME=LOW:HIGH`` items (integers stay integers); ``ValueError``
+    naming the flag and the item.  The ranges themselves are checked by
+    :func:`agents.benchmark.distribution.check_gap`."""
+    from agents.benchmark.distribution import check_gap
+
+    out: dict[str, tuple] = {}
+    for item in items or ():
+        name, sep, text = item.partition("=")
+        name = name.strip()
+        parts = text.split(":")
+        try:
+            if not sep or not name or len(parts) != 2:
+                raise ValueError
+            bounds = tuple(int(p) if p.strip().lstrip("-").isdigit() else float(p) for p in parts)
+        except ValueError:
+            raise ValueError(f"{flag} takes NAME=LOW:HIGH (e.g. latency_steps=0:4), got {item!r}") from None
+        if name in out:
+            raise ValueError(f"{flag} gives {name!r} twice ({item!r}); give each keyword once")
+        out[name] = bounds
+    for item, (name, bounds) in zip(items or (), out.items()):
+        try:
+            check_gap({name: bounds})
+        except ValueError as exc:
+            raise ValueError(f"{flag} {item!r}: {exc}") from None
+    return out
 
 
 def add_parser(sub) -> None:
@@ -80,6 +113,10 @@ def add_parser(sub) -> None:
                         "circle) or module:function (default: random)")
     p.add_argument("--maneuver-weights", nargs="+", type=float, metavar="W", default=None,
                    help="one positive weight per --maneuvers entry (default: equal)")
+    p.add_argument("--gap", nargs="+", metavar="NAME=LOW:HIGH", default=None,
+                   help="reality-gap env keywords drawn uniformly per training scenario (domain "
+                        "randomisation; --env single), e.g. latency_steps=0:4 actuator_tau=0:0.3 "
+                        "(default: none)")
     p.add_argument("--save-dir", default=d.save_dir,
                    help="output directory; an existing non-empty one is refused unless --overwrite "
                         "(default %(default)s)")
@@ -138,6 +175,14 @@ def _record_given(parser) -> None:
 
 
 def run(args) -> int:
+    try:
+        gap = parse_gap(args.gap)
+    except ValueError as exc:
+        raise SystemExit(f"vfl train: {exc}") from exc
+    if gap and (args.backend != "sb3" or args.env != "single"):
+        raise SystemExit("vfl train: --gap is drawn per scenario of the single-follower training "
+                         f"distribution: it needs --backend sb3 --env single, got --backend {args.backend} "
+                         f"--env {args.env}")
     if args.backend == "rllib":  # Ray RLlib backend (agents/training/rllib)
         from agents.training.rllib.cli import run as run_rllib
 
@@ -153,6 +198,7 @@ def run(args) -> int:
     values = {k: v for k, v in vars(args).items() if k in fields}
     values["progress_bar"] = not args.no_progress_bar
     values["overrides"] = _overrides(args.set)
+    values["gap"] = gap
     try:
         if args.resume is not None:  # every other setting from the run's train_args.json
             named = {_FIELDS.get(dest, dest) for dest in args.given_flags}

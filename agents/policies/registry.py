@@ -10,6 +10,10 @@ Specs (see :data:`POLICY_SPECS`):
 - ``observer-tuned``, ``fl-tuned``: controller 2 and controller 1 (nominal-speed or no feed-forward, no
   leader velocity) with the settings ``vfl tune`` chose on the training distribution, read from
   ``agents/pretrained/observer-tuned.json`` and ``agents/pretrained/fl-tuned.json``;
+- ``observer-comp``, ``fl-comp``: the same tuned controllers told the env's nominal reality gap
+  (``from_env(env, compensate=True)``: they read ``latency_steps``, ``actuator_tau`` and ``accel_max``
+  from the env config and compensate them, ``docs/baselines.md`` "Under the reality gap"); on an env
+  without the gap they are ``observer-tuned`` and ``fl-tuned`` bit for bit;
 - ``pretrained``: the shipped learned follower in ``agents/pretrained/`` (see its MODEL_CARD.md);
 - ``sb3:PATH``: a Stable-Baselines3 model saved by ``vfl train`` (run directory or ``.zip``), or any
   SB3 model whose observation matches the env (:class:`agents.policies.sb3.SB3Policy`);
@@ -65,6 +69,10 @@ POLICY_SPECS: dict[str, str] = {
                       "(agents/pretrained/observer-tuned.json)",
     "fl-tuned": "controller 1 with the settings vfl tune chose on the training distribution "
                 "(agents/pretrained/fl-tuned.json; no leader velocity)",
+    "observer-comp": "observer-tuned told the env's nominal latency_steps, actuator_tau and accel_max "
+                     "(compensate=True: forward prediction over the delay, the lag in the LQR design)",
+    "fl-comp": "fl-tuned told the env's nominal latency_steps, actuator_tau and accel_max (compensate=True: "
+               "forward prediction over the delay, the lag inverted)",
     "pretrained": "the shipped learned follower (agents/pretrained, PPO, vision only)",
 }
 
@@ -76,6 +84,8 @@ _BUILDERS: dict[str, Callable[[Any], Any]] = {
     "observer": lambda env: ObserverLinearPolicy.from_env(env),
     "observer-tuned": lambda env: ObserverLinearPolicy.from_env(env, **_tuned("observer")),
     "fl-tuned": lambda env: FeedbackLinearizationPolicy.from_env(env, **_tuned("fl")),
+    "observer-comp": lambda env: ObserverLinearPolicy.from_env(env, compensate=True, **_tuned("observer")),
+    "fl-comp": lambda env: FeedbackLinearizationPolicy.from_env(env, compensate=True, **_tuned("fl")),
     "pretrained": lambda env: _sb3_policy(None, env),
 }
 
@@ -120,6 +130,8 @@ ENV_REQUIREMENTS: dict[str, dict[str, str]] = {
     "fl-none": {"sensing": "pose"},
     "fl-tuned": {"sensing": "pose"},
     "observer-tuned": {"sensing": "pose"},
+    "observer-comp": {"sensing": "pose"},
+    "fl-comp": {"sensing": "pose"},
 }
 
 

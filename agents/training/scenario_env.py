@@ -10,8 +10,10 @@ scenario variety: :meth:`ScenarioVecEnv.redraw` replaces every group by a fresh 
 :class:`RedrawCallback` calls it every ``every`` rollouts and restarts the episodes (a rollout
 boundary is a time-limit cut for the learner: the last value is bootstrapped).
 
-Draw ``d`` of a run seeded ``s`` uses ``sample_scenarios(groups, seed=s * 1_000_000 + d)``;
-every config passes :func:`agents.benchmark.distribution.check_training` before an env is built.
+Draw ``d`` of a run seeded ``s`` uses ``sample_scenarios(groups, seed=s * 1_000_000 + d)``; with
+``gap`` (``vfl train --gap``) each group also draws those reality-gap keywords within their ranges
+(domain randomisation; off by default, the same draws as without).  Every config passes
+:func:`agents.benchmark.distribution.check_training` before an env is built.
 
 >>> venv = ScenarioVecEnv(groups=2, envs_per_group=3, seed=0)
 >>> venv.num_envs, len(venv.scenarios), venv.reset().shape
@@ -41,15 +43,18 @@ def _count(name: str, value: Any) -> int:
 class ScenarioVecEnv(VectorEnvAdapter):
     """``groups x envs_per_group`` training envs; ``obs_config``: the observation keywords
     (``sensing``, ``leader_velocity``) every group shares; ``maneuvers`` and ``weights``: the
-    leaders' mix of :func:`agents.benchmark.distribution.sample_scenarios` (None: the random leader)."""
+    leaders' mix of :func:`agents.benchmark.distribution.sample_scenarios` (None: the random leader);
+    ``gap``: the reality-gap ranges it draws per group (None: none)."""
 
     def __init__(self, groups: int, envs_per_group: int, seed: int = 0,
-                 obs_config: dict[str, Any] | None = None, maneuvers: Any = None, weights: Any = None):
+                 obs_config: dict[str, Any] | None = None, maneuvers: Any = None, weights: Any = None,
+                 gap: dict[str, Any] | None = None):
         self.groups = _count("groups", groups)
         self.envs_per_group = _count("envs_per_group", envs_per_group)
         self.scenario_seed = int(seed)
         self.obs_config = dict(obs_config or {})
         self.maneuvers, self.weights = maneuvers, weights
+        self.gap = dict(gap or {})
         self.draw = 0
         self._base_seed: int | None = None
         super().__init__(self._build())
@@ -58,7 +63,7 @@ class ScenarioVecEnv(VectorEnvAdapter):
         from vfl_env import FollowTheLeaderVectorEnv
 
         self.scenarios = sample_scenarios(self.groups, seed=self.scenario_seed * 1_000_000 + self.draw,
-                                          maneuvers=self.maneuvers, weights=self.weights)
+                                          maneuvers=self.maneuvers, weights=self.weights, gap=self.gap)
         envs = []
         for s in self.scenarios:
             config = {**s.config(), **self.obs_config}

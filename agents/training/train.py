@@ -126,6 +126,10 @@ class TrainArgs:
     ``--resume`` can rebuild them."""
     maneuver_weights: tuple[float, ...] | None = None
     """One positive weight per maneuver (None: equal); a scenario's leader is drawn by weight."""
+    gap: dict[str, tuple[float, float]] = field(default_factory=dict)
+    """Domain randomisation over the reality gap: env keyword -> ``(low, high)``, each drawn uniformly
+    per scenario (:func:`agents.benchmark.distribution.check_gap`; integers for the latency keywords),
+    e.g. ``{"latency_steps": (0, 4), "actuator_tau": (0, 0.3)}``; ``{}``: none.  ``env="single"`` only."""
     save_dir: str = "runs/train"
     """Where the model, normalisation statistics, checkpoints and logs go."""
     checkpoint_freq: int = 0
@@ -261,7 +265,7 @@ def make_train_env(args: TrainArgs, n_envs: int, hp: dict[str, Any] | None = Non
     if args.env == "single":
         groups, per, _ = scenario_layout(hp or {}, n_envs)
         return ScenarioVecEnv(groups, per, seed=args.seed, obs_config=obs_config(args), maneuvers=maneuvers,
-                              weights=weights)
+                              weights=weights, gap=args.gap)
     counts = _deal(n_envs, len(TRAIN_GROUPS))
     leaders = [m for m, _slot, _noise in TRAIN_GROUPS]
     if mix is not None:  # group g's leader drawn from the mix; "random" keeps the group's own
@@ -360,6 +364,12 @@ def _check(args: TrainArgs) -> None:
         raise ValueError(f"eval_noise must be a non-empty list of finite pixel noise levels >= 0, "
                          f"got {noise!r}")
     training_mix(args)
+    from agents.benchmark.distribution import check_gap
+
+    check_gap(args.gap)
+    if args.gap and args.env != "single":
+        raise ValueError(f"gap (--gap) is drawn per scenario of the single-follower training distribution; "
+                         f"env={args.env!r} trains on fixed groups: use env='single', got gap={args.gap!r}")
     if args.resume is None:
         check_output_dir("--save-dir", args.save_dir, overwrite=args.overwrite)
 
