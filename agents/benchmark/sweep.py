@@ -292,8 +292,8 @@ class SweepResult:
 
     def _grid(self, name: str) -> tuple[list[str], list[float], dict[tuple, dict[str, Any]]]:
         rows = self.table(name)
-        policies = list(dict.fromkeys(r["policy"] for r in rows))
-        noises = list(dict.fromkeys(r["noise_std"] for r in rows))
+        first = self.benches[name][0]
+        policies, noises = first.policies, first.noise_levels  # as given, not ranked
         return policies, noises, {(r["policy"], r["noise_std"], r["label"]): r for r in rows}
 
     def markdown(self, name: str | None = None, heading: str = "###") -> str:
@@ -368,31 +368,28 @@ class SweepResult:
         return "\n".join(lines) + "\n"
 
     def summary_sentences(self) -> str:
-        """One generated sentence per policy: where it wins (the sweeps and levels at which it is the
-        best policy, :meth:`breaking_points`) and where it breaks (error doubled, episodes lost), per
-        noise level."""
+        """One generated line per policy: where it wins (the levels at which it is the best policy,
+        :meth:`breaking_points`), where its error doubles and where it loses episodes, per noise level
+        (noise levels with the same finding share one clause)."""
         points = self.breaking_points()
         policies = list(dict.fromkeys(r["policy"] for r in points))
         noises = list(dict.fromkeys(r["noise_std"] for r in points))
         lines = []
         for pol in policies:
-            parts = []
+            clauses: dict[str, list[float]] = {}
             for noise in noises:
                 mine = [r for r in points if r["policy"] == pol and r["noise_std"] == noise]
-                wins = [f"{r['sweep']} {', '.join(r['best_at'])}" for r in mine if r["best_at"]]
-                breaks = []
-                for r in mine:
-                    bits = []
-                    if r["doubles_at"]:
-                        bits.append(f"RMS x2 at {r['doubles_at']}")
-                    if r["lost_from"]:
-                        bits.append(f"episodes lost from {r['lost_from']}")
-                    if bits:
-                        breaks.append(f"{r['sweep']}: {' and '.join(bits)}")
-                held = "holds (no doubling, no episode lost) over every sweep"
-                parts.append(f"at {noise:g} px it is the best at {'; '.join(wins) or 'no level'}, and "
-                             f"{'; '.join(breaks) or held}")
-            lines.append(f"- **{pol}**: " + "; ".join(parts) + ".")
+                n_levels = {s.name: len(s.levels) for s in self.sweeps}
+                wins = [f"{r['sweep']} " + ("(every level)" if len(r["best_at"]) == n_levels[r["sweep"]]
+                                            else ", ".join(r["best_at"])) for r in mine if r["best_at"]]
+                doubles = [f"{r['sweep']} {r['doubles_at']}" for r in mine if r["doubles_at"]]
+                lost = [f"{r['sweep']} {r['lost_from']}" for r in mine if r["lost_from"]]
+                text = (f"best at {' and '.join(wins) if wins else 'no level'}; "
+                        + (f"RMS x2 at {', '.join(doubles)}" if doubles else "RMS never doubles") + "; "
+                        + (f"episodes lost from {', '.join(lost)}" if lost else "no episode lost"))
+                clauses.setdefault(text, []).append(noise)
+            parts = [f"at {' and '.join(f'{n:g}' for n in ns)} px: {text}." for text, ns in clauses.items()]
+            lines.append(f"- **{pol}** " + " At ".join(p if i == 0 else p[3:] for i, p in enumerate(parts)))
         return "\n".join(lines) + "\n"
 
     # ------------------------------------------------------------------------------------ files
@@ -419,12 +416,17 @@ class SweepResult:
         write_text(path, buf.getvalue())
 
     def plot(self, name: str, path: str | Path) -> Path:
-        """Save the figure of sweep ``name`` (:func:`sweep_figure`) as a PNG at ``path``."""
-        from agents.benchmark.plots import _save
+        """Save the figure of sweep ``name`` (:func:`sweep_figure`) as a PNG at ``path`` (not
+        palette-quantised: the overlapping bands would shift the lines' colours)."""
+        import matplotlib.pyplot as plt
 
-        path = Path(path)
-        _save(sweep_figure(self, name), path, dpi=100)
-        return path
+        from agents.common.paths import save_figure
+
+        fig = sweep_figure(self, name)
+        try:
+            return save_figure(fig, Path(path), dpi=100, format="png")
+        finally:
+            plt.close(fig)
 
     def write(self, out_dir: str | Path) -> list[Path]:
         """Per sweep ``sweep_<name>.md`` (its table) and ``sweep_<name>.png`` (its plot) in ``out_dir``,
@@ -472,6 +474,7 @@ def sweep_figure(result: SweepResult, name: str):
     fig, axes = plt.subplots(1, len(noises), figsize=(5.6 * len(noises), 4.4), squeeze=False,
                              layout="constrained")
     colors = _colors(policies)
+    styles = ["-", "--", "-.", ":"]
     for ax, noise in zip(axes[0], noises):
         values = [cell[(p, noise, lab)]["rms"] for p in policies for lab in s.labels
                   if (p, noise, lab) in cell]
@@ -486,8 +489,9 @@ def sweep_figure(result: SweepResult, name: str):
             mean[~np.isfinite(mean)] = np.nan
             if log:
                 lo = np.maximum(lo, floor)
-            ax.plot(x, mean, "o-", color=colors[pol], lw=1.5, ms=4, label=pol)
-            ax.fill_between(x, lo, hi, color=colors[pol], alpha=0.15, lw=0)
+            ax.plot(x, mean, marker="o", ls=styles[j % len(styles)], color=colors[pol], lw=1.5, ms=4,
+                    label=pol)
+            ax.fill_between(x, lo, hi, color=colors[pol], alpha=0.08, lw=0)
             for xi, r, m in zip(x, rows, mean):
                 if r and r["lost"] and np.isfinite(m):
                     ax.plot(xi, m, "o", ms=11, mfc="none", mec=colors[pol], mew=1.8)
@@ -495,6 +499,7 @@ def sweep_figure(result: SweepResult, name: str):
                                 xytext=(7, 6 - 9 * (j % 4)), fontsize=7, color=colors[pol])
         if log:
             ax.set_yscale("log")
+        ax.margins(x=0.08)
         ax.set_xticks(x)
         ax.set_xticklabels(s.labels)
         ax.set_xlabel(name)
