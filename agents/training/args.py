@@ -60,6 +60,10 @@ class TrainArgs:
     ``--resume`` can rebuild them."""
     maneuver_weights: tuple[float, ...] | None = None
     """One positive weight per maneuver (None: equal); a scenario's leader is drawn by weight."""
+    gap: dict[str, tuple[float, float]] = field(default_factory=dict)
+    """Domain randomisation over the reality gap: env keyword -> ``(low, high)``, each drawn uniformly
+    per scenario (:func:`agents.benchmark.distribution.check_gap`; integers for the latency keywords),
+    e.g. ``{"latency_steps": (0, 4), "actuator_tau": (0, 0.3)}``; ``{}``: none.  ``env="single"`` only."""
     save_dir: str = "runs/train"
     """Where the model, normalisation statistics, checkpoints and logs go."""
     checkpoint_freq: int = 0
@@ -142,6 +146,12 @@ def check_args(args: TrainArgs) -> None:
         raise ValueError(f"{bad[0]} must be a finite number (train_args.json stores it for --resume), "
                          f"got {bad[1]!r}")
     training_mix(args)
+    from agents.benchmark.distribution import check_gap
+
+    check_gap(args.gap)
+    if args.gap and args.env != "single":
+        raise ValueError(f"gap (--gap) is drawn per scenario of the single-follower training distribution; "
+                         f"env={args.env!r} trains on fixed groups: use env='single', got gap={args.gap!r}")
     if args.resume is None:
         check_output_dir("--save-dir", args.save_dir, overwrite=args.overwrite)
 

@@ -102,7 +102,7 @@ def make_train_env(args: TrainArgs, n_envs: int, hp: dict[str, Any] | None = Non
     if args.env == "single":
         groups, per, _ = scenario_layout(hp or {}, n_envs)
         return ScenarioVecEnv(groups, per, seed=args.seed, obs_config=obs_config(args), maneuvers=maneuvers,
-                              weights=weights)
+                              weights=weights, gap=args.gap)
     counts = _deal(n_envs, len(TRAIN_GROUPS))
     leaders = [m for m, _slot, _noise in TRAIN_GROUPS]
     if mix is not None:  # group g's leader drawn from the mix; "random" keeps the group's own
