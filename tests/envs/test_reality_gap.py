@@ -32,10 +32,10 @@ def _run_single(steps=120, **kw):
     o, info = env.reset(seed=3)
     out = [o, info["follower_pose"]]
     for _ in range(steps):
-        o, r, te, tr, info = env.step(rng.uniform(-1.2, 1.2, 2))
-        out += [o, [r, te, tr], info["follower_pose"], info["follower_velocity"], info["relative_state"],
+        o, r, term, trunc, info = env.step(rng.uniform(-1.2, 1.2, 2))
+        out += [o, [r, term, trunc], info["follower_pose"], info["follower_velocity"], info["relative_state"],
                 [info["formation_error"], info["visible"], info["end_reason"]]]
-        if te or tr:
+        if term or trunc:
             o, info = env.reset()
             out.append(o)
     return out, info
@@ -47,9 +47,10 @@ def _run_vector(cls, shape, steps=120, **kw):
     o, info = env.reset(seed=5)
     out = [o]
     for _ in range(steps):
-        o, r, te, tr, info = env.step(rng.uniform(-1.2, 1.2, shape))
-        out += [o, r, te, tr] + [info[k] for k in ("follower_pose", "follower_velocity", "relative_state",
-                                                   "formation_error", "visible", "end_reason")]
+        o, r, term, trunc, info = env.step(rng.uniform(-1.2, 1.2, shape))
+        out += [o, r, term, trunc] + [info[k] for k in ("follower_pose", "follower_velocity",
+                                                        "relative_state", "formation_error", "visible",
+                                                        "end_reason")]
     return out, info
 
 
@@ -62,9 +63,10 @@ def _run_parallel(steps=120, **kw):
         if not env.agents:
             obs, infos = env.reset()
             out += [obs[a] for a in obs]
-        obs, r, te, tr, infos = env.step({a: rng.uniform(-1.2, 1.2, 2) for a in env.agents})
+        obs, r, term, trunc, infos = env.step({a: rng.uniform(-1.2, 1.2, 2) for a in env.agents})
         for a in obs:
-            out += [obs[a], [r[a], te[a], tr[a]], infos[a]["follower_pose"], infos[a]["follower_velocity"]]
+            out += [obs[a], [r[a], term[a], trunc[a]], infos[a]["follower_pose"],
+                    infos[a]["follower_velocity"]]
     return out, infos
 
 
@@ -181,10 +183,10 @@ def test_the_single_env_equals_the_parallel_env_of_one_follower_with_the_gap_on(
         assert np.array_equal(o, po["follower_0"])
         assert np.array_equal(info["true_camera"], pinfo["follower_0"]["true_camera"])
         a = rng.uniform(-1, 1, 2)
-        o, r, te, tr, info = env.step(a)
+        o, r, term, trunc, info = env.step(a)
         po, pr, pte, ptr, pinfo = par.step({"follower_0": a})
-        assert r == pr["follower_0"] and te == pte["follower_0"] and tr == ptr["follower_0"]
-        if te or tr:
+        assert r == pr["follower_0"] and term == pte["follower_0"] and trunc == ptr["follower_0"]
+        if term or trunc:
             o, info = env.reset()
             po, pinfo = par.reset()
 

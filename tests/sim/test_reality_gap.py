@@ -285,12 +285,12 @@ def test_calibration_error_changes_the_image_not_the_config_nor_the_task():
     base = dict(noise_std=0.0, n_followers=2, formation="wedge")
     acts = _actions(10, n=2)
     ref, w0 = _stream(10, acts, **base)
-    mis, w1 = _stream(10, acts, calibration_error=0.1, **base)
+    miscal, w1 = _stream(10, acts, calibration_error=0.1, **base)
     assert w1.config.xi == w0.config.xi and w1.config.delta == w0.config.delta
     assert w1.config.replace(calibration_error=0.0) == w0.config
     np.testing.assert_array_equal(w1.poses, w0.poses)
     np.testing.assert_array_equal(w1.truth, w0.truth)  # relative state, error, reward: the task's
-    assert np.all(np.abs(mis[..., :3] - ref[..., :3]) > 0)
+    assert np.all(np.abs(miscal[..., :3] - ref[..., :3]) > 0)
 
 
 def test_gap_draws_do_not_change_the_existing_streams():
