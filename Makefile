@@ -6,7 +6,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup evaluate test test-nojit test-oldest test-rllib test-clients lint clean
+.PHONY: setup evaluate test test-quick test-nojit test-oldest test-rllib test-clients lint clean
 
 setup: $(STAMP)
 
@@ -23,13 +23,17 @@ evaluate: $(STAMP)
 	$(BIN)/vfl evaluate --out out/evaluate --json out/evaluate/results.json \
 		--csv out/evaluate/episodes.csv --summary-csv out/evaluate/summary.csv
 
-# pytest exits 5 when it collects no test; that is not a failure of the command itself
+# pytest exits 5 when it collects no test; that is not a failure of the command itself.  Every test, on
+# every core (pytest-xdist, -n auto); test-quick leaves out the slow ones (training, subprocesses)
 test: $(STAMP)
-	$(BIN)/python -m pytest; status=$$?; [ $$status -eq 0 ] || [ $$status -eq 5 ]
+	$(BIN)/python -m pytest -n auto; status=$$?; [ $$status -eq 0 ] || [ $$status -eq 5 ]
+
+test-quick: $(STAMP)
+	$(BIN)/python -m pytest -n auto -m "not slow"; status=$$?; [ $$status -eq 0 ] || [ $$status -eq 5 ]
 
 # the sim and env tests once more with the step kernel as plain Python (numba off): same results
 test-nojit: $(STAMP)
-	VFL_ENV_JIT=0 $(BIN)/python -m pytest tests/sim tests/envs
+	VFL_ENV_JIT=0 $(BIN)/python -m pytest -n auto tests/sim tests/envs
 
 # gymnasium 1.2.2, the oldest we support and the one Ray RLlib pins: one venv of its own serves both the
 # env tests on that gymnasium (test-oldest) and the RLlib backend's tests (test-rllib)
@@ -44,7 +48,7 @@ $(RLLIB_STAMP): pyproject.toml
 	touch $(RLLIB_STAMP)
 
 test-oldest: $(RLLIB_STAMP)
-	$(RLLIB)/bin/python -m pytest tests/sim tests/envs tests/render tests/baselines
+	$(RLLIB)/bin/python -m pytest -n auto tests/sim tests/envs tests/render tests/baselines
 
 test-rllib: $(RLLIB_STAMP)
 	$(RLLIB)/bin/python -m pytest tests/rllib
