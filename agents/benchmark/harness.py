@@ -62,6 +62,7 @@ from agents.benchmark import metrics
 from agents.benchmark.distribution import HELD_OUT_MANEUVERS, HELD_OUT_SLOTS
 from agents.benchmark.results import METRICS, Benchmark, jsonable, slot_label
 from agents.common.end_reason import end_reason_name
+from agents.common.paper import CONVERGED, SETTLE_TIME
 from agents.policies import policy_env_keywords
 from agents.policies.specs import check_names, checked_policy, is_user_spec, parse_spec, resolve_maneuver
 
@@ -288,8 +289,8 @@ def run(
     n_followers: int = 1,
     formation: str = "chain",
     start: str = "random",
-    late: float = 5.0,
-    settle_threshold: float = 0.05,
+    late: float = SETTLE_TIME,
+    settle_threshold: float = CONVERGED,
     progress: bool = True,
     **config: Any,
 ) -> Benchmark:

@@ -6,6 +6,7 @@ import json
 
 import pytest
 
+from agents.cli import main as vfl
 from agents.tools import soak
 
 
@@ -54,6 +55,6 @@ def test_soak_refuses_bad_arguments(tmp_path):
     f = tmp_path / "file"
     f.write_text("x")
     with pytest.raises(SystemExit):
-        soak.main(["--steps", "10", "--out", str(f)])
+        vfl(["soak", "--steps", "10", "--out", str(f)])
     with pytest.raises(SystemExit):
-        soak.main(["--steps", "10", "--seed", "-1", "--out", str(tmp_path)])
+        vfl(["soak", "--steps", "10", "--seed", "-1", "--out", str(tmp_path)])
