@@ -9,9 +9,10 @@ Examples::
     vfl render --policy observer --n-followers 3 --seconds 20 --stride 4 --size 560x420 \
         --out docs/media/formation.gif                                  # the README GIF
 
-With one follower the Gymnasium env ``vfl_env/FollowTheLeader-v1`` runs; with more, the PettingZoo
-``formation_v1`` parallel env, where the policy gets every follower's observation stacked
-``(N, D)`` and answers ``(N, 2)`` actions.  Episodes that end are reset (the seed's generator goes
+With one follower the Gymnasium env ``vfl_env/FollowTheLeader-v1`` runs; with more, the formation
+env (``FormationVectorEnv``, one copy: step for step the PettingZoo ``formation_v1`` parallel env),
+where the policy gets every follower's observation stacked ``(N, D)`` and answers ``(N, 2)``
+actions; both as one row of the batched rollout, ``agents.common.rollout``.  Episodes that end are reset (the seed's generator goes
 on), until the step budget is spent; each reset is marked on the frames for about a second by a
 banner ("episode 2: reset after lost sight") and listed under ``resets`` in the ``--json`` summary.
 Env keywords that the policy spec needs (``agents.benchmark.harness.policy_env_keywords``, e.g.
@@ -172,74 +173,94 @@ def parse_agent(text: str, n_followers: int) -> int:
     raise ValueError(f"--agent must be {allowed} (with {many}), got {text!r}")
 
 
+class _Skipping:
+    """The policy as the render runs it: actions as float32, and not asked at all in an env's reset
+    step (NEXT_STEP autoreset: the step after an episode ends only resets it, its action ignored), so
+    that a policy's own random stream or state sees exactly one call per step that moves."""
+
+    def __init__(self, policy: Any):
+        self.policy, self.skip, self.resetting = policy, False, False
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        if self.skip:
+            self.skip = False
+            return np.zeros((len(observation), 2), dtype=np.float32), state
+        action, state = self.policy.predict(observation, state=state, episode_start=episode_start,
+                                            deterministic=deterministic)
+        return np.asarray(action, dtype=np.float32), state
+
+
 class _Runner:
-    """Steps one env kind with a policy; ``step()`` returns whether an episode ended (then
-    :attr:`end_reason` says why: ``lost_sight``, ``collision``, ``parent_lost`` or ``time_limit``)."""
+    """One env row (the Gymnasium env's vector form, or a FormationVectorEnv copy for N > 1) driven by
+    the policy as one fixed-step rollout (:func:`agents.common.rollout.rollout`, NEXT_STEP autoresets:
+    an episode that ends restarts, the seed's stream going on).  :meth:`run` calls ``started(env)``
+    once after the first reset and ``moved(step, k, reset)`` after each of the ``steps`` steps that
+    move (k = 1, 2, ...; an env's reset step is not one), ``reset`` True when the episode ended in it
+    and another begins (:attr:`episodes` counts them; :attr:`end_reason` then says why it ended:
+    ``lost_sight``, ``collision``, ``parent_lost`` or ``time_limit``)."""
 
     def __init__(self, args, render_mode: str, settings: dict[str, Any], maneuver: Any, agent: int):
-        import gymnasium as gym
-
-        import vfl_env
         from agents.benchmark.harness import policy_env_keywords
-        from agents.policies import registry as policies
+        from vfl_env.sim.config import make_config
 
         # env keywords the spec needs (e.g. leader_velocity="known"), unless the user --set them
         config = {**policy_env_keywords(args.policy), "maneuver": maneuver, **settings,
                   "render_mode": render_mode}
         self.multi = args.n_followers > 1
         if self.multi:
-            self.env = vfl_env.formation_v1.parallel_env(
-                n_followers=args.n_followers, formation=args.formation, **config)
-            self.env.render_agent = agent
-        else:
-            self.env = gym.make("vfl_env/FollowTheLeader-v1", **config)
-        self.world = self.env.unwrapped.world
-        self.policy = policies.make_policy(args.policy, self.env)
-        self.seed = args.seed
-        self.episodes = 0
+            config.update(n_followers=args.n_followers, formation=args.formation)
+        self.world_config = make_config(**config)  # a bad --set says so here, before any work
+        self.config = {**config, "render_env_index": 0, **({"render_agent": agent} if self.multi else {})}
+        self.spec, self.seed = args.policy, args.seed
+        self.dt = float(self.world_config.dt)
+        self.episodes = 1
         self.end_reason = ""
         self.errors: list[float] = []
-        self.reset()
+        self.moved_steps = 0
 
-    def reset(self) -> None:
-        seed = self.seed if self.episodes == 0 else None
-        self.episodes += 1
-        obs, _ = self.env.reset(seed=seed)
-        self.state = None
-        self.end_reason = ""
-        if self.multi:
-            self.obs = np.stack([obs[a] for a in self.env.possible_agents])
-            self.start = np.ones(len(self.obs), dtype=bool)
-        else:
-            self.obs, self.start = obs, np.ones(1, dtype=bool)
-
-    def _ended(self, info: dict) -> None:
+    def _ended(self, info: dict, followers: np.ndarray) -> None:
         from agents.benchmark.harness import end_reason_name
 
-        if not self.end_reason or self.end_reason == "time_limit":
-            self.end_reason = end_reason_name(info.get("end_reason", 0)) or "time_limit"
+        for i in followers:
+            if not self.end_reason or self.end_reason == "time_limit":
+                self.end_reason = end_reason_name(info["end_reason"].reshape(-1)[i]) or "time_limit"
 
-    def step(self) -> bool:
-        action, self.state = self.policy.predict(self.obs, state=self.state, episode_start=self.start,
-                                                 deterministic=True)
-        self.start = np.zeros_like(self.start)
-        action = np.asarray(action, dtype=np.float32)
-        if self.multi:
-            names = self.env.possible_agents
-            acts = {a: action[names.index(a)] for a in self.env.agents}
-            obs, _, terms, truncs, infos = self.env.step(acts)
-            for a, o in obs.items():
-                self.obs[names.index(a)] = o
-            for a, info in infos.items():
-                if terms.get(a) or truncs.get(a):
-                    self._ended(info)
-            self.errors += [float(i["formation_error"]) for i in infos.values()]
-            return not self.env.agents
-        self.obs, _, terminated, truncated, info = self.env.step(action)
-        self.errors.append(float(info["formation_error"]))
-        if terminated or truncated:
-            self._ended(info)
-        return bool(terminated or truncated)
+    def run(self, steps: int, started, moved) -> None:
+        """The rollout (see the class docstring); a ValueError of the env or the policy passes through."""
+        from agents.common.rollout import Group, rollout
+        from agents.policies import registry as policies
+
+        wrapped: list[_Skipping] = []
+        live = np.ones(self.world_config.n_followers, dtype=bool)  # the followers of this episode still live
+
+        def build(env):
+            wrapped.append(_Skipping(policies.make_policy(self.spec, env)))
+            return wrapped[0]
+
+        def callback(step) -> bool:
+            if step.k == 0:
+                started(step.env)
+                return False
+            if wrapped[0].resetting:  # the env's reset step: nothing moved, every follower live again
+                wrapped[0].resetting = False
+                live[:] = True
+                return False
+            self.moved_steps += 1
+            after = (step.info["agent_mask"][0] if self.multi
+                     else ~(step.terminated | step.truncated).reshape(-1))  # live after this step
+            self.errors += [float(e) for e in step.info["formation_error"].reshape(-1)[live]]
+            self._ended(step.info, np.flatnonzero(live & ~after))
+            live[:] = after
+            reset = not live.any() and self.moved_steps < steps
+            if reset:  # NEXT_STEP: the next env step resets this row; the policy is not asked
+                self.episodes += 1
+                wrapped[0].skip = wrapped[0].resetting = True
+            moved(step, self.moved_steps, reset)
+            if reset:
+                self.end_reason = ""
+            return self.moved_steps >= steps
+
+        rollout(build, [Group(self.config, [self.seed])], steps=2 * steps, record=(), callback=callback)
 
 
 def _check_config_keys(settings: dict[str, Any]) -> None:
@@ -305,7 +326,7 @@ def run(args: argparse.Namespace) -> int:
         runner = _Runner(args, mode, settings, maneuver, agent)
     except (ValueError, TypeError) as exc:
         _fail(str(exc))
-    dt = runner.env.unwrapped.config.dt
+    dt = runner.dt
     steps = args.steps if args.steps is not None else max(1, round((args.seconds or 20.0) / dt))
     stride = args.stride or max(1, round(0.1 / dt))
     fps = args.fps or 1.0 / (dt * stride)
@@ -315,41 +336,48 @@ def run(args: argparse.Namespace) -> int:
     from agents.policies.specs import parse_spec
 
     caption = f"policy: {parse_spec(args.policy).name}   leader: {maneuver_name}   {followers}"
-    renderer = configure(runner.env, *args.size, fps=fps if mode == "human" else None, caption=caption)
     frames: list[np.ndarray] = []
     resets: list[dict[str, Any]] = []
     banner_frames = max(1, round(fps))  # the reset banner stays about one second of playback
-    banner_left = 0
+    view: dict[str, Any] = {"banner_left": 0}
 
-    def capture() -> None:
-        nonlocal banner_left
-        renderer.banner = resets[-1]["banner"] if banner_left > 0 else None
-        banner_left -= 1
-        frame = runner.env.render()
+    def capture(env) -> None:
+        renderer = view["renderer"]
+        renderer.banner = resets[-1]["banner"] if view["banner_left"] > 0 else None
+        view["banner_left"] -= 1
+        frame = env.render()
         if frame is not None:
             frames.append(frame)
 
-    if not still:
-        capture()
-    for k in tqdm(range(1, steps + 1), desc="vfl render", unit="step", disable=args.no_progress):
-        try:
-            ended = runner.step()
-        except ValueError as exc:  # the policy broke the protocol, or a maneuver went non-finite
-            runner.env.close()
-            _fail(f"at step {k}: {exc}")
+    def started(env) -> None:
+        view["renderer"] = configure(env, *args.size, fps=fps if mode == "human" else None, caption=caption)
+        if not still:
+            capture(env)
+
+    bar = tqdm(total=steps, desc="vfl render", unit="step", disable=args.no_progress)
+
+    def moved(step, k: int, reset: bool) -> None:
+        bar.update(1)
         if k == steps or (k % stride == 0 and not still):
-            capture()
+            capture(step.env)
         else:
-            renderer.record(runner.world)
-        if ended and k < steps:
+            view["renderer"].record(step.env.world)
+        if reset:
             after = runner.end_reason
-            runner.reset()
             resets.append({"step": k, "t": round(k * dt, 6), "episode": runner.episodes, "after": after,
                            "frame": None if still else len(frames),
                            "banner": f"episode {runner.episodes}: episode {runner.episodes - 1} ended "
                                      f"({after.replace('_', ' ')}) at t = {k * dt:.1f} s"})
-            banner_left = banner_frames
-    runner.env.close()
+            view["banner_left"] = banner_frames
+
+    try:
+        runner.run(steps, started, moved)
+    except ValueError as exc:  # the policy broke the protocol, or a maneuver went non-finite
+        if "renderer" not in view:  # before the first step: building the env or the policy
+            _fail(str(exc))
+        _fail(f"at step {runner.moved_steps + 1}: {exc}")
+    finally:
+        bar.close()
     if args.out is not None:
         _write(args.out, frames, fps)
         size = f"{args.out.stat().st_size / 1024:.0f} KiB"

@@ -31,7 +31,8 @@ own ``policy`` (an object, a factory, or a list with one per seed) overrides it 
 (:class:`vfl_env.EndReason` codes), and the series named in ``record`` (:data:`RECORD_KEYS`), as
 arrays ``(B, T + 1, N, ...)`` (sample 0: the reset) or ``(B, T, N, ...)`` (``action``, ``reward``),
 NaN (False for ``visible``) after a follower's end.  ``callback(step)`` gets a :class:`Step` per
-group and step (progress bars, rendering).  ``steps=K`` runs every group exactly K steps through
+group and step (progress bars, rendering); returning True ends the rollout after that step, every
+group's horizon T then being that step.  ``steps=K`` runs every group exactly K steps through
 the env's autoresets instead (soak tests, videos): nothing masked, ``steps`` and ``end_reason``
 then describe each row's first episode.
 
@@ -352,6 +353,7 @@ class _Run:
         each follower's end."""
         series = {}
         for key, buf in self.buffers.items():
+            buf = buf[: self.horizon + (key not in STEP_KEYS)]  # a rollout its callback stopped is shorter
             if not continuous:
                 j = np.arange(buf.shape[0]).reshape(-1, *[1] * self.steps.ndim)
                 after = j >= self.steps[None] if key in STEP_KEYS else j > self.steps[None]
@@ -393,7 +395,8 @@ def rollout(policy: Any, groups: Sequence[Group], *, record: Sequence[str] = DEF
     or a fixed number of steps through autoresets (``autoreset``: the envs' ``"next_step"`` or
     ``"same_step"`` mode); ``share``: which groups share a policy built from a factory
     (:func:`policy_key`; None: none); ``batch``: ``"all"`` or ``"group"`` (one predict per group);
-    ``callback``: called with a :class:`Step` after every group's step.  Returns one
+    ``callback``: called with a :class:`Step` after every group's step (True: stop after this step).
+    Returns one
     :class:`Episodes` per group, in order.
     """
     groups = _check_groups(groups)
@@ -465,6 +468,7 @@ def _loop(chunks: list[_Chunk], runs: list[_Run], continuous: bool, next_step: b
                 raise ValueError(f"policy {c.policy!r} returned actions of shape {action.shape} for "
                                  f"observations of shape {obs.shape}; expected ({c.size}, 2)")
             c.action = action.reshape(c.size, 2)
+        stop = False
         for i, run in enumerate(runs):
             if run.finished:
                 continue
@@ -473,6 +477,12 @@ def _loop(chunks: list[_Chunk], runs: list[_Run], continuous: bool, next_step: b
             if run.finished:  # its state after its last predict, before its rows restart
                 run.final_state = run.state()
             if callback is not None:
-                callback(Step(i, k + 1, run.env, *out, action=action, live=live.reshape(run.b, run.n),
-                              ended=ended.reshape(run.b, run.n), state=run.state()))
+                stop |= callback(Step(i, k + 1, run.env, *out, action=action, live=live.reshape(run.b, run.n),
+                                      ended=ended.reshape(run.b, run.n), state=run.state())) is True
+        if stop:  # the callback ended the rollout: every group after this step
+            for run in runs:
+                if not run.finished:
+                    run.finished, run.horizon = True, k + 1
+                    run.steps[run.live] = k + 1
+                    run.final_state = run.state()
         k += 1

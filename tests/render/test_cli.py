@@ -195,3 +195,23 @@ def test_vfl_render_a_policy_that_breaks_the_protocol_is_one_line(tmp_path, monk
     message = str(exc.value)
     assert message.startswith("vfl render: error: at step 1: policy 'mine' returned actions of shape (2,)")
     assert "\n" not in message and not (tmp_path / "x.gif").exists()
+
+
+@pytest.mark.parametrize("n_followers,resets,error", [
+    (1, [(54, 2, "lost_sight"), (119, 3, "lost_sight"), (180, 4, "lost_sight"), (236, 5, "lost_sight"),
+         (283, 6, "lost_sight"), (335, 7, "lost_sight"), (397, 8, "lost_sight")], 1.4494330813239702),
+    (2, [(45, 2, "collision"), (110, 3, "lost_sight"), (168, 4, "lost_sight"), (216, 5, "lost_sight"),
+         (263, 6, "lost_sight")], 0.9586682376343201),
+])
+def test_vfl_render_runs_as_before_the_batched_rollout(tmp_path, n_followers, resets, error):
+    """The random policy through its resets: the episodes, their ends and the mean error recorded by
+    the per-step loop ``vfl render`` had before it ran on agents.common.rollout (whose GIFs of these
+    runs were byte-identical), so an env reset step never counts as a step nor asks the policy."""
+    summary = tmp_path / "run.json"
+    steps = 400 if n_followers == 1 else 300
+    assert main(["render", "--policy", "random", "--steps", str(steps), "--n-followers", str(n_followers),
+                 "--size", "160x160", "--out", str(tmp_path / "last.png"), "--json", str(summary),
+                 "--no-progress"]) == 0
+    info = json.loads(summary.read_text())
+    assert [(r["step"], r["episode"], r["after"]) for r in info["resets"]] == resets
+    assert info["episodes"] == len(resets) + 1 and info["mean_formation_error"] == error

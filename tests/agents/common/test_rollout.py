@@ -469,3 +469,22 @@ def test_the_harness_with_two_workers_equals_one():
     for key in one.series:
         for name, value in one.series[key].items():
             assert np.array_equal(two.series[key][name], value, equal_nan=True), (key, name)
+
+
+def test_a_callback_that_returns_true_stops_every_group_after_that_step():
+    groups = [Group({**BASE, "maneuver": "paper", "max_steps": 30}, (0, 1)),
+              Group({**BASE, "maneuver": "weave", "max_steps": 30}, (2,))]
+    full = rollout(ObserverLinearPolicy.from_env, groups, record=("formation_error", "action"))
+    seen = []
+
+    def stop_at_12(step):
+        seen.append((step.group, step.k))
+        return step.k == 12 and step.group == 0
+
+    out = rollout(ObserverLinearPolicy.from_env, groups, record=("formation_error", "action"),
+                  callback=stop_at_12)
+    assert max(k for _, k in seen) == 12 and (1, 12) in seen  # the step is finished for every group
+    for a, b in zip(out, full):
+        assert a.horizon == 12 and a["formation_error"].shape[1] == 13 and a["action"].shape[1] == 12
+        assert np.array_equal(a["formation_error"], b["formation_error"][:, :13], equal_nan=True)
+        assert np.array_equal(a.steps, np.minimum(b.steps, 12))
