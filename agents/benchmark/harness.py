@@ -4,9 +4,12 @@ Every policy meets the same leader trajectory, start and noise sequence: for eac
 noise, seed) each policy's env is built with the same config (plus the observation keywords that
 policy needs, e.g. ``leader_velocity="known"`` for ``fl-full``) and reset with the same seed.  The
 sim draws the start and the noise key from that seed alone, and its noise is counter-based, so what
-a policy does cannot change what the others see.  Single followers run all seeds at once in a
-:class:`vfl_env.FollowTheLeaderVectorEnv` (trajectory-identical to one ``gym.make`` env per seed);
-formations (``n_followers > 1``) run ``formation_v1.parallel_env`` per seed.
+a policy does cannot change what the others see.  Each policy runs as ONE batched rollout
+(:func:`agents.common.rollout.rollout`): a :class:`vfl_env.FollowTheLeaderVectorEnv` per scenario
+(a :class:`vfl_env.FormationVectorEnv` for ``n_followers > 1``) holding its seeds as rows
+(trajectory-identical to one ``gym.make`` env, or one ``formation_v1.parallel_env``, per seed), every
+scenario in lockstep and one ``predict`` per step for all their rows; ``workers`` spreads the
+policies over processes (:func:`agents.common.parallel.run_jobs`), with the same results.
 
 By default the scenarios are the held-out ones of :mod:`agents.benchmark.distribution`: the maneuvers
 :data:`DEFAULT_MANEUVERS` (never seen in training or tuning) at each of the slots

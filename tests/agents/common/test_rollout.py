@@ -302,14 +302,16 @@ def one_torch_thread_fixture():
     torch.set_num_threads(old)
 
 
-def test_the_shipped_model_per_group_equals_the_harness(one_torch_thread):
-    """torch may round a row differently in another batch size; batch="group" keeps today's batches."""
+@pytest.mark.parametrize("batch", ["group", "all"])
+def test_the_shipped_model_equals_the_per_scenario_loop(one_torch_thread, batch):
+    """SB3's deterministic actions are a numpy pass that gives a row the same action in any batch, so
+    one predict for every group (``batch="all"``) equals the per-scenario loop as ``"group"`` does."""
     from agents.policies import make_policy, policy_env_keywords
 
     keywords = policy_env_keywords("pretrained")
     build = functools.partial(make_policy, "pretrained")
     configs = [{**c, **keywords, "max_steps": 40} for c in grid()[:4]]
-    out = rollout(build, [Group(c, SEEDS) for c in configs], record=SERIES, batch="group")
+    out = rollout(build, [Group(c, SEEDS) for c in configs], record=SERIES, batch=batch)
     for ep, config in zip(out, configs):
         old = _harness()._rollout_vector(build, config, SEEDS, "random")
         assert_same(as_harness(ep, (-1,)), old, str(config))
