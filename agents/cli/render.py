@@ -12,9 +12,10 @@ Examples::
 With one follower the Gymnasium env ``vfl_env/FollowTheLeader-v1`` runs; with more, the formation
 env (``FormationVectorEnv``, one copy: step for step the PettingZoo ``formation_v1`` parallel env),
 where the policy gets every follower's observation stacked ``(N, D)`` and answers ``(N, 2)``
-actions; both as one row of the batched rollout, ``agents.common.rollout``.  Episodes that end are reset (the seed's generator goes
-on), until the step budget is spent; each reset is marked on the frames for about a second by a
-banner ("episode 2: reset after lost sight") and listed under ``resets`` in the ``--json`` summary.
+actions; both as one row of the batched rollout, ``agents.common.rollout``.  Episodes that end are
+reset (the seed's generator goes on), until the step budget is spent; each reset is marked on the
+frames for about a second by a banner ("episode 2: reset after lost sight") and listed under
+``resets`` in the ``--json`` summary.
 Env keywords that the policy spec needs (``agents.benchmark.harness.policy_env_keywords``, e.g.
 ``leader_velocity="known"``) are set unless ``--set`` overrides them.  Every step is recorded into
 the trails; one frame in ``--stride`` is kept (a ``.png`` keeps only the last).  Without ``--out``
