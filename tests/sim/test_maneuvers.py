@@ -65,3 +65,21 @@ def test_unknown_maneuver_is_refused(bad):
 def test_callable_that_fails_is_refused():
     with pytest.raises(ValueError, match="maneuver callable"):
         make_maneuver(lambda t: "nope")
+
+
+def test_the_kernels_named_offsets_match_its_field_table_and_every_maneuver_packs_by_it():
+    """kernel.MANEUVER_FIELDS names each kind's constants in static[M_BASE:]; the offsets leader_command
+    reads (<KIND>_<FIELD>) point at those fields, and kernel_constants packs them in that order."""
+    from vfl_env.sim import kernel
+
+    prefix = {kernel.K_PAPER: "PAPER", kernel.K_STRAIGHT: "STRAIGHT", kernel.K_CIRCLE: "CIRCLE",
+              kernel.K_WEAVE: "WEAVE", kernel.K_FIGURE_EIGHT: "EIGHT", kernel.K_STOP_AND_GO: "STOP",
+              kernel.K_RANDOM: "RANDOM"}
+    short = {"n_modes": "MODES"}
+    for kind, fields in kernel.MANEUVER_FIELDS.items():
+        for j, name in enumerate(fields):
+            assert getattr(kernel, f"{prefix[kind]}_{short.get(name, name.upper())}") == kernel.M_BASE + j
+    for cls in MANEUVERS.values():
+        m = cls()
+        fields = kernel.MANEUVER_FIELDS[m.kernel_kind]
+        assert m.kernel_constants() == tuple(float(getattr(m, f)) for f in fields)

@@ -14,9 +14,11 @@ from vfl_env.envs.limits import MaxCycles
 from vfl_env.envs.spaces import action_space, observation_space
 from vfl_env.sim.actions import check_action
 from vfl_env.sim.config import make_config, with_episode_limit
-from vfl_env.sim.kernel import T_REWARD
+from vfl_env.sim.end_reason import TERMINATING, EndReason
 from vfl_env.sim.validate import ResetNeeded, check_seed, check_steps
 from vfl_env.sim.world import World, observation_names, reset_options
+
+_TIME_LIMIT = EndReason.TIME_LIMIT
 
 
 class FormationParallelEnv(MaxCycles, ParallelEnv):
@@ -156,15 +158,15 @@ class FormationParallelEnv(MaxCycles, ParallelEnv):
             raise
         obs = world.obs[0].copy()
         reasons = world.reason[0].tolist()
-        reward = world.truth[0, :, T_REWARD].tolist()
+        reward = world.reward[0].tolist()
         idx = live.tolist()
         observations = {a: obs[i] for a, i in zip(agents, idx)}
         rewards = {a: reward[i] for a, i in zip(agents, idx)}
-        terminations = {a: 0 < reasons[i] < 4 for a, i in zip(agents, idx)}
-        truncations = {a: reasons[i] == 4 for a, i in zip(agents, idx)}
+        terminations = {a: reasons[i] in TERMINATING for a, i in zip(agents, idx)}
+        truncations = {a: reasons[i] == _TIME_LIMIT for a, i in zip(agents, idx)}
         infos = dict(zip(agents, world.infos(0, idx)))
         if any(reasons[i] for i in idx):
-            keep = [k for k, i in enumerate(idx) if reasons[i] == 0]
+            keep = [k for k, i in enumerate(idx) if reasons[i] == EndReason.NONE]
             self.agents = [agents[k] for k in keep]
             self._live = live[keep]
         if self.render_mode == "human":

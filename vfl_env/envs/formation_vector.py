@@ -198,9 +198,7 @@ class FormationVectorEnv(MaxCycles, VectorEnv):
             raise ValueError(f"actions must be finite (no NaN or inf), got {actions!r}") from None
         if self._needs_reset.any():  # NEXT_STEP: these copies restart now; their actions are ignored
             world.reset(np.flatnonzero(self._needs_reset))
-        reason = world.reason
-        terminated = (reason > 0) & (reason < 4)  # the kernel ends only live followers
-        truncated = reason == 4
+        terminated, truncated = world.terminated, world.truncated  # the kernel ends only live followers
         reward = world.reward.copy()  # 0 for followers that ended earlier, and at a reset
         self.agent_mask = world.alive & ~truncated
         arrays = info_arrays(world)

@@ -11,8 +11,7 @@ from vfl_env.envs.limits import make_limit
 from vfl_env.envs.spaces import action_space, observation_space
 from vfl_env.sim.actions import check_action
 from vfl_env.sim.config import make_config, with_episode_limit
-from vfl_env.sim.end_reason import EndReason
-from vfl_env.sim.kernel import T_REWARD
+from vfl_env.sim.end_reason import TERMINATING, EndReason
 from vfl_env.sim.validate import ResetNeeded, check_seed
 from vfl_env.sim.world import NonFiniteActions, World, observation_names, reset_options
 
@@ -139,9 +138,9 @@ class FollowTheLeaderEnv(gym.Env):
     ## Version History
 
     * v1: counter-based starts and a leaner noise stream, same distributions; observations for a
-      given seed differ from v0.  Later in v1: the reality-gap keywords, off by default (nothing
-      else changed).  ``info["end_reason"]`` is an integer :class:`vfl_env.EndReason`
-      code (v0: a string).
+      given seed differ from v0.  ``info["end_reason"]`` is an integer :class:`vfl_env.EndReason`
+      code (v0: a string).  Later in v1: the reality-gap keywords, off by default (with them off,
+      every stream is unchanged).
     * v0: initial release.
     """
 
@@ -208,7 +207,8 @@ class FollowTheLeaderEnv(gym.Env):
         info = self.world.info()
         if self.render_mode == "human":
             self.render()
-        return world.obs[0, 0].copy(), float(world.truth[0, 0, T_REWARD]), 0 < reason < 4, reason == 4, info
+        terminated, truncated = reason in TERMINATING, reason == EndReason.TIME_LIMIT
+        return world.obs[0, 0].copy(), float(world.reward[0, 0]), terminated, truncated, info
 
     def render(self):
         """``"rgb_array"``: a ``(480, 640, 3)`` uint8 frame (the world seen from above, and the

@@ -19,7 +19,6 @@ from vfl_env.envs.batched import (
 from vfl_env.envs.spaces import action_space, observation_space
 from vfl_env.sim.actions import check_action
 from vfl_env.sim.config import make_config, with_episode_limit
-from vfl_env.sim.kernel import T_REWARD
 from vfl_env.sim.validate import check_seeds
 from vfl_env.sim.world import NonFiniteActions, World, info_arrays, observation_names
 
@@ -108,10 +107,8 @@ class FollowTheLeaderVectorEnv(VectorEnv):
         restart = np.flatnonzero(self._needs_reset)
         if restart.size:  # NEXT_STEP: these envs restart now; their action is ignored
             world.reset(restart)
-        reason = world.reason[:, 0]
-        terminated = (reason > 0) & (reason < 4)
-        truncated = reason == 4
-        reward = world.truth[:, 0, T_REWARD].copy()
+        terminated, truncated = world.terminated[:, 0], world.truncated[:, 0]
+        reward = world.reward[:, 0].copy()
         obs = world.obs[:, 0].copy()
         infos = vector_info(info_arrays(world, 0))
         done = terminated | truncated

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from enum import IntEnum
 
-__all__ = ["EndReason"]
+__all__ = ["EndReason", "TERMINATING"]
 
 
 class EndReason(IntEnum):
@@ -25,3 +25,7 @@ class EndReason(IntEnum):
     LOST_SIGHT = 2
     PARENT_LOST = 3
     TIME_LIMIT = 4
+
+
+#: the codes that terminate a follower's episode (``terminated``); ``TIME_LIMIT`` truncates it
+TERMINATING = frozenset({EndReason.COLLISION, EndReason.LOST_SIGHT, EndReason.PARENT_LOST})

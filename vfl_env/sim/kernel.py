@@ -149,36 +149,59 @@ def normal(h):
 @jit_helper
 def wrap(a):
     """Angle to [-pi, pi), as :func:`~vfl_env.sim.kinematics.wrap_angle` (an angle already in
-    range is returned as it is, where the oracle's ``(a + pi) % 2 pi - pi`` may change its last bit)."""
+    range is returned as it is, where the oracle's ``(a + pi) % 2 pi - pi`` may change its last bit).
+
+    Kept apart from ``wrap_angle``, the one numpy form: this scalar form runs per robot and step in
+    compiled code (a branch and no ``%`` for the usual in-range angle, no array made), and its
+    in-range short cut is part of the kernel's results, bit for bit."""
     if -math.pi <= a < math.pi:
         return a
     return (a + math.pi) % _TWO_PI - math.pi
 
 
+#: the built-in maneuvers' constants in ``static[M_BASE:]``: the names of each kind's fields, in that
+#: order (``Maneuver.kernel_constants`` packs them so); ``leader_command`` reads them by the offsets below
+MANEUVER_FIELDS = {
+    K_PAPER: ("speed", "turn_rate", "turn_start", "turn_end"),
+    K_STRAIGHT: ("speed",),
+    K_CIRCLE: ("speed", "turn_rate"),
+    K_WEAVE: ("speed", "amplitude", "period"),
+    K_FIGURE_EIGHT: ("speed", "radius"),
+    K_STOP_AND_GO: ("speed", "min_speed", "period"),
+    K_RANDOM: ("n_modes",),
+}
+PAPER_SPEED, PAPER_TURN_RATE, PAPER_TURN_START, PAPER_TURN_END = range(M_BASE, M_BASE + 4)
+STRAIGHT_SPEED = M_BASE
+CIRCLE_SPEED, CIRCLE_TURN_RATE = range(M_BASE, M_BASE + 2)
+WEAVE_SPEED, WEAVE_AMPLITUDE, WEAVE_PERIOD = range(M_BASE, M_BASE + 3)
+EIGHT_SPEED, EIGHT_RADIUS = range(M_BASE, M_BASE + 2)
+STOP_SPEED, STOP_MIN_SPEED, STOP_PERIOD = range(M_BASE, M_BASE + 3)
+RANDOM_MODES = M_BASE
+
+
 @jit_helper
 def leader_command(kind, static, t, params, b):
-    """The maneuver's ``(v, w)`` at time ``t`` for the built-in kinds (constants from ``M_BASE``;
-    the random maneuver's per-episode parameters are row ``b`` of ``params``)."""
-    m = M_BASE
+    """The maneuver's ``(v, w)`` at time ``t`` for the built-in kinds (constants by the offsets
+    above; the random maneuver's per-episode parameters are row ``b`` of ``params``)."""
     if kind == K_PAPER:
-        w = static[m + 1] if static[m + 2] <= t < static[m + 3] else 0.0
-        return static[m], w
+        w = static[PAPER_TURN_RATE] if static[PAPER_TURN_START] <= t < static[PAPER_TURN_END] else 0.0
+        return static[PAPER_SPEED], w
     if kind == K_STRAIGHT:
-        return static[m], 0.0
+        return static[STRAIGHT_SPEED], 0.0
     if kind == K_CIRCLE:
-        return static[m], static[m + 1]
+        return static[CIRCLE_SPEED], static[CIRCLE_TURN_RATE]
     if kind == K_WEAVE:
-        return static[m], static[m + 1] * math.sin(_TWO_PI * t / static[m + 2])
+        return static[WEAVE_SPEED], static[WEAVE_AMPLITUDE] * math.sin(_TWO_PI * t / static[WEAVE_PERIOD])
     if kind == K_FIGURE_EIGHT:
-        speed, radius = static[m], static[m + 1]
+        speed, radius = static[EIGHT_SPEED], static[EIGHT_RADIUS]
         loop = _TWO_PI * radius / speed
         sign = 1.0 if math.floor(t / loop) % 2 == 0 else -1.0
         return speed, sign * speed / radius
     if kind == K_STOP_AND_GO:
-        mix_ = 0.5 * (1.0 + math.cos(_TWO_PI * t / static[m + 2]))
-        return static[m + 1] + (static[m] - static[m + 1]) * mix_, 0.0
+        mix_ = 0.5 * (1.0 + math.cos(_TWO_PI * t / static[STOP_PERIOD]))
+        return static[STOP_MIN_SPEED] + (static[STOP_SPEED] - static[STOP_MIN_SPEED]) * mix_, 0.0
     if kind == K_RANDOM:
-        k = int(static[m])
+        k = int(static[RANDOM_MODES])
         v = params[b, 0]
         w = 0.0
         for j in range(k):

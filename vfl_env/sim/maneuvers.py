@@ -71,8 +71,9 @@ class Maneuver:
     kernel_kind: int = _k.K_PYTHON
 
     def kernel_constants(self) -> tuple[float, ...]:
-        """The constants the step kernel evaluates ``kernel_kind`` with."""
-        return ()
+        """The constants the step kernel evaluates ``kernel_kind`` with: the fields the kernel names
+        for it (``kernel.MANEUVER_FIELDS``, read there by named offsets), in its order."""
+        return tuple(float(getattr(self, name)) for name in _k.MANEUVER_FIELDS.get(self.kernel_kind, ()))
 
     @property
     def n_draws(self) -> int:
@@ -125,9 +126,6 @@ class Paper(Maneuver):
 
     kernel_kind = _k.K_PAPER
 
-    def kernel_constants(self) -> tuple[float, ...]:
-        return (self.speed, self.turn_rate, self.turn_start, self.turn_end)
-
     @property
     def nominal_speed(self) -> float:
         return self.speed
@@ -148,9 +146,6 @@ class Straight(Maneuver):
         _finite("speed", self.speed)
 
     kernel_kind = _k.K_STRAIGHT
-
-    def kernel_constants(self) -> tuple[float, ...]:
-        return (self.speed,)
 
     @property
     def nominal_speed(self) -> float:
@@ -173,9 +168,6 @@ class Circle(Maneuver):
         _finite("turn_rate", self.turn_rate)
 
     kernel_kind = _k.K_CIRCLE
-
-    def kernel_constants(self) -> tuple[float, ...]:
-        return (self.speed, self.turn_rate)
 
     @property
     def nominal_speed(self) -> float:
@@ -201,9 +193,6 @@ class Weave(Maneuver):
 
     kernel_kind = _k.K_WEAVE
 
-    def kernel_constants(self) -> tuple[float, ...]:
-        return (self.speed, self.amplitude, self.period)
-
     @property
     def nominal_speed(self) -> float:
         return self.speed
@@ -228,9 +217,6 @@ class FigureEight(Maneuver):
         _positive("radius", self.radius)
 
     kernel_kind = _k.K_FIGURE_EIGHT
-
-    def kernel_constants(self) -> tuple[float, ...]:
-        return (self.speed, self.radius)
 
     @property
     def nominal_speed(self) -> float:
@@ -260,9 +246,6 @@ class StopAndGo(Maneuver):
         _positive("period", self.period)
 
     kernel_kind = _k.K_STOP_AND_GO
-
-    def kernel_constants(self) -> tuple[float, ...]:
-        return (self.speed, self.min_speed, self.period)
 
     @property
     def nominal_speed(self) -> float:
@@ -304,9 +287,6 @@ class RandomManeuver(Maneuver):
         return 1 + 6 * self.n_modes
 
     kernel_kind = _k.K_RANDOM
-
-    def kernel_constants(self) -> tuple[float, ...]:
-        return (float(self.n_modes),)
 
     @property
     def nominal_speed(self) -> float:

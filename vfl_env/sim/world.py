@@ -54,6 +54,7 @@ __all__ = ["World", "observation_names", "observation_bounds", "info_arrays", "r
 RESET_OPTIONS = ("relative_state", "leader_pose")
 INFO_KEYS = ("leader_pose", "follower_pose", "leader_velocity", "follower_velocity", "relative_state",
              "formation_error", "visible", "end_reason")
+_NONE, _TIME_LIMIT = int(EndReason.NONE), int(EndReason.TIME_LIMIT)  # the codes between terminate
 _SENSING = {"pose": kernel.S_POSE, "position": kernel.S_POSITION, "panoramic": kernel.S_PANORAMIC}
 _KERNEL_TYPES = tuple(MANEUVERS.values())
 
@@ -169,6 +170,7 @@ class World:
         self.alive = np.ones((b, n), dtype=bool)
         self.cmd = np.zeros((b, 2))
         self.truth = np.zeros((b, n, kernel.T_SIZE))
+        self._reward = self.truth[..., kernel.T_REWARD]  # a view, made once (the envs read it per step)
         self.reason = np.zeros((b, n), dtype=np.int64)
         self.obs = np.zeros((b, n, self._dim), dtype=np.float32)
         self.action = np.zeros((b, n, 2))
@@ -343,8 +345,8 @@ class World:
 
     @property
     def reward(self) -> np.ndarray:
-        """``(B, N)`` reward of the last step (0 at reset and for followers that had ended)."""
-        return self.truth[..., kernel.T_REWARD]
+        """``(B, N)`` reward of the last step (0 at reset and for followers that had ended; a view)."""
+        return self._reward
 
     @property
     def applied(self) -> np.ndarray:
@@ -371,13 +373,14 @@ class World:
 
     @property
     def terminated(self) -> np.ndarray:
-        """``(B, N)`` bool: ended by the last step (collision, lost sight, parent lost)."""
-        return (self.reason > EndReason.NONE) & (self.reason < EndReason.TIME_LIMIT)
+        """``(B, N)`` bool: ended by the last step (collision, lost sight, parent lost: the codes of
+        :data:`~vfl_env.sim.end_reason.TERMINATING`)."""
+        return (self.reason > _NONE) & (self.reason < _TIME_LIMIT)
 
     @property
     def truncated(self) -> np.ndarray:
         """``(B, N)`` bool: reached the episode length in the last step, still alive."""
-        return self.reason == EndReason.TIME_LIMIT
+        return self.reason == _TIME_LIMIT
 
     def info(self, b: int = 0, i: int = 0) -> dict:
         """The ground truth of env ``b``, follower ``i``, as one env kind's ``info`` dict: numpy views
