@@ -151,8 +151,7 @@ def kernel_breakdown(b: int = 1024) -> None:
         us = cpu(lambda w=w: w.step(horizon=10**9))
         print(f"World.step B={b} {kw or 'noise-free'}: {us:.1f} us CPU")
     def observe():
-        kernel.observe(w.raw, w.velocity, w.cmd, w._topo, w.slots, w._static, w._sensing, w._known, w.obs,
-                       w.steps, w.ring)
+        kernel.observe(*w._args)
 
     print(f"  of which the observation pass (unwarp, atan2): {cpu(observe):.1f} us CPU")
 

@@ -264,3 +264,17 @@ def test_plain_python_kernel_gives_the_compiled_results(config):
     assert np.allclose(plain["applied"], compiled["applied"], rtol=1e-9, atol=1e-12)
     assert np.allclose(plain["camera"], compiled["camera"], rtol=1e-12, atol=0)
     assert plain["reason"] == compiled["reason"]
+
+
+def test_the_kernels_signatures_follow_its_state_and_model_order():
+    """step, step_gap, reset and observe take kernel.STATE then kernel.MODEL first (World passes its
+    one tuple of them with *), and World holds every one of them."""
+    import inspect
+
+    first = list(kernel.STATE + kernel.MODEL)
+    for name in ("step", "step_gap", "reset", "observe", "_step"):
+        fn = getattr(kernel, name)
+        params = list(inspect.signature(getattr(fn, "py_func", fn)).parameters)
+        assert params[:len(first)] == first, name
+    world = World(make_config(), 1)
+    assert all(world._args[j] is getattr(world, k) for j, k in enumerate(kernel.STATE))

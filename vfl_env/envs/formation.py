@@ -18,7 +18,7 @@ from vfl_env.sim.end_reason import TERMINATING, EndReason
 from vfl_env.sim.validate import ResetNeeded, check_seed, check_steps
 from vfl_env.sim.world import World, observation_names, reset_options
 
-_TIME_LIMIT = EndReason.TIME_LIMIT
+_NONE, _TIME_LIMIT = EndReason.NONE, EndReason.TIME_LIMIT  # read once: an Enum member lookup costs ~0.2 us
 
 
 class FormationParallelEnv(MaxCycles, ParallelEnv):
@@ -166,7 +166,7 @@ class FormationParallelEnv(MaxCycles, ParallelEnv):
         truncations = {a: reasons[i] == _TIME_LIMIT for a, i in zip(agents, idx)}
         infos = dict(zip(agents, world.infos(0, idx)))
         if any(reasons[i] for i in idx):
-            keep = [k for k, i in enumerate(idx) if reasons[i] == EndReason.NONE]
+            keep = [k for k, i in enumerate(idx) if reasons[i] == _NONE]
             self.agents = [agents[k] for k in keep]
             self._live = live[keep]
         if self.render_mode == "human":

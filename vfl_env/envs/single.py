@@ -15,6 +15,8 @@ from vfl_env.sim.end_reason import TERMINATING, EndReason
 from vfl_env.sim.validate import ResetNeeded, check_seed
 from vfl_env.sim.world import NonFiniteActions, World, observation_names, reset_options
 
+_TIME_LIMIT = EndReason.TIME_LIMIT  # read once: an Enum member lookup costs ~0.2 us per step
+
 
 class FollowTheLeaderEnv(gym.Env):
     r"""One unicycle follower keeps a formation slot behind a scripted leader, seeing it only
@@ -207,7 +209,7 @@ class FollowTheLeaderEnv(gym.Env):
         info = self.world.info()
         if self.render_mode == "human":
             self.render()
-        terminated, truncated = reason in TERMINATING, reason == EndReason.TIME_LIMIT
+        terminated, truncated = reason in TERMINATING, reason == _TIME_LIMIT
         return world.obs[0, 0].copy(), float(world.reward[0, 0]), terminated, truncated, info
 
     def render(self):

@@ -477,34 +477,50 @@ def next_episode(rows, stream_keys, episodes, draws, episode_keys, u):
             u[r, j] = uniform53(hash64(ke, draws[j]))
 
 
+# ------------------------------------------------------------- the arguments
+#: the world's state, the first arguments of :func:`step`, :func:`step_gap`, :func:`reset` and
+#: :func:`observe`, in this order (``World`` keeps them, with :data:`MODEL`, in one tuple built once:
+#: its arrays are never reallocated); see the module docstring for each array
+STATE = ("poses", "heading", "velocity", "steps", "params", "keys", "raw", "seen", "alive", "cmd", "truth",
+         "reason", "obs", "gap", "ring")
+#: the world's constants, the arguments after :data:`STATE`: the formation ``topo``, the ``slots``,
+#: the ``static`` entries, the maneuver ``kind``, the ``sensing`` code and ``known`` (leader velocity)
+MODEL = ("topo", "slots", "static", "kind", "sensing", "known")
+# Separate arguments, not grouped into tuples: numba types and unboxes a tuple argument element by
+# element and then some (measured with perf: a call with the 15 arrays and 6 constants in two tuples
+# took 3.7 k instructions more than with them as 21 arguments, ~20 % of the dispatch of a
+# B = N = 1 step; a namedtuple doubles it).  So the order is defined here once, the signatures
+# follow it (tests/sim/test_kernel.py checks them) and World passes its tuple with ``*``.
+
+
 # --------------------------------------------------------------------------- step
 @jit
-def step(action, poses, heading, velocity, steps, params, keys, raw, seen, alive, cmd, topo, slots, static,
-         truth, reason, obs, kind, horizon, sensing, known, do_obs, gap, ring):
+def step(poses, heading, velocity, steps, params, keys, raw, seen, alive, cmd, truth, reason, obs, gap, ring,
+         topo, slots, static, kind, sensing, known, action, horizon, do_obs):
     """One step of every env: returns -1 (and changes nothing) if ``action`` has a NaN or inf.
 
-    ``action (B, N, 2)``: normalised actions, clipped to [-1, 1] here; a follower that has ended
-    stands still.  With ``kind == K_PYTHON`` the caller provides ``cmd`` and, after the step,
-    the new command and the observation (``do_obs`` False).  ``gap (B, N, G_SIZE)`` and ``ring
-    (B, N, L + J + 1, R_SIZE)`` hold the reality gap's state (see ``_actuate``, ``_delay_row``),
-    which this variant ignores: with every reality-gap option off, the code of the nominal world
-    alone (``step_gap`` is the same body with them; ``_step``).
+    The arguments: :data:`STATE`, :data:`MODEL`, then the call's own.  ``action (B, N, 2)``:
+    normalised actions, clipped to [-1, 1] here; a follower that has ended stands still.  With
+    ``kind == K_PYTHON`` the caller provides ``cmd`` and, after the step, the new command and the
+    observation (``do_obs`` False).  This variant ignores the reality gap's state (``gap``,
+    ``ring``): with every reality-gap option off, the code of the nominal world alone
+    (``step_gap`` is the same body with them; ``_step``).
     """
-    return _step(action, poses, heading, velocity, steps, params, keys, raw, seen, alive, cmd, topo, slots,
-                 static, truth, reason, obs, kind, horizon, sensing, known, do_obs, gap, ring, False)
+    return _step(poses, heading, velocity, steps, params, keys, raw, seen, alive, cmd, truth, reason, obs,
+                 gap, ring, topo, slots, static, kind, sensing, known, action, horizon, do_obs, False)
 
 
 @jit
-def step_gap(action, poses, heading, velocity, steps, params, keys, raw, seen, alive, cmd, topo, slots,
-             static, truth, reason, obs, kind, horizon, sensing, known, do_obs, gap, ring):
+def step_gap(poses, heading, velocity, steps, params, keys, raw, seen, alive, cmd, truth, reason, obs, gap,
+             ring, topo, slots, static, kind, sensing, known, action, horizon, do_obs):
     """:func:`step` with the reality gap's options (read from ``static``)."""
-    return _step(action, poses, heading, velocity, steps, params, keys, raw, seen, alive, cmd, topo, slots,
-                 static, truth, reason, obs, kind, horizon, sensing, known, do_obs, gap, ring, True)
+    return _step(poses, heading, velocity, steps, params, keys, raw, seen, alive, cmd, truth, reason, obs,
+                 gap, ring, topo, slots, static, kind, sensing, known, action, horizon, do_obs, True)
 
 
 @jit_helper
-def _step(action, poses, heading, velocity, steps, params, keys, raw, seen, alive, cmd, topo, slots, static,
-          truth, reason, obs, kind, horizon, sensing, known, do_obs, gap, ring, gap_on):
+def _step(poses, heading, velocity, steps, params, keys, raw, seen, alive, cmd, truth, reason, obs, gap, ring,
+          topo, slots, static, kind, sensing, known, action, horizon, do_obs, gap_on):
     """The body of :func:`step` and :func:`step_gap`: inlined into each with ``gap_on`` a constant,
     so that the compiler drops every reality-gap branch from the nominal ``step`` (measured: with
     the branches in, the nominal step took ~10 % longer at 1024 x 5)."""
@@ -591,7 +607,8 @@ def _step(action, poses, heading, velocity, steps, params, keys, raw, seen, aliv
 
 
 @jit
-def observe(raw, velocity, cmd, topo, slots, static, sensing, known, obs, steps, ring):
+def observe(poses, heading, velocity, steps, params, keys, raw, seen, alive, cmd, truth, reason, obs, gap,
+            ring, topo, slots, static, kind, sensing, known):
     """Every env's observation (for maneuvers evaluated in Python, after ``cmd`` is updated)."""
     for b in range(obs.shape[0]):
         _observe_row(b, obs.shape[1], raw, velocity, cmd, topo, slots, static, sensing, known, obs, steps[b],
@@ -600,9 +617,10 @@ def observe(raw, velocity, cmd, topo, slots, static, sensing, known, obs, steps,
 
 # -------------------------------------------------------------------------- reset
 @jit
-def reset(rows, episode_keys, use_rel, rel_in, leader_in, poses, heading, velocity, steps, params, keys, raw,
-          seen, alive, cmd, topo, slots, static, truth, reason, obs, kind, sensing, known, do_obs, gap, ring):
-    """Start a new episode in envs ``rows`` from their episode keys (see ``World.reset``).
+def reset(poses, heading, velocity, steps, params, keys, raw, seen, alive, cmd, truth, reason, obs, gap, ring,
+          topo, slots, static, kind, sensing, known, rows, episode_keys, use_rel, rel_in, leader_in, do_obs):
+    """Start a new episode in envs ``rows`` from their episode keys (see ``World.reset``); the first
+    arguments as for :func:`step`.
 
     Draw ``j`` of an episode is ``uniform53(hash64(episode_key, j))``: ``j = 0`` is the noise
     key itself (the raw hash), ``j = 1 + 3 i + d`` the start offset of follower ``i`` in

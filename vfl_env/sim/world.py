@@ -153,6 +153,10 @@ class World:
         self._known = c.leader_velocity == "known"
         self._dim = len(observation_names(c))
         self._draws = 1 + 3 * n + np.arange(m.n_draws, dtype=np.int64)  # the maneuver's counters
+        #: whether observations are delayed (``latency_steps`` or ``latency_jitter`` > 0)
+        self.delayed = c.latency_steps + c.latency_jitter > 0
+        #: whether each episode draws a true camera (``calibration_error`` > 0; ``info`` has ``true_camera``)
+        self.calibrated = c.calibration_error > 0
         self.gap = np.zeros((b, n, kernel.G_SIZE))  # the reality gap's state (see kernel.G_*)
         self.gap[..., kernel.G_TRUE:kernel.G_TRUE + 6] = (c.xi, c.zeta, c.delta, c.marker_baseline,
                                                           c.focal_px, 1.0)
@@ -179,6 +183,11 @@ class World:
         self._keyed = np.zeros(b, dtype=bool)
         self._ready = False  # every env reset at least once (step() refuses to run before)
         self._no_rel = np.zeros((0, n, 3))
+        # the kernel's first arguments (kernel.STATE, kernel.MODEL), built once: the arrays are never
+        # reallocated
+        model = {"topo": self._topo, "slots": self.slots, "static": self._static, "kind": self._kind,
+                 "sensing": self._sensing, "known": self._known}
+        self._args = tuple(getattr(self, k) for k in kernel.STATE) + tuple(model[k] for k in kernel.MODEL)
         self._quiet = contextlib.nullcontext if JIT_ENABLED else _quiet_overflow
 
     @staticmethod
@@ -196,17 +205,6 @@ class World:
     def _gap_static(self, static: np.ndarray) -> None:
         for index, value in self._gap_entries(self.config).items():
             static[index] = value
-
-    @property
-    def delayed(self) -> bool:
-        """Whether observations are delayed (``latency_steps`` or ``latency_jitter`` > 0)."""
-        return self.config.latency_steps + self.config.latency_jitter > 0
-
-    @property
-    def calibrated(self) -> bool:
-        """Whether each episode draws a true camera (``calibration_error`` > 0); ``info`` then has
-        ``true_camera``."""
-        return self.config.calibration_error > 0
 
     # ----------------------------------------------------------------- seeding
     def seed(self, rows, seeds, rng: np.random.Generator | None = None) -> None:
@@ -268,11 +266,7 @@ class World:
             self.steps[rows] = 0
             self._python_command(rows)
         with self._quiet():
-            kernel.reset(rows, episode_keys, relative_state is not None, rel, leader, self.poses,
-                         self.heading, self.velocity, self.steps, self.params, self.keys, self.raw,
-                         self.seen, self.alive, self.cmd, self._topo, self.slots, self._static, self.truth,
-                         self.reason, self.obs, self._kind, self._sensing, self._known, True, self.gap,
-                         self.ring)
+            kernel.reset(*self._args, rows, episode_keys, relative_state is not None, rel, leader, True)
         self._ready = self._ready or bool((self.episodes >= 0).all())
 
     def _check_relative_state(self, value, r: int) -> np.ndarray:
@@ -311,17 +305,13 @@ class World:
         if action is not None:
             self.action[...] = action
         with self._quiet():
-            status = self._step(self.action, self.poses, self.heading, self.velocity, self.steps,
-                                 self.params, self.keys, self.raw, self.seen, self.alive, self.cmd,
-                                 self._topo, self.slots, self._static, self.truth, self.reason, self.obs,
-                                 self._kind, self.horizon if horizon is None else int(horizon),
-                                 self._sensing, self._known, self._kind >= 0, self.gap, self.ring)
+            status = self._step(*self._args, self.action, self.horizon if horizon is None else int(horizon),
+                                self._kind >= 0)
         if status < 0:
             raise NonFiniteActions(f"actions must be finite (no NaN or inf), got {self.action!r}")
         if self._kind < 0:
             self._python_command(slice(None))
-            kernel.observe(self.raw, self.velocity, self.cmd, self._topo, self.slots, self._static,
-                           self._sensing, self._known, self.obs, self.steps, self.ring)
+            kernel.observe(*self._args)
 
     # ------------------------------------------------------------ read-outs
     def time(self, rows=slice(None)) -> np.ndarray:
