@@ -149,36 +149,59 @@ def normal(h):
 @jit_helper
 def wrap(a):
     """Angle to [-pi, pi), as :func:`~vfl_env.sim.kinematics.wrap_angle` (an angle already in
-    range is returned as it is, where the oracle's ``(a + pi) % 2 pi - pi`` may change its last bit)."""
+    range is returned as it is, where the oracle's ``(a + pi) % 2 pi - pi`` may change its last bit).
+
+    Kept apart from ``wrap_angle``, the one numpy form: this scalar form runs per robot and step in
+    compiled code (a branch and no ``%`` for the usual in-range angle, no array made), and its
+    in-range short cut is part of the kernel's results, bit for bit."""
     if -math.pi <= a < math.pi:
         return a
     return (a + math.pi) % _TWO_PI - math.pi
 
 
+#: the built-in maneuvers' constants in ``static[M_BASE:]``: the names of each kind's fields, in that
+#: order (``Maneuver.kernel_constants`` packs them so); ``leader_command`` reads them by the offsets below
+MANEUVER_FIELDS = {
+    K_PAPER: ("speed", "turn_rate", "turn_start", "turn_end"),
+    K_STRAIGHT: ("speed",),
+    K_CIRCLE: ("speed", "turn_rate"),
+    K_WEAVE: ("speed", "amplitude", "period"),
+    K_FIGURE_EIGHT: ("speed", "radius"),
+    K_STOP_AND_GO: ("speed", "min_speed", "period"),
+    K_RANDOM: ("n_modes",),
+}
+PAPER_SPEED, PAPER_TURN_RATE, PAPER_TURN_START, PAPER_TURN_END = range(M_BASE, M_BASE + 4)
+STRAIGHT_SPEED = M_BASE
+CIRCLE_SPEED, CIRCLE_TURN_RATE = range(M_BASE, M_BASE + 2)
+WEAVE_SPEED, WEAVE_AMPLITUDE, WEAVE_PERIOD = range(M_BASE, M_BASE + 3)
+EIGHT_SPEED, EIGHT_RADIUS = range(M_BASE, M_BASE + 2)
+STOP_SPEED, STOP_MIN_SPEED, STOP_PERIOD = range(M_BASE, M_BASE + 3)
+RANDOM_MODES = M_BASE
+
+
 @jit_helper
 def leader_command(kind, static, t, params, b):
-    """The maneuver's ``(v, w)`` at time ``t`` for the built-in kinds (constants from ``M_BASE``;
-    the random maneuver's per-episode parameters are row ``b`` of ``params``)."""
-    m = M_BASE
+    """The maneuver's ``(v, w)`` at time ``t`` for the built-in kinds (constants by the offsets
+    above; the random maneuver's per-episode parameters are row ``b`` of ``params``)."""
     if kind == K_PAPER:
-        w = static[m + 1] if static[m + 2] <= t < static[m + 3] else 0.0
-        return static[m], w
+        w = static[PAPER_TURN_RATE] if static[PAPER_TURN_START] <= t < static[PAPER_TURN_END] else 0.0
+        return static[PAPER_SPEED], w
     if kind == K_STRAIGHT:
-        return static[m], 0.0
+        return static[STRAIGHT_SPEED], 0.0
     if kind == K_CIRCLE:
-        return static[m], static[m + 1]
+        return static[CIRCLE_SPEED], static[CIRCLE_TURN_RATE]
     if kind == K_WEAVE:
-        return static[m], static[m + 1] * math.sin(_TWO_PI * t / static[m + 2])
+        return static[WEAVE_SPEED], static[WEAVE_AMPLITUDE] * math.sin(_TWO_PI * t / static[WEAVE_PERIOD])
     if kind == K_FIGURE_EIGHT:
-        speed, radius = static[m], static[m + 1]
+        speed, radius = static[EIGHT_SPEED], static[EIGHT_RADIUS]
         loop = _TWO_PI * radius / speed
         sign = 1.0 if math.floor(t / loop) % 2 == 0 else -1.0
         return speed, sign * speed / radius
     if kind == K_STOP_AND_GO:
-        mix_ = 0.5 * (1.0 + math.cos(_TWO_PI * t / static[m + 2]))
-        return static[m + 1] + (static[m] - static[m + 1]) * mix_, 0.0
+        mix_ = 0.5 * (1.0 + math.cos(_TWO_PI * t / static[STOP_PERIOD]))
+        return static[STOP_MIN_SPEED] + (static[STOP_SPEED] - static[STOP_MIN_SPEED]) * mix_, 0.0
     if kind == K_RANDOM:
-        k = int(static[m])
+        k = int(static[RANDOM_MODES])
         v = params[b, 0]
         w = 0.0
         for j in range(k):
@@ -454,34 +477,50 @@ def next_episode(rows, stream_keys, episodes, draws, episode_keys, u):
             u[r, j] = uniform53(hash64(ke, draws[j]))
 
 
+# ------------------------------------------------------------- the arguments
+#: the world's state, the first arguments of :func:`step`, :func:`step_gap`, :func:`reset` and
+#: :func:`observe`, in this order (``World`` keeps them, with :data:`MODEL`, in one tuple built once:
+#: its arrays are never reallocated); see the module docstring for each array
+STATE = ("poses", "heading", "velocity", "steps", "params", "keys", "raw", "seen", "alive", "cmd", "truth",
+         "reason", "obs", "gap", "ring")
+#: the world's constants, the arguments after :data:`STATE`: the formation ``topo``, the ``slots``,
+#: the ``static`` entries, the maneuver ``kind``, the ``sensing`` code and ``known`` (leader velocity)
+MODEL = ("topo", "slots", "static", "kind", "sensing", "known")
+# Separate arguments, not grouped into tuples: numba types and unboxes a tuple argument element by
+# element and then some (measured with perf: a call with the 15 arrays and 6 constants in two tuples
+# took 3.7 k instructions more than with them as 21 arguments, ~20 % of the dispatch of a
+# B = N = 1 step; a namedtuple doubles it).  So the order is defined here once, the signatures
+# follow it (tests/sim/test_kernel.py checks them) and World passes its tuple with ``*``.
+
+
 # --------------------------------------------------------------------------- step
 @jit
-def step(action, poses, heading, velocity, steps, params, keys, raw, seen, alive, cmd, topo, slots, static,
-         truth, reason, obs, kind, horizon, sensing, known, do_obs, gap, ring):
+def step(poses, heading, velocity, steps, params, keys, raw, seen, alive, cmd, truth, reason, obs, gap, ring,
+         topo, slots, static, kind, sensing, known, action, horizon, do_obs):
     """One step of every env: returns -1 (and changes nothing) if ``action`` has a NaN or inf.
 
-    ``action (B, N, 2)``: normalised actions, clipped to [-1, 1] here; a follower that has ended
-    stands still.  With ``kind == K_PYTHON`` the caller provides ``cmd`` and, after the step,
-    the new command and the observation (``do_obs`` False).  ``gap (B, N, G_SIZE)`` and ``ring
-    (B, N, L + J + 1, R_SIZE)`` hold the reality gap's state (see ``_actuate``, ``_delay_row``),
-    which this variant ignores: with every reality-gap option off, the code of the nominal world
-    alone (``step_gap`` is the same body with them; ``_step``).
+    The arguments: :data:`STATE`, :data:`MODEL`, then the call's own.  ``action (B, N, 2)``:
+    normalised actions, clipped to [-1, 1] here; a follower that has ended stands still.  With
+    ``kind == K_PYTHON`` the caller provides ``cmd`` and, after the step, the new command and the
+    observation (``do_obs`` False).  This variant ignores the reality gap's state (``gap``,
+    ``ring``): with every reality-gap option off, the code of the nominal world alone
+    (``step_gap`` is the same body with them; ``_step``).
     """
-    return _step(action, poses, heading, velocity, steps, params, keys, raw, seen, alive, cmd, topo, slots,
-                 static, truth, reason, obs, kind, horizon, sensing, known, do_obs, gap, ring, False)
+    return _step(poses, heading, velocity, steps, params, keys, raw, seen, alive, cmd, truth, reason, obs,
+                 gap, ring, topo, slots, static, kind, sensing, known, action, horizon, do_obs, False)
 
 
 @jit
-def step_gap(action, poses, heading, velocity, steps, params, keys, raw, seen, alive, cmd, topo, slots,
-             static, truth, reason, obs, kind, horizon, sensing, known, do_obs, gap, ring):
+def step_gap(poses, heading, velocity, steps, params, keys, raw, seen, alive, cmd, truth, reason, obs, gap,
+             ring, topo, slots, static, kind, sensing, known, action, horizon, do_obs):
     """:func:`step` with the reality gap's options (read from ``static``)."""
-    return _step(action, poses, heading, velocity, steps, params, keys, raw, seen, alive, cmd, topo, slots,
-                 static, truth, reason, obs, kind, horizon, sensing, known, do_obs, gap, ring, True)
+    return _step(poses, heading, velocity, steps, params, keys, raw, seen, alive, cmd, truth, reason, obs,
+                 gap, ring, topo, slots, static, kind, sensing, known, action, horizon, do_obs, True)
 
 
 @jit_helper
-def _step(action, poses, heading, velocity, steps, params, keys, raw, seen, alive, cmd, topo, slots, static,
-          truth, reason, obs, kind, horizon, sensing, known, do_obs, gap, ring, gap_on):
+def _step(poses, heading, velocity, steps, params, keys, raw, seen, alive, cmd, truth, reason, obs, gap, ring,
+          topo, slots, static, kind, sensing, known, action, horizon, do_obs, gap_on):
     """The body of :func:`step` and :func:`step_gap`: inlined into each with ``gap_on`` a constant,
     so that the compiler drops every reality-gap branch from the nominal ``step`` (measured: with
     the branches in, the nominal step took ~10 % longer at 1024 x 5)."""
@@ -568,7 +607,8 @@ def _step(action, poses, heading, velocity, steps, params, keys, raw, seen, aliv
 
 
 @jit
-def observe(raw, velocity, cmd, topo, slots, static, sensing, known, obs, steps, ring):
+def observe(poses, heading, velocity, steps, params, keys, raw, seen, alive, cmd, truth, reason, obs, gap,
+            ring, topo, slots, static, kind, sensing, known):
     """Every env's observation (for maneuvers evaluated in Python, after ``cmd`` is updated)."""
     for b in range(obs.shape[0]):
         _observe_row(b, obs.shape[1], raw, velocity, cmd, topo, slots, static, sensing, known, obs, steps[b],
@@ -577,9 +617,10 @@ def observe(raw, velocity, cmd, topo, slots, static, sensing, known, obs, steps,
 
 # -------------------------------------------------------------------------- reset
 @jit
-def reset(rows, episode_keys, use_rel, rel_in, leader_in, poses, heading, velocity, steps, params, keys, raw,
-          seen, alive, cmd, topo, slots, static, truth, reason, obs, kind, sensing, known, do_obs, gap, ring):
-    """Start a new episode in envs ``rows`` from their episode keys (see ``World.reset``).
+def reset(poses, heading, velocity, steps, params, keys, raw, seen, alive, cmd, truth, reason, obs, gap, ring,
+          topo, slots, static, kind, sensing, known, rows, episode_keys, use_rel, rel_in, leader_in, do_obs):
+    """Start a new episode in envs ``rows`` from their episode keys (see ``World.reset``); the first
+    arguments as for :func:`step`.
 
     Draw ``j`` of an episode is ``uniform53(hash64(episode_key, j))``: ``j = 0`` is the noise
     key itself (the raw hash), ``j = 1 + 3 i + d`` the start offset of follower ``i`` in

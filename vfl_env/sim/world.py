@@ -54,6 +54,7 @@ __all__ = ["World", "observation_names", "observation_bounds", "info_arrays", "r
 RESET_OPTIONS = ("relative_state", "leader_pose")
 INFO_KEYS = ("leader_pose", "follower_pose", "leader_velocity", "follower_velocity", "relative_state",
              "formation_error", "visible", "end_reason")
+_NONE, _TIME_LIMIT = int(EndReason.NONE), int(EndReason.TIME_LIMIT)  # the codes between terminate
 _SENSING = {"pose": kernel.S_POSE, "position": kernel.S_POSITION, "panoramic": kernel.S_PANORAMIC}
 _KERNEL_TYPES = tuple(MANEUVERS.values())
 
@@ -152,6 +153,10 @@ class World:
         self._known = c.leader_velocity == "known"
         self._dim = len(observation_names(c))
         self._draws = 1 + 3 * n + np.arange(m.n_draws, dtype=np.int64)  # the maneuver's counters
+        #: whether observations are delayed (``latency_steps`` or ``latency_jitter`` > 0)
+        self.delayed = c.latency_steps + c.latency_jitter > 0
+        #: whether each episode draws a true camera (``calibration_error`` > 0; ``info`` has ``true_camera``)
+        self.calibrated = c.calibration_error > 0
         self.gap = np.zeros((b, n, kernel.G_SIZE))  # the reality gap's state (see kernel.G_*)
         self.gap[..., kernel.G_TRUE:kernel.G_TRUE + 6] = (c.xi, c.zeta, c.delta, c.marker_baseline,
                                                           c.focal_px, 1.0)
@@ -169,6 +174,7 @@ class World:
         self.alive = np.ones((b, n), dtype=bool)
         self.cmd = np.zeros((b, 2))
         self.truth = np.zeros((b, n, kernel.T_SIZE))
+        self._reward = self.truth[..., kernel.T_REWARD]  # a view, made once (the envs read it per step)
         self.reason = np.zeros((b, n), dtype=np.int64)
         self.obs = np.zeros((b, n, self._dim), dtype=np.float32)
         self.action = np.zeros((b, n, 2))
@@ -177,6 +183,11 @@ class World:
         self._keyed = np.zeros(b, dtype=bool)
         self._ready = False  # every env reset at least once (step() refuses to run before)
         self._no_rel = np.zeros((0, n, 3))
+        # the kernel's first arguments (kernel.STATE, kernel.MODEL), built once: the arrays are never
+        # reallocated
+        model = {"topo": self._topo, "slots": self.slots, "static": self._static, "kind": self._kind,
+                 "sensing": self._sensing, "known": self._known}
+        self._args = tuple(getattr(self, k) for k in kernel.STATE) + tuple(model[k] for k in kernel.MODEL)
         self._quiet = contextlib.nullcontext if JIT_ENABLED else _quiet_overflow
 
     @staticmethod
@@ -194,17 +205,6 @@ class World:
     def _gap_static(self, static: np.ndarray) -> None:
         for index, value in self._gap_entries(self.config).items():
             static[index] = value
-
-    @property
-    def delayed(self) -> bool:
-        """Whether observations are delayed (``latency_steps`` or ``latency_jitter`` > 0)."""
-        return self.config.latency_steps + self.config.latency_jitter > 0
-
-    @property
-    def calibrated(self) -> bool:
-        """Whether each episode draws a true camera (``calibration_error`` > 0); ``info`` then has
-        ``true_camera``."""
-        return self.config.calibration_error > 0
 
     # ----------------------------------------------------------------- seeding
     def seed(self, rows, seeds, rng: np.random.Generator | None = None) -> None:
@@ -266,11 +266,7 @@ class World:
             self.steps[rows] = 0
             self._python_command(rows)
         with self._quiet():
-            kernel.reset(rows, episode_keys, relative_state is not None, rel, leader, self.poses,
-                         self.heading, self.velocity, self.steps, self.params, self.keys, self.raw,
-                         self.seen, self.alive, self.cmd, self._topo, self.slots, self._static, self.truth,
-                         self.reason, self.obs, self._kind, self._sensing, self._known, True, self.gap,
-                         self.ring)
+            kernel.reset(*self._args, rows, episode_keys, relative_state is not None, rel, leader, True)
         self._ready = self._ready or bool((self.episodes >= 0).all())
 
     def _check_relative_state(self, value, r: int) -> np.ndarray:
@@ -309,17 +305,13 @@ class World:
         if action is not None:
             self.action[...] = action
         with self._quiet():
-            status = self._step(self.action, self.poses, self.heading, self.velocity, self.steps,
-                                 self.params, self.keys, self.raw, self.seen, self.alive, self.cmd,
-                                 self._topo, self.slots, self._static, self.truth, self.reason, self.obs,
-                                 self._kind, self.horizon if horizon is None else int(horizon),
-                                 self._sensing, self._known, self._kind >= 0, self.gap, self.ring)
+            status = self._step(*self._args, self.action, self.horizon if horizon is None else int(horizon),
+                                self._kind >= 0)
         if status < 0:
             raise NonFiniteActions(f"actions must be finite (no NaN or inf), got {self.action!r}")
         if self._kind < 0:
             self._python_command(slice(None))
-            kernel.observe(self.raw, self.velocity, self.cmd, self._topo, self.slots, self._static,
-                           self._sensing, self._known, self.obs, self.steps, self.ring)
+            kernel.observe(*self._args)
 
     # ------------------------------------------------------------ read-outs
     def time(self, rows=slice(None)) -> np.ndarray:
@@ -343,8 +335,8 @@ class World:
 
     @property
     def reward(self) -> np.ndarray:
-        """``(B, N)`` reward of the last step (0 at reset and for followers that had ended)."""
-        return self.truth[..., kernel.T_REWARD]
+        """``(B, N)`` reward of the last step (0 at reset and for followers that had ended; a view)."""
+        return self._reward
 
     @property
     def applied(self) -> np.ndarray:
@@ -371,13 +363,14 @@ class World:
 
     @property
     def terminated(self) -> np.ndarray:
-        """``(B, N)`` bool: ended by the last step (collision, lost sight, parent lost)."""
-        return (self.reason > EndReason.NONE) & (self.reason < EndReason.TIME_LIMIT)
+        """``(B, N)`` bool: ended by the last step (collision, lost sight, parent lost: the codes of
+        :data:`~vfl_env.sim.end_reason.TERMINATING`)."""
+        return (self.reason > _NONE) & (self.reason < _TIME_LIMIT)
 
     @property
     def truncated(self) -> np.ndarray:
         """``(B, N)`` bool: reached the episode length in the last step, still alive."""
-        return self.reason == EndReason.TIME_LIMIT
+        return self.reason == _TIME_LIMIT
 
     def info(self, b: int = 0, i: int = 0) -> dict:
         """The ground truth of env ``b``, follower ``i``, as one env kind's ``info`` dict: numpy views
