@@ -134,6 +134,11 @@ class TrainArgs:
     """Score the held-out maneuvers every this many env steps (0: never); logged, not used to pick."""
     eval_episodes: int = 4
     """Episodes per evaluation (spread over the held-out maneuvers)."""
+    val_freq: int = 0
+    """Score the training-side validation set (:mod:`agents.validation`) every this many env steps and
+    keep the best model in ``save_dir/best`` (0: never); single follower only."""
+    val_episodes: int = 16
+    """Validation scenarios (each scored noise-free and at 1 px)."""
     eval_seeds: int = 5
     """Seeds of the held-out score at the end (:mod:`agents.train_score`: the model and the tuned
     baseline on the held-out maneuvers x slots); 0: no score."""
@@ -163,7 +168,8 @@ class TrainArgs:
 #: What a run writes in its ``save_dir``, as ``(folder, file name pattern)`` (``""``: the folder
 #: itself): the files ``overwrite`` removes (with the atomic writes' temporary files) before training.
 RUN_FILES: tuple[tuple[str, str], ...] = (
-    ("", r"model\.zip|vecnormalize\.pkl|train_args\.json|held_out\.json"),
+    ("", r"model\.zip|vecnormalize\.pkl|train_args\.json|held_out\.json|validation\.csv"),
+    ("best", r"model\.zip|vecnormalize\.pkl|best\.json"),
     ("checkpoints", r"model_(state_|replay_buffer_|vecnormalize_)?\d+_steps\.(zip|pkl)"),
     ("eval", r"evaluations\.npz"),
     ("logs", r"progress(_from_\d+)?\.csv"),
@@ -357,6 +363,12 @@ def _check(args: TrainArgs) -> None:
                        for x in noise)):
         raise ValueError(f"eval_noise must be a non-empty list of finite pixel noise levels >= 0, "
                          f"got {noise!r}")
+    for name, low in (("val_freq", 0), ("val_episodes", 1)):
+        value = getattr(args, name)
+        if isinstance(value, bool) or not isinstance(value, int) or value < low:
+            raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
+    if args.val_freq and args.env != "single":
+        raise ValueError(f"val_freq (the validation set) works with env='single' only, got env={args.env!r}")
     training_mix(args)
     if args.resume is None:
         check_output_dir("--save-dir", args.save_dir, overwrite=args.overwrite)
@@ -491,6 +503,17 @@ def _restore_evaluations(callback, path: Path, done: int, n_slots: int) -> None:
         callback.evaluations_length = [list(r) for r in logged["ep_lengths"][keep]]
 
 
+def _validation_callback(args: TrainArgs, save: Path, total: int, n_envs: int):
+    """The validation callback of a run (:class:`agents.validation.ValidationCallback`): the run's mix,
+    a validation seed that no training draw of this run uses."""
+    from agents.validation import VALIDATION_SEED, ValidationCallback, check_disjoint, validation_scenarios
+
+    check_disjoint(VALIDATION_SEED, args.seed, total // n_envs + 1)  # a draw takes >= 1 step per env
+    mix = training_mix(args)
+    scenarios = validation_scenarios(args.val_episodes, VALIDATION_SEED, *(mix or (None, None)))
+    return ValidationCallback(args.val_freq, save, scenarios, obs_config(args))
+
+
 def _logger(save: Path, tensorboard: bool, verbose: int, suffix: str = ""):
     """SB3's logger writing into the run folder: ``logs/progress{suffix}.csv`` (a resumed run's
     ``_from_<N>``: SB3 truncates the file it opens), ``tb/`` with TensorBoard, stdout with ``verbose``.
@@ -608,12 +631,17 @@ def main(args: TrainArgs) -> dict[str, Any]:
         callbacks.append(_checkpoint_callback(args.checkpoint_freq, save / "checkpoints", extra))
     if evaluation is not None:
         callbacks.append(evaluation)
+    validation = _validation_callback(args, save, total, n_envs) if args.val_freq else None
+    if validation is not None:
+        callbacks.append(validation)
     done = int(model.num_timesteps) if checkpoint is not None else 0
     if state is not None:  # last before learn: nothing may draw from the restored generators
         from agents.checkpoints import restore, set_env_state
 
         if redraw is not None:
             redraw.rollouts = state["redraw_rollouts"]
+        if validation is not None:
+            validation.restore(done)
         if evaluation is not None:
             _restore_evaluations(evaluation, save / "eval" / "evaluations.npz", done, n_slots)
             if state.get("eval_env") is not None:

@@ -96,6 +96,12 @@ def add_parser(sub) -> None:
                    help="score the held-out maneuvers every N env steps, 0: never (default %(default)s)")
     p.add_argument("--eval-episodes", type=int, default=d.eval_episodes,
                    help="episodes per evaluation (default %(default)s)")
+    p.add_argument("--val-freq", type=int, default=d.val_freq,
+                   help="score the training-side validation set (agents.validation: training-distribution "
+                        "scenarios, noise-free and at 1 px) every N env steps into SAVE_DIR/validation.csv "
+                        "and keep the best model in SAVE_DIR/best, 0: never (default %(default)s)")
+    p.add_argument("--val-episodes", type=int, default=d.val_episodes,
+                   help="validation scenarios (default %(default)s)")
     p.add_argument("--eval-seeds", type=int, default=d.eval_seeds,
                    help="seeds of the held-out score printed at the end, 0: none (default %(default)s)")
     p.add_argument("--eval-noise", type=float, nargs="+", default=list(d.eval_noise), metavar="PX",

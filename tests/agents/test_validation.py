@@ -1,0 +1,77 @@
+"""The training-side validation score (agents.validation): a curve, the best model, no held-out scenario."""
+
+import csv
+
+import numpy as np
+import pytest
+import torch
+
+import agents.evaluate
+from agents.distribution import HELD_OUT_MANEUVERS, is_held_out_slot
+from agents.sb3_policy import SB3Policy
+from agents.train import main
+from agents.validation import (
+    COLUMNS,
+    VALIDATION_SEED,
+    check_disjoint,
+    validation_configs,
+    validation_scenarios,
+)
+from vfl_env.sim.maneuvers import RandomManeuver
+
+
+def test_validation_writes_the_curve_keeps_the_best_and_leaves_training_alone(tmp_path, tiny_args, tiny_run,
+                                                                               monkeypatch):
+    seen = []
+    original = agents.evaluate.run
+
+    def spy(policies, maneuvers, *args, slots=None, **kwargs):
+        seen.extend((m, tuple(s)) for _, m in maneuvers for s in slots)
+        return original(policies, maneuvers, *args, slots=slots, **kwargs)
+
+    monkeypatch.setattr(agents.evaluate, "run", spy)
+    main(tiny_args(tmp_path, val_freq=128, val_episodes=2))  # tiny_run's settings, with validation
+    with open(tmp_path / "validation.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert tuple(rows[0]) == COLUMNS
+    assert [int(r["env_steps"]) for r in rows] == [128, 256]  # every 128 steps, and at the end
+    for r in rows:
+        assert np.isfinite(float(r["rms_noise0"])) and np.isfinite(float(r["rms_noise1"]))
+        assert 0 <= int(r["lost"]) <= 4 and int(r["best"]) in (0, 1)
+    assert int(rows[0]["best"]) == 1
+    assert np.isfinite(float(rows[0]["log_std_v"])) and float(rows[0]["ret_std"]) > 0
+    # 2 scenarios x 2 noise levels per validation, twice; none a held-out maneuver or slot
+    assert len(seen) == 8
+    assert all(isinstance(m, RandomManeuver) and not is_held_out_slot(s) for m, s in seen)
+    best = SB3Policy.load(tmp_path / "best")
+    assert best.history_length == 4 and (tmp_path / "best" / "best.json").is_file()
+    # scoring draws from no global generator: the run trains exactly as the same run without validation
+    pa = SB3Policy.load(tmp_path).model.policy.state_dict()
+    pb = SB3Policy.load(tiny_run[0]).model.policy.state_dict()
+    assert all(torch.equal(pa[k], pb[k]) for k in pa)
+
+
+def test_the_validation_set_is_training_distribution_only():
+    scenarios = validation_scenarios(300)
+    for noise in (0.0, 1.0):
+        for config in validation_configs(scenarios, noise):
+            assert isinstance(config["maneuver"], RandomManeuver)
+            assert config["maneuver"] not in HELD_OUT_MANEUVERS and not is_held_out_slot(config["desired"])
+            assert config["noise_std"] == noise and config["dropout"] == 0.0
+    assert validation_scenarios(4) == validation_scenarios(4)  # fixed: the same set at every evaluation
+
+
+def test_a_validation_seed_that_a_training_draw_uses_is_refused():
+    for run_seed in range(5):  # 2M steps of 64 envs: at most 31251 draws
+        check_disjoint(VALIDATION_SEED, run_seed, 2_000_000 // 64 + 1)
+    with pytest.raises(ValueError, match="training draw 7 of run seed 1"):
+        check_disjoint(1_000_007, 1, 100)
+
+
+@pytest.mark.parametrize("changes, match", [({"val_freq": -1}, "val_freq must be an integer >= 0"),
+                                            ({"val_freq": 100, "val_episodes": 0}, "val_episodes must be"),
+                                            ({"val_freq": 100, "env": "formation"}, "env='single' only")])
+def test_bad_validation_settings_are_refused_before_any_work(tmp_path, tiny_args, changes, match):
+    with pytest.raises(ValueError, match=match):
+        main(tiny_args(tmp_path / "run", **changes))
+    assert not (tmp_path / "run").exists()
