@@ -89,7 +89,8 @@ TRAIN_GROUPS: tuple[tuple[RandomManeuver, tuple[float, float], float], ...] = (
 
 #: hyperparameter-file keys that are not keyword arguments of the algorithm
 _ZOO_KEYS = ("n_timesteps", "policy", "n_envs", "normalize", "history", "scenarios", "features",
-             "action_rate_weight", "failure_penalty")
+             "action_rate_weight", "failure_penalty",
+             "precision_weight", "precision_scale", "freeze_normalizer_at")  # agents.precision.KEYS
 
 
 @dataclass
@@ -329,6 +330,10 @@ def _wrap(venv, hp: dict[str, Any], history: int, gamma: float, training: bool =
     weight, fail = float(hp.get("action_rate_weight", 0.0)), float(hp.get("failure_penalty", 0.0))
     if weight > 0 or fail > 0:  # eval envs: no shaping, same chain (SB3 syncs VecNormalize along it)
         venv = VecRewardShaping(venv, weight, fail) if training else VecRewardShaping(venv)
+    if training and float(hp.get("precision_weight", 0.0)) > 0:  # agents.precision
+        from agents.precision import VecPrecisionReward
+
+        venv = VecPrecisionReward(venv, float(hp["precision_weight"]), float(hp.get("precision_scale", 0.05)))
     if hp.get("features") is not None:
         venv = VecFeatures(venv, names, hp["features"])
     venv = VecHistory(venv, length=history)
@@ -544,6 +549,9 @@ def main(args: TrainArgs) -> dict[str, Any]:
 
     torch.set_num_threads(args.threads)
     hp = load_hyperparams(args.algo, args.env, args.hyperparams)
+    from agents.precision import KEYS as PRECISION_KEYS
+
+    hp.update({k: v for k, v in args.overrides.items() if k in PRECISION_KEYS})  # --set may give them
     n_envs = int(args.n_envs or hp.get("n_envs", 8))
     history = int(args.history or hp.get("history", 4))
     total = int(args.total_timesteps or float(hp.get("n_timesteps", 100_000)))
@@ -600,6 +608,8 @@ def main(args: TrainArgs) -> dict[str, Any]:
         "features": hp.get("features"),
         "action_rate_weight": float(hp.get("action_rate_weight", 0.0)),
         "failure_penalty": float(hp.get("failure_penalty", 0.0)),
+        "precision_weight": float(hp.get("precision_weight", 0.0)),
+        "precision_scale": float(hp.get("precision_scale", 0.05)),
         "scenarios": dict(hp.get("scenarios") or {}) if args.env == "single" else None,
         "sensing": args.sensing,
         "leader_velocity": args.leader_velocity,
@@ -631,6 +641,10 @@ def main(args: TrainArgs) -> dict[str, Any]:
         callbacks.append(_checkpoint_callback(args.checkpoint_freq, save / "checkpoints", extra))
     if evaluation is not None:
         callbacks.append(evaluation)
+    if hp.get("freeze_normalizer_at"):
+        from agents.precision import FreezeNormalizer
+
+        callbacks.append(FreezeNormalizer(int(hp["freeze_normalizer_at"])))
     validation = _validation_callback(args, save, total, n_envs) if args.val_freq else None
     if validation is not None:
         callbacks.append(validation)

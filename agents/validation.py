@@ -6,10 +6,11 @@ on them leaks the test into the model. This module gives the score to choose wit
 scenarios of the TRAINING distribution (:func:`agents.distribution.sample_scenarios` with seed
 :data:`VALIDATION_SEED`, the mix of the run), each config checked by
 :func:`agents.distribution.check_training` (no held-out maneuver or slot), and each scored as the
-benchmark scores (:func:`agents.evaluate.run`: deterministic actions, the image-plane RMS error
-``|p - p*|`` over the whole 30 s episode, marker dropout 0) once noise-free and once at 1 px. The scenario
-keeps its leader, slot, ``dt`` and start spread; episode ``i`` is reset with seed ``EPISODE_SEED + i``
-at every evaluation (the same leader trajectory, start and noise each time).
+benchmark scores (as :func:`agents.evaluate.run`, but every episode in one batched rollout:
+deterministic actions, the image-plane RMS error ``|p - p*|`` over the whole 30 s episode, marker dropout
+0) once noise-free and once at 1 px. The scenario keeps its leader, slot, ``dt`` and start spread;
+episode ``i`` is reset with seed ``EPISODE_SEED + i`` at every evaluation (the same leader trajectory,
+start and noise each time).
 
 Training draw ``d`` of a run seeded ``s`` uses ``sample_scenarios(groups, seed=s * 1_000_000 + d)``
 (:mod:`agents.scenario_env`); :func:`check_disjoint` refuses a validation seed that any draw of the run
@@ -97,26 +98,59 @@ def validation_configs(scenarios: list[Scenario], noise_std: float,
     return out
 
 
+def _rollout(policy: Any, configs: list[dict[str, Any]], seeds: list[int]) -> tuple[list[float], list[bool]]:
+    """One episode per config (env reset with its seed), all stepped together with one batched
+    ``policy.predict`` per step (row ``j`` is episode ``j``); per episode the RMS of the image-plane
+    error over its samples, the reset's included (:func:`agents.metrics.rms`, as
+    :func:`agents.evaluate.run`), and whether it ended before its horizon."""
+    from agents.evaluate import end_reason_name
+    from vfl_env import FollowTheLeaderVectorEnv
+
+    envs = [FollowTheLeaderVectorEnv(num_envs=1, **c) for c in configs]
+    n = len(envs)
+    horizons = np.array([env.config.horizon for env in envs])
+    errors = np.full((n, int(horizons.max()) + 1), np.nan)
+    obs = np.zeros((n, envs[0].single_observation_space.shape[0]), dtype=np.float32)
+    for j, (env, seed) in enumerate(zip(envs, seeds)):
+        o, info = env.reset(seed=[int(seed)])
+        obs[j], errors[j, 0] = o[0], info["formation_error"][0]
+    steps = np.zeros(n, dtype=int)
+    live = np.ones(n, dtype=bool)
+    lost = np.zeros(n, dtype=bool)
+    state, first = None, True
+    for k in range(int(horizons.max())):
+        action, state = policy.predict(obs, state=state, episode_start=np.full(n, first), deterministic=True)
+        first = False
+        for j in np.flatnonzero(live):
+            o, _, terminated, truncated, info = envs[j].step(np.asarray(action[j : j + 1], dtype=np.float32))
+            obs[j], errors[j, k + 1], steps[j] = o[0], info["formation_error"][0], k + 1
+            if terminated[0] or truncated[0]:
+                live[j] = False
+                lost[j] = k + 1 < horizons[j] or end_reason_name(info["end_reason"][0]) != ""
+        if not live.any():
+            break
+    for env in envs:
+        env.close()
+    rms = [float(np.sqrt(np.mean(errors[j, : steps[j] + 1] ** 2))) for j in range(n)]
+    return rms, [bool(x) for x in lost]
+
+
 def score_policy(policy: Any, scenarios: list[Scenario], noise_levels=NOISE_LEVELS,
                  obs_config: dict[str, Any] | None = None) -> dict[str, Any]:
     """``{"rms": {noise: mean RMS over the episodes}, "lost": episodes ended early (all noise levels),
-    "score": mean of the per-noise means}`` of ``policy`` (an object with ``predict``) on ``scenarios``."""
-    from agents.evaluate import run
-
-    rms: dict[float, list[float]] = {float(n): [] for n in noise_levels}
-    lost = 0
+    "score": mean of the per-noise means}`` of ``policy`` (SB3's ``predict`` on ``(B, D)`` batches, with
+    ``state`` and ``episode_start`` as :class:`agents.sb3_policy.SB3Policy` takes them) on ``scenarios``:
+    every episode of every noise level in one batched rollout (:func:`_rollout`)."""
+    configs, seeds, which = [], [], []
     for noise in noise_levels:
         for i, config in enumerate(validation_configs(scenarios, noise, obs_config)):
-            config = dict(config)
-            maneuver, slot = config.pop("maneuver"), config.pop("desired")
-            config.pop("noise_std")
-            bench = run({"model": policy}, [(f"val{i}", maneuver)], seeds=[EPISODE_SEED + i],
-                        noise_levels=[float(noise)], slots=[slot], progress=False, **config)
-            (rec,) = bench.records
-            rms[float(noise)].append(float(rec["rms"]))
-            lost += not rec["success"]
-    means = {n: float(np.mean(v)) for n, v in rms.items()}
-    return {"rms": means, "lost": int(lost), "score": float(np.mean(list(means.values())))}
+            configs.append(config)
+            seeds.append(EPISODE_SEED + i)
+            which.append(float(noise))
+    rms, lost = _rollout(policy, configs, seeds)
+    means = {float(n): float(np.mean([r for r, w in zip(rms, which) if w == float(n)])) for n in noise_levels}
+    return {"rms": means, "lost": int(sum(lost)), "score": float(np.mean(list(means.values()))),
+            "episodes": rms}
 
 
 def _drift(model: Any, venv: Any) -> dict[str, float]:

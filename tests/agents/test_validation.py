@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 import torch
 
-import agents.evaluate
 from agents.distribution import HELD_OUT_MANEUVERS, is_held_out_slot
 from agents.sb3_policy import SB3Policy
 from agents.train import main
@@ -22,14 +21,17 @@ from vfl_env.sim.maneuvers import RandomManeuver
 
 def test_validation_writes_the_curve_keeps_the_best_and_leaves_training_alone(tmp_path, tiny_args, tiny_run,
                                                                                monkeypatch):
-    seen = []
-    original = agents.evaluate.run
+    import vfl_env
 
-    def spy(policies, maneuvers, *args, slots=None, **kwargs):
-        seen.extend((m, tuple(s)) for _, m in maneuvers for s in slots)
-        return original(policies, maneuvers, *args, slots=slots, **kwargs)
+    seen = []  # every env config built during the run: the training envs and the validation episodes
+    original = vfl_env.FollowTheLeaderVectorEnv
 
-    monkeypatch.setattr(agents.evaluate, "run", spy)
+    class Spy(original):
+        def __init__(self, *args, **config):
+            seen.append(config)
+            super().__init__(*args, **config)
+
+    monkeypatch.setattr(vfl_env, "FollowTheLeaderVectorEnv", Spy)
     main(tiny_args(tmp_path, val_freq=128, val_episodes=2))  # tiny_run's settings, with validation
     with open(tmp_path / "validation.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
@@ -40,9 +42,10 @@ def test_validation_writes_the_curve_keeps_the_best_and_leaves_training_alone(tm
         assert 0 <= int(r["lost"]) <= 4 and int(r["best"]) in (0, 1)
     assert int(rows[0]["best"]) == 1
     assert np.isfinite(float(rows[0]["log_std_v"])) and float(rows[0]["ret_std"]) > 0
-    # 2 scenarios x 2 noise levels per validation, twice; none a held-out maneuver or slot
-    assert len(seen) == 8
-    assert all(isinstance(m, RandomManeuver) and not is_held_out_slot(s) for m, s in seen)
+    # 2 scenarios x 2 noise levels per validation, twice; no config a held-out maneuver or slot
+    validation = [c for c in seen if c.get("dropout") == 0.0 and c.get("noise_std") in (0.0, 1.0)]
+    assert len(validation) >= 8 and len(seen) > len(validation)
+    assert all(isinstance(c["maneuver"], RandomManeuver) and not is_held_out_slot(c["desired"]) for c in seen)
     best = SB3Policy.load(tmp_path / "best")
     assert best.history_length == 4 and (tmp_path / "best" / "best.json").is_file()
     # scoring draws from no global generator: the run trains exactly as the same run without validation
@@ -75,3 +78,23 @@ def test_bad_validation_settings_are_refused_before_any_work(tmp_path, tiny_args
     with pytest.raises(ValueError, match=match):
         main(tiny_args(tmp_path / "run", **changes))
     assert not (tmp_path / "run").exists()
+
+
+def test_the_batched_score_is_the_benchmarks(tiny_run):
+    """One batched rollout of all validation episodes scores as agents.evaluate.run does, episode by
+    episode."""
+    from agents.evaluate import run
+    from agents.validation import EPISODE_SEED, score_policy
+
+    scenarios = validation_scenarios(3)
+    fast = score_policy(SB3Policy.load(tiny_run[0]), scenarios)
+    slow = []
+    for noise in (0.0, 1.0):
+        for i, config in enumerate(validation_configs(scenarios, noise)):
+            config = dict(config)
+            maneuver, slot = config.pop("maneuver"), config.pop("desired")
+            config.pop("noise_std")
+            bench = run([f"sb3:{tiny_run[0]}"], [("v", maneuver)], seeds=[EPISODE_SEED + i],
+                        noise_levels=[noise], slots=[slot], progress=False, **config)
+            slow.append(bench.records[0]["rms"])
+    np.testing.assert_allclose(fast["episodes"], slow, rtol=1e-4)
