@@ -57,7 +57,7 @@ EPISODE_SEED = 7_000_000
 NOISE_LEVELS = (0.0, 1.0)
 #: the first columns of validation.csv
 COLUMNS = ("env_steps", "rms_noise0", "rms_noise1", "lost", "score", "best", "wall_s",
-           "log_std_v", "log_std_w", "ret_std", "obs_err_std")
+           "median_noise0", "median_noise1", "log_std_v", "log_std_w", "ret_std", "obs_err_std")
 
 
 def _count(name: str, value: Any, low: int = 1) -> int:
@@ -137,8 +137,9 @@ def _rollout(policy: Any, configs: list[dict[str, Any]], seeds: list[int]) -> tu
 
 def score_policy(policy: Any, scenarios: list[Scenario], noise_levels=NOISE_LEVELS,
                  obs_config: dict[str, Any] | None = None) -> dict[str, Any]:
-    """``{"rms": {noise: mean RMS over the episodes}, "lost": episodes ended early (all noise levels),
-    "score": mean of the per-noise means}`` of ``policy`` (SB3's ``predict`` on ``(B, D)`` batches, with
+    """``{"rms": {noise: mean RMS over the episodes}, "median": {noise: median}, "lost": episodes ended
+    early (all noise levels), "score": mean of the per-noise means, "episodes": per-episode RMS,
+    "episode_lost": per-episode flags}`` of ``policy`` (SB3's ``predict`` on ``(B, D)`` batches, with
     ``state`` and ``episode_start`` as :class:`agents.sb3_policy.SB3Policy` takes them) on ``scenarios``:
     every episode of every noise level in one batched rollout (:func:`_rollout`)."""
     configs, seeds, which = [], [], []
@@ -148,9 +149,10 @@ def score_policy(policy: Any, scenarios: list[Scenario], noise_levels=NOISE_LEVE
             seeds.append(EPISODE_SEED + i)
             which.append(float(noise))
     rms, lost = _rollout(policy, configs, seeds)
-    means = {float(n): float(np.mean([r for r, w in zip(rms, which) if w == float(n)])) for n in noise_levels}
-    return {"rms": means, "lost": int(sum(lost)), "score": float(np.mean(list(means.values()))),
-            "episodes": rms}
+    per = {float(n): [r for r, w in zip(rms, which) if w == float(n)] for n in noise_levels}
+    means = {n: float(np.mean(v)) for n, v in per.items()}
+    return {"rms": means, "median": {n: float(np.median(v)) for n, v in per.items()}, "lost": int(sum(lost)),
+            "score": float(np.mean(list(means.values()))), "episodes": rms, "episode_lost": lost}
 
 
 def _drift(model: Any, venv: Any) -> dict[str, float]:
@@ -254,6 +256,7 @@ class ValidationCallback(BaseCallback):
         row = {"env_steps": int(self.num_timesteps), "rms_noise0": result["rms"][0.0],
                "rms_noise1": result["rms"][1.0], "lost": result["lost"], "score": result["score"],
                "best": 0, "wall_s": round(time.perf_counter() - self._start, 1),
+               "median_noise0": result["median"][0.0], "median_noise1": result["median"][1.0],
                **_drift(self.model, self.model.get_vec_normalize_env())}
         if _better(row, self.best):
             row["best"] = 1
@@ -278,10 +281,10 @@ class ValidationCallback(BaseCallback):
 
 
 # ---------------------------------------------------------------------- a finished run's checkpoints
-def score_checkpoints(run: str | Path, episodes: int = 16,
-                      seed: int = VALIDATION_SEED) -> list[dict[str, Any]]:
+def score_checkpoints(run: str | Path, episodes: int = 16, seed: int = VALIDATION_SEED,
+                      out: str = "validation.csv") -> list[dict[str, Any]]:
     """Score every checkpoint of the ``vfl train`` run in ``run`` on the validation set (the run's mix and
-    observation settings from its train_args.json); writes ``run/validation.csv`` (``best`` marks a
+    observation settings from its train_args.json); writes ``run/out`` (``best`` marks a
     new best, as the callback's; no ``best/`` folder) and returns the rows."""
     import re
 
@@ -306,13 +309,14 @@ def score_checkpoints(run: str | Path, episodes: int = 16,
         result = score_policy(policy, scenarios, NOISE_LEVELS, obs_config)
         row = {"env_steps": n, "rms_noise0": result["rms"][0.0], "rms_noise1": result["rms"][1.0],
                "lost": result["lost"], "score": result["score"], "best": 0,
-               "wall_s": round(time.perf_counter() - start, 1), **_drift(model, norm)}
+               "wall_s": round(time.perf_counter() - start, 1), "median_noise0": result["median"][0.0],
+               "median_noise1": result["median"][1.0], **_drift(model, norm)}
         if _better(row, best):
             row["best"], best = 1, row
         rows.append(row)
         print(f"{n:>9d}  noise-free {row['rms_noise0']:.4f}  1 px {row['rms_noise1']:.4f}  "
               f"lost {row['lost']}", flush=True)
-    write_text(run / "validation.csv", _csv_text(rows))
+    write_text(run / out, _csv_text(rows))
     return rows
 
 
@@ -323,8 +327,9 @@ if __name__ == "__main__":
     parser.add_argument("run")
     parser.add_argument("--episodes", type=int, default=16)
     parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--out", default="validation.csv", help="file name in RUN (default %(default)s)")
     ns = parser.parse_args()
     import torch
 
     torch.set_num_threads(ns.threads)
-    score_checkpoints(ns.run, ns.episodes)
+    score_checkpoints(ns.run, ns.episodes, out=ns.out)
