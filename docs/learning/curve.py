@@ -12,7 +12,8 @@ import json
 import shutil
 from pathlib import Path
 
-SMALL = ("train_args.json", "validation.csv", "held_out_eval.json", "summary.json", "best/best.json")
+SMALL = ("train_args.json", "validation.csv", "validation64.csv", "held_out_eval.json", "summary.json",
+         "best/best.json", "diag/held_out_diag.md")
 #: SB3 PPO's columns of progress.csv shown next to each validation row
 SHOWN = ("train/learning_rate", "train/std", "train/value_loss", "train/clip_fraction", "train/approx_kl",
          "train/explained_variance", "train/entropy_loss", "rollout/ep_rew_mean")
