@@ -169,7 +169,7 @@ class TrainArgs:
 #: What a run writes in its ``save_dir``, as ``(folder, file name pattern)`` (``""``: the folder
 #: itself): the files ``overwrite`` removes (with the atomic writes' temporary files) before training.
 RUN_FILES: tuple[tuple[str, str], ...] = (
-    ("", r"model\.zip|vecnormalize\.pkl|train_args\.json|held_out\.json|validation\.csv"),
+    ("", r"model\.zip|vecnormalize\.pkl|train_args\.json|held_out\.json|validation(_episodes)?\.csv"),
     ("best", r"model\.zip|vecnormalize\.pkl|best\.json"),
     ("checkpoints", r"model_(state_|replay_buffer_|vecnormalize_)?\d+_steps\.(zip|pkl)"),
     ("eval", r"evaluations\.npz"),

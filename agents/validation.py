@@ -17,14 +17,15 @@ Training draw ``d`` of a run seeded ``s`` uses ``sample_scenarios(groups, seed=s
 uses (:data:`VALIDATION_SEED` = 999_999 would be draw 999_999 of seed 0: about 3e9 rollouts away).
 
 :class:`ValidationCallback` scores the model in training at the first rollout start at or past every
-multiple of ``every`` env steps (the parameters a checkpoint at that step holds) and at the end, with the
-training normaliser's statistics at that moment (read, not updated).  It writes ``validation.csv``
+multiple of ``every`` env steps (the parameters a checkpoint at that step holds) and at the end, with
+the training normaliser's statistics at that moment (read, not updated). It writes ``validation.csv``
 (``env_steps, rms_noise0, rms_noise1, lost, score, best, wall_s`` and what drifts: the policy's
 ``log_std``, the std of the normalised return and of the slot-error inputs), logs ``validation/*`` to
 SB3's logger, and keeps the best model so far in ``best/`` (``model.zip``, ``vecnormalize.pkl``,
-``best.json``; loadable as ``sb3:SAVE_DIR/best``).  Best: fewest lost episodes, then the lowest
-``score`` (the mean of the per-noise mean RMS), the earlier step on a tie.  Scoring uses no global
-random generator, so a run with validation trains exactly as one without.
+``best.json``; loadable as ``sb3:SAVE_DIR/best``) and one line per episode in
+``validation_episodes.csv``. Best: fewest lost episodes, then the lowest ``score`` (the mean of the
+per-noise mean RMS), the earlier step on a tie. Scoring uses no global random generator, so a run with
+validation trains exactly as one without.
 
 ``python -m agents.validation RUN`` scores the checkpoints of a finished run the same way (a run trained
 without ``--val-freq``) and writes ``RUN/validation.csv``.
@@ -264,9 +265,20 @@ class ValidationCallback(BaseCallback):
             self._save_best(row)
         self.rows.append(row)
         write_text(self.save_dir / "validation.csv", _csv_text(self.rows))
+        self._append_episodes(row["env_steps"], result)
         for key in ("rms_noise0", "rms_noise1", "lost", "score"):
             self.logger.record(f"validation/{key}", row[key])
         return row
+
+    def _append_episodes(self, steps: int, result: dict[str, Any]) -> None:
+        """One line per episode in ``validation_episodes.csv`` (for robust statistics: median, IQM)."""
+        path = self.save_dir / "validation_episodes.csv"
+        old = path.read_text() if path.is_file() else "env_steps,noise_std,episode,rms,lost\n"
+        keep = [line for line in old.splitlines()[1:] if int(line.split(",")[0]) < steps]  # a resumed run
+        n = len(self.scenarios)
+        new = [f"{steps},{self.noise_levels[j // n]:g},{j % n},{r:.6g},{int(lost)}"
+               for j, (r, lost) in enumerate(zip(result["episodes"], result["episode_lost"]))]
+        write_text(path, "\n".join([old.splitlines()[0], *keep, *new]) + "\n")
 
     def _save_best(self, row: dict[str, Any]) -> None:
         best = self.save_dir / "best"

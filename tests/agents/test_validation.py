@@ -41,6 +41,8 @@ def test_validation_writes_the_curve_keeps_the_best_and_leaves_training_alone(tm
         assert np.isfinite(float(r["rms_noise0"])) and np.isfinite(float(r["rms_noise1"]))
         assert 0 <= int(r["lost"]) <= 4 and int(r["best"]) in (0, 1)
     assert int(rows[0]["best"]) == 1
+    episodes = (tmp_path / "validation_episodes.csv").read_text().splitlines()
+    assert episodes[0] == "env_steps,noise_std,episode,rms,lost" and len(episodes) == 1 + 2 * 4
     assert np.isfinite(float(rows[0]["log_std_v"])) and float(rows[0]["ret_std"]) > 0
     # 2 scenarios x 2 noise levels per validation, twice; no config a held-out maneuver or slot
     validation = [c for c in seen if c.get("dropout") == 0.0 and c.get("noise_std") in (0.0, 1.0)]
