@@ -100,3 +100,17 @@ def test_the_batched_score_is_the_benchmarks(tiny_run):
                         noise_levels=[noise], slots=[slot], progress=False, **config)
             slow.append(bench.records[0]["rms"])
     np.testing.assert_allclose(fast["episodes"], slow, rtol=1e-4)
+
+
+def test_a_resumed_run_keeps_the_rows_and_the_best_up_to_its_checkpoint(tmp_path):
+    from agents.validation import ValidationCallback, _csv_text
+
+    def row(steps, score, lost=0):
+        return {k: 0.0 for k in COLUMNS} | {"env_steps": steps, "score": score, "lost": lost, "best": 0}
+
+    (tmp_path / "validation.csv").write_text(_csv_text([row(100, 0.5), row(200, 0.2, lost=1), row(300, 0.3),
+                                                        row(400, 0.1)]))
+    callback = ValidationCallback(100, tmp_path, validation_scenarios(1))
+    callback.restore(300)  # the checkpoint at 300: the row at 400 is redone
+    assert [r["env_steps"] for r in callback.rows] == [100, 200, 300]
+    assert callback.best["env_steps"] == 300  # fewest lost first, then the lowest score
