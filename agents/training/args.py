@@ -80,6 +80,11 @@ class TrainArgs:
     """Pixel noise levels (px) of that score."""
     eval_max_steps: int | None = None
     """Episode length of that score; None: the env's (30 s)."""
+    val_freq: int = 0
+    """Score the training-side validation set (:mod:`agents.training.validation`) every this many env
+    steps and keep the best model in ``save_dir/best`` (0: never); single follower only."""
+    val_episodes: int = 16
+    """Validation scenarios (each scored noise-free and at 1 px)."""
     tensorboard: bool = False
     """Write TensorBoard logs to ``save_dir/tb``."""
     progress_bar: bool = True
@@ -149,6 +154,12 @@ def check_args(args: TrainArgs) -> None:
     from agents.benchmark.distribution import check_gap
 
     check_gap(args.gap)
+    for name, low in (("val_freq", 0), ("val_episodes", 1)):
+        value = getattr(args, name)
+        if isinstance(value, bool) or not isinstance(value, int) or value < low:
+            raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
+    if args.val_freq and args.env != "single":
+        raise ValueError(f"val_freq (the validation set) works with env='single' only, got env={args.env!r}")
     if args.gap and args.env != "single":
         raise ValueError(f"gap (--gap) is drawn per scenario of the single-follower training distribution; "
                          f"env={args.env!r} trains on fixed groups: use env='single', got gap={args.gap!r}")

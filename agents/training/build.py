@@ -32,7 +32,8 @@ __all__ = ["Setup", "Callbacks", "setup", "new_model", "load_model", "attach_log
 
 #: hyperparameter-file keys that are not keyword arguments of the algorithm
 _ZOO_KEYS = ("n_timesteps", "policy", "n_envs", "normalize", "history", "scenarios", "features",
-             "action_rate_weight", "failure_penalty")
+             "action_rate_weight", "failure_penalty",
+             "precision_weight", "precision_scale", "freeze_normalizer_at")  # agents.training.precision.KEYS
 
 
 # ----------------------------------------------------------------------------- hyperparameters
@@ -169,6 +170,10 @@ def wrap(venv, hp: dict[str, Any], history: int, gamma: float, training: bool = 
     weight, fail = float(hp.get("action_rate_weight", 0.0)), float(hp.get("failure_penalty", 0.0))
     if weight > 0 or fail > 0:  # eval envs: no shaping, same chain (SB3 syncs VecNormalize along it)
         venv = VecRewardShaping(venv, weight, fail) if training else VecRewardShaping(venv)
+    if training and float(hp.get("precision_weight", 0.0)) > 0:  # agents.training.precision
+        from agents.training.precision import VecPrecisionReward
+
+        venv = VecPrecisionReward(venv, float(hp["precision_weight"]), float(hp.get("precision_scale", 0.05)))
     if hp.get("features") is not None:
         venv = VecFeatures(venv, names, hp["features"])
     venv = VecHistory(venv, length=history)
@@ -204,7 +209,10 @@ class Setup:
 def setup(args: TrainArgs, checkpoint=None) -> Setup:
     """The run's hyperparameters, sizes and training envs; with a ``checkpoint``
     (:class:`agents.training.resume.Checkpoint`) the VecNormalize statistics it holds."""
+    from agents.training.precision import KEYS as PRECISION_KEYS
+
     hp = load_hyperparams(args.algo, args.env, args.hyperparams)
+    hp.update({k: v for k, v in args.overrides.items() if k in PRECISION_KEYS})  # --set may give them
     n_envs = int(args.n_envs or hp.get("n_envs", 8))
     history = int(args.history or hp.get("history", 4))
     total = int(args.total_timesteps or float(hp.get("n_timesteps", 100_000)))
@@ -286,6 +294,8 @@ def attach_logger(model, args: TrainArgs, s: Setup, save: Path, resumed: bool) -
         "features": hp.get("features"),
         "action_rate_weight": float(hp.get("action_rate_weight", 0.0)),
         "failure_penalty": float(hp.get("failure_penalty", 0.0)),
+        "precision_weight": float(hp.get("precision_weight", 0.0)),
+        "precision_scale": float(hp.get("precision_scale", 0.05)),
         "scenarios": dict(hp.get("scenarios") or {}) if args.env == "single" else None,
         "sensing": args.sensing,
         "leader_velocity": args.leader_velocity,
@@ -308,10 +318,14 @@ class Callbacks:
     checkpoint: Any = None
     evaluation: Any = None
     eval_env: Any = None
+    freeze: Any = None
+    validation: Any = None
 
     def as_list(self) -> list[Any] | None:
-        """For ``learn``: re-draw, checkpoints, evaluation, in that order (None if there is none)."""
-        return [c for c in (self.redraw, self.checkpoint, self.evaluation) if c is not None] or None
+        """For ``learn``: re-draw, checkpoints, evaluation, normaliser freeze, validation, in that order
+        (None if there is none)."""
+        return [c for c in (self.redraw, self.checkpoint, self.evaluation, self.freeze, self.validation)
+                if c is not None] or None
 
     def close(self) -> None:
         if self.eval_env is not None:
@@ -343,4 +357,26 @@ def make_callbacks(args: TrainArgs, s: Setup, save: Path) -> Callbacks:
                     "eval_env": env_state(out.eval_env) if out.eval_env is not None else None}
 
         out.checkpoint = checkpoint_callback(args.checkpoint_freq, save / "checkpoints", extra)
+    if s.hp.get("freeze_normalizer_at"):
+        from agents.training.precision import FreezeNormalizer
+
+        out.freeze = FreezeNormalizer(int(s.hp["freeze_normalizer_at"]))
+    if args.val_freq:
+        out.validation = validation_callback(args, save, s.total, s.n_envs)
     return out
+
+
+def validation_callback(args: TrainArgs, save: Path, total: int, n_envs: int):
+    """The validation callback of a run (:class:`agents.training.validation.ValidationCallback`): the
+    run's leader mix, a validation seed that no training draw of this run uses."""
+    from agents.training.validation import (
+        VALIDATION_SEED,
+        ValidationCallback,
+        check_disjoint,
+        validation_scenarios,
+    )
+
+    check_disjoint(VALIDATION_SEED, args.seed, total // n_envs + 1)  # a draw takes >= 1 step per env
+    mix = training_mix(args)
+    scenarios = validation_scenarios(args.val_episodes, VALIDATION_SEED, *(mix or (None, None)))
+    return ValidationCallback(args.val_freq, save, scenarios, obs_config(args))

@@ -28,7 +28,8 @@ __all__ = ["RUN_FILES", "RESUME_MAY_CHANGE", "Checkpoint", "remove_previous_run"
 #: What a run writes in its ``save_dir``, as ``(folder, file name pattern)`` (``""``: the folder
 #: itself): the files ``overwrite`` removes (with the atomic writes' temporary files) before training.
 RUN_FILES: tuple[tuple[str, str], ...] = (
-    ("", r"model\.zip|vecnormalize\.pkl|train_args\.json|held_out\.json"),
+    ("", r"model\.zip|vecnormalize\.pkl|train_args\.json|held_out\.json|validation(_episodes)?\.csv"),
+    ("best", r"model\.zip|vecnormalize\.pkl|best\.json"),
     ("checkpoints", r"model_(state_|replay_buffer_|vecnormalize_)?\d+_steps\.(zip|pkl)"),
     ("eval", r"evaluations\.npz"),
     ("logs", r"progress(_from_\d+)?\.csv"),
@@ -165,6 +166,8 @@ def restore_callbacks(model, state: dict[str, Any], checkpoint: Checkpoint, call
 
     if callbacks.redraw is not None:
         callbacks.redraw.rollouts = state["redraw_rollouts"]
+    if getattr(callbacks, "validation", None) is not None:
+        callbacks.validation.restore(int(model.num_timesteps))
     if callbacks.evaluation is not None:
         _restore_evaluations(callbacks.evaluation, save / "eval" / "evaluations.npz",
                              int(model.num_timesteps), n_slots)
