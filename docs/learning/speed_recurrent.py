@@ -23,13 +23,13 @@ def main() -> None:
     ns = parser.parse_args()
     import torch
     import torch.nn as nn
-    from agents.training.scenario_env import RedrawCallback
     from sb3_contrib import RecurrentPPO
 
     from agents.training.args import TrainArgs
     from agents.training.build import make_train_env
     from agents.training.build import observation_names as _observation_names
     from agents.training.build import wrap as _wrap
+    from agents.training.scenario_env import RedrawCallback
     from agents.training.zoo import load_hyperparams
 
     torch.set_num_threads(1)

@@ -162,7 +162,9 @@ class World:
                                                           c.focal_px, 1.0)
         ring = (b, n, c.latency_steps + c.latency_jitter + 1, kernel.R_SIZE) if self.delayed else (1, 1, 1, 5)
         self.ring = np.zeros(ring, dtype=np.float32)  # the latency's frames (see kernel.R_*)
-        self._step = kernel.step_gap if any(self._gap_entries(c)[k] for k in kernel.C_GAP) else kernel.step
+        # which kernel steps this world: a flag, not the function, so that a World pickles and a saved
+        # state restores into a live one attribute by attribute (agents.training.checkpoints)
+        self._gap_on = bool(any(self._gap_entries(c)[k] for k in kernel.C_GAP))
         self.poses = np.zeros((b, n + 1, 3))
         self.heading = np.zeros((b, n + 1, 2))  # (cos, sin) of each heading, kept by the kernel
         self.velocity = np.zeros((b, n + 1, 2))
@@ -305,7 +307,8 @@ class World:
         if action is not None:
             self.action[...] = action
         with self._quiet():
-            status = self._step(*self._args, self.action, self.horizon if horizon is None else int(horizon),
+            step = kernel.step_gap if self._gap_on else kernel.step
+            status = step(*self._args, self.action, self.horizon if horizon is None else int(horizon),
                                 self._kind >= 0)
         if status < 0:
             raise NonFiniteActions(f"actions must be finite (no NaN or inf), got {self.action!r}")
