@@ -5,6 +5,7 @@
     PYTHONPATH=. python docs/bench/profile_step.py --no-profile --kernel --scaling --warmup
     PYTHONPATH=. python docs/bench/profile_step.py --vector-ratio   # VectorEnv B=1024 / CartPole only
     PYTHONPATH=. python docs/bench/profile_step.py --gap            # the reality gap's cost, 1024 x 5
+    PYTHONPATH=. python docs/bench/profile_step.py --threads        # VFL_ENV_THREADS=1 against 2, 1024 x 5
 
 Numbers in docs/bench/PROFILE.md come from this script.
 """
@@ -237,6 +238,45 @@ def gap_ratio(b: int = 1024, n: int = 5, rounds: int = 15, steps: int = 40) -> N
               f"{np.median(times) / np.median(off):.2f}x off (min {min(times) / min(off):.2f}x)")
 
 
+_THREADS_LOOP = """
+import sys, time, numpy as np, vfl_env
+config = eval(sys.argv[1])
+env = vfl_env.FormationVectorEnv(num_envs=1024, n_followers=5, r_max=1e9, desired=(1.5, 1.0),
+                                 maneuver="weave", **config)
+env.reset(seed=0)
+env.world.action[:] = np.random.default_rng(0).uniform(-0.5, 0.5, (1024, 5, 2))
+step = lambda: env.world.step(horizon=10**9)
+step()
+walls = []
+for _ in range(5):
+    t = time.perf_counter()
+    for _ in range(40):
+        step()
+    walls.append((time.perf_counter() - t) / 40 * 1e6)
+print(min(walls), float(np.median(walls)))
+"""
+
+
+def threads(rounds: int = 5) -> None:
+    """The kernel step of a ``FormationVectorEnv`` at 1024 x 5 with ``VFL_ENV_THREADS=1`` and ``=2``
+    (each a fresh process, as the variable is read at import; ``rounds`` alternating pairs), wall
+    time per step (threads share the work: CPU time would add theirs up), min and median."""
+    configs = {"noise-free": {}, "bench config": {"noise_std": 1.0, "dropout": 0.05},
+               "bench config + gap": {"noise_std": 1.0, "dropout": 0.05, **GAP}}
+    for label, config in configs.items():
+        wall = {1: [], 2: []}
+        for _ in range(rounds):
+            for k in (1, 2):
+                env = {**os.environ, "VFL_ENV_THREADS": str(k)}
+                out = subprocess.run([sys.executable, "-c", _THREADS_LOOP, repr(config)], env=env,
+                                     capture_output=True, text=True, check=True)
+                wall[k].append(float(out.stdout.split()[1]))
+        one, two = np.median(wall[1]), np.median(wall[2])
+        print(f"{label:20s} 1 thread: median {one:8.1f} us (min {min(wall[1]):8.1f}), 2 threads: median "
+              f"{two:8.1f} us (min {min(wall[2]):8.1f}); speed-up median {one / two:.2f}x "
+              f"(min {min(wall[1]) / min(wall[2]):.2f}x)")
+
+
 def scaling() -> None:
     """Reset and step cost of a PettingZoo chain against N (linear: no N^2 left)."""
     for n in (2000, 4000, 8000, 16000):
@@ -277,12 +317,17 @@ def main() -> None:
                         help="only VectorEnv B=1024 against CartPole-v1's vector env, interleaved")
     parser.add_argument("--gap", action="store_true",
                         help="only the kernel step with every reality-gap option on / off, 1024 x 5")
+    parser.add_argument("--threads", action="store_true",
+                        help="only the kernel step with VFL_ENV_THREADS=1 against 2, 1024 x 5")
     args = parser.parse_args()
     if args.vector_ratio:
         vector_ratio()
         return
     if args.gap:
         gap_ratio()
+        return
+    if args.threads:
+        threads()
         return
     cases = {
         "Pendulum-v1 raw (peer)": lambda: _pendulum(20000),

@@ -110,6 +110,22 @@ def _bad_env_var():
             os.environ["VFL_ENV_MAX_AGENTS"] = old
 
 
+def _bad_threads_var(value: str):
+    import os
+
+    from vfl_env.sim.jit import threads_from_env
+
+    old = os.environ.get("VFL_ENV_THREADS")
+    os.environ["VFL_ENV_THREADS"] = value
+    try:
+        threads_from_env()
+    finally:
+        if old is None:
+            del os.environ["VFL_ENV_THREADS"]
+        else:
+            os.environ["VFL_ENV_THREADS"] = old
+
+
 def _late_nan(t):
     """A user's leader whose (v, w) goes NaN from t = 0.5 s."""
     return (float("nan"), 0.0) if t >= 0.5 else (1.0, 0.0)
@@ -315,6 +331,10 @@ CATALOGUE: list[Bad] = [
         ("calibration_error", "nan", "[0, 1)")),
     Bad("calibration-error-bool", "`make_config(calibration_error=True)`",
         lambda: make_config(calibration_error=True), ValueError, ("calibration_error", "True", "[0, 1)")),
+    Bad("threads-env-var", "environment variable `VFL_ENV_THREADS=lots` (read when `vfl_env` is imported)",
+        lambda: _bad_threads_var("lots"), ValueError, ("VFL_ENV_THREADS", "'lots'", "integer in 1..")),
+    Bad("threads-env-var-zero", "environment variable `VFL_ENV_THREADS=0`",
+        lambda: _bad_threads_var("0"), ValueError, ("VFL_ENV_THREADS", "'0'", "NUMBA_NUM_THREADS")),
     # --- a user's maneuver that goes non-finite mid-episode: its error, not an actions error
     *[Bad(f"{kind}-maneuver-nan-mid-episode", f"a maneuver callable that returns NaN from t = 0.5 s ({kind})",
           lambda kind=kind: _step_into_late_nan(kind), ValueError,

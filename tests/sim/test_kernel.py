@@ -278,3 +278,53 @@ def test_the_kernels_signatures_follow_its_state_and_model_order():
         assert params[:len(first)] == first, name
     world = World(make_config(), 1)
     assert all(world._args[j] is getattr(world, k) for j, k in enumerate(kernel.STATE))
+
+
+_THREADS_SCRIPT = """
+import hashlib, json, sys, numpy as np, vfl_env
+from vfl_env.sim import jit
+env = vfl_env.FormationVectorEnv(num_envs=64, n_followers=4, formation=(-1, 0, 0, 1), maneuver="random",
+                                 noise_std=1.0, dropout=0.1, max_steps=40, **json.loads(sys.argv[1]))
+obs, _ = env.reset(seed=3)
+h = hashlib.sha256(obs.tobytes())
+rng = np.random.default_rng(0)
+for _ in range(120):
+    obs, r, te, tr, info = env.step(rng.uniform(-1.2, 1.2, (64, 4, 2)))
+    for x in (obs, r, te, tr, info["follower_velocity"], env.world.poses, env.world.truth, env.world.gap):
+        h.update(np.ascontiguousarray(x).tobytes())
+bad = np.zeros((64, 4, 2))
+bad[63, 3, 1] = np.nan
+before = env.world.poses.copy()
+try:
+    env.step(bad)
+except ValueError:
+    pass
+print(json.dumps({"threads": jit.THREADS, "step": env.world._step.__name__, "hash": h.hexdigest(),
+                  "unchanged": bool(np.array_equal(before, env.world.poses))}))
+"""
+
+
+def _threads_run(threads: int, **config) -> dict:
+    env = {**os.environ, "VFL_ENV_THREADS": str(threads), "PYTHONPATH": os.getcwd()}
+    out = subprocess.run([sys.executable, "-c", _THREADS_SCRIPT, json.dumps(config)], env=env,
+                         capture_output=True, text=True, check=True)
+    return json.loads(out.stdout)
+
+
+@pytest.mark.parametrize("config", [{}, {"latency_steps": 2, "latency_jitter": 1, "actuator_tau": 0.1,
+                                         "accel_max": 3.0, "slip_std": 0.1, "calibration_error": 0.1}],
+                         ids=["nominal", "reality-gap"])
+def test_two_threads_give_one_threads_results_bit_for_bit(config):
+    """VFL_ENV_THREADS=2 runs the parallel variant of the step kernel (envs split over threads): the
+    same bytes as one thread over 120 steps with autoresets, and a NaN action still changes nothing."""
+    import numba
+
+    from vfl_env.sim.jit import ENABLED
+
+    if not ENABLED or numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs the JIT and 2 cores")
+    one, two = _threads_run(1, **config), _threads_run(2, **config)
+    assert (one["threads"], two["threads"]) == (1, 2)
+    assert two["step"].endswith("_threads") and not one["step"].endswith("_threads")
+    assert one["hash"] == two["hash"]
+    assert one["unchanged"] and two["unchanged"]

@@ -35,7 +35,7 @@ import math
 
 import numpy as np
 
-from vfl_env.sim.jit import jit, jit_helper
+from vfl_env.sim.jit import jit, jit_helper, jit_parallel, prange
 from vfl_env.sim.noise import ZIGGURAT
 
 # ---------------------------------------------------------------- layout of the arrays
@@ -518,12 +518,28 @@ def step_gap(poses, heading, velocity, steps, params, keys, raw, seen, alive, cm
                  gap, ring, topo, slots, static, kind, sensing, known, action, horizon, do_obs, True)
 
 
+@jit_parallel
+def step_threads(poses, heading, velocity, steps, params, keys, raw, seen, alive, cmd, truth, reason, obs,
+                 gap, ring, topo, slots, static, kind, sensing, known, action, horizon, do_obs):
+    """:func:`step` with the envs split over threads (``VFL_ENV_THREADS``): bit for bit the same."""
+    return _step(poses, heading, velocity, steps, params, keys, raw, seen, alive, cmd, truth, reason, obs,
+                 gap, ring, topo, slots, static, kind, sensing, known, action, horizon, do_obs, False)
+
+
+@jit_parallel
+def step_gap_threads(poses, heading, velocity, steps, params, keys, raw, seen, alive, cmd, truth, reason, obs,
+                     gap, ring, topo, slots, static, kind, sensing, known, action, horizon, do_obs):
+    """:func:`step_gap` with the envs split over threads (``VFL_ENV_THREADS``): bit for bit the same."""
+    return _step(poses, heading, velocity, steps, params, keys, raw, seen, alive, cmd, truth, reason, obs,
+                 gap, ring, topo, slots, static, kind, sensing, known, action, horizon, do_obs, True)
+
+
 @jit_helper
 def _step(poses, heading, velocity, steps, params, keys, raw, seen, alive, cmd, truth, reason, obs, gap, ring,
           topo, slots, static, kind, sensing, known, action, horizon, do_obs, gap_on):
-    """The body of :func:`step` and :func:`step_gap`: inlined into each with ``gap_on`` a constant,
-    so that the compiler drops every reality-gap branch from the nominal ``step`` (measured: with
-    the branches in, the nominal step took ~10 % longer at 1024 x 5)."""
+    """The body of :func:`step` and :func:`step_gap` (and of their ``_threads`` variants): inlined into
+    each with ``gap_on`` a constant, so that the compiler drops every reality-gap branch from the
+    nominal ``step`` (measured: with the branches in, the nominal step took ~10 % longer at 1024 x 5)."""
     nb, n = alive.shape[0], alive.shape[1]
     for b in range(nb):
         for i in range(n):
@@ -542,7 +558,9 @@ def _step(poses, heading, velocity, steps, params, keys, raw, seen, alive, cmd, 
     slip = slip_v > 0.0 or slip_w > 0.0
     calib = gap_on and static[C_CALIB] > 0.0
     jitter = int(static[C_JIT]) if gap_on else 0
-    for b in range(nb):
+    # one env per iteration, each writing only its own rows: a parallel loop in the *_threads variants
+    # (the NaN check above, serial, has refused a bad action before anything changed)
+    for b in prange(nb):
         exact = (steps[b] + 1) % RESYNC == 0
         velocity[b, 0, 0], velocity[b, 0, 1] = cmd[b, 0], cmd[b, 1]
         arc(poses, heading, b, 0, cmd[b, 0], cmd[b, 1], dt, exact)

@@ -45,6 +45,7 @@ from vfl_env.sim.camera import raw_radius_of_range
 from vfl_env.sim.config import WorldConfig
 from vfl_env.sim.end_reason import EndReason
 from vfl_env.sim.jit import ENABLED as JIT_ENABLED
+from vfl_env.sim.jit import THREADS
 from vfl_env.sim.maneuvers import MANEUVERS
 from vfl_env.sim.validate import ResetNeeded, as_floats, check_agents, check_options, check_pose
 
@@ -162,7 +163,11 @@ class World:
                                                           c.focal_px, 1.0)
         ring = (b, n, c.latency_steps + c.latency_jitter + 1, kernel.R_SIZE) if self.delayed else (1, 1, 1, 5)
         self.ring = np.zeros(ring, dtype=np.float32)  # the latency's frames (see kernel.R_*)
-        self._step = kernel.step_gap if any(self._gap_entries(c)[k] for k in kernel.C_GAP) else kernel.step
+        gap_on = any(self._gap_entries(c)[k] for k in kernel.C_GAP)
+        if THREADS > 1:  # VFL_ENV_THREADS: the envs split over threads, bit for bit the same results
+            self._step = kernel.step_gap_threads if gap_on else kernel.step_threads
+        else:
+            self._step = kernel.step_gap if gap_on else kernel.step
         self.poses = np.zeros((b, n + 1, 3))
         self.heading = np.zeros((b, n + 1, 2))  # (cos, sin) of each heading, kept by the kernel
         self.velocity = np.zeros((b, n + 1, 2))
