@@ -23,11 +23,14 @@ def add_parser(sub) -> None:
                    help="only VectorEnv B=1024 against CartPole-v1's vector env, interleaved")
     p.add_argument("--gap", action="store_true",
                    help="only the kernel step with every reality-gap option on / off, 1024 x 5")
+    p.add_argument("--threads", action="store_true",
+                   help="only the kernel step with VFL_ENV_THREADS=1 against 2, 1024 x 5")
 
 
 def run(args) -> int:
     from agents.tools.profile_step import run_profile
 
     run_profile(no_profile=args.no_profile, with_kernel=args.kernel, with_scaling=args.scaling,
-                with_warmup=args.warmup, only_vector_ratio=args.vector_ratio, only_gap=args.gap)
+                with_warmup=args.warmup, only_vector_ratio=args.vector_ratio, only_gap=args.gap,
+                only_threads=args.threads)
     return 0

@@ -45,6 +45,7 @@ from vfl_env.sim.camera import raw_radius_of_range
 from vfl_env.sim.config import WorldConfig
 from vfl_env.sim.end_reason import EndReason
 from vfl_env.sim.jit import ENABLED as JIT_ENABLED
+from vfl_env.sim.jit import THREADS
 from vfl_env.sim.maneuvers import MANEUVERS
 from vfl_env.sim.validate import ResetNeeded, as_floats, check_agents, check_options, check_pose
 
@@ -162,7 +163,7 @@ class World:
                                                           c.focal_px, 1.0)
         ring = (b, n, c.latency_steps + c.latency_jitter + 1, kernel.R_SIZE) if self.delayed else (1, 1, 1, 5)
         self.ring = np.zeros(ring, dtype=np.float32)  # the latency's frames (see kernel.R_*)
-        # which kernel steps this world: a flag, not the function, so that a World pickles and a saved
+        # which kernel steps this world: flags, not the function, so that a World pickles and a saved
         # state restores into a live one attribute by attribute (agents.training.checkpoints)
         self._gap_on = bool(any(self._gap_entries(c)[k] for k in kernel.C_GAP))
         self.poses = np.zeros((b, n + 1, 3))
@@ -307,7 +308,10 @@ class World:
         if action is not None:
             self.action[...] = action
         with self._quiet():
-            step = kernel.step_gap if self._gap_on else kernel.step
+            if THREADS > 1:  # VFL_ENV_THREADS: the envs split over threads, bit for bit the same results
+                step = kernel.step_gap_threads if self._gap_on else kernel.step_threads
+            else:
+                step = kernel.step_gap if self._gap_on else kernel.step
             status = step(*self._args, self.action, self.horizon if horizon is None else int(horizon),
                                 self._kind >= 0)
         if status < 0:
