@@ -340,10 +340,12 @@ def run(
                disable=not progress, leave=False)
     workers = min(default_workers() if workers is None else int(workers), len(jobs))
     try:
-        if workers == 1:  # in this process: the bar follows every episode
+        if workers == 1 and progress:  # in this process: the bar follows every episode
             results = [run_jobs([dataclasses.replace(job, options={**job.options,
                                                                    "callback": _Progress(bar, names)})])[0]
                        for job, names in zip(jobs, labels)]
+        elif workers == 1:
+            results = run_jobs(jobs, workers=1)
         else:
             def finished(i: int, result: list[Episodes]) -> None:
                 bar.set_postfix_str(labels[i][-1].split(" / ")[0])

@@ -115,8 +115,9 @@ class Step:
     """What ``callback`` gets after group ``group``'s env made step ``k`` (1-based): the env, what its
     ``step`` returned, the actions sent, ``live`` (followers live before the step, ``(B, N)``) and
     ``ended`` (those that ended in it).  ``state``: the policy state of the group's rows (as
-    :attr:`Episodes.final_state`).  Once per group before the first step, ``k = 0``: the reset's
-    ``obs`` and ``info``, every follower live, the rest None."""
+    :attr:`Episodes.final_state`; gathered when read, so read it in the callback).  Once per group
+    before the first step, ``k = 0``: the reset's ``obs`` and ``info``, every follower live, the rest
+    None."""
 
     group: int
     k: int
@@ -129,7 +130,11 @@ class Step:
     action: np.ndarray | None
     live: np.ndarray
     ended: np.ndarray | None
-    state: Any
+    state_of: Callable[[], Any] | None = dataclasses.field(default=None, repr=False)
+
+    @property
+    def state(self) -> Any:
+        return None if self.state_of is None else self.state_of()
 
 
 def policy_key(config: Any) -> Hashable:
@@ -478,7 +483,7 @@ def _loop(chunks: list[_Chunk], runs: list[_Run], continuous: bool, next_step: b
                 run.final_state = run.state()
             if callback is not None:
                 stop |= callback(Step(i, k + 1, run.env, *out, action=action, live=live.reshape(run.b, run.n),
-                                      ended=ended.reshape(run.b, run.n), state=run.state())) is True
+                                      ended=ended.reshape(run.b, run.n), state_of=run.state)) is True
         if stop:  # the callback ended the rollout: every group after this step
             for run in runs:
                 if not run.finished:

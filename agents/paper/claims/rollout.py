@@ -138,6 +138,15 @@ class Pinned(Maneuver):
         return f"Pinned({self.maneuver!r}, {self.params.tolist()!r})"
 
 
+def _pinned(maneuver: Maneuver, params: np.ndarray) -> Maneuver:
+    """``maneuver`` driving ``params``: a :class:`Mixture` row as its own maneuver (itself if it draws
+    nothing), anything else :class:`Pinned`."""
+    if isinstance(maneuver, Mixture):
+        m = maneuver.maneuvers[int(np.rint(params[0]))]
+        return Pinned(m, params[1:1 + m.n_params]) if m.n_params else m
+    return Pinned(maneuver, params)
+
+
 @dataclass(frozen=True)
 class Group:
     """B envs of one config: the start ``relative_state`` of every follower ``(B, N, 3)`` or
@@ -254,7 +263,7 @@ def simulate(spec: str, groups: Sequence[Group], steps: int, progress: Any = Non
             raise ValueError(f"params must be finite of shape ({g.batch}, {g.config.maneuver.n_params}), "
                              f"got {np.shape(g.params)}")
         for b in range(g.batch):  # an env of its own per row, its maneuver's parameters pinned
-            env_groups.append(EnvGroup({**keywords, "maneuver": Pinned(g.config.maneuver, params[b])},
+            env_groups.append(EnvGroup({**keywords, "maneuver": _pinned(g.config.maneuver, params[b])},
                                        [int(g.seeds[b])], [options[b]]))
             owner.append(j)
     bar = _Bar(progress) if progress is not None else None
