@@ -284,11 +284,39 @@ def run(
     policy; None: every core; 1, the default: this process, with per-episode progress); the
     results do not depend on it.
     """
-    from tqdm.auto import tqdm
-
-    from agents.common.parallel import Job, default_workers, run_jobs
     from agents.common.rollout import Group, rollout
 
+    config, slots = _check_run(start, seeds, workers, config, env_config, slots)
+    slot_list = _resolve_slots(DEFAULT_SLOTS if slots is None else slots)
+    entries = _policy_entries(policies)
+    scen = [resolve_maneuver(m) for m in maneuvers]
+    if not scen:
+        raise ValueError("maneuvers must not be empty")
+    check_names([m[0] for m in scen], what="maneuver")
+    group = {"n_followers": n_followers, "formation": formation} if n_followers > 1 else {}
+    seeds = [int(s) for s in seeds]
+    first = {**config, "maneuver": scen[0][1], "desired": slot_list[0], "noise_std": float(noise_levels[0])}
+    for _, build, keywords, user in entries:  # a user's policy meets the protocol check before the run
+        if user:
+            check = {**first, **keywords, **group, "max_steps": 1}
+            rollout(build, [Group(check, seeds[:1] if group else seeds, _start_options(check, start))],
+                    record=())
+    cells = [(m, slot, float(noise)) for slot in slot_list for m in scen for noise in noise_levels]
+    jobs, labels = _jobs(entries, cells, {**config, **group}, seeds, start)
+    results = _run_jobs(jobs, labels, workers, progress, len(cells) * len(seeds))
+    bench = Benchmark(n_followers=n_followers, formation=formation,
+                      settings={"seeds": seeds, "noise_levels": [float(x) for x in noise_levels],
+                                "slots": [list(s) for s in slot_list],
+                                "start": start, "late": late, "settle_threshold": settle_threshold,
+                                "config": jsonable(config)})
+    _fill(bench, entries, cells, results, seeds, late=late, settle_threshold=settle_threshold)
+    return bench
+
+
+def _check_run(start: str, seeds: Sequence[int], workers: Any, config: Any, env_config: dict[str, Any],
+               slots: Any) -> tuple[dict[str, Any], Any]:
+    """:func:`run`'s checks of its plain arguments; the env config (``config`` and the keywords) and
+    the slots (``desired`` becomes the one slot)."""
     if start not in ("random", "slot"):
         raise ValueError(f"start must be 'random' or 'slot', got {start!r}")
     if not seeds:
@@ -307,55 +335,60 @@ def run(
         if slots is not None:
             raise ValueError(f"give the slot either as slots={slots!r} or as desired={desired!r}, not both")
         slots = [desired]
-    slot_list = _resolve_slots(DEFAULT_SLOTS if slots is None else slots)
-    entries = _policy_entries(policies)
-    scen = [resolve_maneuver(m) for m in maneuvers]
-    if not scen:
-        raise ValueError("maneuvers must not be empty")
-    check_names([m[0] for m in scen], what="maneuver")
-    group = {"n_followers": n_followers, "formation": formation} if n_followers > 1 else {}
-    seeds = [int(s) for s in seeds]
-    first = {**config, "maneuver": scen[0][1], "desired": slot_list[0], "noise_std": float(noise_levels[0])}
-    for _, build, keywords, user in entries:  # a user's policy meets the protocol check before the run
-        if user:
-            check = {**first, **keywords, **group, "max_steps": 1}
-            rollout(build, [Group(check, seeds[:1] if group else seeds, _start_options(check, start))],
-                    record=())
-    cells = [(m, slot, float(noise)) for slot in slot_list for m in scen for noise in noise_levels]
+    return config, slots
+
+
+def _jobs(entries: list[Entry], cells: list, config: dict[str, Any], seeds: list[int],
+          start: str) -> tuple[list, list[list[str]]]:
+    """One :class:`agents.common.parallel.Job` per policy: a group per (maneuver, slot, noise) cell
+    holding the seeds as rows; and each group's progress label."""
+    from agents.common.parallel import Job
+    from agents.common.rollout import Group
+
     jobs, labels = [], []
     for pname, build, keywords, _ in entries:
         groups = []
         for (_, maneuver), slot, noise in cells:
-            kwargs = {**config, "maneuver": maneuver, "desired": slot, "noise_std": noise, **keywords,
-                      **group}
+            kwargs = {**config, "maneuver": maneuver, "desired": slot, "noise_std": noise, **keywords}
             groups.append(Group(kwargs, seeds, _start_options(kwargs, start)))
         jobs.append(Job(build, groups, {"record": _RECORD}))
         labels.append([f"{pname} / {m[0]} / {slot_label(slot)} / {noise:g} px" for m, slot, noise in cells])
-    bench = Benchmark(n_followers=n_followers, formation=formation,
-                      settings={"seeds": seeds, "noise_levels": [float(x) for x in noise_levels],
-                                "slots": [list(s) for s in slot_list],
-                                "start": start, "late": late, "settle_threshold": settle_threshold,
-                                "config": jsonable(config)})
-    bar = tqdm(total=len(jobs) * len(cells) * len(seeds), desc="evaluate", unit="episode",
-               disable=not progress, leave=False)
+    return jobs, labels
+
+
+def _run_jobs(jobs: list, labels: list[list[str]], workers: int | None, progress: bool,
+              episodes: int) -> list[list[Episodes]]:
+    """The jobs' rollouts over ``workers`` processes (one: here, the bar following every episode; more:
+    the bar advancing a policy, ``episodes``, at a time)."""
+    from tqdm.auto import tqdm
+
+    from agents.common.parallel import default_workers, run_jobs
+
+    bar = tqdm(total=len(jobs) * episodes, desc="evaluate", unit="episode", disable=not progress, leave=False)
     workers = min(default_workers() if workers is None else int(workers), len(jobs))
     try:
-        if workers == 1 and progress:  # in this process: the bar follows every episode
-            results = [run_jobs([dataclasses.replace(job, options={**job.options,
-                                                                   "callback": _Progress(bar, names)})])[0]
-                       for job, names in zip(jobs, labels)]
-        elif workers == 1:
-            results = run_jobs(jobs, workers=1)
-        else:
-            def finished(i: int, result: list[Episodes]) -> None:
-                bar.set_postfix_str(labels[i][-1].split(" / ")[0])
-                bar.update(len(cells) * len(seeds))
+        if workers == 1 and progress:
+            return [run_jobs([dataclasses.replace(job, options={**job.options,
+                                                                "callback": _Progress(bar, names)})])[0]
+                    for job, names in zip(jobs, labels)]
+        if workers == 1:
+            return run_jobs(jobs, workers=1)
 
-            results = run_jobs(jobs, workers=workers, on_result=finished)
+        def finished(i: int, result: list[Episodes]) -> None:
+            bar.set_postfix_str(labels[i][-1].split(" / ")[0])
+            bar.update(episodes)
+
+        return run_jobs(jobs, workers=workers, on_result=finished)
     finally:
         bar.close()
+
+
+def _fill(bench: Benchmark, entries: list[Entry], cells: list, results: list[list[Episodes]],
+          seeds: list[int], *, late: float, settle_threshold: float) -> None:
+    """``bench``'s records and series from the rollouts, in the order of the tables (slot, maneuver,
+    noise, policy, seed, follower)."""
     outs = [[_as_episode_dict(ep) for ep in result] for result in results]
-    for c, ((mname, _), slot, noise) in enumerate(cells):  # the records in the order of the tables
+    for c, ((mname, _), slot, noise) in enumerate(cells):
         label = slot_label(slot)
         for (pname, *_), per_policy in zip(entries, outs):
             out = per_policy[c]
@@ -371,4 +404,3 @@ def run(
                 "error": out["error"], "leader_xy": out["leader_xy"], "follower_xy": out["follower_xy"],
                 "image_xy": rel[..., :2] / out["zeta"], "slots": out["slots"],
             }
-    return bench

@@ -319,7 +319,6 @@ def run(args: argparse.Namespace) -> int:
     settings, maneuver_name, maneuver, agent = _prepare(args)
     from tqdm.auto import tqdm
 
-    from agents.common.text import plural
     from vfl_env.render import configure
 
     mode = "rgb_array" if args.out is not None else "human"
@@ -379,8 +378,19 @@ def run(args: argparse.Namespace) -> int:
         _fail(f"at step {runner.moved_steps + 1}: {exc}")
     finally:
         bar.close()
+    _report(args, runner, frames, resets, {"steps": steps, "stride": stride, "fps": fps, "still": still},
+            maneuver_name, agent)
+    return 0
+
+
+def _report(args, runner: _Runner, frames: list[np.ndarray], resets: list[dict[str, Any]],
+            run: dict[str, Any], maneuver_name: str, agent: int) -> None:
+    """Write ``--out`` (the frames) and ``--json`` (the summary); say what was written."""
+    from agents.common.text import plural
+
+    steps, still = run["steps"], run["still"]
     if args.out is not None:
-        _write(args.out, frames, fps)
+        _write(args.out, frames, run["fps"])
         size = f"{args.out.stat().st_size / 1024:.0f} KiB"
         what = (f"1 frame: the last, after {plural(steps, 'step')}" if still
                 else f"{plural(len(frames), 'frame')} of {plural(steps, 'step')}")
@@ -388,7 +398,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"wrote {args.out} ({what}{episodes}, {size})")
     if args.json is not None:
         summary = {"out": None if args.out is None else str(args.out), "frames": len(frames),
-                   "steps": steps, "stride": None if still else stride, "fps": None if still else fps,
+                   "steps": steps, "stride": None if still else run["stride"],
+                   "fps": None if still else run["fps"],
                    "size": list(args.size), "episodes": runner.episodes,
                    "resets": [{k: v for k, v in r.items() if k != "banner"} for r in resets],
                    "policy": args.policy, "maneuver": maneuver_name,
@@ -398,7 +409,6 @@ def run(args: argparse.Namespace) -> int:
         from agents.common.paths import write_text
 
         write_text(args.json, json.dumps(summary, indent=2) + "\n")
-    return 0
 
 
 def _write(out: Path, frames: list[np.ndarray], fps: float) -> None:

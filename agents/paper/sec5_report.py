@@ -29,6 +29,9 @@ def _fmt(value: float, unit: str = "", digits: int = 3) -> str:
 
 def markdown(results: dict[str, dict[str, Any]], args: argparse.Namespace, plots: bool,
              claims: dict[str, dict[str, Any]] | None = None) -> str:
+    """The page ``README.md`` of a ``vfl reproduce`` run: the setup, the metrics table, the Sec. V
+    claims, the figures and the claims' overview (longer than the house's ~60 lines: it is the page's
+    text, in order)."""
     dt, seconds = args.dt, args.seconds
     x1, x2, x3 = args.start
     lines = [
@@ -106,7 +109,8 @@ def markdown(results: dict[str, dict[str, Any]], args: argparse.Namespace, plots
 
 
 def sec5_claims(results: dict[str, dict[str, Any]]) -> list[str]:
-    """Bullets checking the paper's Sec. IV-V claims against the measured numbers."""
+    """Bullets checking the paper's Sec. IV-V claims against the measured numbers (one per claim; long
+    for their text)."""
     out = []
     done = [s for s, m in results.items() if m["final_error"] < 0.01]
     not_done = [s for s in results if s not in done]
