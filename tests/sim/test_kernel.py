@@ -290,7 +290,8 @@ h = hashlib.sha256(obs.tobytes())
 rng = np.random.default_rng(0)
 for _ in range(120):
     obs, r, term, trunc, info = env.step(rng.uniform(-1.2, 1.2, (64, 4, 2)))
-    for x in (obs, r, term, trunc, info["follower_velocity"], env.world.poses, env.world.truth, env.world.gap):
+    for x in (obs, r, term, trunc, info["follower_velocity"], env.world.poses, env.world.truth,
+              env.world.gap):
         h.update(np.ascontiguousarray(x).tobytes())
 bad = np.zeros((64, 4, 2))
 bad[63, 3, 1] = np.nan
