@@ -26,10 +26,10 @@ evaluate: $(STAMP)
 # pytest exits 5 when it collects no test; that is not a failure of the command itself.  Every test, on
 # every core (pytest-xdist, -n auto); test-quick leaves out the slow ones (training, subprocesses)
 test: $(STAMP)
-	$(BIN)/python -m pytest -n auto; status=$$?; [ $$status -eq 0 ] || [ $$status -eq 5 ]
+	$(BIN)/python -m pytest -n auto --dist worksteal; status=$$?; [ $$status -eq 0 ] || [ $$status -eq 5 ]
 
 test-quick: $(STAMP)
-	$(BIN)/python -m pytest -n auto -m "not slow"; status=$$?; [ $$status -eq 0 ] || [ $$status -eq 5 ]
+	$(BIN)/python -m pytest -n auto --dist worksteal -m "not slow"; status=$$?; [ $$status -eq 0 ] || [ $$status -eq 5 ]
 
 # the sim and env tests once more with the step kernel as plain Python (numba off): same results
 test-nojit: $(STAMP)
