@@ -172,17 +172,6 @@ def _check(args):
             sweeps = parse_sweeps(args.sweep)
         except ValueError as exc:
             raise SystemExit(f"vfl evaluate: {exc}") from exc
-    sweeps = None
-    if args.sweep:
-        from agents.benchmark.sweep import parse_sweeps
-
-        if args.compare or args.against:
-            raise SystemExit("vfl evaluate: --compare/--against do not apply with --sweep (a sweep's table "
-                             "compares every policy at each level); drop them")
-        try:
-            sweeps = parse_sweeps(args.sweep)
-        except ValueError as exc:
-            raise SystemExit(f"vfl evaluate: {exc}") from exc
     for name in ([args.compare] if args.compare else []) + list(args.against or []):
         if name not in labels:
             raise SystemExit(f"vfl evaluate: --compare/--against {name!r} is not one of the --policies "
