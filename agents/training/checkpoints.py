@@ -94,7 +94,10 @@ def _stateful(value: Any) -> bool:
 
 def _load_into(live: Any, saved: dict[str, Any]) -> None:
     own = vars(live)
+    derived = getattr(type(live), "_derived", ())  # views of other attributes (vfl_env.sim.World)
     for key, value in saved.items():
+        if key in derived:
+            continue
         current = own.get(key)
         if (isinstance(current, np.ndarray) and isinstance(value, np.ndarray) and current.flags.writeable
                 and current.shape == value.shape and current.dtype == value.dtype):

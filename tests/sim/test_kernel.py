@@ -300,7 +300,7 @@ try:
     env.step(bad)
 except ValueError:
     pass
-print(json.dumps({"threads": jit.THREADS, "step": env.world._step.__name__, "hash": h.hexdigest(),
+print(json.dumps({"threads": jit.THREADS, "step": env.world.step_kernel.__name__, "hash": h.hexdigest(),
                   "unchanged": bool(np.array_equal(before, env.world.poses))}))
 """
 
@@ -329,3 +329,27 @@ def test_two_threads_give_one_threads_results_bit_for_bit(config):
     assert two["step"].endswith("_threads") and not one["step"].endswith("_threads")
     assert one["hash"] == two["hash"]
     assert one["unchanged"] and two["unchanged"]
+
+
+@pytest.mark.parametrize("gap", [{}, {"latency_steps": 2, "actuator_tau": (0.1, 0.1)}])
+def test_a_pickled_world_steps_its_own_arrays_exactly_as_the_original(gap):
+    """The kernel's argument tuple and the reward view are rebuilt on unpickling: the copy steps
+    (and its read-outs follow) its own arrays, bit for bit the original's (a checkpoint restores
+    one; before, the copy stepped arrays it no longer read)."""
+    import pickle
+
+    c = make_config(n_followers=2, maneuver="weave", noise_std=1.0, **gap)
+    world = World(c, 3)
+    world.seed(range(3), [5, 6, 7])
+    world.reset(range(3))
+    rng = np.random.default_rng(0)
+    for _ in range(10):
+        world.step(rng.uniform(-1, 1, (3, 2, 2)))
+    copy = pickle.loads(pickle.dumps(world))
+    for _ in range(20):
+        action = rng.uniform(-1, 1, (3, 2, 2))
+        world.step(action)
+        copy.step(action)
+        assert np.array_equal(copy.obs, world.obs) and np.array_equal(copy.reward, world.reward)
+        assert np.array_equal(copy.poses, world.poses) and np.array_equal(copy.steps, world.steps)
+    assert np.shares_memory(copy.reward, copy.truth) and not np.shares_memory(copy.obs, world.obs)

@@ -177,7 +177,6 @@ class World:
         self.alive = np.ones((b, n), dtype=bool)
         self.cmd = np.zeros((b, 2))
         self.truth = np.zeros((b, n, kernel.T_SIZE))
-        self._reward = self.truth[..., kernel.T_REWARD]  # a view, made once (the envs read it per step)
         self.reason = np.zeros((b, n), dtype=np.int64)
         self.obs = np.zeros((b, n, self._dim), dtype=np.float32)
         self.action = np.zeros((b, n, 2))
@@ -186,12 +185,28 @@ class World:
         self._keyed = np.zeros(b, dtype=bool)
         self._ready = False  # every env reset at least once (step() refuses to run before)
         self._no_rel = np.zeros((0, n, 3))
+        self._bind()
+
+    #: attributes that refer to the arrays above (views, the kernel's argument tuple): rebuilt from
+    #: them, never saved or restored (a pickled World, or a checkpoint restored into a live one
+    #: attribute by attribute, would otherwise step arrays the World no longer reads)
+    _derived = ("_reward", "_args", "_quiet")
+
+    def _bind(self) -> None:
+        self._reward = self.truth[..., kernel.T_REWARD]  # a view, made once (the envs read it per step)
         # the kernel's first arguments (kernel.STATE, kernel.MODEL), built once: the arrays are never
         # reallocated
         model = {"topo": self._topo, "slots": self.slots, "static": self._static, "kind": self._kind,
                  "sensing": self._sensing, "known": self._known}
         self._args = tuple(getattr(self, k) for k in kernel.STATE) + tuple(model[k] for k in kernel.MODEL)
         self._quiet = contextlib.nullcontext if JIT_ENABLED else _quiet_overflow
+
+    def __getstate__(self) -> dict:
+        return {k: v for k, v in vars(self).items() if k not in self._derived}
+
+    def __setstate__(self, state: dict) -> None:
+        vars(self).update(state)
+        self._bind()
 
     @staticmethod
     def _gap_entries(c: WorldConfig) -> dict[int, float]:
@@ -308,17 +323,21 @@ class World:
         if action is not None:
             self.action[...] = action
         with self._quiet():
-            if THREADS > 1:  # VFL_ENV_THREADS: the envs split over threads, bit for bit the same results
-                step = kernel.step_gap_threads if self._gap_on else kernel.step_threads
-            else:
-                step = kernel.step_gap if self._gap_on else kernel.step
-            status = step(*self._args, self.action, self.horizon if horizon is None else int(horizon),
-                                self._kind >= 0)
+            status = self.step_kernel(*self._args, self.action,
+                                      self.horizon if horizon is None else int(horizon), self._kind >= 0)
         if status < 0:
             raise NonFiniteActions(f"actions must be finite (no NaN or inf), got {self.action!r}")
         if self._kind < 0:
             self._python_command(slice(None))
             kernel.observe(*self._args)
+
+    @property
+    def step_kernel(self):
+        """The kernel function :meth:`step` runs: with or without the reality gap's stages, on one
+        thread or split over ``VFL_ENV_THREADS`` threads (bit for bit the same results)."""
+        if THREADS > 1:
+            return kernel.step_gap_threads if self._gap_on else kernel.step_threads
+        return kernel.step_gap if self._gap_on else kernel.step
 
     # ------------------------------------------------------------ read-outs
     def time(self, rows=slice(None)) -> np.ndarray:
