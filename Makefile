@@ -15,7 +15,7 @@ $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q "torch==2.13.0"
-	$(BIN)/python -m pip install -q -e ".[train,render,dev]"
+	$(BIN)/python -m pip install -q -e ".[train,render,dev,stats]"
 	touch $(STAMP)
 
 # the shipped learned follower against the paper's controllers; tables on stdout, files in out/
@@ -71,7 +71,7 @@ test-clients: $(CLIENTS_STAMP)
 # Every generated number in README.md and docs/ (about half an hour on 2 cores; run it on a quiet
 # machine). Its inputs are made by their own commands: the tuned baselines' settings by
 # `vfl tune --policy observer|fl --seed 0 --budget 1000000`, the shipped follower as its model card says.
-docs: docs-reproduce docs-evaluate docs-robustness docs-bench docs-readme docs-architecture
+docs: docs-reproduce docs-evaluate docs-robustness docs-seeds docs-bench docs-readme docs-architecture
 
 docs-reproduce: $(STAMP)
 	$(BIN)/vfl reproduce --out docs/reproduce --json docs/reproduce/results.json --no-progress
@@ -100,6 +100,17 @@ docs-robustness: $(STAMP)
 		--sweep slip_std=0,0.025,0.05,0.1 --sweep calibration_error=0,0.025,0.05,0.1 \
 		--out $(ROBUSTNESS) --json $(ROBUSTNESS)/results.json --summary-csv $(ROBUSTNESS)/summary.csv \
 		--readme $(ROBUSTNESS)/README.md --readme-section robustness --no-progress > $(ROBUSTNESS)/table.md
+
+# the learned followers over training seeds (rliable): each committed run set of docs/learning/runs/seeds
+# against the scripted baselines on the benchmark's held-out grid
+SEEDS := docs/learning/seeds
+SEED_RUNS := docs/learning/runs/seeds
+docs-seeds: $(STAMP)
+	mkdir -p $(SEEDS)
+	$(BIN)/vfl evaluate --policies "ppo=sb3:$(SEED_RUNS)/ppo-seed*" "ppo-best=sb3:$(SEED_RUNS)/ppo-seed*/best" \
+		pretrained observer observer-tuned fl-tuned \
+		--json $(SEEDS)/results.json --out $(SEEDS) --readme docs/learning/README.md --readme-section seeds \
+		--no-progress > $(SEEDS)/table.md
 
 docs-bench: $(STAMP)
 	$(BIN)/python -m pip install -q -e ".[bench]"  # the peers: mpe2, VMAS

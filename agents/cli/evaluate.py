@@ -121,14 +121,14 @@ def add_parser(sub) -> None:
 def run(args) -> int:
     from agents.benchmark.harness import run as run_eval
 
-    sweeps = _check(args)
+    sweeps, items, groups = _check(args)
     config = {k: v for k, v in (("dt", args.dt), ("max_steps", args.max_steps), ("dropout", args.dropout))
               if v is not None}
     if sweeps is not None:
         return _run_sweeps(args, sweeps, config)
     try:
         seeds = range(args.seed_offset, args.seed_offset + args.seeds)
-        bench = run_eval(args.policies, args.maneuvers, seeds, args.noise, slots=args.slots,
+        bench = run_eval(items, args.maneuvers, seeds, args.noise, slots=args.slots,
                          n_followers=args.n_followers,
                          formation=args.formation, start=args.start,
                          progress=not args.no_progress_bar, workers=args.workers, **config)
@@ -138,13 +138,47 @@ def run(args) -> int:
         sys.stdout.write(bench.markdown(compare=args.compare, against=args.against))
     except ValueError as exc:
         raise SystemExit(f"vfl evaluate: {exc}") from exc
-    _write(bench, args)
+    extra = ""
+    if len(set(groups.values())) < len(groups):  # a set of runs: the statistics over training seeds
+        extra = _training_seeds(bench, items, groups, args)
+    _write(bench, args, extra)
     return 0
+
+
+def _training_seeds(bench, items, groups, args) -> str:
+    """The rliable table of :mod:`agents.benchmark.stats` on stdout (and returned, for
+    ``--readme``); with ``--out``, also ``stats.json``, ``marl_eval.json``, a performance profile per
+    noise level and the learning curves of the runs that have a ``validation_episodes.csv``."""
+    from agents.benchmark import stats
+    from agents.common.paths import write_json
+    from agents.policies.runsets import run_folders
+
+    records = bench.records
+    rows = stats.group_stats(records, groups, bench.noise_levels)
+    text = stats.stats_markdown(rows)
+    sys.stdout.write("\n" + text)
+    if not args.out:
+        return text
+    from pathlib import Path
+
+    out = Path(args.out)
+    curves = stats.read_curves(run_folders(items))
+    paths = [write_json(out / "stats.json", {"groups": groups, "rows": rows}),
+             write_json(out / "marl_eval.json", stats.marl_eval_json(records, groups, curves))]
+    for noise in bench.noise_levels:
+        paths.append(stats.plot_profiles(records, groups, noise, out / f"profiles_noise{noise:g}px.png"))
+    if curves:
+        paths.append(stats.plot_learning_curves(curves, groups, out / "learning_curves.png"))
+    for path in paths:
+        print(f"wrote {path}", file=sys.stderr)
+    return text
 
 
 def _check(args):
     """Refuse bad flags and outputs before the (long) run: ``SystemExit`` naming the flag; returns the
-    parsed ``--sweep`` levels (None without it)."""
+    parsed ``--sweep`` levels (None without it), the policies to score with sets of runs expanded,
+    and ``{label: group}`` (:mod:`agents.policies.runsets`)."""
+    from agents.policies.runsets import expand_runsets
     from agents.policies.specs import check_names, parse_spec
 
     if args.seeds < 1:
@@ -157,10 +191,22 @@ def _check(args):
         raise SystemExit(f"vfl evaluate: --formation {args.formation} needs --n-followers > 1 (one follower "
                          "has no formation)")
     try:
-        labels = [parse_spec(p).name for p in args.policies]
+        check_names([parse_spec(p).name for p in args.policies])
+        items, groups = expand_runsets(args.policies)
+        labels = list(groups)
         check_names(labels)
     except ValueError as exc:
         raise SystemExit(f"vfl evaluate: --policies: {exc}") from exc
+    if len(set(groups.values())) < len(groups):
+        from agents.benchmark.stats import require_rliable
+
+        if args.sweep:
+            raise SystemExit("vfl evaluate: --sweep does not take a set of runs (NAME=sb3:GLOB) yet; give "
+                             "one run per label")
+        try:
+            require_rliable()
+        except ImportError as exc:
+            raise SystemExit(f"vfl evaluate: --policies: {exc}") from exc
     sweeps = None
     if args.sweep:
         from agents.benchmark.sweep import parse_sweeps
@@ -199,12 +245,12 @@ def _check(args):
                         "--out": args.out, **{f"--readme {p}": p for p in args.readme or ()}})
     except ValueError as exc:
         raise SystemExit(f"vfl evaluate: {exc}") from exc
-    return sweeps
+    return sweeps, items, groups
 
 
-def _write(bench, args) -> None:
+def _write(bench, args, extra: str = "") -> None:
     """The run's files: ``--csv``, ``--summary-csv``, ``--json``, the figures in ``--out``, the
-    ``--readme`` sections."""
+    ``--readme`` sections (with ``extra``, the training-seed table, at their end)."""
     if args.csv:
         bench.write_csv(args.csv)
     if args.summary_csv:
@@ -218,6 +264,8 @@ def _write(bench, args) -> None:
         from agents.tools.readme import write_section
 
         text = bench.markdown(full=False, compare=args.compare, against=args.against)
+        if extra:
+            text = text.rstrip("\n") + "\n\n" + extra
         try:
             for path in args.readme:
                 write_section(path, args.readme_section, text)

@@ -1,0 +1,95 @@
+"""A set of training runs as one policy: ``NAME=sb3:GLOB`` (or ``rllib:GLOB``).
+
+``vfl evaluate --policies ppo=sb3:runs/ppo-seed*`` scores every run the pattern matches (a ``vfl
+train`` run folder or a model ``.zip``), each as its own member policy ``NAME/RUN`` (``ppo/ppo-seed0``,
+...), under the same leaders, seeds and noise as every other policy; :mod:`agents.benchmark.stats`
+then reports the set over training seeds x evaluation seeds x scenarios.  The pattern is a
+:mod:`glob` pattern relative to the current folder (``**`` is recursive); the matches are sorted by
+name.  A spec without ``*``, ``?`` or ``[`` is one run, as before.
+
+>>> specs, groups = expand_runsets(["observer-tuned"])
+>>> specs, groups
+(['observer-tuned'], {'observer-tuned': 'observer-tuned'})
+"""
+
+from __future__ import annotations
+
+import glob
+from collections.abc import Sequence
+from pathlib import Path
+
+from agents.policies.specs import RESERVED_PREFIXES, parse_spec
+
+__all__ = ["expand_runsets", "is_runset", "run_folders"]
+
+_MAGIC = set("*?[")
+
+
+def is_runset(spec: str) -> bool:
+    """Whether ``spec`` (without its ``NAME=``) is ``sb3:``/``rllib:`` with a glob pattern."""
+    prefix, sep, path = spec.partition(":")
+    return bool(sep and prefix in RESERVED_PREFIXES and _MAGIC & set(path))
+
+
+def _matches(pattern: str) -> list[str]:
+    out = []
+    for match in sorted(glob.glob(pattern, recursive=True)):
+        p = Path(match)
+        if p.is_dir() and ((p / "model.zip").is_file() or (p / "checkpoint").exists()
+                           or any(p.glob("*.json"))):
+            out.append(match)
+        elif p.is_file() and p.suffix == ".zip":
+            out.append(match)
+    return out
+
+
+def expand_runsets(policies: Sequence[str]) -> tuple[list[str | tuple[str, str]], dict[str, str]]:
+    """``--policies`` entries -> (what to score, ``{member label: group label}``).
+
+    A run-set entry ``NAME=sb3:GLOB`` becomes one ``("NAME/RUN", "sb3:MATCH")`` per match (``RUN``
+    the match's name, ``.zip`` dropped; :func:`agents.benchmark.harness.run` takes such pairs);
+    every other entry stays as it is and maps to its own label.  ``ValueError`` naming the
+    spec when a pattern matches no run, or when a run-set has no ``NAME=`` (its members need a
+    common label)."""
+    specs: list[str | tuple[str, str]] = []
+    groups: dict[str, str] = {}
+    for text in policies:
+        entry = parse_spec(text)
+        if not is_runset(entry.spec):
+            specs.append(text)
+            groups[entry.name] = entry.name
+            continue
+        if entry.name == entry.spec:
+            raise ValueError(f"policy spec {text!r}: a set of runs needs a label, e.g. ppo={entry.spec}")
+        prefix, _, pattern = entry.spec.partition(":")
+        matches = _matches(pattern)
+        if not matches:
+            raise ValueError(f"policy spec {text!r}: no run matches {pattern!r} (looked in {Path.cwd()}; a "
+                             "run is a vfl train folder or a model .zip)")
+        for match in matches:
+            run = Path(match).name.removesuffix(".zip")
+            if run in ("model", "best"):  # runs/x/model.zip, runs/x/best: the run's folder names it
+                run = Path(match).parent.name if run == "model" else f"{Path(match).parent.name}-best"
+            label = f"{entry.name}/{run}"
+            if label in groups:
+                raise ValueError(f"policy spec {text!r}: two matches are both named {run!r}; use a pattern "
+                                 "that matches one file per run")
+            specs.append((label, f"{prefix}:{match}"))
+            groups[label] = entry.name
+    return specs, groups
+
+
+def run_folders(policies: Sequence[str | tuple[str, str]]) -> dict[str, str]:
+    """``{label: run folder}`` of :func:`expand_runsets`'s entries that are ``vfl train`` folders
+    with a ``validation.csv`` (the learning curves)."""
+    out = {}
+    for item in policies:
+        entry = parse_spec(item) if isinstance(item, str) else item
+        prefix, sep, path = entry[1].partition(":")
+        if sep and prefix in RESERVED_PREFIXES:
+            folder = Path(path)
+            if folder.is_file():
+                folder = folder.parent
+            if (folder / "validation.csv").is_file():
+                out[entry[0]] = str(folder)
+    return out
