@@ -11,8 +11,9 @@ the mean RMS image error over the evaluation seeds.  rliable wants higher = bett
 - **The two variabilities apart**: ``sd_train`` is the standard deviation over runs of a run's mean
   (training seeds), ``sd_eval`` the mean over runs and tasks of the standard deviation over
   evaluation seeds.
-- **Probability of improvement** over the best scripted baseline of the noise level (the group of
-  one run with the lowest mean): P(a run of the group has a lower RMS on a task than a run of the
+- **Probability of improvement** over the best scripted baseline of the noise level (of the
+  ``candidates``, the one with the lowest mean; ``vfl evaluate`` passes the built-in scripted
+  policies of its ``--policies``, never ``pretrained``): P(a run of the group has a lower RMS on a task than a run of the
   baseline), averaged over tasks, with its bootstrap CI (rliable's bootstrap of
   :func:`probability_of_improvement`, a vectorised form of ``metrics.probability_of_improvement``).
 - **Performance profiles**: the fraction of (run, task) scores at or below each RMS threshold
@@ -100,9 +101,10 @@ def _interval(library, scores: dict[str, np.ndarray], func, seed: int) -> tuple[
 
 
 def group_stats(records: list[dict[str, Any]], groups: Mapping[str, str], noise_levels, *,
-                reference: str | None = None, seed: int = 0) -> list[dict[str, Any]]:
+                reference: str | None = None, candidates=None, seed: int = 0) -> list[dict[str, Any]]:
     """One row per group and noise level (see the module docstring); ``reference``: the group that
-    probabilities of improvement are against (default: the best group of one run per level)."""
+    probabilities of improvement are against (default: per level, the one with the lowest mean of
+    ``candidates``, the scripted baselines; None: every group of one run)."""
     library, metrics = require_rliable()
     rows = []
     for noise in noise_levels:
@@ -116,7 +118,8 @@ def group_stats(records: list[dict[str, Any]], groups: Mapping[str, str], noise_
             return np.array([metrics.aggregate_iqm(x), metrics.aggregate_mean(x)])
 
         point, ci = _interval(library, scores, aggregates, seed)
-        scripted = [g for g, a in runs.items() if a.shape[0] == 1]
+        scripted = [g for g, a in runs.items()
+                    if (a.shape[0] == 1 if candidates is None else g in set(candidates))]
         ref = reference if reference is not None else (
             min(scripted, key=lambda g: runs[g].mean()) if scripted else None)
         for g, r in runs.items():

@@ -125,7 +125,7 @@ def run(args) -> int:
     config = {k: v for k, v in (("dt", args.dt), ("max_steps", args.max_steps), ("dropout", args.dropout))
               if v is not None}
     if sweeps is not None:
-        return _run_sweeps(args, sweeps, config)
+        return _run_sweeps(args, sweeps, config, items)
     try:
         seeds = range(args.seed_offset, args.seed_offset + args.seeds)
         bench = run_eval(items, args.maneuvers, seeds, args.noise, slots=args.slots,
@@ -153,8 +153,14 @@ def _training_seeds(bench, items, groups, args) -> str:
     from agents.common.paths import write_json
     from agents.policies.runsets import run_folders
 
+    from agents.policies.registry import POLICY_SPECS
+    from agents.policies.specs import parse_spec
+
     records = bench.records
-    rows = stats.group_stats(records, groups, bench.noise_levels)
+    scripted = [parse_spec(item).name for item in items  # the references: built-in scripted baselines
+                if isinstance(item, str) and parse_spec(item).spec in POLICY_SPECS
+                and parse_spec(item).spec != "pretrained"]
+    rows = stats.group_stats(records, groups, bench.noise_levels, candidates=scripted)
     text = stats.stats_markdown(rows)
     sys.stdout.write("\n" + text)
     if not args.out:
@@ -197,12 +203,9 @@ def _check(args):
         check_names(labels)
     except ValueError as exc:
         raise SystemExit(f"vfl evaluate: --policies: {exc}") from exc
-    if len(set(groups.values())) < len(groups):
+    if len(set(groups.values())) < len(groups) and not args.sweep:  # a sweep lists the members
         from agents.benchmark.stats import require_rliable
 
-        if args.sweep:
-            raise SystemExit("vfl evaluate: --sweep does not take a set of runs (NAME=sb3:GLOB) yet; give "
-                             "one run per label")
         try:
             require_rliable()
         except ImportError as exc:
@@ -273,15 +276,16 @@ def _write(bench, args, extra: str = "") -> None:
             raise SystemExit(f"vfl evaluate: {exc}") from exc
 
 
-def _run_sweeps(args, sweeps, config: dict) -> int:
-    """``--sweep``: every level checked against the env first, then the benchmark per level."""
+def _run_sweeps(args, sweeps, config: dict, items) -> int:
+    """``--sweep``: every level checked against the env first, then the benchmark per level (a set of
+    runs as its members, one row each)."""
     from agents.benchmark.sweep import check_sweeps, run_sweeps
 
     group = {"n_followers": args.n_followers, "formation": args.formation} if args.n_followers > 1 else {}
     try:  # a bad level gets the env's own message before any episode
         check_sweeps(sweeps, {**config, **group}, args.slots)
         seeds = range(args.seed_offset, args.seed_offset + args.seeds)
-        result = run_sweeps(args.policies, args.maneuvers, seeds, args.noise, sweeps, slots=args.slots,
+        result = run_sweeps(items, args.maneuvers, seeds, args.noise, sweeps, slots=args.slots,
                             n_followers=args.n_followers, formation=args.formation, start=args.start,
                             progress=not args.no_progress_bar, workers=args.workers, **config)
     except ValueError as exc:
