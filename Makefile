@@ -66,7 +66,7 @@ $(CLIENTS_STAMP): pyproject.toml tests/clients/requirements.txt
 	touch $(CLIENTS_STAMP)
 
 test-clients: $(CLIENTS_STAMP)
-	$(CLIENTS)/bin/python -m pytest tests/clients
+	$(CLIENTS)/bin/python -m pytest -n auto tests/clients
 
 # Every generated number in README.md and docs/ (about half an hour on 2 cores; run it on a quiet
 # machine). Its inputs are made by their own commands: the tuned baselines' settings by
@@ -109,6 +109,7 @@ SEED_RUNS := docs/learning/runs/seeds
 docs-seeds: $(STAMP)
 	mkdir -p $(SEEDS)
 	$(BIN)/vfl evaluate --policies "ppo=sb3:$(SEED_RUNS)/ppo-seed*" "ppo-best=sb3:$(SEED_RUNS)/ppo-seed*/best" \
+		"ppo-lin2m=sb3:$(SEED_RUNS)/ppo-lin2m-seed*" "ppo-dr=sb3:$(SEED_RUNS)/ppo-dr-seed*" \
 		pretrained observer observer-tuned fl-tuned \
 		--json $(SEEDS)/results.json --out $(SEEDS) --readme docs/learning/README.md --readme-section seeds \
 		--no-progress > $(SEEDS)/table.md
@@ -126,6 +127,7 @@ docs-readme: $(STAMP)
 	sed -n '1,/^RMS image error by slot/p' docs/benchmark/table.md | sed '$$d' \
 		| $(BIN)/vfl readme README.md evaluate
 	sed -n '/^| controller | spec/,/^$$/p' docs/reproduce/README.md | $(BIN)/vfl readme README.md reproduce
+	sed -n '/^Over training seeds/,$$p' docs/learning/seeds/table.md | $(BIN)/vfl readme README.md seeds
 	$(BIN)/vfl readme README.md bench --from docs/bench/table.md
 	$(BIN)/vfl readme README.md bench-noise-free --from docs/bench/table-noise-free.md
 
