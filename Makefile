@@ -128,6 +128,8 @@ docs-readme: $(STAMP)
 		| $(BIN)/vfl readme README.md evaluate
 	sed -n '/^| controller | spec/,/^$$/p' docs/reproduce/README.md | $(BIN)/vfl readme README.md reproduce
 	sed -n '/^Over training seeds/,$$p' docs/learning/seeds/table.md | $(BIN)/vfl readme README.md seeds
+	sed -n '/^Where each policy wins/,/^### /p' docs/benchmark/robustness/README.md | sed '$$d' \
+		| sed 's|the tables below|the tables of docs/benchmark/robustness|' | $(BIN)/vfl readme README.md robustness
 	$(BIN)/vfl readme README.md bench --from docs/bench/table.md
 	$(BIN)/vfl readme README.md bench-noise-free --from docs/bench/table-noise-free.md
 
