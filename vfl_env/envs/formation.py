@@ -59,6 +59,9 @@ class FormationParallelEnv(MaxCycles, ParallelEnv):
 
     Seeding is counter-based as in the single env: ``reset(seed=s)`` starts the stream ``seed_key(s)``
     and each later ``reset()`` its next episode; all followers' starts and noise come from it.
+    ``reset(options=...)`` takes the single env's keys: ``relative_state`` (one ``(x1, x2, x3)``
+    for every follower, or N rows), ``leader_pose`` ``(x, y, theta)`` and ``params``, the
+    maneuver's per-episode parameters ``(n_params,)`` instead of the episode's draw.
 
     The reality-gap keywords (``latency_steps``, ``latency_jitter``, ``actuator_tau``, ``accel_max``,
     ``slip_std``, ``calibration_error``; off by default) act per follower as in the single env: each

@@ -69,7 +69,8 @@ class FormationVectorEnv(MaxCycles, VectorEnv):
 
     As the ParallelEnv: the leader at the origin, each follower at its slot plus a uniform offset of
     half-width ``start_spread``.  ``reset(options=...)`` takes the ParallelEnv's options
-    (``relative_state``, ``leader_pose``, applied to every copy reset) and ``reset_mask``, a ``(B,)``
+    (``relative_state``, ``leader_pose``, ``params``, applied to every copy reset, or one row per
+    copy reset: ``(R, N, 3)``, ``(R, 3)``, ``(R, n_params)``) and ``reset_mask``, a ``(B,)``
     bool array of the copies to reset (the others go on unchanged).
 
     ## Episode End

@@ -65,8 +65,11 @@ class FollowTheLeaderEnv(gym.Env):
 
     The leader at the origin heading along +x; the follower at its slot plus a uniform offset of
     half-width ``start_spread`` in (x1, x2, x3).  ``reset(options=...)`` accepts
-    ``{"relative_state": (x1, x2, x3)}`` (exact start, metres and radians) and
-    ``{"leader_pose": (x, y, theta)}``.
+    ``{"relative_state": (x1, x2, x3)}`` (exact start, metres and radians),
+    ``{"leader_pose": (x, y, theta)}`` and ``{"params": p}``: the maneuver's per-episode parameters,
+    shape ``(maneuver.n_params,)``, instead of the episode's draw (e.g. one ``RandomManeuver``
+    path for every seed; the start offsets and the noise are still the seed's).  A bad value
+    raises ``ValueError`` naming the option.
 
     Randomness is counter-based: ``reset(seed=s)`` gives the env the stream key ``seed_key(s)``
     (:mod:`vfl_env.sim.noise`), and episode ``e`` of that stream (0 for the seeded reset, then 1,

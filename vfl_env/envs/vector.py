@@ -38,7 +38,10 @@ class FollowTheLeaderVectorEnv(VectorEnv):
     ending step already returns the new episode's first observation; the last one is in
     ``info["final_obs"]``, its info in ``info["final_info"]``, with ``_final_obs`` masks).
     ``reset(options={"reset_mask": mask})`` resets only the envs in ``mask``; other option keys
-    are those of the single env and apply to every env reset.
+    are those of the single env (``relative_state``, ``leader_pose``, ``params``) and apply to every
+    env reset, or give one row per env reset (``(R, 1, 3)``, ``(R, 3)``, ``(R, n_params)``, R the
+    number of envs reset, in row order): e.g. ``params`` gives each row its own maneuver
+    parameters in one env.
 
     ``info`` holds one array per key (leading axis B) and a ``_key`` mask, as Gymnasium's vector
     envs do; ``end_reason`` holds :class:`vfl_env.EndReason` codes (integers), as in the single env

@@ -52,7 +52,7 @@ from vfl_env.sim.validate import ResetNeeded, as_floats, check_agents, check_opt
 __all__ = ["World", "observation_names", "observation_bounds", "info_arrays", "reset_options",
            "RESET_OPTIONS", "INFO_KEYS"]
 
-RESET_OPTIONS = ("relative_state", "leader_pose")
+RESET_OPTIONS = ("relative_state", "leader_pose", "params")
 INFO_KEYS = ("leader_pose", "follower_pose", "leader_velocity", "follower_velocity", "relative_state",
              "formation_error", "visible", "end_reason")
 _NONE, _TIME_LIMIT = int(EndReason.NONE), int(EndReason.TIME_LIMIT)  # the codes between terminate
@@ -65,7 +65,9 @@ def reset_options(options: dict | None) -> dict:
     API test passes one, so it cannot be an error).
 
     ``relative_state``: exact start ``(x1, x2, x3)`` (metres, radians) of every follower (one row
-    for all, or N rows); ``leader_pose``: the leader's world ``(x, y, theta)``, default ``(0, 0, 0)``.
+    for all, or N rows); ``leader_pose``: the leader's world ``(x, y, theta)``, default ``(0, 0, 0)``;
+    ``params``: the maneuver's per-episode parameters ``(n_params,)`` (or one row per env reset)
+    instead of the episode's draw (the start and the noise stay the seed's).
     """
     options = check_options(options, RESET_OPTIONS)
     unknown = sorted(map(str, set(options) - set(RESET_OPTIONS)))
@@ -254,13 +256,17 @@ class World:
         """Start the next episode of envs ``rows`` and take each one's first measurement.
 
         ``relative_state``: exact starts, broadcast to ``(R, N, 3)``; ``leader_pose``: broadcast to
-        ``(R, 3)`` (default the origin, heading +x); ``params``: the maneuver's parameters
-        ``(R, P)`` instead of drawing them.  Bad values raise ``ValueError``.
+        ``(R, 3)`` (default the origin, heading +x); ``params``: the maneuver's parameters ``(P,)``
+        or ``(R, P)`` instead of drawing them (every other draw of the episode, its start offsets and
+        noise key, stays what it is without them).  Bad values raise ``ValueError`` before anything
+        changes.
         """
         rows = np.asarray(rows, dtype=np.int64).reshape(-1)
         if rows.size == 0:
             return
         c, r = self.config, rows.size
+        if params is not None:
+            params = self._check_params(params, r)
         if not self._keyed[rows].all():
             self.seed(rows[~self._keyed[rows]], [None] * int((~self._keyed[rows]).sum()))
         rel = self._no_rel if relative_state is None else self._check_relative_state(relative_state, r)
@@ -272,12 +278,7 @@ class World:
         with self._quiet():
             kernel.next_episode(rows, self.stream_keys, self.episodes, self._draws, episode_keys, u)
         if params is not None:
-            p = np.asarray(params, dtype=float)
-            if p.shape not in ((self.params.shape[1],), (r, self.params.shape[1])) or not np.all(
-                    np.isfinite(p)):
-                raise ValueError(f"params must be finite of shape ({r}, {self.params.shape[1]}), "
-                                 f"got shape {p.shape}")
-            self.params[rows] = p
+            self.params[rows] = params
         elif self.params.shape[1]:
             self.params[rows] = c.maneuver.params_from_uniforms(u)
         if self._kind < 0:
@@ -286,6 +287,15 @@ class World:
         with self._quiet():
             kernel.reset(*self._args, rows, episode_keys, relative_state is not None, rel, leader, True)
         self._ready = self._ready or bool((self.episodes >= 0).all())
+
+    def _check_params(self, value, r: int) -> np.ndarray:
+        p = self.params.shape[1]
+        allowed = f"finite, of shape ({p},) or ({r}, {p}) ({type(self.config.maneuver).__name__}'s " + (
+            "parameters)" if p else "parameters: it takes none)")
+        arr = as_floats(value, "options['params']", allowed)
+        if arr.shape not in ((p,), (r, p)):
+            raise ValueError(f"options['params'] must be {allowed}, got shape {arr.shape}: {value!r}")
+        return arr
 
     def _check_relative_state(self, value, r: int) -> np.ndarray:
         c, n = self.config, self.config.n_followers

@@ -3,14 +3,14 @@
 The claims need many runs that differ only in their start, their leader maneuver or their noise
 level.  :func:`simulate` runs them together through the one rollout loop,
 :func:`agents.common.rollout.rollout`: each :class:`Group` is one vector env (one config, B envs
-with N followers each; every env its own start, ``reset(options={"relative_state": ...})``, and
-seed), and all groups advance in lockstep, their observations stacked into a single ``predict``
-call of one policy (``agents.policies.make_policy(spec, config)``), so that a sweep costs about
-as much as one run.  A follower's series end where it ends (NaN after).
+with N followers each; every env its own start and, if given, its own maneuver parameters, as
+``reset(options={"relative_state": ..., "params": ...})``, and seed), and all groups advance in
+lockstep, their observations stacked into a single ``predict`` call of one policy
+(``agents.policies.make_policy(spec, config)``), so that a sweep costs about as much as one run.
+A follower's series end where it ends (NaN after).
 
 :class:`Mixture` lets envs of one group drive different maneuvers (e.g. one turn rate each), with
-:class:`Group` ``params`` given (one row per env: each its own env, with the maneuver's
-parameters :class:`Pinned`).
+:class:`Group` ``params`` given (one row per env, :meth:`Mixture.params`).
 """
 
 from __future__ import annotations
@@ -27,8 +27,7 @@ from vfl_env.sim.config import WorldConfig
 from vfl_env.sim.end_reason import EndReason
 from vfl_env.sim.maneuvers import Maneuver, make_maneuver
 
-__all__ = ["CONTROLLERS", "env_keywords", "slot_error", "Mixture", "Pinned", "Group", "Rollout",
-           "simulate"]
+__all__ = ["CONTROLLERS", "env_keywords", "slot_error", "Mixture", "Group", "Rollout", "simulate"]
 
 #: the four baselines every claim is measured for (specs of ``agents.policies.make_policy``)
 CONTROLLERS = ("fl-full", "fl-speed", "fl-none", "observer")
@@ -97,55 +96,32 @@ class Mixture(Maneuver):
     def velocity(self, t, params):
         t = np.asarray(t, dtype=float)
         p = np.asarray(params, dtype=float)
-        index = np.rint(p[..., 0]).astype(int)
         v, w = np.zeros(t.shape), np.zeros(t.shape)
-        for k, m in enumerate(self.maneuvers):
-            sel = index == k
-            if sel.any():
-                v[sel], w[sel] = m.velocity(t[sel], p[sel][..., 1 : 1 + m.n_params])
+        for m, rows in self._plan(p[..., 0]):
+            v[rows], w[rows] = m.velocity(t[rows], p[rows][..., 1 : 1 + m.n_params])
         return v, w
+
+    def _plan(self, index: np.ndarray) -> list[tuple[Maneuver, tuple[np.ndarray, ...]]]:
+        """``(maneuver, its rows)`` for the maneuvers ``index`` selects: kept for the last index seen
+        (the env's rows change maneuver only at a reset; a step costs one comparison)."""
+        cached = getattr(self, "_cache", None)
+        if cached is not None and cached[0].shape == index.shape and np.array_equal(cached[0], index):
+            return cached[1]
+        k = np.rint(index).astype(int)
+        plan = [(m, np.nonzero(k == j)) for j, m in enumerate(self.maneuvers) if (k == j).any()]
+        self._cache = (index.copy(), plan)
+        return plan
 
     def __repr__(self) -> str:
         return f"Mixture({list(self.maneuvers)!r})"
-
-
-class Pinned(Maneuver):
-    """``maneuver`` with its per-episode parameters fixed to ``params`` (evaluated in Python): an env
-    drives exactly these parameters instead of drawing them from its seed."""
-
-    def __init__(self, maneuver: Maneuver, params: np.ndarray):
-        self.maneuver = maneuver
-        self.params = np.asarray(params, dtype=float).reshape(maneuver.n_params)
-
-    @property
-    def nominal_speed(self) -> float:
-        return self.maneuver.nominal_speed
-
-    def velocity(self, t, params):
-        t = np.asarray(t, dtype=float)
-        v, w = np.zeros(t.shape), np.zeros(t.shape)
-        v[...], w[...] = self.maneuver.velocity(t, np.broadcast_to(self.params, (*t.shape, self.params.size)))
-        return v, w
-
-    def __repr__(self) -> str:
-        return f"Pinned({self.maneuver!r}, {self.params.tolist()!r})"
-
-
-def _pinned(maneuver: Maneuver, params: np.ndarray) -> Maneuver:
-    """``maneuver`` driving ``params``: a :class:`Mixture` row as its own maneuver (itself if it draws
-    nothing), anything else :class:`Pinned`."""
-    if isinstance(maneuver, Mixture):
-        m = maneuver.maneuvers[int(np.rint(params[0]))]
-        return Pinned(m, params[1:1 + m.n_params]) if m.n_params else m
-    return Pinned(maneuver, params)
 
 
 @dataclass(frozen=True)
 class Group:
     """B envs of one config: the start ``relative_state`` of every follower ``(B, N, 3)`` or
     ``(B, 3)`` (x1, x2 in metres, x3 in rad), a seed per env (its noise and maneuver draws), and
-    optionally the maneuver parameters ``(B, n_params)`` (else drawn by the maneuver; given, each env
-    runs with its own :class:`Pinned` maneuver)."""
+    optionally the maneuver parameters ``(B, n_params)`` (else drawn by the maneuver; given, the reset
+    option ``params`` of each env)."""
 
     config: WorldConfig
     relative_state: np.ndarray
@@ -194,12 +170,20 @@ def _policy_parameters(config: WorldConfig) -> EnvParameters:
     return dataclasses.replace(EnvParameters.from_config(config), slots=((0.0, 0.0),))
 
 
-def _reset_options(group: Group) -> list[dict[str, np.ndarray]]:
-    """One reset option per env of ``group``: its followers' start ``(N, 3)``."""
+def _reset_options(group: Group) -> dict[str, np.ndarray]:
+    """The reset options of every env of ``group``, one row each: its followers' start ``(B, N, 3)``
+    and, if the group has them, its maneuver parameters ``(B, n_params)``."""
     n = group.config.n_followers
     rel = np.asarray(group.relative_state, dtype=float)
     rel = np.broadcast_to(rel[:, None] if rel.ndim == 2 else rel, (group.batch, n, 3))
-    return [{"relative_state": rel[b]} for b in range(group.batch)]
+    options = {"relative_state": np.ascontiguousarray(rel)}
+    if group.params is not None:
+        params = np.asarray(group.params, dtype=float)
+        if params.shape != (group.batch, group.config.maneuver.n_params) or not np.all(np.isfinite(params)):
+            raise ValueError(f"params must be finite of shape ({group.batch}, "
+                             f"{group.config.maneuver.n_params}), got {np.shape(group.params)}")
+        options["params"] = params
+    return options
 
 
 def _keywords(config: WorldConfig, steps: int) -> dict[str, Any]:
@@ -244,21 +228,7 @@ def simulate(spec: str, groups: Sequence[Group], steps: int, progress: Any = Non
                              f"{_policy_parameters(g.config)}")
     if policy is None:
         policy = make_policy(spec, groups[0].config)
-    env_groups, owner = [], []
-    for j, g in enumerate(groups):
-        keywords, options = _keywords(g.config, steps), _reset_options(g)
-        if g.params is None:
-            env_groups.append(EnvGroup(keywords, list(g.seeds), options))
-            owner.append(j)
-            continue
-        params = np.asarray(g.params, dtype=float)
-        if params.shape != (g.batch, g.config.maneuver.n_params) or not np.all(np.isfinite(params)):
-            raise ValueError(f"params must be finite of shape ({g.batch}, {g.config.maneuver.n_params}), "
-                             f"got {np.shape(g.params)}")
-        for b in range(g.batch):  # an env of its own per row, its maneuver's parameters pinned
-            env_groups.append(EnvGroup({**keywords, "maneuver": _pinned(g.config.maneuver, params[b])},
-                                       [int(g.seeds[b])], [options[b]]))
-            owner.append(j)
+    env_groups = [EnvGroup(_keywords(g.config, steps), list(g.seeds), _reset_options(g)) for g in groups]
     bar = _Bar(progress) if progress is not None else None
     episodes = rollout(policy, env_groups, callback=bar,
                        record=("formation_error", "relative_state", "leader_velocity", "follower_velocity"))
@@ -266,16 +236,15 @@ def simulate(spec: str, groups: Sequence[Group], steps: int, progress: Any = Non
         progress.update(steps - bar.k)
     t = np.arange(steps + 1) * groups[0].config.dt
     out = []
-    for j, g in enumerate(groups):
-        eps = [ep for ep, o in zip(episodes, owner) if o == j]
+    for g, ep in zip(groups, episodes):
 
-        def cat(key: str, skip: int = 0, eps=eps) -> np.ndarray:  # (T(+1), B, N, ...)
-            return np.moveaxis(np.concatenate([ep[key][:, skip:] for ep in eps]), 1, 0)
+        def cat(key: str, skip: int = 0, ep=ep) -> np.ndarray:  # (T(+1), B, N, ...)
+            return np.moveaxis(ep[key][:, skip:], 1, 0)
 
-        codes = np.concatenate([ep.end_reason for ep in eps])
+        codes = ep.end_reason
         reason = np.where(codes == EndReason.TIME_LIMIT, EndReason.NONE, codes).astype(np.int64)
         out.append(Rollout(config=g.config, t=t, error=cat("formation_error"),
                            relative_state=cat("relative_state"), parent_velocity=cat("leader_velocity", 1),
                            applied=cat("follower_velocity", 1), end_reason=reason,
-                           end_step=np.concatenate([ep.steps for ep in eps]).astype(np.int64)))
+                           end_step=ep.steps.astype(np.int64)))
     return out

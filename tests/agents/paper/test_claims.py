@@ -23,7 +23,7 @@ from agents.paper.claims import (
 from agents.policies import make_policy
 from vfl_env.envs.vector import FollowTheLeaderVectorEnv
 from vfl_env.sim.config import make_config
-from vfl_env.sim.maneuvers import Circle, Paper, Straight
+from vfl_env.sim.maneuvers import Circle, Maneuver, Paper, RandomManeuver, StopAndGo, Straight
 
 SLOT = (1.5, 1.0)
 ON_SLOT = (1.5, 1.0, 0.0)
@@ -60,6 +60,57 @@ def test_mixture_gives_each_env_its_maneuver():
     assert mix.nominal_speed == 1.0
     with pytest.raises(ValueError, match="nominal speed"):
         Mixture([Straight(speed=1.0), Straight(speed=2.0)])
+
+
+class _InPython(Maneuver):
+    """``maneuver`` evaluated by its numpy ``velocity`` (a Mixture's rows are; the step kernel's own
+    ``random`` differs from numpy's in the last bits)."""
+
+    def __init__(self, maneuver):
+        self.maneuver = maneuver
+
+    @property
+    def n_params(self) -> int:  # type: ignore[override]
+        return self.maneuver.n_params
+
+    @property
+    def nominal_speed(self) -> float:
+        return self.maneuver.nominal_speed
+
+    def velocity(self, t, params):
+        return self.maneuver.velocity(t, params)
+
+
+@pytest.mark.parametrize("spec", ["observer", "fl-none"])
+def test_a_mixture_group_in_one_env_equals_one_env_per_row(spec):
+    """Per-row maneuver parameters in one env (reset option ``params``) give, bit for bit, what each
+    row gives in an env of its own driving its maneuver (the kernel's when it has no parameters,
+    else in Python with the row's parameters as its reset option), noise on."""
+    from agents.common.rollout import Group as EnvGroup
+    from agents.common.rollout import rollout
+    from agents.paper.claims.rollout import _keywords
+
+    members = [Paper(turn_rate=0.3, turn_start=0.5, turn_end=1.5), Circle(turn_rate=-0.2),
+               StopAndGo(speed=1.0, min_speed=0.2, period=2.0), RandomManeuver(max_frequency=0.3)]
+    mix = Mixture(members)
+    rows = [0, 1, 2, 3, 3, 1]
+    params = np.stack([mix.params(k, np.random.default_rng(i)) for i, k in enumerate(rows)])
+    config = make_config(maneuver=mix, desired=SLOT, dt=0.05, noise_std=1.0, max_steps=60)
+    start = np.tile([1.7, 0.8, 0.1], (len(rows), 1))
+    seeds = [5, 6, 7, 8, 9, 10]
+    run = simulate(spec, [Group(config, start, seeds, params)], 60)[0]
+    policy = make_policy(spec, config)
+    own = [m if not m.n_params else _InPython(m) for m in members]
+    singles = [EnvGroup({**_keywords(config, 60), "maneuver": own[k]}, [seeds[i]],
+                        {"relative_state": start[i], "params": params[i, 1:1 + own[k].n_params]})
+               for i, k in enumerate(rows)]
+    eps = rollout(policy, singles, record=("formation_error", "relative_state", "leader_velocity"))
+    for i, ep in enumerate(eps):
+        np.testing.assert_array_equal(run.error[:, i], ep["formation_error"][0])
+        np.testing.assert_array_equal(run.relative_state[:, i], ep["relative_state"][0])
+        np.testing.assert_array_equal(run.parent_velocity[:, i], ep["leader_velocity"][0, 1:])
+        assert run.end_step[i, 0] == ep.steps[0, 0]
+    assert len({tuple(run.parent_velocity[-1, i, 0]) for i in range(len(rows))}) == 5  # 5 paths
 
 
 def test_slot_error_known_values():
