@@ -4,7 +4,9 @@ Ours: the single env, the PettingZoo env (N followers), the VectorEnv at several
 FormationVectorEnv (B copies x N followers, plus a sweep of sizes for the plot).  Peers, when
 installed: Gymnasium Pendulum-v1 (raw) and CartPole-v1 (vector env), mpe2 simple_spread_v4, VMAS
 navigation on CPU with one torch thread.  Medians of interleaved repeats; then SB3 PPO training
-frames per second on our envs and on Pendulum-v1.  See ``agents/tools/bench.py`` and docs/bench/README.md.
+frames per second on our envs and on Pendulum-v1; the thread scaling of the formation kernel
+(VFL_ENV_THREADS, one subprocess per count); and the main job, the default ``vfl evaluate``, timed with
+one worker and with every core.  See ``agents/tools/bench.py`` and docs/bench/README.md.
 """
 
 from __future__ import annotations
@@ -45,6 +47,16 @@ def add_parser(sub) -> None:
                    help="pixel noise of our envs, >= 0 (exercises sensing; default %(default)s)")
     p.add_argument("--dropout", type=float, default=0.05,
                    help="marker dropout of our envs, in [0, 1) (default %(default)s)")
+    p.add_argument("--threads", default=None, metavar="K1,K2,...",
+                   help="VFL_ENV_THREADS counts at which to time the formation kernel (--formation size, a "
+                        "subprocess each), ratios against the fewest, or '' for none (default: 1,2 where "
+                        "numba may use 2 threads)")
+    p.add_argument("--evaluate", default="default", metavar="{default,one-seed,none}",
+                   help="the main job to time: 'default' (vfl evaluate with its defaults), 'one-seed' "
+                        "(--seeds 1 --noise 0) or 'none' (default %(default)s)")
+    p.add_argument("--evaluate-repeats", type=int, default=3,
+                   help="repeats of the main job per worker count, >= 1 (the median is reported; "
+                        "default %(default)s)")
     p.add_argument("--seed", type=int, default=0, help="seed of every env and action bank (default 0)")
     p.add_argument("--json", metavar="PATH", help="write the results as JSON")
     p.add_argument("--plot", metavar="PATH", help="write the cost-per-agent-step plot (a .png)")
@@ -128,12 +140,39 @@ def check(args) -> dict:
     except ValueError as exc:
         _fail(str(exc))
     earlier = _earlier(args.against)
-    return {"against": earlier, "seconds": args.seconds, "repeats": args.repeats, "ppo_steps": args.ppo_steps,
+    if args.evaluate not in ("default", "one-seed", "none"):
+        _fail(f"--evaluate must be one of default, one-seed, none, got {args.evaluate!r}")
+    if args.evaluate_repeats < 1:
+        _fail(f"--evaluate-repeats must be >= 1, got {args.evaluate_repeats}")
+    return {"threads": _threads(args.threads),
+            "evaluate": None if args.evaluate == "none" else args.evaluate,
+            "evaluate_repeats": args.evaluate_repeats, "against": earlier, "seconds": args.seconds,
+            "repeats": args.repeats, "ppo_steps": args.ppo_steps,
             "ppo_envs": args.ppo_envs, "vector_batches": _ints(args.vector_batches, "--vector-batches"),
             "peer_batch": args.peer_batch, "formation": _size(args.formation, "--formation"),
             "sweep": [_size(s, "--sweep") for s in args.sweep.split(",") if s.strip()],
             "n_followers": args.n_followers, "peers": peers, "noise_std": args.noise_std,
             "dropout": args.dropout, "seed": args.seed}
+
+
+def _threads(text: str | None) -> list[int]:
+    """The ``--threads`` counts, each in 1..numba's NUMBA_NUM_THREADS, at least two (a ratio needs
+    two); None: 1 and 2 where numba may use two threads, else none."""
+    from agents.tools.bench import max_threads
+
+    limit = max_threads()
+    if text is None:
+        return [1, 2] if limit >= 2 else []
+    if not text.strip():
+        return []
+    try:
+        values = sorted({int(v) for v in text.split(",") if v.strip()})
+    except ValueError:
+        values = []
+    if len(values) < 2 or values[0] < 1 or values[-1] > limit:
+        _fail(f"--threads must be '' or at least two comma-separated integers in 1..{limit} (numba's "
+              f"NUMBA_NUM_THREADS), got {text!r}")
+    return values
 
 
 def _earlier(path: str | None) -> dict | None:

@@ -14,7 +14,8 @@ from typing import Any
 from agents.common.paths import save_figure
 from agents.common.text import plural
 
-__all__ = ["machine", "spread", "ratios", "variation", "against", "warnings_of", "markdown", "plot"]
+__all__ = ["machine", "spread", "ratios", "variation", "against", "warnings_of", "main_job_lines",
+           "thread_lines", "markdown", "plot"]
 
 VERSIONS = ("numpy", "numba", "gymnasium", "pettingzoo", "stable_baselines3", "torch", "mpe2", "vmas")
 
@@ -111,6 +112,12 @@ def variation(data: dict[str, Any]) -> dict[str, Any]:
 
     cases = {r["key"]: spread(_rates(r["runs"])) for r in data["rows"]}
     cases.update({p["key"]: spread(p["frames_per_s_runs"]) for p in data.get("ppo", [])})
+    scaling, job = data.get("thread_scaling"), data.get("main_job")
+    if scaling:
+        cases.update({f"formation_vector/{scaling['batch']}x{scaling['agents']}/threads={r['threads']}":
+                      spread(_rates(r["runs"])) for r in scaling["rows"]})
+    if job:
+        cases.update({f"evaluate/workers={r['workers']}": spread(r["seconds_runs"]) for r in job["runs"]})
     cases = {k: v for k, v in cases.items() if v is not None}
     ratio = [spread(r["ratio_runs"]) for r in data["ratios"] if len(r.get("ratio_runs", [])) >= 2]
     if not cases:
@@ -169,6 +176,53 @@ def _against_line(c: dict[str, Any] | None) -> str:
             f"{_pct(c['max_abs_change'])} at most ({c['max_change_case']}).")
 
 
+_PRESETS = {"default": "`vfl evaluate` with its defaults",
+            "one-seed": "`vfl evaluate --seeds 1 --noise 0` (one seed, noise-free)"}
+
+
+def main_job_lines(job: dict[str, Any] | None) -> list[str]:
+    """The main job's table (one row per worker count) and what it ran, or nothing."""
+    if not job:
+        return []
+    what = _PRESETS.get(job["preset"], f"`agents.benchmark.harness.run(**{job['options']!r})`")
+    base = next(r for r in job["runs"] if r["workers"] == 1)
+    lines = ["", "| main job | workers | rows | wall s | spread | rows/s | agent-steps/s | vs 1 worker "
+             "| range over repeats |", "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for r in job["runs"]:
+        vs = base["seconds"] / r["seconds"]
+        rng = _range(job["speedup_runs"]) if r is not base else ""
+        lines.append(f"| {job['preset']} | {r['workers']} | {job['rows']} | {r['seconds']:.3g} | "
+                     f"{_pct(spread(r['seconds_runs']))} | {r['rows_per_s']:,.1f} | "
+                     f"{_rate(r['agent_steps_per_s'])} | {vs:.2f}x | {rng} |")
+    lines += ["", f"Main job: {what}, {job['rows']} rows (episode records) and {job['agent_steps']:,} "
+              "agent-steps per run, timed in this process through `agents.benchmark.harness.run` with "
+              f"`workers=1` and with every core ({job['cores']}), the two interleaved; medians of "
+              f"{plural(job['repeats'], 'repeat')}, after a warm-up of {job['warmup_s']:.1f} s (imports, JIT "
+              "caches, model files: the start-up a fresh `vfl evaluate` adds)."]
+    return lines
+
+
+def thread_lines(scaling: dict[str, Any] | None) -> list[str]:
+    """The formation kernel's thread-scaling table, or nothing."""
+    if not scaling:
+        return []
+    size = f"{scaling['batch']}x{scaling['agents']}"
+    lines = ["", f"| formation kernel B x N | VFL_ENV_THREADS | agent-steps/s | spread | "
+             f"vs {plural(scaling['base_threads'], 'thread')} | range over repeats |",
+             "|---|---:|---:|---:|---:|---:|"]
+    for r in scaling["rows"]:
+        flag = " *" if r["too_short"] else ""
+        used = "" if r["threads_used"] == [r["threads"]] else f" (ran on {r['threads_used']})"
+        rng = _range(r["ratio_runs"]) if r["threads"] != scaling["base_threads"] else ""
+        lines.append(f"| {size}{flag} | {r['threads']}{used} | {_rate(r['agent_steps_per_s'])} | "
+                     f"{_pct(spread(_rates(r['runs'])))} | {r['ratio']:.2f}x | {rng} |")
+    lines += ["", f"Thread scaling: `FormationVectorEnv` {size} (the formation row's env) with each "
+              "`VFL_ENV_THREADS` in a fresh subprocess (the variable is read at import), the counts "
+              f"interleaved; medians of {plural(scaling['repeats'], 'repeat')}. On a machine whose cores "
+              "are busy with other work, more threads can be slower than one (they wait for each other)."]
+    return lines
+
+
 def markdown(data: dict[str, Any]) -> str:
     """The results as a markdown table (ratios against each peer, with each rate's spread over the
     repeats and each ratio's range), the PPO table, the machine and the run-to-run variation."""
@@ -205,6 +259,7 @@ def markdown(data: dict[str, Any]) -> str:
             name = p["key"].removeprefix("ppo/")
             lines.append(f"| {name} | {p['slots']} | {_rate(p['frames_per_s'])} | "
                          f"{_pct(spread(p['frames_per_s_runs']))} | {vs} | {rng if p is not pend else ''} |")
+    lines += thread_lines(data.get("thread_scaling")) + main_job_lines(data.get("main_job"))
     v = m["versions"]
     s = data["settings"]
     load = m["load_1min_at_start"]

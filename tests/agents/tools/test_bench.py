@@ -36,6 +36,53 @@ def test_every_env_kind_and_peer_has_a_row_and_peers_a_ratio():
     json.loads(json.dumps(data))
 
 
+TINY_JOB = {"policies": ["fl-speed", "observer"], "maneuvers": ["paper"], "slots": [(1.5, 1.0)],
+            "seeds": [0, 1], "noise_levels": [0.0], "max_steps": 20}
+
+
+def test_the_main_job_and_the_thread_scaling_are_reported():
+    """On a tiny budget: the main job's fields per worker count, the kernel's per thread count, and
+    their tables (what is measured, not how fast)."""
+    threads = (1, 2) if bench.max_threads() >= 2 else ()
+    data = bench.run_bench(seconds=0.005, repeats=1, ppo_steps=0, peers=(), evaluate=TINY_JOB,
+                           evaluate_repeats=2, threads=threads, **TINY)
+    job = data["main_job"]
+    assert job["preset"] == "custom" and job["rows"] == 4 and 0 < job["agent_steps"] <= 4 * 20
+    assert [r["workers"] for r in job["runs"]] == list(dict.fromkeys([1, job["cores"]]))
+    for r in job["runs"]:
+        assert len(r["seconds_runs"]) == 2 and all(t > 0 for t in r["seconds_runs"])
+        assert r["seconds"] == pytest.approx(sum(r["seconds_runs"]) / 2)  # the median of two
+        assert r["rows_per_s"] == pytest.approx(4 / r["seconds"])
+        assert r["agent_steps_per_s"] == pytest.approx(job["agent_steps"] / r["seconds"])
+    assert len(job["speedup_runs"]) == 2 and job["speedup"] > 0 and job["warmup_s"] > 0
+    table = markdown(data)
+    assert "| main job | workers | rows |" in table and "| custom | 1 | 4 |" in table
+    assert data["settings"]["evaluate"] == "custom" and data["settings"]["threads"] == list(threads)
+    if not threads:
+        assert data["thread_scaling"] is None
+        return
+    scaling = data["thread_scaling"]
+    assert scaling["size"] == [2, 3] and scaling["base_threads"] == 1
+    one, two = scaling["rows"]
+    assert (one["threads"], two["threads"]) == (1, 2) and one["ratio"] == 1.0
+    assert one["threads_used"] == [1] and two["threads_used"] == [2] and not scaling["warnings"]
+    assert two["ratio"] == pytest.approx(two["agent_steps_per_s"] / one["agent_steps_per_s"])
+    assert all(r["runs"][0]["agent_steps"] > 0 and r["too_short"] for r in (one, two))
+    assert "| 2x3 * | 2 |" in table and "VFL_ENV_THREADS" in table
+    json.loads(json.dumps(data))
+
+
+def test_the_main_job_presets_and_bad_settings():
+    assert bench.EVALUATE_PRESETS["default"] == {}  # vfl evaluate's own defaults
+    assert bench.EVALUATE_PRESETS["one-seed"] == {"seeds": (0,), "noise_levels": (0.0,)}
+    with pytest.raises(ValueError, match="evaluate must be one of"):
+        bench.run_bench(evaluate="everything")
+    with pytest.raises(ValueError, match="repeats must be an integer >= 1"):
+        bench.main_job(TINY_JOB, repeats=0)
+    with pytest.raises(ValueError, match="threads must be integers in 1.."):
+        bench.thread_scaling((2, 3), (0, 1))
+
+
 def test_a_missing_peer_is_reported_and_not_timed(monkeypatch):
     monkeypatch.setattr(bench, "peer_available", lambda name: name != "vmas")
     data = bench.run_bench(seconds=0.002, repeats=1, ppo_steps=0, peers=("vmas", "pendulum"), **TINY)
@@ -79,9 +126,11 @@ def test_cli_writes_json_table_and_plot(tmp_path, capsys):
     argv = ["bench", "--seconds", "0.002", "--vector-batches", "1,4", "--peer-batch", "4",
             "--formation", "2x3", "--sweep", "1x3,4x3", "--n-followers", "2", "--peers", "pendulum,cartpole",
             "--ppo-steps", "16",
-            "--ppo-envs", "4", "--no-progress", "--json", str(out), "--plot", str(png), "--table", str(md)]
+            "--ppo-envs", "4", "--no-progress", "--json", str(out), "--plot", str(png), "--table", str(md),
+            "--evaluate", "none", "--threads", ""]
     assert main(argv) == 0
     data = json.loads(out.read_text())
+    assert data["main_job"] is None and data["thread_scaling"] is None  # both skipped
     assert {p["key"] for p in data["ppo"]} == {"ppo/vector", "ppo/formation_vector", "ppo/Pendulum-v1"}
     assert all(p["frames_per_s"] > 0 and len(p["frames_per_s_runs"]) == 3 for p in data["ppo"])
     peers = {"peer/Pendulum-v1", "peer/CartPole-v1/B=4", "ppo/Pendulum-v1"}
@@ -108,6 +157,12 @@ def test_cli_writes_json_table_and_plot(tmp_path, capsys):
     (["--n-followers", "0"], "--n-followers must be >= 1"),
     (["--json", __file__ + "/x.json"], "is a file, not a folder"),
     (["--plot", "out.jpg"], "--plot must end in .png"),
+    (["--evaluate-repeats", "0"], "--evaluate-repeats must be >= 1"),
+    (["--threads", "1"], "--threads must be '' or at least two"),
+    (["--threads", "1,x"], "--threads must be '' or at least two"),
+    (["--threads", "0,1"], "--threads must be '' or at least two"),
+    (["--threads", "1,100000"], "--threads must be '' or at least two"),
+    (["--evaluate", "all"], "--evaluate must be one of default, one-seed, none"),
 ])
 def test_cli_refuses_bad_arguments_before_any_work(args, message, monkeypatch):
     monkeypatch.setattr(bench, "run_bench", lambda **kw: pytest.fail("work started before validation"))
