@@ -267,12 +267,12 @@ class World:
         c, r = self.config, rows.size
         if params is not None:
             params = self._check_params(params, r)
-        if not self._keyed[rows].all():
-            self.seed(rows[~self._keyed[rows]], [None] * int((~self._keyed[rows]).sum()))
         rel = self._no_rel if relative_state is None else self._check_relative_state(relative_state, r)
         leader = np.zeros((r, 3))
         if leader_pose is not None:
             leader[:] = check_pose(leader_pose, "options['leader_pose']", ((3,), (r, 3)))
+        if not self._keyed[rows].all():
+            self.seed(rows[~self._keyed[rows]], [None] * int((~self._keyed[rows]).sum()))
         episode_keys = np.empty(r, dtype=np.uint64)
         u = np.empty((r, self._draws.size))
         with self._quiet():
