@@ -118,7 +118,7 @@ docs-bench: $(STAMP)
 	$(BIN)/python -m pip install -q -e ".[bench]"  # the peers: mpe2, VMAS
 	$(BIN)/vfl bench --repeats 5 --json docs/bench/results.json --table docs/bench/table.md \
 		--plot docs/bench/cost_per_agent_step.png --no-progress
-	$(BIN)/vfl bench --noise-std 0 --dropout 0 --sweep '' --ppo-steps 0 --repeats 5 \
+	$(BIN)/vfl bench --noise-std 0 --dropout 0 --sweep '' --ppo-steps 0 --evaluate none --threads '' --repeats 5 \
 		--against docs/bench/results.json \
 		--json docs/bench/results-noise-free.json --table docs/bench/table-noise-free.md --no-progress
 
