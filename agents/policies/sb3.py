@@ -37,12 +37,11 @@ import numpy as np
 
 from agents.policies.features import add_features, feature_names
 from agents.policies.history import History
+from agents.policies.shipped import PRETRAINED_DIR
 
 __all__ = ["SB3Policy", "NumpyActor", "load_policy", "read_meta", "follower_observation",
            "check_follower_observation", "observation_batch", "PRETRAINED_DIR"]
 
-#: the shipped follower
-PRETRAINED_DIR = Path(__file__).parents[1] / "pretrained"
 
 
 def _find_files(path: Path) -> tuple[Path, Path | None]:

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.policies.sb3 import PRETRAINED_DIR
+from agents.policies.shipped import PRETRAINED_DIR
 
 __all__ = ["SearchSpace", "SEARCH_SPACES", "policy_options", "load_tuned", "PRETRAINED_DIR"]
 

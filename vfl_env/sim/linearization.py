@@ -50,7 +50,6 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.linalg
-import scipy.signal
 
 from vfl_env.sim.kinematics import relative_dynamics
 
@@ -85,6 +84,8 @@ def _check_leader_model(leader_model: str) -> None:
 def _place(A: np.ndarray, B: np.ndarray, poles: np.ndarray, name: str) -> np.ndarray:
     """``scipy.signal.place_poles(A, B, poles).gain_matrix``, its refusals re-raised naming ``name``."""
     try:
+        import scipy.signal  # here, not at import: scipy.signal alone takes about 1 s to import
+
         return scipy.signal.place_poles(A, B, poles).gain_matrix
     except ValueError as exc:
         raise ValueError(f"{name} = {np.round(poles, 6).tolist()} cannot be placed: {exc}") from exc
