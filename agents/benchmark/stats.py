@@ -13,8 +13,8 @@ the mean RMS image error over the evaluation seeds.  rliable wants higher = bett
   evaluation seeds.
 - **Probability of improvement** over the best scripted baseline of the noise level (of the
   ``candidates``, the one with the lowest mean; ``vfl evaluate`` passes the built-in scripted
-  policies of its ``--policies``, never ``pretrained``): P(a run of the group has a lower RMS on a task than a run of the
-  baseline), averaged over tasks, with its bootstrap CI (rliable's bootstrap of
+  policies of its ``--policies``, never ``pretrained``): P(a run of the group has a lower RMS on a
+  task than a run of the baseline), averaged over tasks, with its bootstrap CI (rliable's bootstrap of
   :func:`probability_of_improvement`, a vectorised form of ``metrics.probability_of_improvement``).
 - **Performance profiles**: the fraction of (run, task) scores at or below each RMS threshold
   (``rly.create_performance_profile``), with bootstrap bands; :func:`plot_profiles`.
