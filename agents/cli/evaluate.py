@@ -151,9 +151,8 @@ def _training_seeds(bench, items, groups, args) -> str:
     noise level and the learning curves of the runs that have a ``validation_episodes.csv``."""
     from agents.benchmark import stats
     from agents.common.paths import write_json
-    from agents.policies.runsets import run_folders
-
     from agents.policies.registry import POLICY_SPECS
+    from agents.policies.runsets import run_folders
     from agents.policies.specs import parse_spec
 
     records = bench.records
