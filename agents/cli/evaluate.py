@@ -20,6 +20,12 @@ Maneuvers: paper, straight, circle, weave, figure_eight, stop_and_go, random, or
 ``t -> (v, w)`` as module:fn or path/to/file.py:fn (optionally NAME=...).  module: and file.py:
 are found from the current folder too.
 
+A set of training runs is one policy, NAME=sb3:GLOB (e.g. ppo=sb3:runs/ppo-seed*): each match is
+scored as its own member NAME/RUN, and the set is reported over training seeds with rliable (IQM and
+mean with bootstrap CIs, the spread over training and evaluation seeds, the probability of
+improvement over the best scripted baseline; needs the stats extra); with --out also stats.json,
+marl_eval.json, performance profiles and the runs' learning curves.
+
 Prints markdown tables; --csv, --json and --out (PNG plots) save the results.
 
 Each policy runs as one batched rollout (every scenario x seed x noise level a row of one batch,
@@ -32,6 +38,7 @@ Examples:
     vfl evaluate --out plots                                     # the benchmark of the README
     vfl evaluate --policies mine=./my_follower.py:make observer-tuned fl-tuned --out plots
     vfl evaluate --policies mine=sb3:runs/mine observer-tuned --compare mine --seeds 3
+    vfl evaluate --policies "ppo=sb3:runs/ppo-seed*" observer observer-tuned --out seeds   # 5 seeds
     vfl evaluate --policies observer --maneuvers zig=./my_maneuver.py:zigzag --slots 1.5,1 --noise 0
     vfl evaluate --n-followers 3 --policies pretrained observer-tuned --seeds 3   # a chain of 3
     vfl evaluate --sweep latency_steps=0,1,2,4 --sweep calibration_error=0,0.05,0.1 --out robustness

@@ -10,6 +10,7 @@ Spec forms (each optionally ``NAME=SPEC``: ``NAME`` is the label in tables, plot
 =============================  ===================================================================
 ``observer-tuned``             a built-in name (:data:`agents.policies.registry.POLICY_SPECS`)
 ``sb3:PATH``, ``rllib:PATH``   a saved model (prefixes :data:`RESERVED_PREFIXES` are reserved)
+``NAME=sb3:GLOB``              a set of training runs (``vfl evaluate``; :mod:`agents.policies.runsets`)
 ``module:factory``             ``factory`` from an importable module, or from ``module.py`` / a
                                package ``module/`` in the current folder
 ``path/to/file.py:factory``    ``factory`` from that file (relative to the current folder)
