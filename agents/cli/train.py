@@ -209,10 +209,20 @@ def run(args) -> int:
 
         return run_rllib(args, _overrides(args.set))
     from agents.common.paths import check_output_file, write_json
+    from agents.training.resume import run_file
     from agents.training.train import TrainArgs, check_resume, main
 
     try:  # before any work: a bad --json would otherwise fail only after the whole run
         check_output_file("--json", args.json)
+        run = args.resume if args.resume is not None else args.save_dir
+        if args.json is not None and run_file(run, args.json):
+            raise ValueError(f"--json {args.json!r} is one of the files the run writes in {str(run)!r} "
+                             "(model, normaliser, train_args.json, checkpoints, logs, ...); give it another "
+                             "path, e.g. next to them as summary.json")
+        if args.json is not None and args.hyperparams is not None:
+            from agents.common.paths import check_distinct
+
+            check_distinct({"--json": args.json}, {"the --hyperparams file": args.hyperparams})
     except ValueError as exc:
         raise SystemExit(f"vfl train: {exc}") from exc
     fields = {f.name for f in dataclasses.fields(TrainArgs)}

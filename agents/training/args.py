@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -150,11 +151,13 @@ def check_args(args: TrainArgs) -> None:
     if bad is not None:
         raise ValueError(f"{bad[0]} must be a finite number (train_args.json stores it for --resume), "
                          f"got {bad[1]!r}")
+    if args.hyperparams is not None:
+        check_hyperparams_file(args.hyperparams)
     training_mix(args)
     from agents.benchmark.distribution import check_gap
 
     check_gap(args.gap)
-    for name, low in (("val_freq", 0), ("val_episodes", 1)):
+    for name, low in (("val_freq", 0), ("val_episodes", 1), ("checkpoint_freq", 0), ("eval_freq", 0)):
         value = getattr(args, name)
         if isinstance(value, bool) or not isinstance(value, int) or value < low:
             raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
@@ -165,6 +168,29 @@ def check_args(args: TrainArgs) -> None:
                          f"env={args.env!r} trains on fixed groups: use env='single', got gap={args.gap!r}")
     if args.resume is None:
         check_output_dir("--save-dir", args.save_dir, overwrite=args.overwrite)
+
+
+def check_hyperparams_file(path: str | Path) -> dict:
+    """The table of a hyperparameter file: ``ValueError`` naming the file (and where, for bad YAML)
+    if it is missing, unreadable, not YAML or not a mapping of env ids to entries."""
+    import yaml
+
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"hyperparams file {str(path)!r} does not exist")
+    try:
+        table = yaml.safe_load(path.read_text())
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ValueError(f"hyperparams file {str(path)!r} cannot be read: {exc}") from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise ValueError(f"hyperparams file {str(path)!r} is not valid YAML{where}: {problem}") from None
+    if table is not None and not isinstance(table, dict):
+        raise ValueError(f"hyperparams file {str(path)!r} must be a mapping of env ids to entries "
+                         f"(as RL Zoo's), got a {type(table).__name__}")
+    return table or {}
 
 
 def training_mix(args: TrainArgs) -> tuple[list[Any], np.ndarray] | None:

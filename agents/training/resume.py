@@ -23,7 +23,7 @@ from agents.common.jsonable import jsonable
 from agents.training.args import TrainArgs
 
 __all__ = ["RUN_FILES", "RESUME_MAY_CHANGE", "Checkpoint", "remove_previous_run", "check_resume", "resumed",
-           "restore_callbacks"]
+           "restore_callbacks", "run_file"]
 
 #: What a run writes in its ``save_dir``, as ``(folder, file name pattern)`` (``""``: the folder
 #: itself): the files ``overwrite`` removes (with the atomic writes' temporary files) before training.
@@ -49,6 +49,27 @@ class Checkpoint:
 
     model: Path
     vecnormalize: Path | None
+
+
+def run_file(save: str | Path, path: str | Path) -> bool:
+    """Whether ``path`` (symlinks followed) is, or may become, one of the files a run writes in its
+    ``save`` folder (:data:`RUN_FILES`, or anything in its sub-folders): an output that would replace
+    (or be replaced by) the run's own model, normaliser, checkpoints or logs."""
+    import os
+
+    root = Path(os.path.realpath(os.path.expanduser(str(save))))
+    target = Path(os.path.realpath(os.path.expanduser(str(path))))
+    try:
+        rel = target.relative_to(root)
+    except ValueError:
+        return False
+    folder = str(rel.parent) if str(rel.parent) != "." else ""
+    for sub, pattern in RUN_FILES:
+        if sub and (folder == sub or folder.startswith(sub + os.sep) or str(rel) == sub):
+            return True
+        if folder == sub and re.fullmatch(pattern, rel.name):
+            return True
+    return False
 
 
 def remove_previous_run(save: Path) -> list[Path]:
