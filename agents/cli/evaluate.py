@@ -149,6 +149,11 @@ def _check(args):
 
     if args.seeds < 1:
         raise SystemExit(f"vfl evaluate: --seeds must be >= 1, got {args.seeds}")
+    if args.seed_offset < 0 or args.seed_offset + args.seeds > 2**63:
+        raise SystemExit("vfl evaluate: --seed-offset must be an integer >= 0 with --seed-offset + --seeds "
+                         f"<= 2**63 (the benchmark's tables hold seeds as 64-bit signed integers; the envs "
+                         f"themselves take any seed), got --seed-offset {args.seed_offset} with --seeds "
+                         f"{args.seeds}")
     if args.n_followers < 1:
         raise SystemExit(f"vfl evaluate: --n-followers must be >= 1, got {args.n_followers}")
     if args.workers is not None and args.workers < 1:

@@ -16,6 +16,11 @@ actions; both as one row of the batched rollout, ``agents.common.rollout``.  Epi
 reset (the seed's generator goes on), until the step budget is spent; each reset is marked on the
 frames for about a second by a banner ("episode 2: reset after lost sight") and listed under
 ``resets`` in the ``--json`` summary.
+Bounds (each refused before the run, each lifted by an environment variable): at most 1,000,000
+steps (``VFL_RENDER_MAX_STEPS``) and at most 1024 MiB of kept frames, frames x width x height x 3
+bytes (``VFL_RENDER_MAX_MB``; at 640x480 that is 1024 * 2**20 / (640 * 480 * 3) = 1165 frames, about
+two minutes of simulated time at the default stride of 0.1 s); ``--size`` at most 4096 a side
+(``VFL_RENDER_MAX_SIDE``).
 Env keywords that the policy spec needs (``agents.benchmark.harness.policy_env_keywords``, e.g.
 ``leader_velocity="known"``) are set unless ``--set`` overrides them.  Every step is recorded into
 the trails; one frame in ``--stride`` is kept (a ``.png`` keeps only the last).  Without ``--out``
@@ -53,6 +58,39 @@ def _size(text: str) -> tuple[int, int]:
     return w, h
 
 
+def _env_limit(name: str, default: int) -> int:
+    """A bound of this command: ``default``, or the environment variable ``name`` (an integer >= 1)."""
+    value = os.environ.get(name, str(default))
+    try:
+        limit = int(value)
+    except ValueError:
+        limit = 0
+    if limit < 1:
+        _fail(f"{name} must be an integer >= 1, got {value!r}")
+    return limit
+
+
+def _check_length(args, steps: int, stride: int, dt: float, still: bool) -> None:
+    """Refuse a run longer than ``VFL_RENDER_MAX_STEPS`` steps, or one whose kept frames would take
+    more than ``VFL_RENDER_MAX_MB`` MiB of memory, before it starts."""
+    given = (f"--steps {args.steps}" if args.steps is not None else f"--seconds {args.seconds:g}"
+             if args.seconds is not None else "the default 20 s")
+    max_steps = _env_limit("VFL_RENDER_MAX_STEPS", 1_000_000)
+    if steps > max_steps:
+        _fail(f"{given} is {steps} steps of dt = {dt:g} s; vfl render runs at most {max_steps} steps "
+              "(the environment variable VFL_RENDER_MAX_STEPS lifts the limit)")
+    if args.out is None or still:
+        return
+    frames = steps // stride + 2
+    w, h = args.size
+    mib = frames * w * h * 3 / 2**20
+    max_mib = _env_limit("VFL_RENDER_MAX_MB", 1024)
+    if mib > max_mib:
+        _fail(f"{given} keeps {frames} frames of {w}x{h} in memory ({mib:.0f} MiB, one in --stride {stride} "
+              f"steps); at most {max_mib} MiB (the environment variable VFL_RENDER_MAX_MB lifts the limit): "
+              "give a larger --stride, a smaller --size or a shorter run")
+
+
 def _max_side() -> int:
     """The largest frame side ``--size`` accepts: 4096 pixels, or ``VFL_RENDER_MAX_SIDE``."""
     import os
@@ -69,6 +107,8 @@ def _positive(kind):
         value = kind(text)
         if not value > 0:
             raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
+        if value == float("inf"):
+            raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
         return value
 
     return parse
@@ -290,6 +330,9 @@ def _prepare(args) -> tuple[dict[str, Any], str, Any, int]:
             problem = str(exc)
     if problem:
         _fail(problem)
+    if not 0 <= args.seed < 2**63:
+        _fail(f"--seed must be an integer in [0, 2**63 - 1] (the rollout's tables hold seeds as 64-bit "
+              f"signed integers; the envs themselves take any seed), got {args.seed}")
     if args.out is None:
         reason = headless_reason()
         if reason:
@@ -330,6 +373,7 @@ def run(args: argparse.Namespace) -> int:
     stride = args.stride or max(1, round(0.1 / dt))
     fps = args.fps or 1.0 / (dt * stride)
     still = args.out is not None and args.out.suffix.lower() == ".png"
+    _check_length(args, steps, stride, dt, still)
     n = args.n_followers
     followers = f"{n} followers, {args.formation}" if n > 1 else "1 follower"
     from agents.policies.specs import parse_spec

@@ -134,6 +134,9 @@ def check_args(args: TrainArgs) -> None:
         value = getattr(args, name)
         if value is not None and not _is_count(value, 1):
             raise ValueError(f"{name} must be None or an integer >= 1, got {value!r}")
+    if not _is_count(args.seed, 0) or args.seed >= 2**32:
+        raise ValueError("seed must be an integer in [0, 2**32 - 1] (SB3 seeds numpy's global generator "
+                         f"with it, which takes 32-bit seeds), got {args.seed!r}")
     if args.threads < 1:
         raise ValueError(f"threads must be >= 1, got {args.threads!r}")
     if not _is_count(args.eval_seeds, 0):

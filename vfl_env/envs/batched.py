@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 from gymnasium.vector import AutoresetMode
 
+from vfl_env.sim.noise import stream_seed
 from vfl_env.sim.validate import check_agents, check_options, check_seeds
 from vfl_env.sim.world import RESET_OPTIONS, World, reset_options
 
@@ -70,7 +71,7 @@ def reset_rows(world: World, np_random: np.random.Generator, seed: Any, options:
                 f"True entry, got {mask!r}"
             )
     rows = np.flatnonzero(mask)
-    world.seed(rows, [seeds[i] for i in rows], np_random)
+    world.seed(rows, [stream_seed(seeds[i]) for i in rows], np_random)
     world.reset(rows, **reset_options(options or None))
     return rows
 

@@ -15,6 +15,7 @@ from vfl_env.envs.spaces import action_space, observation_space
 from vfl_env.sim.actions import check_action
 from vfl_env.sim.config import make_config, with_episode_limit
 from vfl_env.sim.end_reason import TERMINATING, EndReason
+from vfl_env.sim.noise import stream_seed
 from vfl_env.sim.validate import ResetNeeded, check_seed, check_steps
 from vfl_env.sim.world import World, observation_names, reset_options
 
@@ -107,7 +108,7 @@ class FormationParallelEnv(MaxCycles, ParallelEnv):
         seed = check_seed(seed)
         if seed is not None:
             self._rng, _ = _np_random(seed)
-        self.world.seed(self._row, (seed,), self._rng)
+        self.world.seed(self._row, (stream_seed(seed),), self._rng)
         self.world.reset(self._row, **reset_options(options))
         self.agents = list(self.possible_agents)
         self._live = np.arange(self.num_agents)

@@ -12,6 +12,7 @@ from vfl_env.envs.spaces import action_space, observation_space
 from vfl_env.sim.actions import check_action
 from vfl_env.sim.config import make_config, with_episode_limit
 from vfl_env.sim.end_reason import TERMINATING, EndReason
+from vfl_env.sim.noise import stream_seed
 from vfl_env.sim.validate import ResetNeeded, check_seed
 from vfl_env.sim.world import NonFiniteActions, World, observation_names, reset_options
 
@@ -72,7 +73,8 @@ class FollowTheLeaderEnv(gym.Env):
     (:mod:`vfl_env.sim.noise`), and episode ``e`` of that stream (0 for the seeded reset, then 1,
     2, ... for each ``reset()`` without a seed) draws its start, the maneuver's parameters and its
     noise key from ``hash(key, e)`` (see :mod:`vfl_env.sim.world`).  An unseeded first reset draws
-    a random key.
+    a random key.  Any integer seed >= 0 is taken whole: one past 64 bits is hashed into the key
+    (``seed_key(stream_seed(s))``), never wrapped onto a small seed.
 
     ## Episode End
 
@@ -185,7 +187,7 @@ class FollowTheLeaderEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         seed = check_seed(seed)
         super().reset(seed=seed)
-        self.world.seed(self._row, (seed,), self.np_random)
+        self.world.seed(self._row, (stream_seed(seed),), self.np_random)
         self.world.reset(self._row, **reset_options(options))
         self._ended = 0
         if self.render_mode == "human":

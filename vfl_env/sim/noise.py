@@ -20,7 +20,8 @@ import math
 
 import numpy as np
 
-__all__ = ["hash64", "uniform", "uniform_pair", "normal_pair", "normal", "seed_key", "ZIGGURAT"]
+__all__ = ["hash64", "uniform", "uniform_pair", "normal_pair", "normal", "seed_key", "stream_seed",
+           "ZIGGURAT"]
 
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
 _M2 = np.uint64(0x94D049BB133111EB)
@@ -54,6 +55,22 @@ def seed_key(seed: int | np.ndarray) -> np.ndarray:
     """
     with np.errstate(over="ignore"):
         return _mix(np.asarray(seed).astype(np.uint64) ^ _SALT)
+
+
+def stream_seed(seed: int | None) -> int | None:
+    """The 64-bit seed whose stream an env reset with ``seed`` (any integer >= 0, or None) starts.
+
+    Below 2**64 it is ``seed`` itself (v1's streams, unchanged).  A larger seed is never wrapped (with
+    ``seed & (2**64 - 1)``, ``2**64`` would replay seed 0): the whole integer is hashed to 64 bits by
+    numpy's ``SeedSequence`` (as Gymnasium's ``np_random`` takes it), so distinct big seeds give
+    distinct streams unless their 64-bit hashes collide.
+
+    >>> stream_seed(7), stream_seed(2**64 - 1) == 2**64 - 1, stream_seed(2**64) != 0
+    (7, True, True)
+    """
+    if seed is None or int(seed) < 2**64:
+        return seed
+    return int(np.random.SeedSequence(int(seed)).generate_state(1, dtype=np.uint64)[0])
 
 
 def uniform(keys: np.ndarray, counters: np.ndarray) -> np.ndarray:
