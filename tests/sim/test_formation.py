@@ -67,3 +67,48 @@ def test_default_wedge_fits_inside_r_max_for_any_n_or_says_how_many_fit():
     assert np.allclose(default_slots((-1,) * 4, r_min=0.5, r_max=4.0), default_slots((-1,) * 4))
     with pytest.raises(ValueError, match=r"n_followers=15: .*at most 14 .*desired="):
         default_slots((-1,) * 15, r_min=0.5, r_max=4.0)
+
+
+def _slots_as_before(parents, base=(1.5, 1.0), r_max=None):
+    """default_slots as it was written before it went linear (parents.count per parent: O(N^2))."""
+    parents = tuple(parents)
+    length = float(np.hypot(*base))
+    per = {p: (parents.count(p) + 1) // 2 for p in set(parents)}
+    scale = dict.fromkeys(per, 1.0)
+    if r_max is not None:
+        for p, ranks in per.items():
+            if length * ranks >= r_max:
+                scale[p] = 0.9 * r_max / (length * ranks)
+    slots, count = np.zeros((len(parents), 2)), {}
+    for i, p in enumerate(parents):
+        k = count.get(p, 0)
+        count[p] = k + 1
+        rank = (k // 2 + 1) * scale[p]
+        slots[i] = (base[0] * rank, base[1] * rank * (1 if k % 2 == 0 else -1))
+    return slots
+
+
+def test_default_slots_are_the_same_as_before_for_small_formations():
+    rng = np.random.default_rng(0)
+    for n in (1, 2, 5, 17, 120):
+        for parents in (tuple(range(-1, n - 1)), (-1,) * n,
+                        tuple(int(rng.integers(-1, i)) if i else -1 for i in range(n))):
+            for r_max in (None, 4.0, 40.0):
+                np.testing.assert_array_equal(default_slots(parents, r_max=r_max),
+                                              _slots_as_before(parents, r_max=r_max))
+
+
+def test_a_200k_formation_builds_in_linear_time():
+    """200k followers: default_slots and the parent checks are linear (the quadratic count took > 600 s
+    here, past the test timeout); a binary tree of 200k, each robot with two children at +-x2."""
+    from vfl_env.sim.config import make_config
+
+    n = 200_000
+    tree = tuple((i - 1) // 2 if i else -1 for i in range(n))
+    slots = default_slots(tree, r_max=4.0)
+    assert slots.shape == (n, 2)
+    np.testing.assert_array_equal(slots[1::2], np.tile([1.5, 1.0], (len(slots[1::2]), 1)))
+    np.testing.assert_array_equal(slots[2::2], np.tile([1.5, -1.0], (len(slots[2::2]), 1)))
+    config = make_config(n_followers=n, formation=list(tree))
+    np.testing.assert_array_equal(config.slots, slots)
+    assert config.parents == tree

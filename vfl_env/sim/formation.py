@@ -9,6 +9,7 @@ follower ``i`` watches, ``-1`` for the leader.  It must be a tree rooted at the 
 
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Sequence
 
 import numpy as np
@@ -113,7 +114,8 @@ def default_slots(parents: Sequence[int], base: Sequence[float] = DEFAULT_SLOT,
     """
     parents = tuple(parents)
     length = float(np.hypot(*base))
-    per = {p: (parents.count(p) + 1) // 2 for p in set(parents)}  # arm length (ranks) of each parent
+    counts = Counter(parents)  # children per parent, in one pass (parents.count(p) per p was O(N^2))
+    per = {p: (c + 1) // 2 for p, c in counts.items()}  # arm length (ranks) of each parent
     scale = dict.fromkeys(per, 1.0)
     if r_max is not None:
         for p, ranks in per.items():
@@ -123,7 +125,7 @@ def default_slots(parents: Sequence[int], base: Sequence[float] = DEFAULT_SLOT,
                 most = 2 * max(1, int(np.ceil(FIT * r_max / r_min)) - 1)
                 raise ValueError(
                     f"n_followers={len(parents)}: the default slots fit at most {most} followers behind "
-                    f"one robot with r_min={r_min}, r_max={r_max} ({parents.count(p)} follow "
+                    f"one robot with r_min={r_min}, r_max={r_max} ({counts[p]} follow "
                     f"{'the leader' if p < 0 else f'follower {p}'}); pass desired=[(x1*, x2*), ...] "
                     "(one slot per follower), or widen r_min..r_max")
     slots = np.zeros((len(parents), 2))
