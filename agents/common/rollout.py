@@ -265,7 +265,11 @@ def _assign(policy: Any, groups: list[Group], envs: list, share, batch: str) -> 
             raise ValueError(f"policy must be an object with predict or a factory env -> policy, got {p!r}")
         key = (id(p), i if share is None else share(envs[i].config))
         if key not in built:
-            made = p(envs[i])
+            try:
+                made = p(envs[i])
+            except Exception as exc:  # the user's factory: name it and the scenario
+                raise ValueError(f"the policy factory {_name(p)} raised {_error(exc)} building the policy "
+                                 f"for {_scenario(groups[i], envs[i])}") from exc
             if not _is_policy(made):
                 raise ValueError(f"the policy factory {p!r} returned {made!r}, which has no predict")
             built[key] = made
@@ -286,6 +290,62 @@ def _assign(policy: Any, groups: list[Group], envs: list, share, batch: str) -> 
     return list(chunks.values())
 
 
+# ----------------------------------------------------------------------------- user code's errors
+#: the largest leader speed (m/s) and turn rate (rad/s) a user's maneuver may give: the world-coordinate
+#: bound (vfl_env.sim.validate.MAX_COORD) per second; past it a rollout stops with the maneuver named
+MAX_LEADER_RATE = 1e6
+
+
+def _name(obj: Any) -> str:
+    """A user object as an error names it: its ``name`` or ``label`` if it has one, else its class (or
+    function) with its module."""
+    for attr in ("name", "label"):
+        value = getattr(obj, attr, None)
+        if isinstance(value, str) and value:
+            return repr(value)
+    target = obj if callable(obj) and hasattr(obj, "__qualname__") else type(obj)
+    return f"{getattr(target, '__module__', '?')}.{getattr(target, '__qualname__', repr(target))}"
+
+
+def _error(exc: BaseException) -> str:
+    return f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+
+
+def _scenario(group: Group, env: Any) -> str:
+    """The scenario of a group in one phrase: maneuver, slot(s), noise, its seeds (and its label)."""
+    c = env.config
+    slots = np.asarray(c.slots).round(6).tolist()
+    slot = f"slot {tuple(slots[0])}" if len(slots) == 1 else f"{len(slots)} followers"
+    seeds = list(group.seeds)
+    shown = seeds if len(seeds) <= 6 else [*seeds[:3], "...", *seeds[-2:]]
+    label = "" if group.label is None else f" ({group.label})"
+    return (f"maneuver {c.maneuver!r}, {slot}, noise_std {float(c.noise_std):g} px, "
+            f"seed{'s' if len(seeds) > 1 else ''} {', '.join(map(str, shown))}{label}")
+
+
+def _span(run: Any, k: int) -> str:
+    dt = float(run.env.config.dt)
+    return f"{k * dt:g} s to {(k + 1) * dt:g} s"
+
+
+def _time(runs: list, chunk: Any, k: int) -> str:
+    dts = sorted({float(runs[g].env.config.dt) for g, _, _ in chunk.segments})
+    return " / ".join(f"{k * dt:g} s" for dt in dts)
+
+
+def _check_leader(run: Any, info: dict, k: int) -> None:
+    """A user's maneuver must keep the leader's (v, w) within :data:`MAX_LEADER_RATE` (one check of the
+    batch per step)."""
+    lv = np.asarray(info["leader_velocity"])
+    if np.abs(lv).max(initial=0.0) <= MAX_LEADER_RATE:
+        return
+    flat = lv.reshape(-1, 2)
+    bad = int(np.flatnonzero(~(np.abs(flat) <= MAX_LEADER_RATE).all(axis=1))[0])
+    raise ValueError(f"step {k + 1} (t = {_span(run, k)}) of {_scenario(run.group, run.env)}: "
+                     f"the maneuver gave the leader (v, w) = ({flat[bad, 0]:g}, {flat[bad, 1]:g}); a "
+                     f"maneuver's |v| (m/s) and |w| (rad/s) must be at most {MAX_LEADER_RATE:g}")
+
+
 # ----------------------------------------------------------------------------- the loop
 class _Run:
     """One group's env, its live followers and its buffers, in the env's own shapes while running
@@ -295,6 +355,9 @@ class _Run:
         from vfl_env import FormationVectorEnv
 
         self.env = env
+        self.group = group
+        self.user_maneuver = not type(env.config.maneuver).__module__.startswith("vfl_env.") or type(
+            env.config.maneuver).__name__ == "FunctionManeuver"
         self.multi = isinstance(env, FormationVectorEnv)
         self.b, self.n = len(group.seeds), env.config.n_followers
         self.shape = (self.b, self.n) if self.multi else (self.b,)
@@ -433,7 +496,10 @@ def _start(chunks: list[_Chunk], groups: list[Group], envs: list, record: tuple[
     """Reset every env; one :class:`_Run` per group, knowing its pieces of the chunks."""
     runs = []
     for i, (env, g) in enumerate(zip(envs, groups)):
-        obs, info = _reset(env, g)
+        try:
+            obs, info = _reset(env, g)
+        except Exception as exc:  # a user's maneuver (drawing its parameters) or start option failed
+            raise ValueError(f"the reset of {_scenario(g, env)} failed: {_error(exc)}") from exc
         horizon = steps if steps is not None else getattr(env, "max_cycles", env.config.horizon)
         runs.append(_Run(env, g, record, horizon, (obs, info)))
         if callback is not None:
@@ -466,8 +532,15 @@ def _loop(chunks: list[_Chunk], runs: list[_Run], continuous: bool, next_step: b
             else:
                 obs = np.concatenate([runs[g].obs[rows] for g, rows, _ in c.segments])
                 start = np.concatenate([runs[g].start[rows] for g, rows, _ in c.segments])
-            action, c.state = c.policy.predict(obs, state=c.state, episode_start=start,
-                                               deterministic=deterministic)
+            try:
+                action, c.state = c.policy.predict(obs, state=c.state, episode_start=start,
+                                                   deterministic=deterministic)
+            except Exception as exc:  # the user's policy: name it, its scenarios, seeds and the time
+                where = [_scenario(runs[g].group, runs[g].env) for g, _, _ in c.segments]
+                more = f" (and {len(where) - 2} more scenarios in the batch)" if len(where) > 2 else ""
+                raise ValueError(f"policy {_name(c.policy)} failed in its predict for step {k + 1} "
+                                 f"(t = {_time(runs, c, k)}) of {'; '.join(where[:2])}{more}: "
+                                 f"{_error(exc)}") from exc
             action = np.asarray(action)
             if action.size != 2 * c.size:
                 raise ValueError(f"policy {c.policy!r} returned actions of shape {action.shape} for "
@@ -478,7 +551,13 @@ def _loop(chunks: list[_Chunk], runs: list[_Run], continuous: bool, next_step: b
             if run.finished:
                 continue
             action = run.actions()
-            out, live, ended = run.step(k, action, continuous, next_step)
+            try:
+                out, live, ended = run.step(k, action, continuous, next_step)
+            except Exception as exc:  # a user's maneuver (or a policy's actions) failed inside the env
+                raise ValueError(f"step {k + 1} (t = {_span(run, k)}) of {_scenario(run.group, run.env)} "
+                                 f"failed: {_error(exc)}") from exc
+            if run.user_maneuver:
+                _check_leader(run, out[4], k)
             if run.finished:  # its state after its last predict, before its rows restart
                 run.final_state = run.state()
             if callback is not None:
