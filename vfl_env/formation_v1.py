@@ -11,9 +11,9 @@ from __future__ import annotations
 
 from typing import Any
 
-from pettingzoo.utils import parallel_to_aec, wrappers
+from pettingzoo.utils import wrappers
 
-from vfl_env.envs.formation import FormationParallelEnv
+from vfl_env.envs.formation import FormationParallelEnv, checked_aec
 
 __all__ = ["parallel_env", "env", "raw_env", "FormationParallelEnv"]
 
@@ -24,8 +24,9 @@ def parallel_env(n_followers: int = 3, **config: Any) -> FormationParallelEnv:
 
 
 def raw_env(n_followers: int = 3, **config: Any):
-    """The AEC env, without PettingZoo's order-enforcing wrapper."""
-    return parallel_to_aec(parallel_env(n_followers=n_followers, **config))
+    """The AEC env (``parallel_to_aec``, each action checked at its own agent's step), without
+    PettingZoo's order-enforcing wrapper."""
+    return checked_aec(parallel_env(n_followers=n_followers, **config))
 
 
 def env(n_followers: int = 3, **config: Any):

@@ -76,6 +76,15 @@ def _formvec(n=2, **kw):
     return env
 
 
+def _aec_first_step(action):
+    """The AEC env's first agent (follower_0) steps with ``action``; the error must come now."""
+    env = formation_v1.env(n_followers=2)
+    env.reset(seed=0)
+    assert env.agent_selection == "follower_0"
+    env.step(action)
+    return env
+
+
 def _make_vec(n, **kw):
     return gym.make_vec(ID, num_envs=n, vectorization_mode="vector_entry_point", **kw)
 
@@ -340,6 +349,38 @@ CATALOGUE: list[Bad] = [
           lambda kind=kind: _step_into_late_nan(kind), ValueError,
           ("maneuver callable '_late_nan'", "non-finite (v, w)", "t=0.5 s"))
       for kind in ("single", "vector", "parallel")],
+    # --- physically implausible settings (vfl_env.sim.config.MAX_DT, MAX_NOISE_STD)
+    Bad("dt-huge", "`FollowTheLeaderEnv(dt=1e9)` (past MAX_DT = 1 s)",
+        lambda: FollowTheLeaderEnv(dt=1e9), ValueError, ("dt", "1000000000.0", "MAX_DT = 1 s")),
+    Bad("formvec-dt-past-bound", "`FormationVectorEnv(num_envs=2, dt=1.5)`",
+        lambda: FormationVectorEnv(num_envs=2, dt=1.5), ValueError, ("dt", "1.5", "at most")),
+    Bad("noise-std-huge", "`parallel_env(noise_std=1e12)` (past MAX_NOISE_STD = 1000 px)",
+        lambda: formation_v1.parallel_env(noise_std=1e12), ValueError,
+        ("noise_std", "1000000000000.0", "MAX_NOISE_STD = 1000 px")),
+    Bad("make-noise-std-past-bound", "`gym.make(id, noise_std=1001)`",
+        lambda: gym.make(ID, noise_std=1001), ValueError, ("noise_std", "1001", "at most")),
+    # --- actions that are not real numbers (numpy would read True as 1.0 and "0.5" as 0.5)
+    Bad("single-str-action", "single env action `[\"0.5\", 0.1]`",
+        lambda: _single().step(["0.5", 0.1]), ValueError, ("action", "'0.5'", "not bools or strings")),
+    Bad("single-bool-action", "single env action `[True, 0.0]`",
+        lambda: _single().step([True, 0.0]), ValueError, ("action", "True", "not bools or strings")),
+    Bad("single-bool-array-action", "single env action `np.array([True, False])`",
+        lambda: _single().step(np.array([True, False])), ValueError, ("action", "True", "not bools")),
+    Bad("vector-str-actions", "vector env actions `np.array([[\"1\", \"0\"]] * 2)`",
+        lambda: _vector().step(np.array([["1", "0"]] * 2)), ValueError, ("actions", "'1'", "strings")),
+    Bad("formvec-bool-actions", "formation vector env actions of bool dtype",
+        lambda: _formvec().step(np.ones((2, 3, 2), dtype=bool)), ValueError, ("actions", "True", "bools")),
+    Bad("parallel-str-action", "parallel env `{agent: \"ab\"}`",
+        lambda: _parallel().step({a: "ab" for a in formation_v1.parallel_env().possible_agents}), ValueError,
+        ("actions['follower_0']", "'ab'", "strings")),
+    Bad("parallel-bool-action", "parallel env `{agent: [True, False]}`",
+        lambda: _parallel().step({a: [True, False] for a in formation_v1.parallel_env().possible_agents}),
+        ValueError, ("actions['follower_0']", "True", "bools")),
+    Bad("aec-nan-action-at-its-agent", "AEC env: follower_0 steps with `[nan, 0]` (refused at follower_0's "
+        "step, not at the last agent's)",
+        lambda: _aec_first_step(np.array([np.nan, 0.0])), ValueError, ("'follower_0'", "nan", "finite")),
+    Bad("aec-str-action", "AEC env: follower_0 steps with `\"go\"`",
+        lambda: _aec_first_step("go"), ValueError, ("'follower_0'", "'go'", "strings")),
 ]
 
 
@@ -474,6 +515,12 @@ def _markdown() -> str:
         "Seeds: any integer >= 0, never wrapped; one past 64 bits is hashed whole into the stream key",
         "(`vfl_env.sim.noise.stream_seed`, numpy's `SeedSequence`), so `reset(seed=2**64)` is not seed 0",
         "(`tests/envs/test_big_seeds.py`); seeds below 2**64 keep their v1 streams.",
+        "Physical plausibility, by one rule: a setting that no camera or robot of the paper's kind can",
+        "have is an error, not a warning: `dt` at most `vfl_env.sim.config.MAX_DT` = 1 s (past it the",
+        "leader moves out of sight between two frames) and `noise_std` at most `MAX_NOISE_STD` = 1000 px",
+        "(past it a measurement holds nothing of the leader).  Actions are real numbers: bools and",
+        "strings are refused (numpy would read `True` as 1.0 and `\"0.5\"` as 0.5).  A user's maneuver",
+        "whose (v, w) goes past 1e6 stops a benchmark rollout (`agents.common.rollout.MAX_LEADER_RATE`).",
         "",
         "The commands' output paths and a learned policy's files: [bad-inputs-cli.md](bad-inputs-cli.md).",
         "",

@@ -126,8 +126,10 @@ class FormationParallelEnv(MaxCycles, ParallelEnv):
             raise ValueError(f"actions must be a dict {{agent: action}} over env.agents {agents}, "
                              f"got {type(actions).__name__} {actions!r}")
         if len(actions) == len(agents):
-            try:
-                arr = np.asarray([actions[a] for a in agents], dtype=float)
+            try:  # float arrays in one go; anything else (lists, ints, bools, strings) agent by agent
+                given = [actions[a] for a in agents]
+                arr = np.asarray(given, dtype=float) if all(
+                    type(g) is np.ndarray and g.dtype.kind == "f" for g in given) else None
             except (KeyError, TypeError, ValueError):
                 arr = None
             if arr is not None and arr.shape == (len(agents), 2):
@@ -186,6 +188,22 @@ class FormationParallelEnv(MaxCycles, ParallelEnv):
             from vfl_env.render import close_env
 
             close_env(self)
+
+
+def checked_aec(par_env: FormationParallelEnv):
+    """``parallel_to_aec(par_env)`` that checks each agent's action in that agent's own ``step`` (the
+    plain wrapper keeps the actions until the last agent's turn, so a NaN action of follower_0 was
+    reported at follower_N-1's step)."""
+    from pettingzoo.utils.conversions import parallel_to_aec_wrapper
+
+    class FormationAECEnv(parallel_to_aec_wrapper):
+        def step(self, action):
+            agent = self.agent_selection
+            if not (self.terminations.get(agent) or self.truncations.get(agent)):
+                check_action(action, (2,), name=f"action of {agent!r}")
+            super().step(action)
+
+    return FormationAECEnv(par_env)
 
 
 def _np_random(seed):

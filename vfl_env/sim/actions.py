@@ -2,7 +2,8 @@
 
 An action ``a = (a_v, a_w)`` in ``[-1, 1]^2`` commands ``v = a_v * v_max`` (m/s) and
 ``w = a_w * w_max`` (rad/s).  Actions outside the box are clipped to it (the actuators saturate);
-NaN, infinite or wrongly shaped actions are refused.
+NaN, infinite or wrongly shaped actions are refused, and so are bools and strings (numpy would read
+``True`` as 1.0 and ``"0.5"`` as 0.5).
 """
 
 from __future__ import annotations
@@ -29,6 +30,9 @@ def check_action(action: object, shape: tuple[int, ...], name: str = "action") -
 
     A batch of one (``(1,) + shape``, what SB3's ``predict`` returns for one observation) is accepted.
     """
+    if _not_real(action):  # numpy would read True as 1.0 and "0.5" as 0.5
+        raise ValueError(f"{name} must be real numbers of shape {shape}, not bools or strings, "
+                         f"got {action!r}")
     try:
         a = np.asarray(action)
         if a.dtype.kind == "c":  # a cast to float would drop the imaginary part silently
@@ -43,3 +47,16 @@ def check_action(action: object, shape: tuple[int, ...], name: str = "action") -
     if not np.all(np.isfinite(a)):
         raise ValueError(f"{name} must be finite (no NaN or inf), got {action!r}")
     return a
+
+
+def _not_real(action: object) -> bool:
+    """Whether ``action`` is, or holds, a bool or a string (a list, tuple or array of them)."""
+    if isinstance(action, (bool, np.bool_, str, bytes)):
+        return True
+    if isinstance(action, np.ndarray):
+        if action.dtype.kind in "bUS":
+            return True
+        return action.dtype.kind == "O" and any(_not_real(x) for x in action.ravel())
+    if isinstance(action, (list, tuple)):
+        return any(_not_real(x) for x in action)
+    return False

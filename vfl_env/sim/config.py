@@ -19,12 +19,18 @@ from vfl_env.sim.maneuvers import Maneuver, make_maneuver
 from vfl_env.sim.validate import check_agents, check_steps
 
 __all__ = ["WorldConfig", "make_config", "with_episode_limit", "SENSING_MODES", "LEADER_VELOCITY_MODES",
-           "CONFIG_KEYWORDS", "GAP_KEYWORDS", "MAX_LATENCY"]
+           "CONFIG_KEYWORDS", "GAP_KEYWORDS", "MAX_LATENCY", "MAX_DT", "MAX_NOISE_STD"]
 
 SENSING_MODES = ("pose", "position", "panoramic")
 LEADER_VELOCITY_MODES = ("hidden", "known")
 RENDER_MODES = ("rgb_array", "human")
 MAX_LATENCY = 1000
+#: the longest control period (s): past it the leader moves up to v * dt between two frames and the
+#: follower loses sight within a step (the paper's camera runs at 30 Hz; 1 Hz is far below any camera)
+MAX_DT = 1.0
+#: the largest pixel noise std (px): five times the image's half-width at the default focal_px (200),
+#: past it a measurement holds no information about the leader
+MAX_NOISE_STD = 1000.0
 """Bound on ``latency_steps + latency_jitter`` (each follower keeps that many frames + 1)."""
 
 
@@ -57,11 +63,12 @@ class WorldConfig:
     focal_px: float = 200.0
     """Pixels per unit of calibrated raw image coordinate (sets the scale of ``noise_std``), > 0."""
     noise_std: float = 0.0
-    """Std of Gaussian noise (pixels) added to each marker in the raw panoramic image, >= 0."""
+    """Std of Gaussian noise (pixels) added to each marker in the raw panoramic image, in
+    [0, ``MAX_NOISE_STD`` = 1000]."""
     dropout: float = 0.0
     """Probability in [0, 1) that a marker is not seen in a step (its last measurement is held)."""
     dt: float = 0.05
-    """Control period (s) over which all velocities are held, > 0."""
+    """Control period (s) over which all velocities are held, in (0, ``MAX_DT`` = 1]."""
     max_steps: int | None = None
     """Episode length in steps before truncation; None means 30 s of simulated time."""
     r_min: float = 0.5
@@ -122,6 +129,12 @@ class WorldConfig:
         number("noise_std", 0.0, allowed="a finite number >= 0 (pixels)")
         number("dropout", 0.0, 1.0, hi_open=True, allowed="a probability in [0, 1)")
         number("dt", 0.0, lo_open=True, allowed="a finite number > 0 (seconds)")
+        if self.dt > MAX_DT:
+            raise ValueError(f"dt must be at most MAX_DT = {MAX_DT:g} s (a control period; past it the "
+                             f"leader moves out of sight between two frames), got {self.dt!r}")
+        if self.noise_std > MAX_NOISE_STD:
+            raise ValueError(f"noise_std must be at most MAX_NOISE_STD = {MAX_NOISE_STD:g} px (past it a "
+                             f"measurement holds nothing of the leader), got {self.noise_std!r}")
         number("r_min", 0.0, lo_open=True, allowed="a finite number > 0")
         number("r_max", 0.0, lo_open=True, allowed="a finite number > 0")
         if self.r_min >= self.r_max:
