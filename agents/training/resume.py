@@ -23,7 +23,7 @@ from agents.common.jsonable import jsonable
 from agents.training.args import TrainArgs
 
 __all__ = ["RUN_FILES", "RESUME_MAY_CHANGE", "Checkpoint", "remove_previous_run", "check_resume", "resumed",
-           "restore_callbacks", "run_file"]
+           "restore_callbacks", "run_file", "checkpoint_damage"]
 
 #: What a run writes in its ``save_dir``, as ``(folder, file name pattern)`` (``""``: the folder
 #: itself): the files ``overwrite`` removes (with the atomic writes' temporary files) before training.
@@ -145,7 +145,8 @@ def resumed(args: TrainArgs) -> tuple[TrainArgs, Checkpoint]:
     """The stored settings of the run in ``args.resume`` and its newest checkpoint; ``ValueError``
     saying what is missing, or naming a setting of ``args`` other than its default that differs from
     the stored one.  A checkpoint's zip is written last (:mod:`agents.training.checkpoints`), so the
-    newest one is complete."""
+    newest one is complete unless something cut a file afterwards: a damaged one
+    (:func:`checkpoint_damage`) is skipped for the newest intact one, saying so on stderr."""
     from agents.training.checkpoints import checkpoint_files
 
     run = Path(args.resume)
@@ -159,9 +160,58 @@ def resumed(args: TrainArgs) -> tuple[TrainArgs, Checkpoint]:
     if not steps:
         raise ValueError(f"--resume {str(run)!r}: no checkpoint in {str(run / 'checkpoints')!r} (train "
                          "with --checkpoint-freq N > 0 to be able to resume)")
-    n, model = steps[-1]
+    damaged, chosen = [], None
+    for n, path in reversed(steps):  # the newest intact one (a copy or a full disk may cut a file)
+        why = checkpoint_damage(run / "checkpoints", n)
+        if why is None:
+            chosen = n, path
+            break
+        damaged.append(f"{n} steps ({why})")
+    if chosen is None:
+        raise ValueError(f"--resume {str(run)!r}: every checkpoint in {str(run / 'checkpoints')!r} is "
+                         f"damaged: {'; '.join(damaged)}")
+    n, model = chosen
+    if damaged:
+        import sys
+
+        print(f"vfl train: --resume {str(run)!r}: skipped the damaged checkpoint"
+              f"{'s' if len(damaged) > 1 else ''} at {'; '.join(damaged)}; resuming from the newest intact "
+              f"one, at {n} steps ({model.name})", file=sys.stderr)
     norm = checkpoint_files(run / "checkpoints", n)["vecnormalize"]
     return TrainArgs(**values), Checkpoint(model, norm if norm.is_file() else None)
+
+
+def checkpoint_damage(folder: Path, n: int) -> str | None:
+    """Why the checkpoint at ``n`` steps in ``folder`` cannot be resumed from (None: it is intact): its
+    model zip must pass zip's CRC check and each of its pickles that exists must be whole (a pickle
+    ends with its STOP opcode, ``.``), read without loading them."""
+    import zipfile
+
+    from agents.training.checkpoints import checkpoint_files
+
+    files = checkpoint_files(folder, n)
+    try:
+        with zipfile.ZipFile(files["model"]) as zf:
+            bad = zf.testzip()
+        if bad is not None:
+            return f"{files['model'].name}: member {bad!r} fails its CRC check"
+    except (zipfile.BadZipFile, OSError, EOFError) as exc:
+        return f"{files['model'].name}: not a complete zip ({exc})"
+    for key in ("state", "replay_buffer", "vecnormalize"):
+        path = files[key]
+        if not path.exists():
+            continue
+        try:
+            with open(path, "rb") as fh:
+                size = fh.seek(0, 2)
+                if size:
+                    fh.seek(-1, 2)
+                whole = size > 0 and fh.read(1) == b"."
+        except OSError as exc:
+            return f"{path.name}: cannot be read ({exc.strerror})"
+        if not whole:
+            return f"{path.name}: cut short ({size} bytes, no pickle end)"
+    return None
 
 
 def _restore_evaluations(callback, path: Path, done: int, n_slots: int) -> None:
