@@ -49,6 +49,7 @@ level, one line per policy, lost episodes ringed, a panel per --noise level) and
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 
 
@@ -201,10 +202,35 @@ def _check(args):
         if args.out:
             check_output_dir("--out", args.out)
         check_distinct({"--csv": args.csv, "--summary-csv": args.summary_csv, "--json": args.json,
-                        "--out": args.out, **{f"--readme {p}": p for p in args.readme or ()}})
+                        "--out": args.out, **{f"--readme {p}": p for p in args.readme or ()}},
+                       _input_files(args))
     except ValueError as exc:
         raise SystemExit(f"vfl evaluate: {exc}") from exc
     return sweeps
+
+
+def _input_files(args) -> dict[str, str]:
+    """The files the run reads, which no output may name: the models (and normalisers) of ``sb3:``
+    policies and the user's policy and maneuver files."""
+    from pathlib import Path
+
+    from agents.policies.specs import is_user_spec, parse_spec
+
+    inputs: dict[str, str] = {}
+    for flag, specs in (("--policies", args.policies), ("--maneuvers", args.maneuvers)):
+        for text in specs:
+            with contextlib.suppress(ValueError):
+                spec = parse_spec(text).spec
+                if spec.startswith("sb3:") and spec[4:]:
+                    path = Path(spec[4:]).expanduser()
+                    folder = path if path.is_dir() else path.parent
+                    for name in ("model.zip", "vecnormalize.pkl", "train_args.json"):
+                        inputs[f"an input of {flag} {text} ({name})"] = str(folder / name)
+                    if not path.is_dir():
+                        inputs[f"the model of {flag} {text}"] = str(path)
+                elif is_user_spec(spec) and spec.rpartition(":")[0].endswith(".py"):
+                    inputs[f"the file of {flag} {text}"] = spec.rpartition(":")[0]
+    return inputs
 
 
 def _write(bench, args) -> None:

@@ -168,3 +168,20 @@ def test_a_killed_write_leaves_a_temp_file_the_next_run_removes(tmp_path):
     assert len(left) == 1 and left[0].startswith(f".r.json.{TEMP_TAG}")
     write_text(target, "whole")
     assert [p.name for p in tmp_path.iterdir()] == ["r.json"] and target.read_text() == "whole"
+
+
+def test_evaluate_refuses_an_output_that_is_one_of_its_inputs(tmp_path, monkeypatch):
+    import agents.benchmark.harness
+
+    monkeypatch.setattr(agents.benchmark.harness, "run", _never)
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "model.zip").write_text("model")
+    with pytest.raises(SystemExit, match=r"^vfl evaluate: --json '.*run/model.zip' is an input of --policies "
+                                         r"sb3:.*\(model.zip\), which this run reads"):
+        cli(["evaluate", "--policies", f"sb3:{run}", "--json", str(run / "model.zip")])
+    mine = tmp_path / "mine.py"
+    mine.write_text("def make(env):\n    pass\n")
+    with pytest.raises(SystemExit, match=r"--csv '.*mine.py' is the file of --policies .*mine.py:make"):
+        cli(["evaluate", "--policies", f"{mine}:make", "--csv", str(mine)])
+    assert (run / "model.zip").read_text() == "model" and mine.read_text().startswith("def make")
