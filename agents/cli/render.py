@@ -374,6 +374,10 @@ def run(args: argparse.Namespace) -> int:
     fps = args.fps or 1.0 / (dt * stride)
     still = args.out is not None and args.out.suffix.lower() == ".png"
     _check_length(args, steps, stride, dt, still)
+    if not still and args.out is not None and not 0.01 <= fps <= 1000:
+        source = "--fps" if args.fps else f"1 / (dt * --stride) with dt = {dt:g} s, --stride {stride}"
+        _fail(f"playback must be 0.01 to 1000 frames per second (a GIF frame lasts 10 ms to 655 s), got "
+              f"{fps:g} ({source})")
     n = args.n_followers
     followers = f"{n} followers, {args.formation}" if n > 1 else "1 follower"
     from agents.policies.specs import parse_spec

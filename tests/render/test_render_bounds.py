@@ -57,3 +57,14 @@ def test_a_seed_past_63_bits_is_refused_before_any_work(tmp_path, no_run):
     with pytest.raises(SystemExit, match=r"^vfl render: error: --seed must be an integer in "
                                          r"\[0, 2\*\*63 - 1\]"):
         main(["render", "--out", str(tmp_path / "x.gif"), "--seed", str(2**64)])
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--fps", "1e-300"], r"playback must be 0.01 to 1000 frames per second .*got 1e-300 \(--fps\)$"),
+    (["--fps", "5000"], r"playback .*got 5000 \(--fps\)$"),
+    (["--stride", "100000", "--steps", "10"], r"playback .*got 0.0002 \(1 / \(dt \* --stride\) with "
+                                              r"dt = 0.05 s, --stride 100000\)$"),
+])
+def test_playback_rate_is_bounded_before_the_run(tmp_path, no_run, argv, message):
+    with pytest.raises(SystemExit, match=f"^vfl render: error: {message}"):
+        main(["render", "--out", str(tmp_path / "x.gif"), "--no-progress", *argv])
