@@ -98,17 +98,19 @@ def output_target(flag: str, path: str | Path) -> tuple[str, Path | int]:
                      "FIFOs or character devices such as /dev/null)")
 
 
-def _writable_parent(flag: str, path: Path) -> None:
-    """The nearest existing ancestor of ``path`` must be a writable folder (it will be created below)."""
+def _writable_parent(flag: str, path: Path, shown: Path | None = None) -> None:
+    """The nearest existing ancestor of ``path`` must be a writable folder (it will be created below);
+    the error names ``shown`` (the path as given, e.g. the symlink whose target ``path`` is)."""
+    shown = path if shown is None else shown
     parent = path.parent
     while not parent.exists():
         if parent == parent.parent:
             break
         parent = parent.parent
     if not parent.is_dir():
-        raise ValueError(f"{flag} {str(path)!r}: {str(parent)!r} is a file, not a folder")
+        raise ValueError(f"{flag} {str(shown)!r}: {str(parent)!r} is a file, not a folder")
     if not os.access(parent, os.W_OK | os.X_OK):
-        raise ValueError(f"{flag} {str(path)!r}: folder {str(parent)!r} is not writable")
+        raise ValueError(f"{flag} {str(shown)!r}: folder {str(parent)!r} is not writable")
 
 
 def _temp_name(target: Path) -> str:
@@ -158,7 +160,7 @@ def check_output_file(flag: str, path: str | Path | None) -> Path | None:
         return path
     if target.exists() and not os.access(target, os.W_OK):
         raise ValueError(f"{flag} {str(path)!r} exists and is not writable")
-    _writable_parent(flag, target)
+    _writable_parent(flag, target, path)
     _probe(flag, path, target.parent)
     return path
 

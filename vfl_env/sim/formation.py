@@ -39,11 +39,11 @@ def resolve_parents(formation: str | Sequence[int], n_followers: int) -> tuple[i
     except TypeError as exc:
         raise ValueError(f"formation must be 'chain', 'wedge' or a parent list, got {formation!r}") from exc
     if not all(isinstance(p, (int, np.integer)) and not isinstance(p, bool) for p in entries):
-        raise ValueError(f"formation parent list must hold integers (-1 = the leader), got {formation!r}")
+        raise ValueError(f"formation parent list must hold integers (-1 = the leader), got {_shown(entries)}")
     parents = tuple(int(p) for p in entries)
     if len(parents) != n:
         raise ValueError(
-            f"formation parent list has {len(parents)} entries but n_followers={n}: {formation!r}"
+            f"formation parent list has {len(parents)} entries but n_followers={n}: {_shown(entries)}"
         )
     for i, p in enumerate(parents):
         if not -1 <= p < n or p == i:
@@ -58,10 +58,19 @@ def resolve_parents(formation: str | Sequence[int], n_followers: int) -> tuple[i
             walk.append(node)
             node = parents[node]
         if node != -1 and state[node] == 1:
-            raise ValueError(f"formation parent list has a cycle through follower {node}: {formation!r}")
+            raise ValueError(f"formation parent list has a cycle through follower {node}: {_shown(entries)}")
         for w in walk:
             state[w] = 2
     return parents
+
+
+def _shown(entries: list) -> str:
+    """A parent list as an error shows it: whole up to 20 entries, else its ends (a 100k list's repr
+    would be a 600 kB message)."""
+    if len(entries) <= 20:
+        return repr(entries)
+    head, tail = ", ".join(map(repr, entries[:8])), ", ".join(map(repr, entries[-4:]))
+    return f"[{head}, ..., {tail}] ({len(entries)} entries)"
 
 
 def topological_order(parents: Sequence[int]) -> tuple[int, ...]:

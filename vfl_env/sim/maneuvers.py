@@ -349,7 +349,12 @@ class FunctionManeuver(Maneuver):
 
     def velocity(self, t, params):
         t = np.atleast_1d(np.asarray(t, dtype=float))
-        out = np.array([[float(x) for x in self.fn(float(ti))] for ti in t.ravel()])
+        rows = [[float(x) for x in self.fn(float(ti))] for ti in t.ravel()]
+        for ti, row in zip(t.ravel(), rows):
+            if len(row) != 2:  # a third value would be dropped silently
+                raise ValueError(f"maneuver callable {getattr(self.fn, '__name__', self.fn)!r} must return "
+                                 f"(v, w), two numbers; got {len(row)} values at t={ti:g} s")
+        out = np.array(rows)
         if not np.all(np.isfinite(out)):
             k = int(np.flatnonzero(~np.isfinite(out).all(axis=1))[0])
             raise ValueError(f"maneuver callable {getattr(self.fn, '__name__', self.fn)!r} returned a "
