@@ -94,14 +94,35 @@ def _writable(path: str | None, flag: str, suffix: str | None = None) -> None:
         _fail(str(exc))
 
 
+def _env_limit(name: str, default: int) -> int:
+    """A bound of this command: ``default``, or the environment variable ``name`` (a number > 0)."""
+    import os
+
+    value = os.environ.get(name, str(default))
+    try:
+        limit = float(value)
+    except ValueError:
+        limit = 0.0
+    if not 0 < limit < float("inf"):
+        _fail(f"{name} must be a number > 0, got {value!r}")
+    return int(limit) if limit == int(limit) else limit
+
+
 def check(args) -> dict:
     """Validate every argument before any work; returns the keywords of ``run_bench``."""
     from agents.tools.bench import PEERS
 
     if not args.seconds > 0 or args.seconds != args.seconds or args.seconds == float("inf"):
         _fail(f"--seconds must be a finite number > 0, got {args.seconds}")
+    limit = _env_limit("VFL_BENCH_MAX_SECONDS", 600)
+    if args.seconds > limit:
+        _fail(f"--seconds must be at most {limit} s per timed run (every case runs --repeats times; the "
+              f"environment variable VFL_BENCH_MAX_SECONDS lifts the limit), got {args.seconds:g}")
     if args.repeats < 3:
         _fail(f"--repeats must be >= 3 (the median of interleaved repeats is reported), got {args.repeats}")
+    if args.repeats > 100:
+        _fail(f"--repeats must be at most 100 (the median of 100 repeats is as steady as it gets), got "
+              f"{args.repeats}")
     for flag, value in (("--peer-batch", args.peer_batch), ("--n-followers", args.n_followers),
                         ("--ppo-envs", args.ppo_envs)):
         if value < 1:

@@ -157,6 +157,7 @@ def _check(args):
                          f"{args.seeds}")
     if args.n_followers < 1:
         raise SystemExit(f"vfl evaluate: --n-followers must be >= 1, got {args.n_followers}")
+    _check_size(args)
     if args.workers is not None and args.workers < 1:
         raise SystemExit(f"vfl evaluate: --workers must be >= 1, got {args.workers}")
     if args.n_followers == 1 and args.formation != "chain":
@@ -207,6 +208,37 @@ def _check(args):
     except ValueError as exc:
         raise SystemExit(f"vfl evaluate: {exc}") from exc
     return sweeps
+
+
+#: floats a benchmark rollout keeps per row, follower and sample (agents.benchmark.harness._RECORD:
+#: formation error 1, relative state 3, action 2, leader pose 3, follower pose 3)
+_FLOATS_PER_SAMPLE = 12
+
+
+def _check_size(args) -> None:
+    """Refuse a run whose recorded series would pass ``VFL_EVAL_MAX_MB`` (default 4096 MiB) per policy:
+    rows (seeds x maneuvers x slots x noise levels x followers) x (steps + 1) x 12 floats."""
+    import math
+    import os
+
+    dt = args.dt if args.dt is not None and math.isfinite(args.dt) and args.dt > 0 else 0.05
+    steps = args.max_steps if args.max_steps is not None else max(1, round(30.0 / dt))
+    rows = args.seeds * len(args.maneuvers) * len(args.slots) * len(args.noise) * args.n_followers
+    mib = rows * (max(steps, 0) + 1) * _FLOATS_PER_SAMPLE * 8 / 2**20
+    value = os.environ.get("VFL_EVAL_MAX_MB", "4096")
+    try:
+        limit = float(value)
+    except ValueError:
+        limit = 0.0
+    if not 0 < limit < math.inf:
+        raise SystemExit(f"vfl evaluate: VFL_EVAL_MAX_MB must be a number > 0, got {value!r}")
+    if mib > limit:
+        length = (f"--max-steps {args.max_steps}" if args.max_steps is not None
+                  else f"30 s / dt = {steps} steps")
+        raise SystemExit(f"vfl evaluate: {rows} rows (seeds x maneuvers x slots x noise levels x followers) "
+                         f"x {length} would record {mib:.0f} MiB per policy; at most {limit:g} MiB (the "
+                         "environment variable VFL_EVAL_MAX_MB lifts the limit): give fewer seeds or "
+                         "scenarios, or shorter episodes")
 
 
 def _input_files(args) -> dict[str, str]:
