@@ -297,12 +297,17 @@ MAX_LEADER_RATE = 1e6
 
 
 def _name(obj: Any) -> str:
-    """A user object as an error names it: its ``name`` or ``label`` if it has one, else its class (or
-    function) with its module."""
-    for attr in ("name", "label"):
-        value = getattr(obj, attr, None)
-        if isinstance(value, str) and value:
-            return repr(value)
+    """A user object as an error names it: its ``name`` or ``label`` if it has one (or the policy it
+    wraps, as ``.policy``, has), else its class (or function) with its module."""
+    for _ in range(8):
+        for attr in ("name", "label"):
+            value = getattr(obj, attr, None)
+            if isinstance(value, str) and value:
+                return repr(value)
+        inner = getattr(obj, "policy", None)
+        if inner is None or not _is_policy(inner):
+            break
+        obj = inner
     target = obj if callable(obj) and hasattr(obj, "__qualname__") else type(obj)
     return f"{getattr(target, '__module__', '?')}.{getattr(target, '__qualname__', repr(target))}"
 
@@ -536,6 +541,8 @@ def _loop(chunks: list[_Chunk], runs: list[_Run], continuous: bool, next_step: b
                 action, c.state = c.policy.predict(obs, state=c.state, episode_start=start,
                                                    deterministic=deterministic)
             except Exception as exc:  # the user's policy: name it, its scenarios, seeds and the time
+                if isinstance(exc, ValueError) and str(exc).startswith("policy "):
+                    raise  # the protocol checks (agents.policies) name the policy and what it broke
                 where = [_scenario(runs[g].group, runs[g].env) for g, _, _ in c.segments]
                 more = f" (and {len(where) - 2} more scenarios in the batch)" if len(where) > 2 else ""
                 raise ValueError(f"policy {_name(c.policy)} failed in its predict for step {k + 1} "
