@@ -56,6 +56,7 @@ level, one line per policy, lost episodes ringed, a panel per --noise level) and
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 
 
@@ -195,8 +196,14 @@ def _check(args):
 
     if args.seeds < 1:
         raise SystemExit(f"vfl evaluate: --seeds must be >= 1, got {args.seeds}")
+    if args.seed_offset < 0 or args.seed_offset + args.seeds > 2**63:
+        raise SystemExit("vfl evaluate: --seed-offset must be an integer >= 0 with --seed-offset + --seeds "
+                         f"<= 2**63 (the benchmark's tables hold seeds as 64-bit signed integers; the envs "
+                         f"themselves take any seed), got --seed-offset {args.seed_offset} with --seeds "
+                         f"{args.seeds}")
     if args.n_followers < 1:
         raise SystemExit(f"vfl evaluate: --n-followers must be >= 1, got {args.n_followers}")
+    _check_size(args)
     if args.workers is not None and args.workers < 1:
         raise SystemExit(f"vfl evaluate: --workers must be >= 1, got {args.workers}")
     if args.n_followers == 1 and args.formation != "chain":
@@ -251,10 +258,66 @@ def _check(args):
         if args.out:
             check_output_dir("--out", args.out)
         check_distinct({"--csv": args.csv, "--summary-csv": args.summary_csv, "--json": args.json,
-                        "--out": args.out, **{f"--readme {p}": p for p in args.readme or ()}})
+                        "--out": args.out, **{f"--readme {p}": p for p in args.readme or ()}},
+                       _input_files(args))
     except ValueError as exc:
         raise SystemExit(f"vfl evaluate: {exc}") from exc
     return sweeps, items, groups
+
+
+#: floats a benchmark rollout keeps per row, follower and sample (agents.benchmark.harness._RECORD:
+#: formation error 1, relative state 3, action 2, leader pose 3, follower pose 3)
+_FLOATS_PER_SAMPLE = 12
+
+
+def _check_size(args) -> None:
+    """Refuse a run whose recorded series would pass ``VFL_EVAL_MAX_MB`` (default 4096 MiB) per policy:
+    rows (seeds x maneuvers x slots x noise levels x followers) x (steps + 1) x 12 floats."""
+    import math
+    import os
+
+    dt = args.dt if args.dt is not None and math.isfinite(args.dt) and args.dt > 0 else 0.05
+    steps = args.max_steps if args.max_steps is not None else max(1, round(30.0 / dt))
+    rows = args.seeds * len(args.maneuvers) * len(args.slots) * len(args.noise) * args.n_followers
+    mib = rows * (max(steps, 0) + 1) * _FLOATS_PER_SAMPLE * 8 / 2**20
+    value = os.environ.get("VFL_EVAL_MAX_MB", "4096")
+    try:
+        limit = float(value)
+    except ValueError:
+        limit = 0.0
+    if not 0 < limit < math.inf:
+        raise SystemExit(f"vfl evaluate: VFL_EVAL_MAX_MB must be a number > 0, got {value!r}")
+    if mib > limit:
+        length = (f"--max-steps {args.max_steps}" if args.max_steps is not None
+                  else f"30 s / dt = {steps} steps")
+        raise SystemExit(f"vfl evaluate: {rows} rows (seeds x maneuvers x slots x noise levels x followers) "
+                         f"x {length} would record {mib:.0f} MiB per policy; at most {limit:g} MiB (the "
+                         "environment variable VFL_EVAL_MAX_MB lifts the limit): give fewer seeds or "
+                         "scenarios, or shorter episodes")
+
+
+def _input_files(args) -> dict[str, str]:
+    """The files the run reads, which no output may name: the models (and normalisers) of ``sb3:``
+    policies and the user's policy and maneuver files."""
+    from pathlib import Path
+
+    from agents.policies.specs import is_user_spec, parse_spec
+
+    inputs: dict[str, str] = {}
+    for flag, specs in (("--policies", args.policies), ("--maneuvers", args.maneuvers)):
+        for text in specs:
+            with contextlib.suppress(ValueError):
+                spec = parse_spec(text).spec
+                if spec.startswith("sb3:") and spec[4:]:
+                    path = Path(spec[4:]).expanduser()
+                    folder = path if path.is_dir() else path.parent
+                    for name in ("model.zip", "vecnormalize.pkl", "train_args.json"):
+                        inputs[f"an input of {flag} {text} ({name})"] = str(folder / name)
+                    if not path.is_dir():
+                        inputs[f"the model of {flag} {text}"] = str(path)
+                elif is_user_spec(spec) and spec.rpartition(":")[0].endswith(".py"):
+                    inputs[f"the file of {flag} {text}"] = spec.rpartition(":")[0]
+    return inputs
 
 
 def _write(bench, args, extra: str = "") -> None:

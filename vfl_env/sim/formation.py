@@ -9,6 +9,7 @@ follower ``i`` watches, ``-1`` for the leader.  It must be a tree rooted at the 
 
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Sequence
 
 import numpy as np
@@ -38,11 +39,11 @@ def resolve_parents(formation: str | Sequence[int], n_followers: int) -> tuple[i
     except TypeError as exc:
         raise ValueError(f"formation must be 'chain', 'wedge' or a parent list, got {formation!r}") from exc
     if not all(isinstance(p, (int, np.integer)) and not isinstance(p, bool) for p in entries):
-        raise ValueError(f"formation parent list must hold integers (-1 = the leader), got {formation!r}")
+        raise ValueError(f"formation parent list must hold integers (-1 = the leader), got {_shown(entries)}")
     parents = tuple(int(p) for p in entries)
     if len(parents) != n:
         raise ValueError(
-            f"formation parent list has {len(parents)} entries but n_followers={n}: {formation!r}"
+            f"formation parent list has {len(parents)} entries but n_followers={n}: {_shown(entries)}"
         )
     for i, p in enumerate(parents):
         if not -1 <= p < n or p == i:
@@ -57,10 +58,19 @@ def resolve_parents(formation: str | Sequence[int], n_followers: int) -> tuple[i
             walk.append(node)
             node = parents[node]
         if node != -1 and state[node] == 1:
-            raise ValueError(f"formation parent list has a cycle through follower {node}: {formation!r}")
+            raise ValueError(f"formation parent list has a cycle through follower {node}: {_shown(entries)}")
         for w in walk:
             state[w] = 2
     return parents
+
+
+def _shown(entries: list) -> str:
+    """A parent list as an error shows it: whole up to 20 entries, else its ends (a 100k list's repr
+    would be a 600 kB message)."""
+    if len(entries) <= 20:
+        return repr(entries)
+    head, tail = ", ".join(map(repr, entries[:8])), ", ".join(map(repr, entries[-4:]))
+    return f"[{head}, ..., {tail}] ({len(entries)} entries)"
 
 
 def topological_order(parents: Sequence[int]) -> tuple[int, ...]:
@@ -113,7 +123,8 @@ def default_slots(parents: Sequence[int], base: Sequence[float] = DEFAULT_SLOT,
     """
     parents = tuple(parents)
     length = float(np.hypot(*base))
-    per = {p: (parents.count(p) + 1) // 2 for p in set(parents)}  # arm length (ranks) of each parent
+    counts = Counter(parents)  # children per parent, in one pass (parents.count(p) per p was O(N^2))
+    per = {p: (c + 1) // 2 for p, c in counts.items()}  # arm length (ranks) of each parent
     scale = dict.fromkeys(per, 1.0)
     if r_max is not None:
         for p, ranks in per.items():
@@ -123,7 +134,7 @@ def default_slots(parents: Sequence[int], base: Sequence[float] = DEFAULT_SLOT,
                 most = 2 * max(1, int(np.ceil(FIT * r_max / r_min)) - 1)
                 raise ValueError(
                     f"n_followers={len(parents)}: the default slots fit at most {most} followers behind "
-                    f"one robot with r_min={r_min}, r_max={r_max} ({parents.count(p)} follow "
+                    f"one robot with r_min={r_min}, r_max={r_max} ({counts[p]} follow "
                     f"{'the leader' if p < 0 else f'follower {p}'}); pass desired=[(x1*, x2*), ...] "
                     "(one slot per follower), or widen r_min..r_max")
     slots = np.zeros((len(parents), 2))
