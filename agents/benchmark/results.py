@@ -20,6 +20,7 @@ import numpy as np
 from agents.benchmark import metrics
 from agents.common.jsonable import jsonable
 from agents.common.paths import write_json, write_text
+from agents.common.provenance import collect as collect_provenance
 from agents.common.text import plural  # noqa: F401  (in __all__: its old home)
 
 #: old name of :func:`agents.common.paths.write_text` (the same function), kept for its users
@@ -67,6 +68,9 @@ class Benchmark:
     settings: dict[str, Any] = field(default_factory=dict)
     records: list[dict[str, Any]] = field(default_factory=list)
     series: dict[tuple[str, str, str, float], dict[str, np.ndarray]] = field(default_factory=dict)
+    #: what produced it (:func:`agents.common.provenance.collect`; ``vfl evaluate`` fills in the policy
+    #: specs and their file hashes; empty: :meth:`to_dict` records the code, packages and machine)
+    provenance: dict[str, Any] = field(default_factory=dict)
 
     def _distinct(self, key: str) -> list:
         return list(dict.fromkeys(r[key] for r in self.records))
@@ -318,7 +322,8 @@ class Benchmark:
         return jsonable({"n_followers": self.n_followers, "formation": self.formation,
                          "settings": self.settings, "ranking": self.ranking(), "summary": self.summary(),
                          "rms_by_slot": self.pivot("slot"), "rms_by_maneuver": self.pivot("maneuver"),
-                         "records": self.records})
+                         "records": self.records,
+                         "provenance": self.provenance or collect_provenance()})
 
     def write_json(self, path: str | Path) -> None:
         """:meth:`to_dict` as JSON (:func:`agents.common.paths.write_json`)."""

@@ -52,6 +52,7 @@ import numpy as np
 
 from agents.benchmark.results import Benchmark, jsonable
 from agents.common.paths import write_text
+from agents.common.provenance import collect as collect_provenance
 from agents.common.text import plural
 
 __all__ = ["Sweep", "SweepResult", "GRID_KEYWORDS", "sweepable_keywords", "parse_sweep", "parse_sweeps",
@@ -261,6 +262,8 @@ class SweepResult:
     sweeps: list[Sweep]
     benches: dict[str, list[Benchmark]] = field(default_factory=dict)
     settings: dict[str, Any] = field(default_factory=dict)
+    #: what produced it (see :attr:`agents.benchmark.results.Benchmark.provenance`)
+    provenance: dict[str, Any] = field(default_factory=dict)
 
     def sweep(self, name: str) -> Sweep:
         for s in self.sweeps:
@@ -397,7 +400,8 @@ class SweepResult:
         return jsonable({"settings": self.settings,
                          "sweeps": [{"name": s.name, "levels": list(s.levels), "labels": list(s.labels),
                                      "table": self.table(s.name)} for s in self.sweeps],
-                         "breaking_points": self.breaking_points(), "records": self.records})
+                         "breaking_points": self.breaking_points(), "records": self.records,
+                         "provenance": self.provenance or collect_provenance()})
 
     def write_json(self, path: str | Path) -> None:
         write_text(path, json.dumps(self.to_dict(), indent=1, allow_nan=False) + "\n")

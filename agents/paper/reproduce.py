@@ -104,6 +104,9 @@ def run(args: argparse.Namespace) -> int:
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         document = payload(results, claim_results, args, parts, plots, elapsed)
+        from agents.common.provenance import collect
+
+        document["provenance"] = collect()
         write_text(args.json, json.dumps(document, indent=2) + "\n")
     if results is not None:
         print("\n".join(summary_lines(results)))

@@ -55,12 +55,14 @@ and the resume checks); :func:`main` here runs them in order.
 from __future__ import annotations
 
 import dataclasses
+import sys
 import time
 from pathlib import Path
 from typing import Any
 
 from agents.benchmark.distribution import TRAIN_GROUPS
 from agents.common.paths import atomic_path, write_json
+from agents.common.provenance import collect as collect_provenance
 from agents.training import build
 from agents.training.args import ALGOS, ENV_IDS, HELD_OUT, TrainArgs, check_args, training_mix
 from agents.training.build import make_eval_env, make_train_env, obs_config, scenario_layout
@@ -78,7 +80,7 @@ from agents.training.zoo import default_hyperparams_path, load_hyperparams
 __all__ = ["TrainArgs", "main", "TRAIN_GROUPS", "HELD_OUT", "ENV_IDS", "ALGOS", "load_hyperparams",
            "make_train_env", "make_eval_env", "obs_config", "RUN_FILES", "RESUME_MAY_CHANGE",
            "check_resume", "remove_previous_run", "default_hyperparams_path", "scenario_layout",
-           "training_mix"]
+           "training_mix", "planned_timesteps"]
 
 
 def main(args: TrainArgs) -> dict[str, Any]:
@@ -107,6 +109,7 @@ def main(args: TrainArgs) -> dict[str, Any]:
     done = int(model.num_timesteps) if checkpoint is not None else 0
     if state is not None:  # last before learn: nothing may draw from the restored generators
         restore_callbacks(model, state, checkpoint, callbacks, save, s.venv.num_envs)
+    _say_rounding(model, s.total, done)
     start = time.perf_counter()
     try:
         model.learn(total_timesteps=max(s.total - done, 0), callback=callbacks.as_list(),
@@ -154,4 +157,35 @@ def _save(model, s: build.Setup, save: Path, args: TrainArgs, wall: float,
         "wall_time_s": round(wall, 1),
         "torch_threads": args.threads,
         "resumed_from": str(checkpoint.model) if checkpoint is not None else None,
+        "provenance": collect_provenance(),
     }
+
+
+def planned_timesteps(model, total: int, done: int = 0) -> tuple[int, str]:
+    """``(env steps, why)``: what ``model.learn`` to ``total`` from ``done`` takes.  SB3 stops after the
+    rollout that reaches ``total``: on-policy whole rollouts of ``n_steps`` per env, off-policy
+    ``train_freq`` steps per env (counted in episodes, it cannot be known: ``total``)."""
+    n_envs = int(model.n_envs)
+    n_steps = getattr(model, "n_steps", None)
+    if n_steps is not None:
+        chunk = int(n_steps) * n_envs
+        why = f"whole rollouts of n_steps {n_steps} x {n_envs} envs = {chunk:,} steps"
+    else:
+        freq = getattr(model, "train_freq", None)
+        every, unit = (freq.frequency, getattr(freq.unit, "value", freq.unit)) if hasattr(freq, "frequency") \
+            else (freq, "step")
+        if not isinstance(every, int) or unit != "step":
+            return total, ""
+        chunk = every * n_envs
+        why = f"train_freq {every} step{'s' if every != 1 else ''} x {n_envs} envs = {chunk:,} steps a round"
+    if total <= done:
+        return done, why
+    return done + -(-(total - done) // chunk) * chunk, why
+
+
+def _say_rounding(model, total: int, done: int) -> None:
+    """One stderr line before training when SB3 will take more steps than asked for."""
+    planned, why = planned_timesteps(model, total, done)
+    if planned != max(total, done):
+        print(f"vfl train: total_timesteps {total:,} rounds up to {planned:,} env steps ({why}); a "
+              f"progress bar ends at {planned:,}/{total:,}", file=sys.stderr)

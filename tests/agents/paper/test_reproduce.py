@@ -23,6 +23,7 @@ def test_reproduce_writes_figures_table_and_json(tmp_path, capsys):
         assert run["steps"] == 320 and run["end_reason"] == "truncated"
         keys = {"rms_error", "peak_error_turn", "final_error", "settling_time", "peak_v", "peak_w"}
         assert keys <= set(run)
+    assert payload["provenance"]["command"] and "numpy" in payload["provenance"]["packages"]
     assert "observer" in capsys.readouterr().out
 
 
