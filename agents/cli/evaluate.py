@@ -141,7 +141,7 @@ def run(args) -> int:
     extra = ""
     if len(set(groups.values())) < len(groups):  # a set of runs: the statistics over training seeds
         extra = _training_seeds(bench, items, groups, args)
-    _write(bench, args, extra)
+    _write(bench, args, extra, items)
     return 0
 
 
@@ -151,9 +151,8 @@ def _training_seeds(bench, items, groups, args) -> str:
     noise level and the learning curves of the runs that have a ``validation_episodes.csv``."""
     from agents.benchmark import stats
     from agents.common.paths import write_json
-    from agents.policies.runsets import run_folders
-
     from agents.policies.registry import POLICY_SPECS
+    from agents.policies.runsets import run_folders
     from agents.policies.specs import parse_spec
 
     records = bench.records
@@ -203,6 +202,9 @@ def _check(args):
         check_names(labels)
     except ValueError as exc:
         raise SystemExit(f"vfl evaluate: --policies: {exc}") from exc
+    from agents.cli.extras import require_for_policies
+
+    require_for_policies("evaluate", items)  # a learned follower without the train extra: one line
     if len(set(groups.values())) < len(groups) and not args.sweep:  # a sweep lists the members
         from agents.benchmark.stats import require_rliable
 
@@ -251,9 +253,13 @@ def _check(args):
     return sweeps, items, groups
 
 
-def _write(bench, args, extra: str = "") -> None:
-    """The run's files: ``--csv``, ``--summary-csv``, ``--json``, the figures in ``--out``, the
-    ``--readme`` sections (with ``extra``, the training-seed table, at their end)."""
+def _write(bench, args, extra: str = "", items=()) -> None:
+    """The run's files: ``--csv``, ``--summary-csv``, ``--json`` (with the provenance of ``items``, the
+    policy specs), the figures in ``--out``, the ``--readme`` sections (with ``extra``, the
+    training-seed table, at their end)."""
+    from agents.common.provenance import collect
+
+    bench.provenance = collect(items)
     if args.csv:
         bench.write_csv(args.csv)
     if args.summary_csv:
@@ -291,6 +297,9 @@ def _run_sweeps(args, sweeps, config: dict, items) -> int:
     except ValueError as exc:
         raise SystemExit(f"vfl evaluate: {exc}") from exc
     sys.stdout.write(result.markdown() + "\n" + result.breaking_markdown())
+    from agents.common.provenance import collect
+
+    result.provenance = collect(items)
     if args.csv:
         result.write_csv(args.csv)
     if args.summary_csv:

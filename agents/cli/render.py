@@ -139,6 +139,10 @@ def _check_output(out: Path | None) -> str | None:
     suffix = out.suffix.lower()
     if suffix not in FORMATS:
         return f"--out must end in one of {', '.join(FORMATS)}, got {str(out)!r}"
+    if suffix in (".png", ".mp4") and importlib.util.find_spec("imageio") is None:
+        from agents.cli.extras import install_hint
+
+        return f'writing {suffix} needs imageio, not installed: {install_hint("render")} (or write a .gif)'
     if suffix == ".mp4" and importlib.util.find_spec("imageio_ffmpeg") is None:
         return 'writing .mp4 needs imageio-ffmpeg: pip install imageio-ffmpeg (or write a .gif)'
     return None

@@ -208,6 +208,9 @@ def run(args) -> int:
         from agents.training.rllib.cli import run as run_rllib
 
         return run_rllib(args, _overrides(args.set))
+    from agents.cli.extras import require
+
+    require("train", "stable_baselines3", "torch", "yaml")  # one line naming the extra, before any work
     from agents.common.paths import check_output_file, write_json
     from agents.training.train import TrainArgs, check_resume, main
 

@@ -6,6 +6,8 @@ import argparse
 import importlib
 import sys
 
+from agents.cli.extras import message
+
 #: subcommand name -> module under agents.cli (each has add_parser and run)
 COMMANDS: dict[str, str] = {
     "bench": "bench",
@@ -14,6 +16,8 @@ COMMANDS: dict[str, str] = {
     "train": "train",
     "evaluate": "evaluate",
     "tune": "tune",
+    "example": "example",
+    "info": "info",
     # tools
     "soak": "soak",
     "readme": "readme",
@@ -29,15 +33,73 @@ def build_parser() -> argparse.ArgumentParser:
         prog="vfl", description="vfl-env: vision-based follow-the-leader environments and benchmarks."
     )
     sub = parser.add_subparsers(dest="command", metavar="command", required=True)
-    for module in COMMANDS.values():
-        importlib.import_module(f"agents.cli.{module}").add_parser(sub)
+    for name, module in COMMANDS.items():
+        try:
+            importlib.import_module(f"agents.cli.{module}").add_parser(sub)
+        except ModuleNotFoundError as exc:  # an extra is missing: the command says which when run
+            line = message(name, exc)
+            if line is None:
+                raise
+            p = sub.add_parser(name, help=f"(not installed: {line.partition(': ')[2]})", add_help=False)
+            p.set_defaults(missing_extra=line)
+            continue
+        _add_progress_flag(sub.choices[name])
     return parser
 
 
+#: the dests of the commands' --no-progress flags
+_NO_PROGRESS = ("no_progress_bar", "no_progress")
+
+
+def _progress_dest(parser: argparse.ArgumentParser) -> str | None:
+    return next((a.dest for a in parser._actions if a.dest in _NO_PROGRESS), None)
+
+
+def _add_progress_flag(parser: argparse.ArgumentParser) -> None:
+    """``--progress`` next to a command's ``--no-progress``: bars are drawn only when stderr is a
+    terminal, unless forced (a log file gets none: a redrawn bar is a line per update there)."""
+    if _progress_dest(parser) is not None:
+        parser.add_argument("--progress", dest="force_progress", action="store_true",
+                            help="progress bars even when stderr is not a terminal (default: only on one)")
+
+
+def resolve_progress(args: argparse.Namespace, parser: argparse.ArgumentParser | None = None,
+                     stream=None) -> argparse.Namespace:
+    """Set the command's ``--no-progress`` when ``stream`` (default stderr) is not a terminal and
+    ``--progress`` was not given; both given is an error."""
+    dest = next((d for d in _NO_PROGRESS if hasattr(args, d)), None)
+    if dest is None:
+        return args
+    forced = getattr(args, "force_progress", False)
+    if forced and getattr(args, dest):
+        message = "--progress and --no-progress contradict each other; give one"
+        if parser is not None:
+            parser.error(message)
+        raise ValueError(message)
+    stream = sys.stderr if stream is None else stream
+    if not forced and not (hasattr(stream, "isatty") and stream.isatty()):
+        setattr(args, dest, True)
+    return args
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    """``vfl COMMAND ...``; a module of an extra that is not installed ends the command with one line
+    naming the extra (:mod:`agents.cli.extras`), not a traceback."""
+    parser = build_parser()
+    args, rest = parser.parse_known_args(argv)
+    if getattr(args, "missing_extra", None):  # its flags are unknown here: only the extra matters
+        raise SystemExit(args.missing_extra)
+    if rest:  # what parse_args does
+        parser.error(f"unrecognized arguments: {' '.join(rest)}")
+    resolve_progress(args, parser)
     module = importlib.import_module(f"agents.cli.{COMMANDS[args.command]}")
-    return int(module.run(args) or 0)
+    try:
+        return int(module.run(args) or 0)
+    except ModuleNotFoundError as exc:
+        line = message(args.command, exc)
+        if line is None:
+            raise
+        raise SystemExit(line) from exc
 
 
 if __name__ == "__main__":

@@ -17,7 +17,9 @@ from typing import Any
 
 import numpy as np
 
-from agents.policies.sb3 import PRETRAINED_DIR
+#: the shipped files (agents/pretrained; the same folder as agents.policies.sb3.PRETRAINED_DIR, not
+#: imported from there: the tuned baselines need no stable_baselines3)
+PRETRAINED_DIR = Path(__file__).parents[1] / "pretrained"
 
 __all__ = ["SearchSpace", "SEARCH_SPACES", "policy_options", "load_tuned", "PRETRAINED_DIR"]
 
