@@ -149,7 +149,7 @@ def run(args) -> int:
     extra = ""
     if len(set(groups.values())) < len(groups):  # a set of runs: the statistics over training seeds
         extra = _training_seeds(bench, items, groups, args)
-    _write(bench, args, extra)
+    _write(bench, args, extra, items)
     return 0
 
 
@@ -216,6 +216,9 @@ def _check(args):
         check_names(labels)
     except ValueError as exc:
         raise SystemExit(f"vfl evaluate: --policies: {exc}") from exc
+    from agents.cli.extras import require_for_policies
+
+    require_for_policies("evaluate", items)  # a learned follower without the train extra: one line
     if len(set(groups.values())) < len(groups) and not args.sweep:  # a sweep lists the members
         from agents.benchmark.stats import require_rliable
 
@@ -320,9 +323,13 @@ def _input_files(args) -> dict[str, str]:
     return inputs
 
 
-def _write(bench, args, extra: str = "") -> None:
-    """The run's files: ``--csv``, ``--summary-csv``, ``--json``, the figures in ``--out``, the
-    ``--readme`` sections (with ``extra``, the training-seed table, at their end)."""
+def _write(bench, args, extra: str = "", items=()) -> None:
+    """The run's files: ``--csv``, ``--summary-csv``, ``--json`` (with the provenance of ``items``, the
+    policy specs), the figures in ``--out``, the ``--readme`` sections (with ``extra``, the
+    training-seed table, at their end)."""
+    from agents.common.provenance import collect
+
+    bench.provenance = collect(items)
     if args.csv:
         bench.write_csv(args.csv)
     if args.summary_csv:
@@ -360,6 +367,9 @@ def _run_sweeps(args, sweeps, config: dict, items) -> int:
     except ValueError as exc:
         raise SystemExit(f"vfl evaluate: {exc}") from exc
     sys.stdout.write(result.markdown() + "\n" + result.breaking_markdown())
+    from agents.common.provenance import collect
+
+    result.provenance = collect(items)
     if args.csv:
         result.write_csv(args.csv)
     if args.summary_csv:
