@@ -172,6 +172,9 @@ def _policies(policies: Iterable[Any]) -> list[dict[str, Any]]:
         if isinstance(item, str):
             name, spec = split_label(item)
             out.append({"name": name, "spec": spec, "files": policy_files(spec)})
+        elif (isinstance(item, tuple) and len(item) == 2 and isinstance(item[0], str)
+              and isinstance(item[1], str)):  # a member of a set of runs: (label, spec)
+            out.append({"name": item[0], "spec": item[1], "files": policy_files(item[1])})
         elif isinstance(item, tuple) and len(item) == 2 and isinstance(item[0], str):
             out.append({"name": item[0], "spec": None, "object": type(item[1]).__name__, "files": []})
         else:
@@ -188,7 +191,8 @@ def _usable_cpus() -> int | None:
 
 def collect(policies: Iterable[Any] = (), argv: list[str] | None = None) -> dict[str, Any]:
     """The provenance block (module docstring) for a run of ``policies`` (specs, optionally
-    ``NAME=SPEC``; a ``(name, policy)`` pair or a factory is recorded by name only), started by the
+    ``NAME=SPEC``, or ``(name, spec)`` pairs as for a set of runs; a ``(name, policy)`` pair or a
+    factory is recorded by name only), started by the
     command line ``argv`` (default ``sys.argv``, its program shown by its file name)."""
     argv = list(sys.argv if argv is None else argv)
     if argv:
