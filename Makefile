@@ -6,7 +6,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup evaluate test test-quick test-nojit test-oldest test-rllib test-clients lint clean
+.PHONY: setup evaluate test test-quick test-nojit test-wheel test-oldest test-rllib test-clients lint clean
 
 setup: $(STAMP)
 
@@ -34,6 +34,20 @@ test-quick: $(STAMP)
 # the sim and env tests once more with the step kernel as plain Python (numba off): same results
 test-nojit: $(STAMP)
 	VFL_ENV_JIT=0 $(BIN)/python -m pytest -n auto tests/sim tests/envs
+
+# the wheel, installed with the core dependencies only in a venv outside the checkout and run from there:
+# the envs and the scripted baselines work; the default benchmark (it has the learned follower) says in
+# one line which extra it needs
+WHEEL_VENV ?= /tmp/vfl-wheel-venv
+test-wheel: $(STAMP)
+	rm -rf $(WHEEL_VENV) && mkdir -p $(WHEEL_VENV)/dist
+	$(BIN)/python -m build --wheel --no-isolation --outdir $(WHEEL_VENV)/dist . > /dev/null
+	$(PYTHON) -m venv $(WHEEL_VENV)
+	$(WHEEL_VENV)/bin/python -m pip install -q $(WHEEL_VENV)/dist/*.whl
+	cd $(WHEEL_VENV) && bin/vfl evaluate --policies observer observer-tuned --seeds 1 --noise 0 \
+		--maneuvers paper --slots 1.5,1 --no-progress > evaluate.txt && grep -q "observer-tuned" evaluate.txt
+	cd $(WHEEL_VENV) && if bin/vfl evaluate --seeds 1 --noise 0 2> error.txt; then exit 1; fi; \
+		grep -q 'pip install "vfl-env\[train\]"' error.txt && test "$$(wc -l < error.txt)" -eq 1
 
 # gymnasium 1.2.2, the oldest we support and the one Ray RLlib pins: one venv of its own serves both the
 # env tests on that gymnasium (test-oldest) and the RLlib backend's tests (test-rllib)
