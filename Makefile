@@ -113,7 +113,7 @@ docs-robustness: $(STAMP)
 		--slots 1.5,1 1,-1 --seeds 5 --noise 0 1 --dt 0.05 \
 		--sweep latency_steps=0,1,2,3,4 --sweep actuator_tau=0,0.05,0.1,0.2,0.3 \
 		--sweep slip_std=0,0.025,0.05,0.1 --sweep calibration_error=0,0.025,0.05,0.1 \
-		--out $(ROBUSTNESS) --json $(ROBUSTNESS)/results.json --summary-csv $(ROBUSTNESS)/summary.csv \
+		--out $(ROBUSTNESS) --summary-csv $(ROBUSTNESS)/summary.csv \
 		--readme $(ROBUSTNESS)/README.md --readme-section robustness --no-progress > $(ROBUSTNESS)/table.md
 
 # the learned followers over training seeds (rliable): each committed run set of docs/learning/runs/seeds
@@ -125,7 +125,7 @@ docs-seeds: $(STAMP)
 	$(BIN)/vfl evaluate --policies "ppo=sb3:$(SEED_RUNS)/ppo-seed*" "ppo-best=sb3:$(SEED_RUNS)/ppo-seed*/best" \
 		"ppo-lin2m=sb3:$(SEED_RUNS)/ppo-lin2m-seed*" "ppo-dr=sb3:$(SEED_RUNS)/ppo-dr-seed*" \
 		pretrained observer observer-tuned fl-tuned \
-		--json $(SEEDS)/results.json --out $(SEEDS) --readme docs/learning/README.md --readme-section seeds \
+		--summary-csv $(SEEDS)/summary.csv --out $(SEEDS) --readme docs/learning/README.md --readme-section seeds \
 		--no-progress > $(SEEDS)/table.md
 
 docs-bench: $(STAMP)
