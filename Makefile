@@ -124,7 +124,7 @@ docs-seeds: $(STAMP)
 	mkdir -p $(SEEDS)
 	$(BIN)/vfl evaluate --policies "ppo=sb3:$(SEED_RUNS)/ppo-seed*" "ppo-best=sb3:$(SEED_RUNS)/ppo-seed*/best" \
 		"ppo-lin2m=sb3:$(SEED_RUNS)/ppo-lin2m-seed*" "ppo-dr=sb3:$(SEED_RUNS)/ppo-dr-seed*" \
-		"sac=sb3:$(SEED_RUNS)/sac-seed*" \
+		"sac=sb3:$(SEED_RUNS)/sac-seed*" "td3=sb3:$(SEED_RUNS)/td3-seed*" \
 		pretrained observer observer-tuned fl-tuned \
 		--summary-csv $(SEEDS)/summary.csv --out $(SEEDS) --readme docs/learning/README.md --readme-section seeds \
 		--no-progress > $(SEEDS)/table.md
