@@ -106,18 +106,14 @@ def _writable(path: str | None, flag: str, suffix: str | None = None) -> None:
         _fail(str(exc))
 
 
-def _env_limit(name: str, default: int) -> int:
+def _env_limit(name: str, default: int) -> int | float:
     """A bound of this command: ``default``, or the environment variable ``name`` (a number > 0)."""
-    import os
+    from agents.common.limits import env_limit
 
-    value = os.environ.get(name, str(default))
     try:
-        limit = float(value)
-    except ValueError:
-        limit = 0.0
-    if not 0 < limit < float("inf"):
-        _fail(f"{name} must be a number > 0, got {value!r}")
-    return int(limit) if limit == int(limit) else limit
+        return env_limit(name, default)
+    except ValueError as exc:
+        _fail(str(exc))
 
 
 def check(args) -> dict:

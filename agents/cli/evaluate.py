@@ -277,19 +277,17 @@ def _check_size(args) -> None:
     """Refuse a run whose recorded series would pass ``VFL_EVAL_MAX_MB`` (default 4096 MiB) per policy:
     rows (seeds x maneuvers x slots x noise levels x followers) x (steps + 1) x 12 floats."""
     import math
-    import os
 
     dt = args.dt if args.dt is not None and math.isfinite(args.dt) and args.dt > 0 else 0.05
     steps = args.max_steps if args.max_steps is not None else max(1, round(30.0 / dt))
     rows = args.seeds * len(args.maneuvers) * len(args.slots) * len(args.noise) * args.n_followers
     mib = rows * (max(steps, 0) + 1) * _FLOATS_PER_SAMPLE * 8 / 2**20
-    value = os.environ.get("VFL_EVAL_MAX_MB", "4096")
+    from agents.common.limits import env_limit
+
     try:
-        limit = float(value)
-    except ValueError:
-        limit = 0.0
-    if not 0 < limit < math.inf:
-        raise SystemExit(f"vfl evaluate: VFL_EVAL_MAX_MB must be a number > 0, got {value!r}")
+        limit = env_limit("VFL_EVAL_MAX_MB", 4096)
+    except ValueError as exc:
+        raise SystemExit(f"vfl evaluate: {exc}") from exc
     if mib > limit:
         length = (f"--max-steps {args.max_steps}" if args.max_steps is not None
                   else f"30 s / dt = {steps} steps")

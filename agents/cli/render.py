@@ -60,14 +60,12 @@ def _size(text: str) -> tuple[int, int]:
 
 def _env_limit(name: str, default: int) -> int:
     """A bound of this command: ``default``, or the environment variable ``name`` (an integer >= 1)."""
-    value = os.environ.get(name, str(default))
+    from agents.common.limits import env_limit
+
     try:
-        limit = int(value)
-    except ValueError:
-        limit = 0
-    if limit < 1:
-        _fail(f"{name} must be an integer >= 1, got {value!r}")
-    return limit
+        return env_limit(name, default, integer=True)
+    except ValueError as exc:
+        _fail(str(exc))
 
 
 def _check_length(args, steps: int, stride: int, dt: float, still: bool) -> None:
