@@ -115,10 +115,11 @@ def test_predict_is_the_clipped_mean_on_a_batch(run_dir):
     assert action.shape == (6, 2) and action.dtype == np.float32 and state == "kept"
     with torch.no_grad():
         mean = policy.module.forward_inference({"obs": torch.from_numpy(obs)})["action_dist_inputs"][:, :2]
-    np.testing.assert_allclose(action, np.clip(mean.numpy(), -1, 1), rtol=1e-6)
+    # float32 matmuls of different batch shapes may differ in the last bit (BLAS blocking)
+    np.testing.assert_allclose(action, np.clip(mean.numpy(), -1, 1), rtol=1e-5, atol=1e-6)
     assert np.all(np.abs(action) <= 1.0)
     one, _ = policy.predict(obs[0])
-    np.testing.assert_allclose(one, action[0], rtol=1e-6)
+    np.testing.assert_allclose(one, action[0], rtol=1e-5, atol=1e-6)
     sampled, _ = policy.predict(obs, deterministic=False)
     assert sampled.shape == (6, 2) and not np.allclose(sampled, action)
 
