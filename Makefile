@@ -15,7 +15,7 @@ $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q "torch==2.13.0"
-	$(BIN)/python -m pip install -q -e ".[train,render,dev,stats]"
+	$(BIN)/python -m pip install -q -e ".[train,render,dev,stats,search]"
 	touch $(STAMP)
 
 # the shipped learned follower against the paper's controllers; tables on stdout, files in out/

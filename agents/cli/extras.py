@@ -27,6 +27,7 @@ EXTRAS: dict[str, str] = {
     "tensorboard": "train",
     "rich": "train",
     "imageio": "render",
+    "optuna": "search",
     "rliable": "stats",
     "arch": "stats",
     "pandas": "stats",

@@ -23,6 +23,7 @@ COMMANDS: dict[str, str] = {
     "train": "train",
     "evaluate": "evaluate",
     "tune": "tune",
+    "search": "search",
     "example": "example",
     "info": "info",
     # tools

@@ -1,0 +1,110 @@
+"""vfl search: an Optuna study over vfl train runs, scored on the training-side validation set only."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import pytest
+
+pytest.importorskip("optuna")
+pytest.importorskip("stable_baselines3")
+
+from agents.benchmark import distribution  # noqa: E402
+from agents.training import scenario_env, validation  # noqa: E402
+from agents.training.search import SPACES, SearchArgs, best_file_text, main, objective_of  # noqa: E402
+from agents.training.zoo import load_hyperparams  # noqa: E402
+
+
+def _tiny(out, trials=2, **kw) -> SearchArgs:
+    return SearchArgs(algo="ppo", trials=trials, steps=256, seed=3, startup=1, out=str(out), n_envs=4,
+                      val_episodes=2, **kw)
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory):
+    """A two-trial study, with every training and validation config it built recorded."""
+    seen = []
+    original = distribution.check_training
+
+    def record(config):
+        seen.append(dict(config))
+        return original(config)
+
+    mp = pytest.MonkeyPatch()
+    mp.setattr(scenario_env, "check_training", record)
+    mp.setattr(validation, "check_training", record)
+    out = tmp_path_factory.mktemp("search") / "study"
+    try:
+        summary = main(_tiny(out), command="vfl search (test)")
+    finally:
+        mp.undo()
+    return out, summary, seen
+
+
+def test_a_study_writes_its_trials_the_best_file_and_the_budget(study):
+    out, summary, _ = study
+    rows = list(csv.DictReader((out / "trials.csv").open()))
+    assert [r["state"] for r in rows] == ["COMPLETE", "COMPLETE"]
+    assert summary["budget_env_steps"] == 2 * 256 and summary["trials_done"] == 2
+    best = summary["best"]
+    assert best["objective"] == min(float(r["objective"]) for r in rows)
+    value, score, lost = objective_of(out / "trials" / f"{best['number']:03d}" / "validation.csv")
+    assert value == best["objective"] == score + lost
+    stored = json.loads((out / "search.json").read_text())
+    assert stored["best"]["settings"] == best["settings"] and "provenance" in stored
+    hp = load_hyperparams("ppo", "single", out / "best.yml")  # vfl train --hyperparams reads it
+    for key, v in best["settings"].items():
+        assert hp[key] == v
+    assert hp["scenarios"] == load_hyperparams("ppo", "single")["scenarios"]  # the vfl_train block kept
+
+
+def test_a_search_never_builds_a_held_out_maneuver_or_slot(study):
+    _, _, seen = study
+    assert len(seen) > 4  # training groups and validation scenarios of both trials
+    for config in seen:
+        m = config.get("maneuver")
+        assert not (isinstance(m, str) and m in distribution.HELD_OUT_MANEUVERS), config
+        assert not distribution.is_held_out_slot(config["desired"]), config
+
+
+def test_the_same_command_resumes_and_other_settings_are_refused(study, tmp_path):
+    out, summary, _ = study
+    again = main(_tiny(out), command="again")  # nothing missing: no trial runs
+    assert again["trials_done"] == 2 and again["best"] == summary["best"]
+    with pytest.raises(ValueError, match=r"other settings.*steps"):
+        main(SearchArgs(**{**_tiny(out).__dict__, "steps": 512}))
+
+
+@pytest.mark.parametrize("field,value,match", [
+    ("algo", "a2c", "algo must be one of"), ("trials", 0, "trials must be an integer >= 1"),
+    ("steps", 1.5, "steps must be"), ("seed", -1, "seed must be"), ("n_envs", 0, "n_envs must be"),
+])
+def test_bad_settings_are_refused_before_any_work(tmp_path, field, value, match):
+    out = tmp_path / "s"
+    with pytest.raises(ValueError, match=match):
+        main(SearchArgs(**{**_tiny(out).__dict__, field: value}))
+    assert not out.exists()
+
+
+def test_a_non_empty_folder_without_a_study_is_refused(tmp_path):
+    (tmp_path / "notes.txt").write_text("mine")
+    with pytest.raises(ValueError, match="exists and is not empty"):
+        main(_tiny(tmp_path))
+    assert [p.name for p in tmp_path.iterdir()] == ["notes.txt"]
+
+
+@pytest.mark.parametrize("algo", sorted(SPACES))
+def test_every_space_gives_settings_the_trainer_accepts(algo):
+    import optuna
+
+    settings = SPACES[algo](optuna.trial.FixedTrial({
+        "learning_rate": 3e-4, "lr_schedule": "linear", "n_steps": 128, "batch_size": 512, "n_epochs": 10,
+        "gamma": 0.98, "gae_lambda": 0.95, "clip_range": 0.2, "ent_coef": 0.0, "precision_weight": 1.0,
+        "tau": 0.01, "action_noise_std": 0.1}))
+    text = best_file_text(algo, settings, "test")
+    assert text.startswith("# test\n")
+    from agents.training.build import algo_kwargs
+
+    kwargs = algo_kwargs({k: v for k, v in settings.items() if k != "precision_weight"}, algo)
+    assert kwargs["gamma"] == 0.98
