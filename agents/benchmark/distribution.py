@@ -36,7 +36,8 @@ import numpy as np
 from agents.common.paper import PAPER_SLOT
 from vfl_env.sim.maneuvers import RandomManeuver
 
-__all__ = ["HELD_OUT_MANEUVERS", "HELD_OUT_SLOTS", "PAPER_SLOT", "EXCLUSION_RADIUS", "SEPARATION_RANGE",
+__all__ = ["TEST_SEED", "in_distribution_draws", "expand_test_maneuvers", "expand_test_slots",
+           "HELD_OUT_MANEUVERS", "HELD_OUT_SLOTS", "PAPER_SLOT", "EXCLUSION_RADIUS", "SEPARATION_RANGE",
            "BEARING_LIMIT", "TRAIN_DTS", "NOISE_RANGE", "DROPOUT_RANGE", "SPEED_RANGE", "Scenario",
            "sample_scenarios", "sample_slot", "is_held_out_slot", "check_training", "check_mix",
            "RANDOM_LEADER", "TRAIN_GROUPS", "GAP_RANGE_KEYWORDS", "GAP_RANGES", "check_gap"]
@@ -266,3 +267,49 @@ def check_training(config: dict[str, Any]) -> None:
     if desired is None or is_held_out_slot(desired):
         raise ValueError(f"desired slot {desired!r} is (near) a held-out slot {HELD_OUT_SLOTS}: "
                          "training and tuning may not use it (the env default is the paper's slot)")
+
+
+# ------------------------------------------------------------------ the in-distribution test draws
+#: ``sample_scenarios`` seed of the in-distribution test (``vfl evaluate --maneuvers train:K --slots
+#: train:K``): not the validation set's (999_999) and no run's training draw (draw ``d`` of a run seeded
+#: ``s`` is ``s * 1_000_000 + d``; this would be draw 888_888 of seed 0, about 2.7e6 rollouts away)
+TEST_SEED = 888_888
+_TEST_PREFIX = "train:"
+
+
+def in_distribution_draws(k: int, seed: int = TEST_SEED) -> list[Scenario]:
+    """The first ``k`` scenarios of the in-distribution test: training-distribution draws no training,
+    tuning or validation run uses (their leaders and slots; ``vfl evaluate`` keeps its own ``dt``, noise
+    and dropout)."""
+    return sample_scenarios(k, seed=seed)
+
+
+def _test_count(flag: str, text: str) -> int | None:
+    if not (isinstance(text, str) and text.startswith(_TEST_PREFIX)):
+        return None
+    rest = text[len(_TEST_PREFIX):]
+    if not rest.isdigit() or not 1 <= int(rest) <= 64:
+        raise ValueError(f"{flag} {text!r}: train:K takes K in 1..64 training-distribution draws")
+    return int(rest)
+
+
+def expand_test_maneuvers(specs: list[Any]) -> list[Any]:
+    """``train:K`` among maneuver specs -> the random leaders of the first ``K`` test draws, named
+    ``train0`` ... (:func:`in_distribution_draws`); other specs as they are."""
+    out: list[Any] = []
+    for spec in specs:
+        k = _test_count("--maneuvers", spec)
+        draws = [] if k is None else in_distribution_draws(k)
+        out.extend([spec] if k is None else [(f"train{i}", s.maneuver) for i, s in enumerate(draws)])
+    return out
+
+
+def expand_test_slots(slots: list[Any]) -> list[Any]:
+    """``train:K`` among slots -> the slots of the first ``K`` test draws
+    (:func:`in_distribution_draws`; training-annulus slots away from every held-out slot); other slots as
+    they are."""
+    out: list[Any] = []
+    for slot in slots:
+        k = _test_count("--slots", slot)
+        out.extend([slot] if k is None else [s.desired for s in in_distribution_draws(k)])
+    return out

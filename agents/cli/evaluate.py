@@ -60,7 +60,9 @@ import contextlib
 import sys
 
 
-def _slot(text: str) -> tuple[float, float]:
+def _slot(text: str) -> tuple[float, float] | str:
+    if text.startswith("train:"):  # training-distribution draws, expanded (and checked) by _check
+        return text
     try:
         a, b = (float(x) for x in text.strip("()").split(","))
     except ValueError as exc:
@@ -84,10 +86,11 @@ def add_parser(sub) -> None:
                    help=f"{policy_help()} (default: %(default)s)")
     p.add_argument("--maneuvers", nargs="+", default=list(DEFAULT_MANEUVERS), metavar="NAME",
                    help="maneuver names, module:fn or path/to/file.py:fn (fn(t) -> (v, w)), each "
-                        "optionally NAME=SPEC (default: %(default)s)")
+                        "optionally NAME=SPEC; train:K: the random leaders of K training-distribution draws "
+                        "no training run uses (the in-distribution test) (default: %(default)s)")
     p.add_argument("--slots", nargs="+", type=_slot, default=list(DEFAULT_SLOTS), metavar="X1,X2",
-                   help="desired image-plane slots, one scenario column each "
-                        "(default: the held-out slots %(default)s)")
+                   help="desired image-plane slots, one scenario column each; train:K: the slots of K "
+                        "training-distribution draws (default: the held-out slots %(default)s)")
     p.add_argument("--seeds", type=int, default=len(DEFAULT_SEEDS),
                    help="number of seeds 0..N-1 (default %(default)s)")
     p.add_argument("--seed-offset", type=int, default=0, help="first seed (default %(default)s)")
@@ -191,9 +194,15 @@ def _check(args):
     """Refuse bad flags and outputs before the (long) run: ``SystemExit`` naming the flag; returns the
     parsed ``--sweep`` levels (None without it), the policies to score with sets of runs expanded,
     and ``{label: group}`` (:mod:`agents.policies.runsets`)."""
+    from agents.benchmark.distribution import expand_test_maneuvers, expand_test_slots
     from agents.policies.runsets import expand_runsets
     from agents.policies.specs import check_names, parse_spec
 
+    try:  # train:K: the in-distribution test draws (agents.benchmark.distribution.in_distribution_draws)
+        args.maneuvers = expand_test_maneuvers(args.maneuvers)
+        args.slots = expand_test_slots(args.slots)
+    except ValueError as exc:
+        raise SystemExit(f"vfl evaluate: {exc}") from exc
     if args.seeds < 1:
         raise SystemExit(f"vfl evaluate: --seeds must be >= 1, got {args.seeds}")
     if args.seed_offset < 0 or args.seed_offset + args.seeds > 2**63:
@@ -307,6 +316,8 @@ def _input_files(args) -> dict[str, str]:
     inputs: dict[str, str] = {}
     for flag, specs in (("--policies", args.policies), ("--maneuvers", args.maneuvers)):
         for text in specs:
+            if not isinstance(text, str):  # a train:K leader, drawn (no file)
+                continue
             with contextlib.suppress(ValueError):
                 spec = parse_spec(text).spec
                 if spec.startswith("sb3:") and spec[4:]:
