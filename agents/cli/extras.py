@@ -95,7 +95,7 @@ def require_for_policies(command: str, specs: Iterable[str]) -> None:
         if not isinstance(item, str):
             continue
         spec = parse_spec(item).spec
-        if spec == "pretrained" or spec.startswith("sb3:"):
+        if spec.startswith(("pretrained", "sb3:")):
             learned.append(item)
     if learned:
         require(command, "stable_baselines3", "torch", what=f"--policies {' '.join(learned)}",

@@ -143,6 +143,8 @@ def spec_paths(spec: str) -> list[Path]:
     """The files policy ``spec`` (without a ``NAME=``) reads (see the module docstring)."""
     if spec == "pretrained":
         return _sb3_paths(_PRETRAINED)
+    if spec in ("pretrained-ppo", "pretrained-sac", "pretrained-td3"):  # agents.policies.shipped
+        return _sb3_paths(_PRETRAINED / spec[len("pretrained-"):])
     if spec in ("observer-tuned", "fl-tuned"):
         return [_PRETRAINED / f"{spec}.json"]
     if spec.startswith("sb3:"):

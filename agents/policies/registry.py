@@ -73,7 +73,14 @@ POLICY_SPECS: dict[str, str] = {
                      "(compensate=True: forward prediction over the delay, the lag in the LQR design)",
     "fl-comp": "fl-tuned told the env's nominal latency_steps, actuator_tau and accel_max (compensate=True: "
                "forward prediction over the delay, the lag inverted)",
-    "pretrained": "the shipped learned follower (agents/pretrained, PPO, vision only)",
+    "pretrained": "the shipped learned follower (agents/pretrained, vision only; the best of the "
+                  "pretrained-ALGO followers on the training-side validation set)",
+    "pretrained-ppo": "the shipped PPO follower (agents/pretrained/ppo: the median training seed of its "
+                      "recipe)",
+    "pretrained-sac": "the shipped SAC follower (agents/pretrained/sac: the median training seed of its "
+                      "recipe)",
+    "pretrained-td3": "the shipped TD3 follower (agents/pretrained/td3: the median training seed of its "
+                      "recipe)",
 }
 
 _BUILDERS: dict[str, Callable[[Any], Any]] = {
@@ -87,6 +94,9 @@ _BUILDERS: dict[str, Callable[[Any], Any]] = {
     "observer-comp": lambda env: ObserverLinearPolicy.from_env(env, compensate=True, **_tuned("observer")),
     "fl-comp": lambda env: FeedbackLinearizationPolicy.from_env(env, compensate=True, **_tuned("fl")),
     "pretrained": lambda env: _sb3_policy(None, env),
+    "pretrained-ppo": lambda env: _shipped_policy("pretrained-ppo", env),
+    "pretrained-sac": lambda env: _shipped_policy("pretrained-sac", env),
+    "pretrained-td3": lambda env: _shipped_policy("pretrained-td3", env),
 }
 
 #: specs of the form ``prefix:ARGUMENT`` -> builder ``(argument, env) -> policy``
@@ -108,6 +118,16 @@ def _sb3_policy(path: str | None, env: Any) -> Any:
     if path == "":
         raise ValueError("policy spec 'sb3:PATH' needs a PATH (a vfl train run directory or a model .zip)")
     return load_policy(PRETRAINED_DIR if path is None else path, env)
+
+
+def _shipped_policy(spec: str, env: Any) -> Any:
+    """A shipped per-algorithm follower (``pretrained-ppo``, ...); ``ValueError`` if not shipped."""
+    from agents.policies.shipped import shipped_dir
+
+    folder = shipped_dir(spec)
+    if folder is None or not (folder / "model.zip").is_file():
+        raise ValueError(f"policy {spec!r} is not shipped with this install (no {folder}/model.zip)")
+    return _sb3_policy(str(folder), env)
 
 
 def _rllib_policy(path: str, env: Any) -> Any:
@@ -162,10 +182,12 @@ def policy_env_keywords(spec: str) -> dict[str, Any]:
     name, spec = parse_spec(spec)
     if spec in ENV_REQUIREMENTS:
         return dict(ENV_REQUIREMENTS[spec])
-    if spec == "pretrained" or spec.startswith("sb3:"):
-        from agents.policies.sb3 import PRETRAINED_DIR, read_meta
+    from agents.policies.shipped import shipped_dir
 
-        meta = read_meta(PRETRAINED_DIR if spec == "pretrained" else spec[4:])
+    if shipped_dir(spec) is not None or spec.startswith("sb3:"):
+        from agents.policies.sb3 import read_meta
+
+        meta = read_meta(shipped_dir(spec) or spec[4:])
         return {k: meta[k] for k in ("sensing", "leader_velocity") if k in meta}
     if spec not in _BUILDERS and is_user_spec(spec):
         return factory_env_keywords(load_attribute(spec), name)

@@ -1,0 +1,151 @@
+"""Choose and copy the shipped learned followers, by a rule fixed before any held-out evaluation.
+
+The rule reads only each run's **training-side validation score** (the last row of its
+``validation.csv``: :mod:`agents.training.validation`, 16 training-distribution scenarios, each
+noise-free and at 1 px; the score of the last model, the one ``model.zip`` holds), never a held-out
+maneuver or slot:
+
+- ``pretrained-ALGO`` (``agents/pretrained/ALGO/``) is the **median** training seed of that algorithm's
+  recipe: the runs sorted by validation score, the one in the middle (the lower middle for an even
+  count);
+- ``pretrained`` (``agents/pretrained/``) is the ``pretrained-ALGO`` with the **lowest** validation score.
+
+::
+
+    python -m agents.tools.ship ppo "docs/learning/runs/seeds/ppo-lin2m-seed*" --overwrite
+    python -m agents.tools.ship --pretrained --overwrite
+
+Each copy writes ``SHIPPED.json`` beside the model (the rule, every candidate's score, the choice, the
+sha256 of the files copied, the command); files are copied atomically, and a folder that holds a model
+is replaced only with ``--overwrite``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import glob
+import hashlib
+import io
+import json
+import shlex
+import shutil
+import sys
+from pathlib import Path
+from typing import Any
+
+from agents.common.paths import atomic_path, write_json
+from agents.policies.shipped import PRETRAINED_DIR, SHIPPED_ALGOS
+
+__all__ = ["validation_score", "median_run", "ship_algo", "ship_pretrained", "FILES", "main"]
+
+#: the files of a run that a shipped follower holds
+FILES = ("model.zip", "vecnormalize.pkl", "train_args.json", "validation.csv")
+
+RULE_ALGO = ("the median training seed by training-side validation score (last row of validation.csv; the "
+             "lower middle for an even count)")
+RULE_PRETRAINED = "the pretrained-ALGO follower with the lowest training-side validation score"
+
+
+def validation_score(run: str | Path) -> dict[str, Any]:
+    """``{"run", "env_steps", "score", "lost"}`` of a run's last validation row (its last model)."""
+    path = Path(run) / "validation.csv"
+    if not path.is_file():
+        raise ValueError(f"run {str(run)!r} has no validation.csv (train it with --val-freq)")
+    rows = list(csv.DictReader(io.StringIO(path.read_text())))
+    if not rows:
+        raise ValueError(f"{path} has no validation row")
+    last = rows[-1]
+    return {"run": str(run), "env_steps": int(last["env_steps"]), "score": float(last["score"]),
+            "lost": int(float(last["lost"]))}
+
+
+def median_run(runs: list[str | Path]) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+    """The median run by validation score and every candidate, best first."""
+    if not runs:
+        raise ValueError("runs must name at least one run folder")
+    scored = sorted((validation_score(r) for r in runs), key=lambda c: (c["score"], c["run"]))
+    return scored[(len(scored) - 1) // 2], scored
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _copy(source: Path, dest: Path, overwrite: bool, record: dict[str, Any]) -> dict[str, Any]:
+    if (dest / "model.zip").is_file() and not overwrite:
+        raise ValueError(f"{dest} already holds a model.zip; pass --overwrite to replace it")
+    missing = [f for f in FILES[:2] if not (source / f).is_file()]
+    if missing:
+        raise ValueError(f"run {str(source)!r} lacks {missing}")
+    dest.mkdir(parents=True, exist_ok=True)
+    files = {}
+    for name in FILES:
+        if (source / name).is_file():
+            with atomic_path(dest / name) as tmp:
+                shutil.copyfile(source / name, tmp)
+            files[name] = _sha256(dest / name)
+    record = {**record, "files": files}
+    write_json(dest / "SHIPPED.json", record)
+    return record
+
+
+def ship_algo(algo: str, runs: list[str | Path], dest: Path | None = None, overwrite: bool = False,
+              command: str = "") -> dict[str, Any]:
+    """Copy the median run of ``runs`` to ``agents/pretrained/ALGO`` (or ``dest``)."""
+    if algo not in SHIPPED_ALGOS:
+        raise ValueError(f"algo must be one of {SHIPPED_ALGOS}, got {algo!r}")
+    chosen, candidates = median_run(runs)
+    for c in candidates:
+
+        args = json.loads((Path(c["run"]) / "train_args.json").read_text())["args"]
+        if args["algo"] != algo:
+            raise ValueError(f"run {c['run']!r} was trained with --algo {args['algo']}, not {algo}")
+    record = {"spec": f"pretrained-{algo}", "rule": RULE_ALGO, "chosen": chosen, "candidates": candidates,
+              "command": command}
+    return _copy(Path(chosen["run"]), dest or PRETRAINED_DIR / algo, overwrite, record)
+
+
+def ship_pretrained(root: Path = PRETRAINED_DIR, overwrite: bool = False,
+                    command: str = "") -> dict[str, Any]:
+    """Copy the best ``pretrained-ALGO`` (lowest validation score) to ``root`` itself."""
+    candidates = [{**validation_score(root / a), "spec": f"pretrained-{a}"}
+                  for a in SHIPPED_ALGOS if (root / a / "validation.csv").is_file()]
+    if not candidates:
+        raise ValueError(f"no pretrained-ALGO follower in {root} (ship one first)")
+    candidates.sort(key=lambda c: (c["score"], c["spec"]))
+    record = {"spec": "pretrained", "rule": RULE_PRETRAINED, "chosen": candidates[0],
+              "candidates": candidates, "command": command}
+    return _copy(root / candidates[0]["spec"][len("pretrained-"):], root, overwrite, record)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m agents.tools.ship", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("algo", nargs="?", choices=SHIPPED_ALGOS, help="the algorithm of the runs")
+    parser.add_argument("runs", nargs="*", help="run folders or glob patterns (quoted)")
+    parser.add_argument("--pretrained", action="store_true",
+                        help="choose pretrained among the shipped pretrained-ALGO followers")
+    parser.add_argument("--overwrite", action="store_true", help="replace a shipped model")
+    ns = parser.parse_args(argv)
+    command = shlex.join(["python", "-m", "agents.tools.ship", *(sys.argv[1:] if argv is None else argv)])
+    try:
+        if ns.pretrained:
+            if ns.algo or ns.runs:
+                raise ValueError("--pretrained takes no algo or runs")
+            record = ship_pretrained(overwrite=ns.overwrite, command=command)
+        else:
+            if not ns.algo:
+                raise ValueError("give an algo and its runs, or --pretrained")
+            runs = sorted({m for pattern in ns.runs for m in (glob.glob(pattern) or [pattern])})
+            record = ship_algo(ns.algo, runs, overwrite=ns.overwrite, command=command)
+    except ValueError as exc:
+        raise SystemExit(f"ship: {exc}") from exc
+    c = record["chosen"]
+    print(f"{record['spec']}: {c['run']} (validation score {c['score']:.4f}, lost {c['lost']}) of "
+          f"{len(record['candidates'])} candidates")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

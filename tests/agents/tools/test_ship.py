@@ -1,0 +1,66 @@
+"""The shipping rule: per algorithm the median training seed by validation score; pretrained the best."""
+
+import json
+
+import pytest
+
+from agents.tools.ship import median_run, ship_algo, ship_pretrained
+
+
+def _run(root, name, score, algo="ppo", lost=2):
+    run = root / name
+    run.mkdir(parents=True)
+    (run / "validation.csv").write_text(
+        "env_steps,rms_noise0,rms_noise1,lost,score,best\n"
+        f"1000,9,9,30,9.0,1\n2000,{score},{score},{lost},{score},0\n")
+    (run / "model.zip").write_bytes(name.encode())
+    (run / "vecnormalize.pkl").write_bytes(b"n" + name.encode())
+    (run / "train_args.json").write_text(json.dumps({"args": {"algo": algo}}))
+    return run
+
+
+def test_the_median_by_the_last_validation_row(tmp_path):
+    runs = [_run(tmp_path, f"s{i}", score) for i, score in enumerate([0.09, 0.05, 0.07, 0.2, 0.06])]
+    chosen, scored = median_run(runs)
+    assert chosen["run"] == str(runs[0].parent / "s2")
+    assert chosen["score"] == 0.07  # 0.05 0.06 [0.07] 0.09 0.2
+    assert [c["score"] for c in scored] == [0.05, 0.06, 0.07, 0.09, 0.2]
+    assert median_run(runs[:2])[0]["score"] == 0.05  # even count: the lower middle
+
+
+def test_ship_copies_the_median_and_records_the_rule(tmp_path):
+    runs = [_run(tmp_path / "runs", f"s{i}", score) for i, score in enumerate([0.3, 0.1, 0.2])]
+    dest = tmp_path / "pretrained" / "ppo"
+    record = ship_algo("ppo", runs, dest=dest, command="test")
+    assert (dest / "model.zip").read_bytes() == b"s2"
+    stored = json.loads((dest / "SHIPPED.json").read_text())
+    assert stored["chosen"]["score"] == 0.2 and len(stored["candidates"]) == 3 and "median" in stored["rule"]
+    assert set(record["files"]) == {"model.zip", "vecnormalize.pkl", "train_args.json", "validation.csv"}
+    with pytest.raises(ValueError, match="already holds a model.zip; pass --overwrite"):
+        ship_algo("ppo", runs, dest=dest)
+    assert (dest / "model.zip").read_bytes() == b"s2"
+
+
+def test_a_run_of_another_algorithm_is_refused(tmp_path):
+    runs = [_run(tmp_path, "a", 0.1), _run(tmp_path, "b", 0.2, algo="sac")]
+    with pytest.raises(ValueError, match="trained with --algo sac, not ppo"):
+        ship_algo("ppo", runs, dest=tmp_path / "d")
+    assert not (tmp_path / "d").exists()
+
+
+def test_pretrained_is_the_best_shipped_algorithm(tmp_path):
+    root = tmp_path / "pretrained"
+    for algo, score in (("ppo", 0.06), ("sac", 0.05), ("td3", 0.09)):
+        ship_algo(algo, [_run(tmp_path / "runs", algo, score, algo=algo)], dest=root / algo)
+    (root / "model.zip").write_bytes(b"old")
+    with pytest.raises(ValueError, match="--overwrite"):
+        ship_pretrained(root)
+    record = ship_pretrained(root, overwrite=True)
+    assert record["chosen"]["spec"] == "pretrained-sac" and (root / "model.zip").read_bytes() == b"sac"
+    assert [c["spec"] for c in record["candidates"]] == ["pretrained-sac", "pretrained-ppo", "pretrained-td3"]
+
+
+def test_no_validation_file_is_refused(tmp_path):
+    (tmp_path / "r").mkdir()
+    with pytest.raises(ValueError, match="no validation.csv"):
+        median_run([tmp_path / "r"])
