@@ -117,17 +117,26 @@ docs-robustness: $(STAMP)
 		--readme $(ROBUSTNESS)/README.md --readme-section robustness --no-progress > $(ROBUSTNESS)/table.md
 
 # the learned followers over training seeds (rliable): each committed run set of docs/learning/runs/seeds
-# against the scripted baselines on the benchmark's held-out grid
+# against the scripted baselines on the benchmark's held-out grid, on the in-distribution test (train:4:
+# training-distribution leaders and slots no run used) and in chains of 3 and 5
 SEEDS := docs/learning/seeds
 SEED_RUNS := docs/learning/runs/seeds
+SEED_SETS := "ppo=sb3:$(SEED_RUNS)/ppo-seed*" "ppo-lin2m=sb3:$(SEED_RUNS)/ppo-lin2m-seed*" \
+	"sac=sb3:$(SEED_RUNS)/sac-seed*" "td3=sb3:$(SEED_RUNS)/td3-seed*"
 docs-seeds: $(STAMP)
-	mkdir -p $(SEEDS)
-	$(BIN)/vfl evaluate --policies "ppo=sb3:$(SEED_RUNS)/ppo-seed*" "ppo-best=sb3:$(SEED_RUNS)/ppo-seed*/best" \
-		"ppo-lin2m=sb3:$(SEED_RUNS)/ppo-lin2m-seed*" "ppo-dr=sb3:$(SEED_RUNS)/ppo-dr-seed*" \
-		"sac=sb3:$(SEED_RUNS)/sac-seed*" "td3=sb3:$(SEED_RUNS)/td3-seed*" \
-		pretrained observer observer-tuned fl-tuned \
+	mkdir -p $(SEEDS) $(SEEDS)/in-distribution $(SEEDS)/chain3 $(SEEDS)/chain5
+	$(BIN)/vfl evaluate --policies $(SEED_SETS) "ppo-best=sb3:$(SEED_RUNS)/ppo-seed*/best" \
+		"ppo-dr=sb3:$(SEED_RUNS)/ppo-dr-seed*" pretrained observer observer-tuned fl-tuned \
 		--summary-csv $(SEEDS)/summary.csv --out $(SEEDS) --readme docs/learning/README.md --readme-section seeds \
 		--no-progress > $(SEEDS)/table.md
+	$(BIN)/vfl evaluate --policies $(SEED_SETS) pretrained observer observer-tuned fl-tuned \
+		--maneuvers train:4 --slots train:4 --summary-csv $(SEEDS)/in-distribution/summary.csv \
+		--out $(SEEDS)/in-distribution --readme docs/learning/README.md --readme-section in_distribution \
+		--no-progress > $(SEEDS)/in-distribution/table.md
+	for n in 3 5; do $(BIN)/vfl evaluate --n-followers $$n --slots 1.5,1 1,-1 --seeds 3 \
+		--policies $(SEED_SETS) pretrained observer observer-tuned fl-speed \
+		--json $(SEEDS)/chain$$n/results.json --readme docs/learning/README.md --readme-section chain$$n \
+		--no-progress > $(SEEDS)/chain$$n/table.md || exit 1; done
 
 docs-bench: $(STAMP)
 	$(BIN)/python -m pip install -q -e ".[bench]"  # the peers: mpe2, VMAS

@@ -28,12 +28,22 @@ def add_parser(sub) -> None:
     p.add_argument("--val-episodes", type=int, default=d.val_episodes, help="validation scenarios")
     p.add_argument("--threads", type=int, default=d.threads, help="torch CPU threads")
     p.add_argument("--no-progress", dest="no_progress", action="store_true", help="no line per trial")
+    p.add_argument("--report", metavar="OUT", default=None,
+                   help="print the markdown table of the study in OUT and stop (no training)")
 
 
 def run(args) -> int:
     import shlex
     import sys
 
+    if args.report is not None:
+        from agents.training.search import report
+
+        try:
+            sys.stdout.write(report(args.report))
+        except ValueError as exc:
+            raise SystemExit(f"vfl search: {exc}") from exc
+        return 0
     from agents.cli.extras import require
     from agents.training.search import SearchArgs, main
 

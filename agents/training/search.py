@@ -38,7 +38,7 @@ from typing import Any
 
 from agents.common.paths import write_json, write_text
 
-__all__ = ["SearchArgs", "SPACES", "main", "check_search_args", "objective_of", "best_file_text"]
+__all__ = ["SearchArgs", "SPACES", "main", "check_search_args", "objective_of", "best_file_text", "report"]
 
 
 def _ppo(trial) -> dict[str, Any]:
@@ -259,3 +259,29 @@ def main(args: SearchArgs, command: str | None = None) -> dict[str, Any]:
     if not math.isfinite(float((summary["best"] or {}).get("objective", math.nan))):
         raise ValueError("no trial finished")
     return summary
+
+
+def report(out: str | Path) -> str:
+    """A markdown table of a study folder's trials (``trials.csv``, ``search.json``), best first; no
+    training (``vfl search --report OUT``)."""
+    out = Path(out)
+    if not (out / "trials.csv").is_file() or not (out / "search.json").is_file():
+        raise ValueError(f"--report {str(out)!r} holds no study (no trials.csv and search.json)")
+    summary = json.loads((out / "search.json").read_text())
+    rows = [r for r in csv.DictReader(io.StringIO((out / "trials.csv").read_text())) if r["objective"]]
+    rows.sort(key=lambda r: (float(r["objective"]), int(r["number"])))
+    s = summary["settings"]
+    keys = sorted({k for r in rows for k in json.loads(r["settings"])})
+    lines = [f"{len(rows)} trials of {s['steps']:,} env steps each ({s['algo'].upper()}, training seed and "
+             f"sampler seed {s['seed']}, TPE after {s['startup']} random trials; "
+             f"{len(rows) * s['steps']:,} env steps spent of the {summary['budget_env_steps']:,} planned). "
+             "Objective: the training-side validation score "
+             f"of the last model ({s['val_episodes']} scenarios, noise-free and 1 px; mean RMS) plus one "
+             "per validation episode lost; best first:", "",
+             "| trial | objective | validation score | lost | " + " | ".join(keys) + " |",
+             "|---:|---:|---:|---:|" + "---|" * len(keys)]
+    for r in rows:
+        settings = json.loads(r["settings"])
+        lines.append(f"| {r['number']} | {float(r['objective']):.4f} | {float(r['score']):.4f} "
+                     f"| {r['lost']} | " + " | ".join(str(settings.get(k, "")) for k in keys) + " |")
+    return "\n".join(lines) + "\n"

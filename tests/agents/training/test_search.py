@@ -108,3 +108,17 @@ def test_every_space_gives_settings_the_trainer_accepts(algo):
 
     kwargs = algo_kwargs({k: v for k, v in settings.items() if k != "precision_weight"}, algo)
     assert kwargs["gamma"] == 0.98
+
+
+def test_report_tables_the_trials_best_first(study, capsys):
+    from agents.cli import main as vfl
+    from agents.training.search import report
+
+    out, summary, _ = study
+    text = report(out)
+    assert "2 trials of 256 env steps each (PPO" in text
+    first = text.splitlines()[4]
+    assert first.startswith(f"| {summary['best']['number']} | {summary['best']['objective']:.4f} |")
+    assert vfl(["search", "--report", str(out)]) == 0 and capsys.readouterr().out == text
+    with pytest.raises(SystemExit, match="holds no study"):
+        vfl(["search", "--report", str(out / "trials")])
