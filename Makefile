@@ -137,6 +137,7 @@ docs-seeds: $(STAMP)
 		--policies $(SEED_SETS) pretrained observer observer-tuned fl-speed \
 		--json $(SEEDS)/chain$$n/results.json --readme docs/learning/README.md --readme-section chain$$n \
 		--no-progress > $(SEEDS)/chain$$n/table.md || exit 1; done
+	$(BIN)/vfl search --report docs/learning/search/ppo | $(BIN)/vfl readme docs/learning/README.md search_ppo
 
 docs-bench: $(STAMP)
 	$(BIN)/python -m pip install -q -e ".[bench]"  # the peers: mpe2, VMAS

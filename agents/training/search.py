@@ -5,8 +5,9 @@ training distribution with the settings a sampler of :data:`SPACES` draws (Optun
 the first ``startup`` trials are random), its other settings those of the algorithm's hyperparameter
 file.  A trial's **objective** is its training-side validation score at the end of the run
 (:mod:`agents.training.validation`: 16 training-distribution scenarios, each noise-free and at 1 px,
-the mean of the per-noise mean RMS image error ``|p - p*|``) plus one per validation episode lost: the
-last model is scored, as ``vfl train`` ships the last model.  The held-out maneuvers and slots are never
+the mean of the per-noise mean RMS image error ``|p - p*|``, an episode that ended early scored over the
+steps it lasted; the lost episodes are reported beside it), the rule :mod:`agents.tools.ship` ships by:
+the last model is scored, as ``vfl train`` ships the last model.  The held-out maneuvers and slots are never
 built (every training and validation config passes
 :func:`agents.benchmark.distribution.check_training`).  No pruning: every trial runs its whole budget,
 so the **budget** is ``trials x steps`` env steps, stated in ``search.json``.
@@ -134,13 +135,13 @@ def check_search_args(args: SearchArgs) -> Path:
 
 
 def objective_of(validation_csv: str | Path) -> tuple[float, float, int]:
-    """``(objective, score, lost)`` of a run's last validation row: ``score + lost``."""
+    """``(objective, score, lost)`` of a run's last validation row: the objective is the score."""
     rows = list(csv.DictReader(io.StringIO(Path(validation_csv).read_text())))
     if not rows:
         raise ValueError(f"{validation_csv} has no validation row")
     last = rows[-1]
     score, lost = float(last["score"]), int(float(last["lost"]))
-    return score + lost, score, lost
+    return score, score, lost
 
 
 def best_file_text(algo: str, settings: dict[str, Any], header: str) -> str:
@@ -192,8 +193,8 @@ def _write(study, args: SearchArgs, out: Path, command: str) -> dict[str, Any]:
     done = [t for t in study.trials if t.value is not None]
     best = min(done, key=lambda t: (t.value, t.number)) if done else None
     summary = {"settings": asdict(args), "budget_env_steps": args.trials * args.steps,
-               "trials_done": len(done), "objective": "last validation score + lost episodes "
-               "(training-side validation set; held-out cases never built)",
+               "trials_done": len(done), "objective": "last validation score (training-side "
+               "validation set; held-out cases never built)",
                "best": None if best is None else {
                    "number": best.number, "objective": best.value, "score": best.user_attrs["score"],
                    "lost": best.user_attrs["lost"], "settings": best.user_attrs["settings"],
@@ -276,8 +277,8 @@ def report(out: str | Path) -> str:
              f"sampler seed {s['seed']}, TPE after {s['startup']} random trials; "
              f"{len(rows) * s['steps']:,} env steps spent of the {summary['budget_env_steps']:,} planned). "
              "Objective: the training-side validation score "
-             f"of the last model ({s['val_episodes']} scenarios, noise-free and 1 px; mean RMS) plus one "
-             "per validation episode lost; best first:", "",
+             f"of the last model ({s['val_episodes']} scenarios, noise-free and 1 px; mean RMS; lost: "
+             "validation episodes that ended early); best first:", "",
              "| trial | objective | validation score | lost | " + " | ".join(keys) + " |",
              "|---:|---:|---:|---:|" + "---|" * len(keys)]
     for r in rows:

@@ -50,7 +50,7 @@ def test_a_study_writes_its_trials_the_best_file_and_the_budget(study):
     best = summary["best"]
     assert best["objective"] == min(float(r["objective"]) for r in rows)
     value, score, lost = objective_of(out / "trials" / f"{best['number']:03d}" / "validation.csv")
-    assert value == best["objective"] == score + lost
+    assert value == best["objective"] == score and lost == best["lost"]
     stored = json.loads((out / "search.json").read_text())
     assert stored["best"]["settings"] == best["settings"] and "provenance" in stored
     hp = load_hyperparams("ppo", "single", out / "best.yml")  # vfl train --hyperparams reads it
