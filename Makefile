@@ -152,6 +152,23 @@ docs-readme: $(STAMP)
 docs-architecture: $(STAMP)
 	$(BIN)/vfl architecture --out docs/architecture.png
 
+# the docs site (MkDocs Material + mkdocstrings, the docs extra, installed once into .venv): every page of
+# docs/, the env pages and the API reference from the docstrings, into site/ (git-ignored), any warning
+# an error; it refuses env pages that differ from what the envs give now (make docs-envs rewrites them)
+.PHONY: docs-site docs-envs
+DOCS_STAMP := $(VENV)/.installed-docs
+$(DOCS_STAMP): $(STAMP)
+	$(BIN)/python -m pip install -q -e ".[docs]"
+	touch $(DOCS_STAMP)
+
+docs-site: $(DOCS_STAMP)
+	$(BIN)/python -m agents.tools.env_pages --check
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --site-dir site
+
+# the env pages of the docs site (docs/envs/*.md), generated from the envs (tests/agents/tools/test_env_pages.py)
+docs-envs: $(STAMP)
+	$(BIN)/python -m agents.tools.env_pages
+
 # ruff, codespell, and the import contracts of pyproject.toml [tool.importlinter] (layers, no cycles)
 lint: $(STAMP)
 	$(BIN)/ruff check .

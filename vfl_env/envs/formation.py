@@ -40,6 +40,8 @@ class FormationParallelEnv(MaxCycles, ParallelEnv):
     and ``info`` are per agent and mean what they mean in the single env; ``info["leader_pose"]``
     is the agent's parent's pose.
 
+    ## Episode End
+
     A follower that collides with its parent (``|p| < r_min``) or loses sight of it
     (``|p| > r_max``) is terminated and leaves ``agents`` in that step; it then stands still.
     Every follower below it in the tree loses its leader in the same step: it is terminated too,
@@ -58,11 +60,15 @@ class FormationParallelEnv(MaxCycles, ParallelEnv):
     4     ``TIME_LIMIT``   ``max_cycles`` reached (truncated)
     ====  ===============  ======================================================
 
+    ## Starting State
+
     Seeding is counter-based as in the single env: ``reset(seed=s)`` starts the stream ``seed_key(s)``
     and each later ``reset()`` its next episode; all followers' starts and noise come from it.
     ``reset(options=...)`` takes the single env's keys: ``relative_state`` (one ``(x1, x2, x3)``
     for every follower, or N rows), ``leader_pose`` ``(x, y, theta)`` and ``params``, the
     maneuver's per-episode parameters ``(n_params,)`` instead of the episode's draw.
+
+    ## Reality gap
 
     The reality-gap keywords (``latency_steps``, ``latency_jitter``, ``actuator_tau``, ``accel_max``,
     ``slip_std``, ``calibration_error``; off by default) act per follower as in the single env: each
@@ -70,7 +76,7 @@ class FormationParallelEnv(MaxCycles, ParallelEnv):
     true baseline of its own parent's markers, in ``info[agent]["true_camera"]`` when
     ``calibration_error > 0``).  See ``docs/model.md``.
 
-    Version History
+    ## Version History
 
     * v1 (of the env, the PettingZoo name stays ``formation_v1`` until the coordinated rename):
       counter-based starts and a leaner noise stream, same distributions; observations for a given

@@ -48,8 +48,10 @@ class FollowTheLeaderVectorEnv(VectorEnv):
     (and ``true_camera`` ``(B, 5)`` when ``calibration_error > 0``).  The reality-gap keywords act
     as in the single env, bit for bit.
 
-    Version History: as the single env (v1: counter-based starts and a leaner noise stream, same
-    distributions; observations for a given seed differ from v0).
+    ## Version History
+
+    As the single env: v1, counter-based starts and a leaner noise stream, same distributions
+    (observations for a given seed differ from v0); v0, initial release.
     """
 
     metadata: dict[str, Any] = {"render_modes": ["rgb_array", "human"], "render_fps": 20,
