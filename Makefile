@@ -89,6 +89,7 @@ docs: docs-reproduce docs-evaluate docs-robustness docs-seeds docs-bench docs-re
 
 docs-reproduce: $(STAMP)
 	$(BIN)/vfl reproduce --out docs/reproduce --json docs/reproduce/results.json --no-progress
+	$(BIN)/python -m agents.tools.freshness stamp docs-reproduce
 
 docs-evaluate: $(STAMP)
 	$(BIN)/vfl evaluate --compare pretrained --against observer-tuned fl-tuned observer fl-speed fl-none \
@@ -104,6 +105,7 @@ docs-evaluate: $(STAMP)
 	mkdir -p docs/benchmark/offdist
 	$(BIN)/vfl evaluate --policies pretrained observer-tuned observer --dt 0.1 --noise 0 3 --no-progress \
 		--readme docs/benchmark/README.md --readme-section offdist > docs/benchmark/offdist/table.md
+	$(BIN)/python -m agents.tools.freshness stamp docs-evaluate
 
 # the reality gap (issue 19): every shipped policy, each keyword swept alone, common random numbers
 ROBUSTNESS := docs/benchmark/robustness
@@ -115,6 +117,7 @@ docs-robustness: $(STAMP)
 		--sweep slip_std=0,0.025,0.05,0.1 --sweep calibration_error=0,0.025,0.05,0.1 \
 		--out $(ROBUSTNESS) --summary-csv $(ROBUSTNESS)/summary.csv \
 		--readme $(ROBUSTNESS)/README.md --readme-section robustness --no-progress > $(ROBUSTNESS)/table.md
+	$(BIN)/python -m agents.tools.freshness stamp docs-robustness
 
 # the learned followers over training seeds (rliable): each committed run set of docs/learning/runs/seeds
 # against the scripted baselines on the benchmark's held-out grid
@@ -128,6 +131,7 @@ docs-seeds: $(STAMP)
 		pretrained observer observer-tuned fl-tuned \
 		--summary-csv $(SEEDS)/summary.csv --out $(SEEDS) --readme docs/learning/README.md --readme-section seeds \
 		--no-progress > $(SEEDS)/table.md
+	$(BIN)/python -m agents.tools.freshness stamp docs-seeds
 
 docs-bench: $(STAMP)
 	$(BIN)/python -m pip install -q -e ".[bench]"  # the peers: mpe2, VMAS
@@ -136,6 +140,7 @@ docs-bench: $(STAMP)
 	$(BIN)/vfl bench --noise-std 0 --dropout 0 --sweep '' --ppo-steps 0 --evaluate none --threads '' --repeats 5 \
 		--against docs/bench/results.json \
 		--json docs/bench/results-noise-free.json --table docs/bench/table-noise-free.md --no-progress
+	$(BIN)/python -m agents.tools.freshness stamp docs-bench
 
 # the README's generated sections, from the files the commands above wrote
 docs-readme: $(STAMP)
@@ -147,10 +152,12 @@ docs-readme: $(STAMP)
 		| sed 's|the tables below|the tables of docs/benchmark/robustness|' | $(BIN)/vfl readme README.md robustness
 	$(BIN)/vfl readme README.md bench --from docs/bench/table.md
 	$(BIN)/vfl readme README.md bench-noise-free --from docs/bench/table-noise-free.md
+	$(BIN)/python -m agents.tools.freshness stamp docs-readme
 
 # docs/architecture.md's picture: the package-level import graph, read from the code
 docs-architecture: $(STAMP)
 	$(BIN)/vfl architecture --out docs/architecture.png
+	$(BIN)/python -m agents.tools.freshness stamp docs-architecture
 
 # the docs site (MkDocs Material + mkdocstrings, the docs extra, installed once into .venv): every page of
 # docs/, the env pages and the API reference from the docstrings, into site/ (git-ignored), any warning

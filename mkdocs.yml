@@ -15,6 +15,7 @@ theme:
     scheme: default
 exclude_docs: |
   _hooks/
+  freshness.json
   learning/runs/
   *.py
 hooks:
