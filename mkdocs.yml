@@ -9,7 +9,6 @@ theme:
   name: material
   features:
     - navigation.sections
-    - navigation.indexes
     - content.code.copy
   palette:
     scheme: default

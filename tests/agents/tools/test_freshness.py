@@ -8,6 +8,8 @@ import pytest
 from agents.tools import freshness
 
 ROOT = Path(__file__).resolve().parents[3]
+#: docs targets whose output a test compares with what the code gives now (no hash needed)
+CHECKED_BY_OWN_TEST = {"docs-envs"}  # tests/agents/tools/test_env_pages.py
 
 
 def test_generated_docs_are_not_older_than_the_code_they_describe():
@@ -31,8 +33,8 @@ def _recipes(makefile: str) -> dict[str, list[str]]:
 
 def test_every_target_of_make_docs_is_listed_and_stamps_its_inputs_last():
     makefile = (ROOT / "Makefile").read_text()
-    docs = re.search(r"^docs: (.*)$", makefile, re.M).group(1).split()
-    assert set(docs) == set(freshness.TARGETS), "agents/tools/freshness.py TARGETS must list make docs' ones"
+    docs = set(re.search(r"^docs: (.*)$", makefile, re.M).group(1).split()) - CHECKED_BY_OWN_TEST
+    assert docs == set(freshness.TARGETS), "agents/tools/freshness.py TARGETS must list make docs' targets"
     recipes = _recipes(makefile)
     for name in docs:
         assert recipes[name][-1] == f"$(BIN)/python -m agents.tools.freshness stamp {name}", name
