@@ -14,8 +14,10 @@ vfl_train:
     scenarios: {envs_per_group: 4, redraw_every: 3}
 
 vfl_env/FollowTheLeader-v1:
-  # 6e5 (74 rollouts): the same run continued to 2e6 got worse on the held-out set (model card)
-  n_timesteps: !!float 6e5
+  # 2e6 with the learning rate decayed linearly to 0 (lin_3e-4), chosen on the training-side validation set:
+  # with the decay more steps do not make the follower worse, as a constant 3e-4 to 2e6 did
+  # (docs/learning/README.md; the recipe of docs/learning/runs/seeds/ppo-lin2m-seed*)
+  n_timesteps: !!float 2e6
   policy: MlpPolicy
   n_envs: 64
   env_wrapper:
@@ -30,7 +32,7 @@ vfl_env/FollowTheLeader-v1:
   n_epochs: 10
   gamma: 0.98
   gae_lambda: 0.95
-  learning_rate: !!float 3e-4
+  learning_rate: lin_3e-4
   clip_range: 0.2
   ent_coef: 0.0
   max_grad_norm: 0.5

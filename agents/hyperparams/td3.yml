@@ -1,7 +1,8 @@
 # TD3 hyperparameters, in RL Zoo's form (see ppo.yml), one entry per env id.
 
 vfl_env/FollowTheLeader-v1:
-  n_timesteps: !!float 2e5
+  # the env-step budget of the algorithm comparison (docs/learning: ppo, sac and td3 sets at 606,208 steps)
+  n_timesteps: 606208
   policy: MlpPolicy
   n_envs: 8
   env_wrapper:

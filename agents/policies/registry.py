@@ -122,12 +122,17 @@ def _sb3_policy(path: str | None, env: Any) -> Any:
 
 def _shipped_policy(spec: str, env: Any) -> Any:
     """A shipped per-algorithm follower (``pretrained-ppo``, ...); ``ValueError`` if not shipped."""
+    return _sb3_policy(str(_shipped_folder(spec)), env)
+
+
+def _shipped_folder(spec: str):
+    """The folder of a shipped follower's spec; ``ValueError`` if this install has none."""
     from agents.policies.shipped import shipped_dir
 
     folder = shipped_dir(spec)
     if folder is None or not (folder / "model.zip").is_file():
         raise ValueError(f"policy {spec!r} is not shipped with this install (no {folder}/model.zip)")
-    return _sb3_policy(str(folder), env)
+    return folder
 
 
 def _rllib_policy(path: str, env: Any) -> Any:
@@ -187,7 +192,7 @@ def policy_env_keywords(spec: str) -> dict[str, Any]:
     if shipped_dir(spec) is not None or spec.startswith("sb3:"):
         from agents.policies.sb3 import read_meta
 
-        meta = read_meta(shipped_dir(spec) or spec[4:])
+        meta = read_meta(_shipped_folder(spec) if shipped_dir(spec) is not None else spec[4:])
         return {k: meta[k] for k in ("sensing", "leader_velocity") if k in meta}
     if spec not in _BUILDERS and is_user_spec(spec):
         return factory_env_keywords(load_attribute(spec), name)

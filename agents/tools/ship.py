@@ -6,8 +6,8 @@ noise-free and at 1 px; the score of the last model, the one ``model.zip`` holds
 maneuver or slot:
 
 - ``pretrained-ALGO`` (``agents/pretrained/ALGO/``) is the **median** training seed of that algorithm's
-  recipe: the runs sorted by validation score, the one in the middle (the lower middle for an even
-  count);
+  recipe: the runs sorted by validation score, the one in the middle (for an even count the worse of
+  the two middle ones: no favourable draw);
 - ``pretrained`` (``agents/pretrained/``) is the ``pretrained-ALGO`` with the **lowest** validation score.
 
 ::
@@ -42,8 +42,8 @@ __all__ = ["validation_score", "median_run", "ship_algo", "ship_pretrained", "FI
 #: the files of a run that a shipped follower holds
 FILES = ("model.zip", "vecnormalize.pkl", "train_args.json", "validation.csv")
 
-RULE_ALGO = ("the median training seed by training-side validation score (last row of validation.csv; the "
-             "lower middle for an even count)")
+RULE_ALGO = ("the median training seed by training-side validation score (last row of validation.csv; for "
+             "an even count the worse of the two middle ones)")
 RULE_PRETRAINED = "the pretrained-ALGO follower with the lowest training-side validation score"
 
 
@@ -65,7 +65,7 @@ def median_run(runs: list[str | Path]) -> tuple[dict[str, Any], list[dict[str, A
     if not runs:
         raise ValueError("runs must name at least one run folder")
     scored = sorted((validation_score(r) for r in runs), key=lambda c: (c["score"], c["run"]))
-    return scored[(len(scored) - 1) // 2], scored
+    return scored[len(scored) // 2], scored
 
 
 def _sha256(path: Path) -> str:

@@ -25,7 +25,7 @@ def test_the_median_by_the_last_validation_row(tmp_path):
     assert chosen["run"] == str(runs[0].parent / "s2")
     assert chosen["score"] == 0.07  # 0.05 0.06 [0.07] 0.09 0.2
     assert [c["score"] for c in scored] == [0.05, 0.06, 0.07, 0.09, 0.2]
-    assert median_run(runs[:2])[0]["score"] == 0.05  # even count: the lower middle
+    assert median_run(runs[:2])[0]["score"] == 0.09  # even count: the worse of the two middle ones
 
 
 def test_ship_copies_the_median_and_records_the_rule(tmp_path):
