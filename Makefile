@@ -141,6 +141,7 @@ docs-seeds: $(STAMP)
 		--json $(SEEDS)/chain$$n/results.json --readme docs/learning/README.md --readme-section chain$$n \
 		--no-progress > $(SEEDS)/chain$$n/table.md || exit 1; done
 	$(BIN)/vfl search --report docs/learning/search/ppo | $(BIN)/vfl readme docs/learning/README.md search_ppo
+	$(BIN)/python -m agents.tools.ship --card | $(BIN)/vfl readme agents/pretrained/MODEL_CARD.md shipped
 	$(BIN)/python -m agents.tools.freshness stamp docs-seeds
 
 docs-bench: $(STAMP)

@@ -37,7 +37,7 @@ from typing import Any
 from agents.common.paths import atomic_path, write_json
 from agents.policies.shipped import PRETRAINED_DIR, SHIPPED_ALGOS
 
-__all__ = ["validation_score", "median_run", "ship_algo", "ship_pretrained", "FILES", "main"]
+__all__ = ["validation_score", "median_run", "ship_algo", "ship_pretrained", "card", "FILES", "main"]
 
 #: the files of a run that a shipped follower holds
 FILES = ("model.zip", "vecnormalize.pkl", "train_args.json", "validation.csv")
@@ -109,7 +109,7 @@ def ship_algo(algo: str, runs: list[str | Path], dest: Path | None = None, overw
 def ship_pretrained(root: Path = PRETRAINED_DIR, overwrite: bool = False,
                     command: str = "") -> dict[str, Any]:
     """Copy the best ``pretrained-ALGO`` (lowest validation score) to ``root`` itself."""
-    candidates = [{**validation_score(root / a), "spec": f"pretrained-{a}"}
+    candidates = [{**validation_score(root / a), "run": a, "spec": f"pretrained-{a}"}
                   for a in SHIPPED_ALGOS if (root / a / "validation.csv").is_file()]
     if not candidates:
         raise ValueError(f"no pretrained-ALGO follower in {root} (ship one first)")
@@ -117,6 +117,39 @@ def ship_pretrained(root: Path = PRETRAINED_DIR, overwrite: bool = False,
     record = {"spec": "pretrained", "rule": RULE_PRETRAINED, "chosen": candidates[0],
               "candidates": candidates, "command": command}
     return _copy(root / candidates[0]["spec"][len("pretrained-"):], root, overwrite, record)
+
+
+def _retrain(args: dict[str, Any]) -> str:
+    flags = [f"--algo {args['algo']}", f"--seed {args['seed']}"]
+    if args.get("total_timesteps"):
+        flags.append(f"--total-timesteps {args['total_timesteps']}")
+    flags += [f"--set {k}={v}" for k, v in sorted((args.get("overrides") or {}).items())]
+    if args.get("val_freq"):
+        flags.append(f"--val-freq {args['val_freq']}")
+    return "vfl train " + " ".join(flags) + " --save-dir runs/NAME"
+
+
+def card(root: Path = PRETRAINED_DIR) -> str:
+    """The model card's table of the shipped followers, from their ``SHIPPED.json`` and ``train_args.json``
+    (``python -m agents.tools.ship --card``)."""
+    lines = ["| spec | algorithm | the run shipped | env steps | validation score | lost | candidates | "
+             "re-train (one command) | its wall time here (s) |",
+             "|---|---|---|---:|---:|---:|---:|---|---:|"]
+    for spec, folder in [("pretrained", root)] + [(f"pretrained-{a}", root / a) for a in SHIPPED_ALGOS]:
+        if not (folder / "SHIPPED.json").is_file():
+            continue
+        rec = json.loads((folder / "SHIPPED.json").read_text())
+        stored = json.loads((folder / "train_args.json").read_text())
+        args, summary = stored["args"], stored.get("summary") or {}
+        c = rec["chosen"]
+        run = c.get("spec") or Path(c["run"]).name
+        if "spec" in c:  # pretrained: the run behind the chosen pretrained-ALGO
+            inner = json.loads((root / c["spec"][len("pretrained-"):] / "SHIPPED.json").read_text())
+            run = f"{c['spec']} ({Path(inner['chosen']['run']).name})"
+        lines.append(f"| `{spec}` | {args['algo'].upper()} | {run} | {c['env_steps']:,} | {c['score']:.4f} "
+                     f"| {c['lost']} | {len(rec['candidates'])} | `{_retrain(args)}` "
+                     f"| {summary.get('wall_time_s', '—')} |")
+    return "\n".join(lines) + "\n"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -127,8 +160,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--pretrained", action="store_true",
                         help="choose pretrained among the shipped pretrained-ALGO followers")
     parser.add_argument("--overwrite", action="store_true", help="replace a shipped model")
+    parser.add_argument("--card", action="store_true", help="print the model card's table of the shipped "
+                        "followers and stop")
     ns = parser.parse_args(argv)
     command = shlex.join(["python", "-m", "agents.tools.ship", *(sys.argv[1:] if argv is None else argv)])
+    if ns.card:
+        sys.stdout.write(card())
+        return 0
     try:
         if ns.pretrained:
             if ns.algo or ns.runs:

@@ -64,3 +64,20 @@ def test_no_validation_file_is_refused(tmp_path):
     (tmp_path / "r").mkdir()
     with pytest.raises(ValueError, match="no validation.csv"):
         median_run([tmp_path / "r"])
+
+
+def test_the_card_lists_each_shipped_follower_with_its_retrain_command(tmp_path):
+    from agents.tools.ship import card
+
+    root = tmp_path / "pretrained"
+    run = _run(tmp_path / "runs", "ppo-s3", 0.06)
+    (run / "train_args.json").write_text(json.dumps({"args": {
+        "algo": "ppo", "seed": 3, "total_timesteps": None, "overrides": {"learning_rate": "lin_3e-4"},
+        "val_freq": 1000}, "summary": {"wall_time_s": 12.5}}))
+    ship_algo("ppo", [run], dest=root / "ppo")
+    ship_pretrained(root)
+    lines = card(root).splitlines()
+    assert len(lines) == 4 and lines[2].startswith("| `pretrained` | PPO | pretrained-ppo (ppo-s3) | 2,000 |")
+    command = ("`vfl train --algo ppo --seed 3 --set learning_rate=lin_3e-4 --val-freq 1000 "
+               "--save-dir runs/NAME`")
+    assert f"{command} | 12.5 |" in lines[3]
