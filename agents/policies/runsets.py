@@ -66,6 +66,7 @@ def expand_runsets(policies: Sequence[str]) -> tuple[list[str | tuple[str, str]]
         if not matches:
             raise ValueError(f"policy spec {text!r}: no run matches {pattern!r} (looked in {Path.cwd()}; a "
                              "run is a vfl train folder or a model .zip)")
+        _check_same_recipe(text, matches)
         for match in matches:
             run = Path(match).name.removesuffix(".zip")
             if run in ("model", "best"):  # runs/x/model.zip, runs/x/best: the run's folder names it
@@ -77,6 +78,50 @@ def expand_runsets(policies: Sequence[str]) -> tuple[list[str | tuple[str, str]]
             specs.append((label, f"{prefix}:{match}"))
             groups[label] = entry.name
     return specs, groups
+
+
+#: the settings every member of a set of runs must share (from each run's train_args.json): the recipe;
+#: the seed, the folders, validation, checkpoints and threads may differ
+SHARED = ("algo", "env", "sensing", "leader_velocity", "n_followers", "formation", "total_timesteps",
+          "hyperparams", "n_envs", "history", "maneuvers", "maneuver_weights", "gap", "overrides")
+
+
+def _train_args(match: str) -> dict | None:
+    """A match's ``train_args.json`` settings (a run folder, its ``best/`` or its model file), or None."""
+    import json
+
+    folder = Path(match)
+    if not folder.is_dir():
+        folder = folder.parent
+    if folder.name == "best":
+        folder = folder.parent
+    path = folder / "train_args.json"
+    if not path.is_file():
+        return None
+    try:
+        return json.loads(path.read_text())["args"]
+    except (ValueError, KeyError, TypeError):
+        return None
+
+
+def _check_same_recipe(text: str, matches: list[str]) -> None:
+    """``ValueError`` naming the first member of a set whose algorithm, env kind or observation differs
+    from the first member's (a foreign run in the set); members without ``train_args.json`` are not
+    compared."""
+    first = None
+    for match in matches:
+        args = _train_args(match)
+        if args is None:
+            continue
+        key = {k: args.get(k) for k in SHARED}
+        if first is None:
+            first = (match, key)
+            continue
+        differ = {k: (first[1][k], key[k]) for k in SHARED if key[k] != first[1][k]}
+        if differ:
+            raise ValueError(f"policy spec {text!r}: run {match!r} does not belong with {first[0]!r}: "
+                             + ", ".join(f"{k} {b!r} (not {a!r})" for k, (a, b) in differ.items())
+                             + "; a set of runs is one recipe over training seeds")
 
 
 def run_folders(policies: Sequence[str | tuple[str, str]]) -> dict[str, str]:

@@ -125,3 +125,19 @@ def test_vfl_evaluate_reports_a_set_of_runs_over_training_seeds(tmp_path, capsys
     marl = json.loads((tmp_path / "out" / "marl_eval.json").read_text())["vfl_env"]
     assert set(marl) == {"paper@(1.5, 1)@0px", "weave@(1.5, 1)@0px"}
     assert (tmp_path / "out" / "profiles_noise0px.png").stat().st_size > 0
+
+
+def test_a_foreign_run_in_a_set_is_refused_by_name(tmp_path, monkeypatch):
+    import json
+
+    monkeypatch.chdir(tmp_path)
+    base = {"algo": "ppo", "env": "single", "sensing": "pose", "leader_velocity": "hidden",
+            "n_followers": 3, "formation": "chain"}
+    for name, change in (("ppo-seed0", {}), ("ppo-seed1", {}), ("sac-seed0", {"algo": "sac"})):
+        run = _run(tmp_path / "runs" / name)
+        (run / "train_args.json").write_text(json.dumps({"args": {**base, **change}}))
+    items, _ = expand_runsets(["ppo=sb3:runs/ppo-seed*"])
+    assert len(items) == 2
+    with pytest.raises(ValueError, match=r"run 'runs/sac-seed0' does not belong with 'runs/ppo-seed0': "
+                                         r"algo 'sac' \(not 'ppo'\)"):
+        expand_runsets(["mixed=sb3:runs/*"])
