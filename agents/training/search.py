@@ -129,9 +129,10 @@ def check_search_args(args: SearchArgs) -> Path:
     if args.n_envs is not None:
         _count("n_envs", args.n_envs, 1)
     out = Path(args.out)
-    if (out / "study.db").is_file():
-        return check_output_dir("--out", out, overwrite=True)
-    return check_output_dir("--out", out, overwrite=False, overwrite_flag="a new folder")
+    if out.is_dir() and not (out / "study.db").is_file() and any(out.iterdir()):
+        raise ValueError(f"--out {str(out)!r} exists, is not empty and holds no study (study.db); choose a "
+                         "new folder (the same folder resumes a study)")
+    return check_output_dir("--out", out, overwrite=True)
 
 
 def objective_of(validation_csv: str | Path) -> tuple[float, float, int]:

@@ -89,7 +89,7 @@ def test_bad_settings_are_refused_before_any_work(tmp_path, field, value, match)
 
 def test_a_non_empty_folder_without_a_study_is_refused(tmp_path):
     (tmp_path / "notes.txt").write_text("mine")
-    with pytest.raises(ValueError, match="exists and is not empty"):
+    with pytest.raises(ValueError, match="exists, is not empty and holds no study"):
         main(_tiny(tmp_path))
     assert [p.name for p in tmp_path.iterdir()] == ["notes.txt"]
 
