@@ -155,14 +155,9 @@ docs-bench: $(STAMP)
 
 # the README's generated sections, from the files the commands above wrote
 docs-readme: $(STAMP)
-	sed -n '1,/^RMS image error by slot/p' docs/benchmark/table.md | sed '$$d' \
-		| $(BIN)/vfl readme README.md evaluate
-	sed -n '/^| controller | spec/,/^$$/p' docs/reproduce/README.md | $(BIN)/vfl readme README.md reproduce
-	sed -n '/^Over training seeds/,$$p' docs/learning/seeds/table.md | $(BIN)/vfl readme README.md seeds
-	sed -n '/^Where each policy wins/,/^### /p' docs/benchmark/robustness/README.md | sed '$$d' \
-		| sed 's|the tables below|the tables of docs/benchmark/robustness|' | $(BIN)/vfl readme README.md robustness
-	$(BIN)/vfl readme README.md bench --from docs/bench/table.md
-	$(BIN)/vfl readme README.md bench-noise-free --from docs/bench/table-noise-free.md
+	sed -n '1,/^pretrained against/p' docs/benchmark/table.md | sed '$$d' | $(BIN)/vfl readme README.md evaluate
+	$(BIN)/vfl readme docs/bench/README.md bench --from docs/bench/table.md
+	$(BIN)/vfl readme docs/bench/README.md bench-noise-free --from docs/bench/table-noise-free.md
 	$(BIN)/python -m agents.tools.freshness stamp docs-readme
 
 # docs/architecture.md's picture: the package-level import graph, read from the code

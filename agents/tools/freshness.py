@@ -75,7 +75,8 @@ _EVALUATE = ("agents/cli/evaluate.py", "agents/benchmark/harness.py", "agents/be
 #: sets of training runs (NAME=sb3:GLOB): expanded, and scored with rliable
 _RUNSETS = ("agents/policies/runsets.py", "agents/benchmark/stats.py")
 
-_README = ("then `make docs-readme` (the README's sections are copied from it)",)
+_README = ("then `make docs-readme` (the README's headline table and docs/bench/README.md's tables are "
+           "copied from it)",)
 
 TARGETS: dict[str, Target] = {
     "docs-reproduce": Target(
@@ -83,8 +84,7 @@ TARGETS: dict[str, Target] = {
         inputs=("agents/cli/reproduce.py", "agents/paper/reproduce.py", "agents/paper/sec5.py",
                 "agents/paper/sec5_plots.py", "agents/paper/sec5_report.py", "agents/paper/claims/*.py",
                 "agents/benchmark/metrics.py", "agents/common/rollout.py", "agents/common/paper.py")
-        + _POLICIES,
-        then=_README),
+        + _POLICIES),
     "docs-evaluate": Target(
         docs=("docs/benchmark/ (results, tables, figures, chain3, chain5, offdist)",
               "agents/pretrained/MODEL_CARD.md (its generated section)"),
@@ -93,23 +93,21 @@ TARGETS: dict[str, Target] = {
     "docs-robustness": Target(
         docs=("docs/benchmark/robustness/",),
         inputs=_EVALUATE + _RUNSETS + ("agents/benchmark/sweep.py",
-                                       "docs/learning/runs/seeds/ppo-dr-seed*/**/*"),
-        then=_README),
+                                       "docs/learning/runs/seeds/ppo-dr-seed*/**/*")),
     "docs-seeds": Target(
-        docs=("docs/learning/seeds/", "docs/learning/README.md (its seeds section)"),
-        inputs=_EVALUATE + _RUNSETS + ("docs/learning/runs/seeds/**/*",),
-        then=_README),
+        docs=("docs/learning/seeds/", "docs/learning/README.md (its generated sections)",
+              "agents/pretrained/MODEL_CARD.md (its shipped table)"),
+        inputs=_EVALUATE + _RUNSETS + ("docs/learning/runs/seeds/**/*", "docs/learning/search/**/*",
+                                       "agents/training/search.py", "agents/tools/ship.py")),
     "docs-bench": Target(
         docs=("docs/bench/ (results, tables, the cost plot)",),
         inputs=("agents/cli/bench.py", "agents/tools/bench.py", "agents/tools/bench_cases.py",
                 "agents/tools/bench_report.py", "vfl_env/sim/kernel.py"),
         then=_README),
     "docs-readme": Target(
-        docs=("README.md (its generated sections)",),
+        docs=("README.md (its headline table)", "docs/bench/README.md (its tables)"),
         inputs=("agents/tools/readme.py", "agents/cli/readme.py", "docs/benchmark/table.md",
-                "docs/reproduce/README.md", "docs/learning/seeds/table.md",
-                "docs/benchmark/robustness/README.md", "docs/bench/table.md",
-                "docs/bench/table-noise-free.md")),
+                "docs/bench/table.md", "docs/bench/table-noise-free.md")),
     "docs-architecture": Target(
         docs=("docs/architecture.png",),
         inputs=("agents/tools/architecture.py",),
