@@ -2,13 +2,15 @@
 
 A refused input or a failing user's policy or maneuver ends a command with one line naming it; with
 the environment variable ``VFL_DEBUG=1`` the traceback of the exception behind that line is printed
-first (to stderr).
+first (to stderr), and so is the debug log of ``agents`` (e.g. how a saved follower was loaded: read
+from its files, or through SB3 and why).
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import logging
 import os
 import sys
 import traceback
@@ -89,6 +91,31 @@ def resolve_progress(args: argparse.Namespace, parser: argparse.ArgumentParser |
     return args
 
 
+class _Stderr(logging.StreamHandler):
+    """A handler writing to whatever ``sys.stderr`` is when it logs."""
+
+    @property
+    def stream(self):
+        return sys.stderr
+
+    @stream.setter
+    def stream(self, value) -> None:
+        pass
+
+
+def _debug_log() -> tuple[logging.Handler, int] | None:
+    """With ``VFL_DEBUG`` set, the ``agents`` loggers' debug messages go to stderr: ``(handler, the
+    level before)`` for :func:`main` to undo when the command ends."""
+    if os.environ.get("VFL_DEBUG", "") in ("", "0"):
+        return None
+    log = logging.getLogger("agents")
+    handler, level = _Stderr(), log.level
+    handler.setFormatter(logging.Formatter("%(name)s: %(message)s"))
+    log.addHandler(handler)
+    log.setLevel(logging.DEBUG)
+    return handler, level
+
+
 def main(argv: list[str] | None = None) -> int:
     """``vfl COMMAND ...``; a module of an extra that is not installed ends the command with one line
     naming the extra (:mod:`agents.cli.extras`), not a traceback."""
@@ -100,6 +127,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"unrecognized arguments: {' '.join(rest)}")
     resolve_progress(args, parser)
     module = importlib.import_module(f"agents.cli.{COMMANDS[args.command]}")
+    debug = _debug_log()
     try:
         return int(module.run(args) or 0)
     except SystemExit as exc:
@@ -111,6 +139,10 @@ def main(argv: list[str] | None = None) -> int:
         if line is None:
             raise
         raise SystemExit(line) from exc
+    finally:
+        if debug is not None:
+            logging.getLogger("agents").removeHandler(debug[0])
+            logging.getLogger("agents").setLevel(debug[1])
 
 
 if __name__ == "__main__":

@@ -11,7 +11,8 @@ the training annulus.  ``kind="slot_error"`` appends four entries to each observ
 ==============  ==================================================================
 
 :func:`add_features` is the one implementation, used by the training wrapper :class:`VecFeatures`
-and by :class:`agents.policies.sb3.SB3Policy` at evaluation.
+and by :class:`agents.policies.sb3.SB3Policy` at evaluation; it lives in :mod:`agents.policies.inputs`
+(numpy only, which the evaluation imports) and is re-exported here.
 
 >>> import numpy as np
 >>> names = ("p1", "p2", "phi", "p1_star", "p2_star")
@@ -27,50 +28,9 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvStepReturn, VecEnvWrapper
 
+from agents.policies.inputs import FEATURE_KINDS, add_features, feature_names, feature_space
+
 __all__ = ["FEATURE_KINDS", "feature_names", "add_features", "feature_space", "VecFeatures"]
-
-#: ``None`` (the raw observation) or ``"slot_error"``
-FEATURE_KINDS = (None, "slot_error")
-_NEEDED = ("p1", "p2", "p1_star", "p2_star")
-
-
-def _check(names: Sequence[str], kind: str | None) -> None:
-    if kind not in FEATURE_KINDS:
-        raise ValueError(f"features must be one of {FEATURE_KINDS}, got {kind!r}")
-    if kind is not None and not set(_NEEDED) <= set(names):
-        raise ValueError(f"features={kind!r} needs observation entries {_NEEDED}, got {tuple(names)} "
-                         "(use sensing='pose' or 'position')")
-
-
-def feature_names(names: Sequence[str], kind: str | None) -> tuple[str, ...]:
-    """The entry names after :func:`add_features`."""
-    _check(names, kind)
-    return tuple(names) + (() if kind is None else ("e1", "e2", "e_sep", "e_bearing"))
-
-
-def add_features(obs: np.ndarray, names: Sequence[str], kind: str | None) -> np.ndarray:
-    """``obs`` ``(B, D)`` with its entries ``names``, plus the features of ``kind``, float32."""
-    _check(names, kind)
-    obs = np.asarray(obs, dtype=np.float32)
-    if kind is None:
-        return obs
-    idx = [list(names).index(n) for n in _NEEDED]
-    p, ps = obs[:, idx[:2]].astype(np.float64), obs[:, idx[2:]].astype(np.float64)
-    e = p - ps
-    sep = np.hypot(p[:, 0], p[:, 1]) - np.hypot(ps[:, 0], ps[:, 1])
-    bearing = np.arctan2(p[:, 1], p[:, 0]) - np.arctan2(ps[:, 1], ps[:, 0])
-    bearing = (bearing + np.pi) % (2 * np.pi) - np.pi
-    return np.concatenate([obs, e, sep[:, None], bearing[:, None]], axis=1).astype(np.float32)
-
-
-def feature_space(space: spaces.Box, names: Sequence[str], kind: str | None) -> spaces.Box:
-    """The Box of :func:`add_features`' output for observations in ``space`` with entries ``names``."""
-    extra = len(feature_names(names, kind)) - len(names)
-    bound = np.float32(np.hypot(space.high[list(names).index("p1")], space.high[list(names).index("p2")])
-                       if kind else 0.0)
-    high = np.concatenate([space.high, np.full(extra, bound, dtype=np.float32)])
-    low = np.concatenate([space.low, -np.full(extra, bound, dtype=np.float32)])
-    return spaces.Box(low, high, dtype=np.float32)
 
 
 class VecFeatures(VecEnvWrapper):

@@ -11,7 +11,8 @@ tell (the follower's own speed equals the leader's in steady state), so the lear
 previous normalised actions, clipped to [-1, 1]).  At an episode's start every frame is the first
 observation and the previous actions are zero.  :class:`History` is the one implementation, used
 by the training wrapper :class:`VecHistory` and by :class:`agents.policies.sb3.SB3Policy` at
-evaluation, so both see exactly the same vectors.
+evaluation, so both see exactly the same vectors; it lives in :mod:`agents.policies.inputs` (numpy
+only, which the evaluation imports) and is re-exported here.
 
 >>> import numpy as np
 >>> h = History(length=2, obs_dim=1, act_dim=1)
@@ -27,57 +28,9 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvStepReturn, VecEnvWrapper
 
+from agents.policies.inputs import History, history_space
+
 __all__ = ["History", "VecHistory", "history_space"]
-
-
-class History:
-    """Batched history state: ``value`` is ``(B, length * (obs_dim + act_dim))`` float32."""
-
-    def __init__(self, length: int, obs_dim: int, act_dim: int = 2, batch: int | None = None):
-        if isinstance(length, bool) or not isinstance(length, (int, np.integer)) or length < 1:
-            raise ValueError(f"history length must be an integer >= 1, got {length!r}")
-        self.length, self.obs_dim, self.act_dim = int(length), int(obs_dim), int(act_dim)
-        self.value = None if batch is None else np.zeros((batch, self.dim), dtype=np.float32)
-
-    @property
-    def dim(self) -> int:
-        return self.length * (self.obs_dim + self.act_dim)
-
-    @property
-    def _split(self) -> int:
-        return self.length * self.obs_dim
-
-    def reset(self, obs: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
-        """Start new episodes in ``rows`` (all when None) from their first observations ``obs``."""
-        obs = np.asarray(obs, dtype=np.float32).reshape(-1, self.obs_dim)
-        if rows is None:
-            self.value = np.zeros((obs.shape[0], self.dim), dtype=np.float32)
-            rows = np.arange(obs.shape[0])
-        rows = np.asarray(rows)
-        self.value[rows] = 0.0
-        self.value[rows, : self._split] = np.tile(obs[rows] if obs.shape[0] == len(self.value) else obs,
-                                                  self.length)
-        return self.value.copy()
-
-    def push(self, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
-        """After taking ``actions`` (``(B, act_dim)``), the next observations ``obs`` arrived."""
-        obs = np.asarray(obs, dtype=np.float32).reshape(-1, self.obs_dim)
-        act = np.clip(np.asarray(actions, dtype=np.float32).reshape(-1, self.act_dim), -1.0, 1.0)
-        s, d, m = self._split, self.obs_dim, self.act_dim
-        new = np.empty_like(self.value)
-        new[:, :d] = obs
-        new[:, d:s] = self.value[:, : s - d]
-        new[:, s : s + m] = act
-        new[:, s + m :] = self.value[:, s : self.dim - m]
-        self.value = new
-        return self.value.copy()
-
-
-def history_space(obs_space: spaces.Box, length: int, act_dim: int = 2) -> spaces.Box:
-    """The Box of the history vector built from ``obs_space`` frames and normalised actions."""
-    low = np.concatenate([np.tile(obs_space.low, length), -np.ones(length * act_dim)])
-    high = np.concatenate([np.tile(obs_space.high, length), np.ones(length * act_dim)])
-    return spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
 
 
 class VecHistory(VecEnvWrapper):

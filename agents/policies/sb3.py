@@ -24,10 +24,20 @@ batched matmuls differ in the last bits with both, up to 3e-7 here), and it agre
 BLAS and numpy kernels may still round differently.  An actor this pass does not cover (another
 features extractor, gSDE, a layer other than Linear / Tanh / ReLU / Identity, a recurrent policy)
 runs through torch, with a warning saying why; sampled actions (``deterministic=False``) always do.
+
+**Loading reads the actor from the files** (:mod:`agents.policies.saved`): an MlpPolicy of PPO/A2C,
+SAC or TD3/DDPG and its VecNormalize statistics come from the zip's ``data`` JSON and ``policy.pth``
+and from ``vecnormalize.pkl`` without SB3's ``load`` or torch (which take about 3 s to build the
+optimizer and import torch's compiler); the steps are the same arrays as ``NumpyActor.of(model)``,
+so the actions are the same bit for bit.  Anything that reader does not recognise in full loads
+through SB3 as before, and the log of ``agents.policies.sb3`` says which at debug level
+(``VFL_DEBUG=1 vfl ...`` shows it; :attr:`SB3Policy.loaded_by` holds it too).  The SB3 model itself
+(:attr:`SB3Policy.model`) is then loaded on first use (sampled actions, or a caller that wants it).
 """
 
 from __future__ import annotations
 
+import logging
 import pickle
 import warnings
 from pathlib import Path
@@ -35,13 +45,14 @@ from typing import Any
 
 import numpy as np
 
-from agents.policies.features import add_features, feature_names
-from agents.policies.history import History
+from agents.policies.inputs import History, add_features, feature_names
+from agents.policies.saved import Saved, Unrecognised, read_data, read_normalizer, read_saved
 from agents.policies.shipped import PRETRAINED_DIR
 
 __all__ = ["SB3Policy", "NumpyActor", "load_policy", "read_meta", "follower_observation",
            "check_follower_observation", "observation_batch", "PRETRAINED_DIR"]
 
+_log = logging.getLogger(__name__)
 
 
 def _find_files(path: Path) -> tuple[Path, Path | None]:
@@ -68,19 +79,26 @@ def _find_files(path: Path) -> tuple[Path, Path | None]:
 def read_meta(path: str | Path) -> dict[str, Any]:
     """The ``vfl_meta`` of a saved model (run directory or zip) without building the model;
     ``{}`` for a model trained elsewhere."""
+    model_path, _ = _find_files(Path(path))
+    try:
+        meta = read_data(model_path).get("vfl_meta") or {}
+        if isinstance(meta, dict) and ":serialized:" not in meta:
+            return dict(meta)
+    except Unrecognised:
+        pass
     from stable_baselines3.common.save_util import load_from_zip_file
 
-    model_path, _ = _find_files(Path(path))
     data, _, _ = load_from_zip_file(model_path, load_data=True, device="cpu")
     return dict((data or {}).get("vfl_meta") or {})
 
 
 def _load_model(path: Path):
     from stable_baselines3 import A2C, DDPG, PPO, SAC, TD3
-    from stable_baselines3.common.save_util import load_from_zip_file
 
-    data, _, _ = load_from_zip_file(path, load_data=True, device="cpu")
-    algo = (data or {}).get("vfl_meta", {}).get("algo")
+    try:
+        algo = read_meta(path).get("algo")
+    except Exception:  # noqa: BLE001 - a damaged zip: each class's load below says what is wrong
+        algo = None
     classes = {"ppo": PPO, "sac": SAC, "td3": TD3, "a2c": A2C, "ddpg": DDPG}
     order = [classes[algo]] if algo in classes else list(classes.values())
     errors = []
@@ -90,6 +108,16 @@ def _load_model(path: Path):
         except Exception as exc:  # noqa: BLE001 - try the next algorithm class
             errors.append(f"{cls.__name__}: {exc}")
     raise ValueError(f"could not load {str(path)!r} as an SB3 model: {'; '.join(errors)}")
+
+
+def _read_normalizer(path: Path) -> Any:
+    """The statistics at ``path`` read without SB3 (:func:`agents.policies.saved.read_normalizer`), or
+    through SB3's pickle (:func:`_load_normalizer`, its errors) for anything that reader does not cover."""
+    try:
+        return read_normalizer(path)
+    except Unrecognised as exc:
+        _log.debug("normalisation statistics %r: read through SB3's pickle (%s)", str(path), exc)
+    return _load_normalizer(path)
 
 
 def _load_normalizer(path: Path) -> Any:
@@ -249,31 +277,11 @@ class SB3Policy:
     """A loaded SB3 model, its VecNormalize statistics and its observation history."""
 
     def __init__(self, model: Any, normalizer: Any | None = None, path: str = "<model>"):
-        self.model = model
-        self.normalizer = normalizer
-        self.path = path
-        meta = getattr(model, "vfl_meta", None) or {}
-        self.meta = dict(meta)
-        self.history_length = int(meta.get("history", 0))
-        self.observation_names = tuple(meta["observation_names"]) if "observation_names" in meta else None
-        self.model_shape = tuple(model.observation_space.shape)
-        self.features = meta.get("features")
-        if self.features is not None and self.observation_names is None:
-            raise ValueError(f"model {path!r}: vfl_meta has features={self.features!r} "
-                             "but no observation_names")
-        frame = (len(feature_names(self.observation_names, self.features))
-                 if self.observation_names is not None else None)
-        if self.history_length:
-            self.obs_dim = len(self.observation_names)
-            self.act_dim = int(np.prod(model.action_space.shape))
-            self._history = History(self.history_length, frame, self.act_dim)
-            if self._history.dim != self.model_shape[0]:
-                raise ValueError(f"model {path!r}: vfl_meta says history {self.history_length} of "
-                                 f"{frame} entries + actions ({self._history.dim} inputs), but its "
-                                 f"observation space has shape {self.model_shape}")
-        else:
-            self.obs_dim = self.model_shape[0] if frame is None else len(self.observation_names)
-            self._history = None
+        self._model, self._model_path = model, None
+        #: how the actor was read: ``"sb3"`` (from a loaded SB3 model) or ``"files"`` (its zip, no SB3)
+        self.loaded_by = "sb3"
+        self._setup(getattr(model, "vfl_meta", None) or {}, model.observation_space, model.action_space,
+                    normalizer, path)
         #: the numpy pass of deterministic actions, or None (then ``numpy_note`` says why)
         self.actor: NumpyActor | None = None
         self.numpy_note = ""
@@ -286,19 +294,76 @@ class SB3Policy:
                           stacklevel=2)
 
     @classmethod
+    def _of_files(cls, saved: Saved, normalizer: Any | None, model_path: Path) -> SB3Policy:
+        """The policy of a model read from its files (:func:`agents.policies.saved.read_saved`); the
+        SB3 model is loaded from ``model_path`` only if :attr:`model` is asked for."""
+        self = cls.__new__(cls)
+        self._model, self._model_path = None, model_path
+        self.loaded_by = "files"
+        self._setup(saved.meta, saved.observation_space, saved.action_space, normalizer, str(model_path))
+        self.actor = NumpyActor(saved.steps, saved.squash, saved.action_space)
+        self.numpy_note = ""
+        return self
+
+    @property
+    def model(self) -> Any:
+        """The SB3 model (for a policy read from its files, loaded through SB3 on first use)."""
+        if self._model is None:
+            self._model = _load_model(self._model_path)
+        return self._model
+
+    def _setup(self, meta: dict[str, Any], observation_space: Any, action_space: Any,
+               normalizer: Any | None, path: str) -> None:
+        self.normalizer = normalizer
+        self.path = path
+        self.meta = dict(meta)
+        self.history_length = int(meta.get("history", 0))
+        self.observation_names = tuple(meta["observation_names"]) if "observation_names" in meta else None
+        self.model_shape = tuple(observation_space.shape)
+        self.features = meta.get("features")
+        if self.features is not None and self.observation_names is None:
+            raise ValueError(f"model {path!r}: vfl_meta has features={self.features!r} "
+                             "but no observation_names")
+        frame = (len(feature_names(self.observation_names, self.features))
+                 if self.observation_names is not None else None)
+        if self.history_length:
+            self.obs_dim = len(self.observation_names)
+            self.act_dim = int(np.prod(action_space.shape))
+            self._history = History(self.history_length, frame, self.act_dim)
+            if self._history.dim != self.model_shape[0]:
+                raise ValueError(f"model {path!r}: vfl_meta says history {self.history_length} of "
+                                 f"{frame} entries + actions ({self._history.dim} inputs), but its "
+                                 f"observation space has shape {self.model_shape}")
+        else:
+            self.obs_dim = self.model_shape[0] if frame is None else len(self.observation_names)
+            self._history = None
+
+    @classmethod
     def load(cls, path: str | Path, env: Any | None = None) -> SB3Policy:
         """Load a run directory or model zip; with ``env``, check that it fits (see :meth:`check_env`)."""
         model_path, norm_path = _find_files(Path(path))
-        model = _load_model(model_path)
-        wanted = (getattr(model, "vfl_meta", None) or {}).get("normalize")
+        try:
+            saved, model = read_saved(model_path), None
+            meta = saved.meta
+            _log.debug("model %r: the %s actor read from its files (no SB3 load)", str(model_path),
+                       saved.kind)
+        except Unrecognised as exc:
+            _log.debug("model %r: loaded through SB3 (the file reader does not cover it: %s)",
+                       str(model_path), exc)
+            saved, model = None, _load_model(model_path)
+            meta = getattr(model, "vfl_meta", None) or {}
+        wanted = meta.get("normalize")
         if wanted and norm_path is None:
             raise ValueError(
                 f"model {str(model_path)!r} was trained with observation normalisation and needs "
                 f"{wanted!r} next to it ({str(model_path.parent / wanted)!r} or "
                 f"{str(model_path.with_name(model_path.stem + '_vecnormalize.pkl'))!r}), which is missing; "
                 "without it the model would run on unnormalised observations")
-        normalizer = _load_normalizer(norm_path) if norm_path is not None else None
-        policy = cls(model, normalizer, str(model_path))
+        normalizer = _read_normalizer(norm_path) if norm_path is not None else None
+        if saved is not None:
+            policy = cls._of_files(saved, normalizer, model_path)
+        else:
+            policy = cls(model, normalizer, str(model_path))
         if env is not None:
             policy.check_env(env)
         return policy

@@ -32,7 +32,7 @@ def tiny_args(save_dir, **changes) -> TrainArgs:
     return TrainArgs(**values)
 
 
-@pytest.fixture(name="tiny_args")
+@pytest.fixture(name="tiny_args", scope="session")
 def tiny_args_fixture():
     """``tiny_args(save_dir, **changes)``: TrainArgs of a run small enough for a test."""
     return tiny_args
