@@ -159,7 +159,8 @@ def t_interval(values, level: float = 0.95) -> tuple[float, float, float]:
     >>> m, round(lo, 4), round(hi, 4)
     (2.0, -0.4841, 4.4841)
     """
-    from scipy import stats
+    # the Student-t quantile scipy.stats.t.ppf returns (its _ppf), without importing scipy.stats (0.7 s)
+    from scipy.special import stdtrit
 
     if not 0 < level < 1:
         raise ValueError(f"level must be in (0, 1), got {level!r}")
@@ -172,5 +173,5 @@ def t_interval(values, level: float = 0.95) -> tuple[float, float, float]:
     mean = float(x.mean())
     if x.size < 2:
         return mean, math.nan, math.nan
-    half = float(stats.t.ppf(0.5 + level / 2, x.size - 1) * x.std(ddof=1) / math.sqrt(x.size))
+    half = float(stdtrit(x.size - 1, 0.5 + level / 2) * x.std(ddof=1) / math.sqrt(x.size))
     return mean, mean - half, mean + half
