@@ -177,7 +177,6 @@ def test_a_foreign_normaliser_pickle_is_left_to_the_old_reader(tmp_path):
         _read_normalizer(tmp_path / "n.pkl")
 
 
-@pytest.mark.slow
 def test_the_shipped_follower_runs_without_importing_torch_or_sb3():
     code = ("import sys, numpy as np, gymnasium as gym, vfl_env\n"
             "from agents.policies import make_policy\n"
