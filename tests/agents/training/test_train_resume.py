@@ -8,7 +8,7 @@ import agents.training.build
 from agents.policies.sb3 import SB3Policy
 from agents.training.train import TrainArgs, main
 
-OFF_POLICY = {"learning_starts": 100, "batch_size": 32, "buffer_size": 2000}
+OFF_POLICY = {"learning_starts": 100, "batch_size": 32, "buffer_size": 2000, "gradient_steps": 1}
 
 
 def _interrupted_at(monkeypatch, steps: int) -> None:
