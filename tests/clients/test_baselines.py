@@ -37,19 +37,32 @@ MAKERS = {
 }
 
 
+@pytest.fixture(scope="module")
+def vector_env():
+    """``vector_env(kind)``: the vector env of ``kind``, made once for the module (the subprocess kinds
+    start their workers once) and closed at its end."""
+    made = {}
+
+    def get(kind: str):
+        if kind not in made:
+            made[kind] = MAKERS[kind]()
+        return made[kind]
+
+    yield get
+    for venv in made.values():
+        venv.close()
+
+
 @pytest.mark.parametrize("kind", sorted(MAKERS))
 @pytest.mark.parametrize("cls", [ObserverLinearPolicy, FeedbackLinearizationPolicy])
-def test_from_env_on_a_vector_env_equals_from_env_on_one_env(kind, cls):
-    venv = MAKERS[kind]()
-    try:
-        policy = cls.from_env(venv)
-        reference = cls.from_env(gym.make(ENV_ID, **CONFIG))
-        assert policy.params == reference.params
-        obs = venv.reset(seed=0)[0] if kind in ("sync", "async", "vector_entry_point") else venv.reset()
-        action, _ = policy.predict(obs, state=None, episode_start=np.ones(2, dtype=bool))
-        assert action.shape == (2, 2) and np.all(np.isfinite(action))
-    finally:
-        venv.close()
+def test_from_env_on_a_vector_env_equals_from_env_on_one_env(kind, cls, vector_env):
+    venv = vector_env(kind)
+    policy = cls.from_env(venv)
+    reference = cls.from_env(gym.make(ENV_ID, **CONFIG))
+    assert policy.params == reference.params
+    obs = venv.reset(seed=0)[0] if kind in ("sync", "async", "vector_entry_point") else venv.reset()
+    action, _ = policy.predict(obs, state=None, episode_start=np.ones(2, dtype=bool))
+    assert action.shape == (2, 2) and np.all(np.isfinite(action))
 
 
 def test_from_env_on_something_else_names_what_it_got():
