@@ -46,7 +46,9 @@ test-wheel: $(STAMP)
 	$(WHEEL_VENV)/bin/python -m pip install -q $(WHEEL_VENV)/dist/*.whl
 	cd $(WHEEL_VENV) && bin/vfl evaluate --policies observer observer-tuned --seeds 1 --noise 0 \
 		--maneuvers paper --slots 1.5,1 --no-progress > evaluate.txt && grep -q "observer-tuned" evaluate.txt
-	cd $(WHEEL_VENV) && if bin/vfl evaluate --seeds 1 --noise 0 2> error.txt; then exit 1; fi; \
+	cd $(WHEEL_VENV) && bin/vfl evaluate --seeds 1 --noise 0 --no-progress > default.txt \
+		&& grep -q "| pretrained |" default.txt
+	cd $(WHEEL_VENV) && if bin/vfl train --total-timesteps 64 --save-dir run 2> error.txt; then exit 1; fi; \
 		grep -q 'pip install "vfl-env\[train\]"' error.txt && test "$$(wc -l < error.txt)" -eq 1
 
 # gymnasium 1.2.2, the oldest we support and the one Ray RLlib pins: one venv of its own serves both the

@@ -85,18 +85,44 @@ def require(command: str, *modules: str, what: str = "", alternative: str = "") 
                      + (f" ({alternative})" if alternative else ""))
 
 
-def require_for_policies(command: str, specs: Iterable[str]) -> None:
-    """Before any episode: the extras the policy specs need (``pretrained`` and ``sb3:PATH``: the
-    train extra; ``rllib:PATH``: Ray RLlib); the scripted baselines and user files need none."""
+def _readable_without_sb3(spec: str) -> bool:
+    """Whether the model of a ``pretrained*`` or ``sb3:PATH`` spec is read in full from its files
+    (:mod:`agents.policies.saved`: an MlpPolicy actor and its normaliser, no SB3 or torch needed)."""
+    from pathlib import Path
+
+    from agents.policies.saved import Unrecognised, read_normalizer, read_saved
+    from agents.policies.shipped import shipped_dir
+
+    folder = shipped_dir(spec) or Path(spec[4:]).expanduser()
+    model = folder / "model.zip" if folder.is_dir() else folder
+    try:
+        read_saved(model)
+        if model.with_name("vecnormalize.pkl").is_file():
+            read_normalizer(model.with_name("vecnormalize.pkl"))
+    except (Unrecognised, OSError, ValueError):
+        return False
+    return True
+
+
+def require_for_policies(command: str, specs: Iterable) -> None:
+    """Before any episode: the extras the policy specs need (``rllib:PATH``: Ray RLlib; ``pretrained*``
+    and ``sb3:PATH``: the train extra, unless the model is read in full without it, as the shipped
+    followers are); the scripted baselines and user files need none.  ``specs``: ``--policies``
+    entries, or ``(label, spec)`` pairs of the members of sets of runs."""
     from agents.policies.specs import parse_spec
 
     learned = []
     for item in specs:
-        if not isinstance(item, str):
+        if isinstance(item, tuple) and len(item) == 2:
+            text, spec = item[0], item[1]
+        elif isinstance(item, str):
+            text, spec = item, parse_spec(item).spec
+        else:
             continue
-        spec = parse_spec(item).spec
         if spec.startswith(("pretrained", "sb3:")):
-            learned.append(item)
-    if learned:
-        require(command, "stable_baselines3", "torch", what=f"--policies {' '.join(learned)}",
-                alternative="or leave the learned followers out of --policies")
+            learned.append((text, spec))
+    if learned and _missing(("stable_baselines3", "torch")):
+        unread = [text for text, spec in learned if not _readable_without_sb3(spec)]
+        if unread:
+            require(command, "stable_baselines3", "torch", what=f"--policies {' '.join(unread)}",
+                    alternative="or leave those learned followers out of --policies")

@@ -33,12 +33,26 @@ def _one_line(exc_info) -> str:
     return text
 
 
-def test_evaluate_names_the_train_extra_for_the_learned_follower(monkeypatch):
+def test_the_shipped_followers_run_without_the_train_extra(monkeypatch, capsys):
+    """The default set holds pretrained: its actor is read from the files (agents.policies.saved)."""
     _block(monkeypatch, "stable_baselines3", "torch")
+    assert main(["evaluate", "--seeds", "1", "--noise", "0", "--maneuvers", "paper", "--slots", "1.5,1",
+                 "--max-steps", "40", "--policies", "pretrained", "pretrained-ppo", "observer",
+                 "--no-progress"]) == 0
+    out = capsys.readouterr().out
+    assert "| pretrained |" in out and "| pretrained-ppo |" in out
+    assert "torch" not in sys.modules and "stable_baselines3" not in sys.modules
+
+
+def test_evaluate_names_the_train_extra_for_a_model_it_cannot_read(monkeypatch, tmp_path):
+    _block(monkeypatch, "stable_baselines3", "torch")
+    (tmp_path / "odd.zip").write_bytes(b"not a zip")
     with pytest.raises(SystemExit) as exc:
-        main(["evaluate", "--seeds", "1", "--noise", "0"])  # the default set holds pretrained
+        main(["evaluate", "--seeds", "1", "--noise", "0", "--policies", f"sb3:{tmp_path / 'odd.zip'}",
+              "observer"])
     line = _one_line(exc)
-    assert line.startswith("vfl evaluate: --policies pretrained needs stable_baselines3 and torch")
+    assert line.startswith(f"vfl evaluate: --policies sb3:{tmp_path / 'odd.zip'} needs stable_baselines3 "
+                           "and torch")
     assert 'pip install "vfl-env[train]"' in line
 
 
