@@ -14,7 +14,8 @@ from typing import Any
 from agents.common.paths import save_figure
 from agents.common.text import plural
 
-__all__ = ["machine", "spread", "ratios", "variation", "against", "warnings_of", "main_job_lines",
+__all__ = ["machine", "spread", "ratios", "variation", "against", "machine_differences", "warnings_of",
+           "main_job_lines",
            "thread_lines", "markdown", "plot"]
 
 VERSIONS = ("numpy", "numba", "gymnasium", "pettingzoo", "stable_baselines3", "torch", "mpe2", "vmas")
@@ -162,7 +163,22 @@ def against(data: dict[str, Any], earlier: dict[str, Any], label: str) -> dict[s
     return {"run": label, "load_1min_at_start": earlier["machine"].get("load_1min_at_start"),
             "peers": len(both), "change": change,
             "median_abs_change": statistics.median(abs(v) for v in change.values()),
-            "max_abs_change": abs(change[worst]), "max_change_case": worst}
+            "max_abs_change": abs(change[worst]), "max_change_case": worst,
+            "differences": machine_differences(data["machine"], earlier["machine"])}
+
+
+def machine_differences(here: dict[str, Any], there: dict[str, Any]) -> list[str]:
+    """What differs between two runs' ``machine`` blocks (CPU, cores, Python, platform, JIT, package
+    versions), as ``"name A (here) vs B (there)"``: a comparison across runs says so, never silently."""
+    out = []
+    for key in ("cpu", "cores", "python", "platform", "jit"):
+        if here.get(key) != there.get(key):
+            out.append(f"{key} {here.get(key)} (here) vs {there.get(key)} (there)")
+    a, b = here.get("versions") or {}, there.get("versions") or {}
+    for name in sorted(set(a) | set(b)):
+        if a.get(name) != b.get(name):
+            out.append(f"{name} {a.get(name, 'absent')} (here) vs {b.get(name, 'absent')} (there)")
+    return out
 
 
 def _against_line(c: dict[str, Any] | None) -> str:
@@ -173,7 +189,9 @@ def _against_line(c: dict[str, Any] | None) -> str:
     return (f"Between runs: the {plural(c['peers'], 'peer')} timed both here and in {c['run']}{load} "
             f"(the same code, so only the machine differs) changed by {_pct(c['median_abs_change'])} in the "
             f"median and by "
-            f"{_pct(c['max_abs_change'])} at most ({c['max_change_case']}).")
+            f"{_pct(c['max_abs_change'])} at most ({c['max_change_case']})."
+            + (" The two runs differ in more than the load: " + "; ".join(c["differences"]) + "."
+               if c.get("differences") else ""))
 
 
 _PRESETS = {"default": "`vfl evaluate` with its defaults",

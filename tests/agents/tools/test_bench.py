@@ -221,6 +221,12 @@ def test_against_an_earlier_run_compares_the_peers_only(tmp_path):
     assert ("Between runs: the 1 peer timed both here and in docs/bench/results.json" in markdown(now)
             and "changed by 10 % in the median and by 10 % at most (peer)" in markdown(now))
     assert against(now, _data([_row("other", [1.0] * 3)]), "x") is None
+    assert c["differences"] == [] and "differ in more than the load" not in markdown(now)
+    then["machine"] = {**then["machine"], "cores": 8,
+                       "versions": {**then["machine"].get("versions", {}), "gymnasium": "0.0-other"}}
+    now["against"] = against(now, then, "old.json")
+    text = markdown(now)
+    assert "The two runs differ in more than the load: cores" in text and "gymnasium" in text
 
 
 def test_cli_against_refuses_what_is_not_a_bench_json(tmp_path, monkeypatch):
