@@ -145,9 +145,10 @@ def objective_of(validation_csv: str | Path) -> tuple[float, float, int]:
     return score, score, lost
 
 
-def best_file_text(algo: str, settings: dict[str, Any], header: str) -> str:
+def best_file_text(algo: str, settings: dict[str, Any], header: str, steps: int | None = None) -> str:
     """The algorithm's hyperparameter file with ``settings`` in its single-follower entry (RL Zoo's form;
-    the ``vfl_train`` block and the other entries as they are), ``header`` as a leading comment."""
+    the ``vfl_train`` block and the other entries as they are), ``n_timesteps`` the trials' ``steps``
+    (when given), ``header`` as a leading comment."""
     import yaml
 
     from agents.training.args import ENV_IDS
@@ -157,6 +158,8 @@ def best_file_text(algo: str, settings: dict[str, Any], header: str) -> str:
     key = ENV_IDS["single"]
     entry = dict(table[key])
     entry.update(settings)
+    if steps is not None:
+        entry["n_timesteps"] = int(steps)
     table[key] = entry
     comment = "".join(f"# {line}\n" for line in header.splitlines())
     return comment + yaml.safe_dump(table, sort_keys=False, default_flow_style=None)
@@ -205,7 +208,8 @@ def _write(study, args: SearchArgs, out: Path, command: str) -> dict[str, Any]:
         header = (f"vfl search: best of {len(done)} trials of {args.steps} env steps ({args.algo}, seed "
                   f"{args.seed}): trial {best.number}, validation score {best.user_attrs['score']:.4f}, "
                   f"lost {best.user_attrs['lost']}\n{command}")
-        write_text(out / "best.yml", best_file_text(args.algo, best.user_attrs["settings"], header))
+        text = best_file_text(args.algo, best.user_attrs["settings"], header, args.steps)
+        write_text(out / "best.yml", text)
     write_json(out / "search.json", summary)
     return summary
 

@@ -56,6 +56,7 @@ def test_a_study_writes_its_trials_the_best_file_and_the_budget(study):
     hp = load_hyperparams("ppo", "single", out / "best.yml")  # vfl train --hyperparams reads it
     for key, v in best["settings"].items():
         assert hp[key] == v
+    assert hp["n_timesteps"] == 256  # the trials' budget
     assert hp["scenarios"] == load_hyperparams("ppo", "single")["scenarios"]  # the vfl_train block kept
 
 
