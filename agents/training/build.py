@@ -170,10 +170,11 @@ def wrap(venv, hp: dict[str, Any], history: int, gamma: float, training: bool = 
     weight, fail = float(hp.get("action_rate_weight", 0.0)), float(hp.get("failure_penalty", 0.0))
     if weight > 0 or fail > 0:  # eval envs: no shaping, same chain (SB3 syncs VecNormalize along it)
         venv = VecRewardShaping(venv, weight, fail) if training else VecRewardShaping(venv)
-    if training and float(hp.get("precision_weight", 0.0)) > 0:  # agents.training.precision
+    if float(hp.get("precision_weight", 0.0)) > 0:  # agents.training.precision; eval envs: weight 0
         from agents.training.precision import VecPrecisionReward
 
-        venv = VecPrecisionReward(venv, float(hp["precision_weight"]), float(hp.get("precision_scale", 0.05)))
+        weight = float(hp["precision_weight"]) if training else 0.0
+        venv = VecPrecisionReward(venv, weight, float(hp.get("precision_scale", 0.05)))
     if hp.get("features") is not None:
         venv = VecFeatures(venv, names, hp["features"])
     venv = VecHistory(venv, length=history)

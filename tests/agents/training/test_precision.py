@@ -41,3 +41,12 @@ def test_a_frozen_normaliser_stops_counting_and_the_bonus_trains(tmp_path, tiny_
     # the first reset (2 envs) and the first rollout (2 x 64 steps), then frozen for two more rollouts
     assert policy.normalizer.obs_rms.count == pytest.approx(2 + 128 + 1e-4)
     assert policy.meta["precision_weight"] == 1.0
+
+
+def test_the_precision_reward_trains_beside_the_eval_callback(tmp_path, tiny_args):
+    """The eval env mirrors the training env's wrapper chain (SB3 syncs VecNormalize along it): with the
+    precision reward and --eval-freq the run used to fail in sync_envs_normalization."""
+    overrides = {"n_steps": 64, "batch_size": 64, "n_epochs": 2, "precision_weight": 1.0}
+    main(tiny_args(tmp_path, total_timesteps=256, overrides=overrides, eval_freq=128, eval_episodes=1,
+                   eval_max_steps=20))
+    assert (tmp_path / "eval" / "evaluations.npz").is_file()
