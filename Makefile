@@ -127,7 +127,7 @@ docs-robustness: $(STAMP)
 SEEDS := docs/learning/seeds
 SEED_RUNS := docs/learning/runs/seeds
 SEED_SETS := "ppo=sb3:$(SEED_RUNS)/ppo-seed*" "ppo-lin2m=sb3:$(SEED_RUNS)/ppo-lin2m-seed*" \
-	"sac=sb3:$(SEED_RUNS)/sac-seed*" "td3=sb3:$(SEED_RUNS)/td3-seed*"
+	"ppo-search=sb3:$(SEED_RUNS)/ppo-search-seed*" "sac=sb3:$(SEED_RUNS)/sac-seed*" "td3=sb3:$(SEED_RUNS)/td3-seed*"
 docs-seeds: $(STAMP)
 	mkdir -p $(SEEDS) $(SEEDS)/in-distribution $(SEEDS)/chain3 $(SEEDS)/chain5
 	$(BIN)/vfl evaluate --policies $(SEED_SETS) "ppo-best=sb3:$(SEED_RUNS)/ppo-seed*/best" \
