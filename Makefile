@@ -144,6 +144,10 @@ docs-seeds: $(STAMP)
 		--no-progress > $(SEEDS)/chain$$n/table.md || exit 1; done
 	$(BIN)/vfl search --report docs/learning/search/ppo | $(BIN)/vfl readme docs/learning/README.md search_ppo
 	$(BIN)/python -m agents.tools.ship --card | $(BIN)/vfl readme agents/pretrained/MODEL_CARD.md shipped
+	$(BIN)/python -m agents.tools.ship --validation "ppo=$(SEED_RUNS)/ppo-seed*" \
+		"ppo-lin2m=$(SEED_RUNS)/ppo-lin2m-seed*" "ppo-search=$(SEED_RUNS)/ppo-search-seed*" \
+		"sac=$(SEED_RUNS)/sac-seed*" "td3=$(SEED_RUNS)/td3-seed*" "ppo-dr=$(SEED_RUNS)/ppo-dr-seed*" \
+		| $(BIN)/vfl readme docs/learning/README.md validation
 	$(BIN)/python -m agents.tools.freshness stamp docs-seeds
 
 docs-bench: $(STAMP)

@@ -37,7 +37,8 @@ from typing import Any
 from agents.common.paths import atomic_path, write_json
 from agents.policies.shipped import PRETRAINED_DIR, SHIPPED_ALGOS
 
-__all__ = ["validation_score", "median_run", "ship_algo", "ship_pretrained", "card", "FILES", "main"]
+__all__ = ["validation_score", "median_run", "ship_algo", "ship_pretrained", "card", "validation_table",
+           "FILES", "main"]
 
 #: the files of a run that a shipped follower holds
 FILES = ("model.zip", "vecnormalize.pkl", "train_args.json", "validation.csv")
@@ -152,6 +153,26 @@ def card(root: Path = PRETRAINED_DIR) -> str:
     return "\n".join(lines) + "\n"
 
 
+def validation_table(sets: list[str]) -> str:
+    """A markdown table of the training-side validation score of sets of runs (``NAME=GLOB`` each): per
+    set the runs, the median run's score (the shipping rule's median), the best and the worst, and the
+    lost episodes of each run (``python -m agents.tools.ship --validation NAME=GLOB ...``)."""
+    lines = ["| set | runs | median run | its score | best | worst | lost per run |",
+             "|---|---:|---|---:|---:|---:|---|"]
+    for item in sets:
+        name, sep, pattern = item.partition("=")
+        if not sep or not name or not pattern:
+            raise ValueError(f"--validation takes NAME=GLOB, got {item!r}")
+        runs = sorted(glob.glob(pattern))
+        if not runs:
+            raise ValueError(f"--validation {item!r}: no run matches {pattern!r}")
+        chosen, scored = median_run(runs)
+        lines.append(f"| {name} | {len(scored)} | {Path(chosen['run']).name} | {chosen['score']:.4f} "
+                     f"| {scored[0]['score']:.4f} | {scored[-1]['score']:.4f} "
+                     f"| {', '.join(str(c['lost']) for c in scored)} |")
+    return "\n".join(lines) + "\n"
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m agents.tools.ship", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -162,10 +183,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--overwrite", action="store_true", help="replace a shipped model")
     parser.add_argument("--card", action="store_true", help="print the model card's table of the shipped "
                         "followers and stop")
+    parser.add_argument("--validation", nargs="+", metavar="NAME=GLOB",
+                        help="print the validation scores of sets of runs as a table and stop")
     ns = parser.parse_args(argv)
     command = shlex.join(["python", "-m", "agents.tools.ship", *(sys.argv[1:] if argv is None else argv)])
     if ns.card:
         sys.stdout.write(card())
+        return 0
+    if ns.validation:
+        try:
+            sys.stdout.write(validation_table(ns.validation))
+        except ValueError as exc:
+            raise SystemExit(f"ship: {exc}") from exc
         return 0
     try:
         if ns.pretrained:

@@ -81,3 +81,16 @@ def test_the_card_lists_each_shipped_follower_with_its_retrain_command(tmp_path)
     command = ("`vfl train --algo ppo --seed 3 --set learning_rate=lin_3e-4 --val-freq 1000 "
                "--save-dir runs/NAME`")
     assert f"{command} | 12.5 |" in lines[3]
+
+
+def test_the_validation_table_gives_each_sets_median_best_and_worst(tmp_path, monkeypatch):
+    from agents.tools.ship import validation_table
+
+    for i, score in enumerate([0.3, 0.1, 0.2]):
+        _run(tmp_path / "runs", f"a-seed{i}", score, lost=i)
+    text = validation_table([f"a={tmp_path}/runs/a-seed*"])
+    assert "| a | 3 | a-seed2 | 0.2000 | 0.1000 | 0.3000 | 1, 2, 0 |" in text
+    with pytest.raises(ValueError, match="no run matches"):
+        validation_table([f"b={tmp_path}/none*"])
+    with pytest.raises(ValueError, match="NAME=GLOB"):
+        validation_table(["nolabel"])
