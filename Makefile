@@ -140,7 +140,7 @@ docs-seeds: $(STAMP)
 		--no-progress > $(SEEDS)/in-distribution/table.md
 	for n in 3 5; do $(BIN)/vfl evaluate --n-followers $$n --slots 1.5,1 1,-1 --seeds 3 \
 		--policies $(SEED_SETS) pretrained observer observer-tuned fl-speed \
-		--json $(SEEDS)/chain$$n/results.json --readme docs/learning/README.md --readme-section chain$$n \
+		--readme docs/learning/README.md --readme-section chain$$n \
 		--no-progress > $(SEEDS)/chain$$n/table.md || exit 1; done
 	$(BIN)/vfl search --report docs/learning/search/ppo | $(BIN)/vfl readme docs/learning/README.md search_ppo
 	$(BIN)/python -m agents.tools.ship --card | $(BIN)/vfl readme agents/pretrained/MODEL_CARD.md shipped
