@@ -21,7 +21,9 @@ def add_parser(sub) -> None:
     p.add_argument("--algo", choices=sorted(SPACES), default=d.algo, help="algorithm")
     p.add_argument("--trials", type=int, default=d.trials, help="trials in the study")
     p.add_argument("--steps", type=int, default=d.steps, help="env steps per trial (budget: trials x steps)")
-    p.add_argument("--seed", type=int, default=d.seed, help="sampler seed and every trial's training seed")
+    p.add_argument("--seed", type=int, default=d.seed, help="sampler seed, every trial's first training seed")
+    p.add_argument("--seeds-per-trial", type=int, default=d.seeds_per_trial,
+                   help="training seeds per trial (seed, seed+1, ...); the objective is their mean score")
     p.add_argument("--startup", type=int, default=d.startup, help="random trials before TPE")
     p.add_argument("--out", default=d.out, help="study folder (the same folder resumes the study)")
     p.add_argument("--n-envs", type=int, default=None, help="parallel envs per trial (default: the file's)")
@@ -49,6 +51,7 @@ def run(args) -> int:
 
     require("search", "optuna", "stable_baselines3", "torch")
     sargs = SearchArgs(algo=args.algo, trials=args.trials, steps=args.steps, seed=args.seed,
+                       seeds_per_trial=args.seeds_per_trial,
                        startup=args.startup, out=args.out, n_envs=args.n_envs,
                        val_episodes=args.val_episodes, threads=args.threads, progress=not args.no_progress)
     try:

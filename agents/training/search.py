@@ -10,7 +10,9 @@ steps it lasted; the lost episodes are reported beside it), the rule :mod:`agent
 the last model is scored, as ``vfl train`` ships the last model.  The held-out maneuvers and slots are never
 built (every training and validation config passes
 :func:`agents.benchmark.distribution.check_training`).  No pruning: every trial runs its whole budget,
-so the **budget** is ``trials x steps`` env steps, stated in ``search.json``.
+so the **budget** is ``trials x steps x seeds_per_trial`` env steps, stated in ``search.json``.  With
+``seeds_per_trial`` K > 1 each trial trains K runs (training seeds ``seed`` .. ``seed + K - 1``, in
+``OUT/trials/NNN/seed-S``) and its objective is the mean of their scores.
 
 The study lives in ``OUT/study.db`` (SQLite): running the same command again resumes it (the finished
 trials are kept, an interrupted one is run again) and refuses other settings.  Each trial's run is in
@@ -79,7 +81,9 @@ SPACES: dict[str, Callable[[Any], dict[str, Any]]] = {
 }
 
 #: the settings a resumed study must share with the one stored
-_STUDY_KEYS = ("algo", "steps", "seed", "startup", "n_envs", "val_episodes")
+_STUDY_KEYS = ("algo", "steps", "seed", "startup", "n_envs", "val_episodes", "seeds_per_trial")
+#: what a study stored before a key existed
+_STUDY_DEFAULTS = {"seeds_per_trial": 1}
 
 
 @dataclass
@@ -93,7 +97,10 @@ class SearchArgs:
     steps: int = 200_000
     """Env steps per trial (rounded up to whole rollouts by the algorithm)."""
     seed: int = 0
-    """The sampler's seed and every trial's training seed."""
+    """The sampler's seed and every trial's (first) training seed."""
+    seeds_per_trial: int = 1
+    """Training seeds per trial (``seed`` .. ``seed + seeds_per_trial - 1``); the objective is the mean of
+    their validation scores (one seed picks lucky draws as much as good settings)."""
     startup: int = 4
     """Random trials before TPE models the results."""
     out: str = "runs/search"
@@ -122,6 +129,7 @@ def check_search_args(args: SearchArgs) -> Path:
     _count("trials", args.trials, 1)
     _count("steps", args.steps, 1)
     _count("startup", args.startup, 0)
+    _count("seeds_per_trial", args.seeds_per_trial, 1)
     _count("val_episodes", args.val_episodes, 1)
     _count("threads", args.threads, 1)
     if isinstance(args.seed, bool) or not isinstance(args.seed, int) or not 0 <= args.seed < 2**32:
@@ -165,11 +173,17 @@ def best_file_text(algo: str, settings: dict[str, Any], header: str, steps: int 
     return comment + yaml.safe_dump(table, sort_keys=False, default_flow_style=None)
 
 
-def _train_args(args: SearchArgs, number: int, settings: dict[str, Any], out: Path):
+def _train_args(args: SearchArgs, number: int, settings: dict[str, Any], out: Path, seed: int | None = None):
+    """The ``vfl train`` settings of trial ``number`` (``seed``: one of its training seeds; its run is
+    ``trials/NNN``, or ``trials/NNN/seed-S`` with several seeds per trial)."""
     from agents.training.args import TrainArgs
 
-    return TrainArgs(algo=args.algo, seed=args.seed, total_timesteps=args.steps, n_envs=args.n_envs,
-                     save_dir=str(out / "trials" / f"{number:03d}"), overwrite=True,
+    seed = args.seed if seed is None else seed
+    folder = out / "trials" / f"{number:03d}"
+    if args.seeds_per_trial > 1:
+        folder = folder / f"seed-{seed}"
+    return TrainArgs(algo=args.algo, seed=seed, total_timesteps=args.steps, n_envs=args.n_envs,
+                     save_dir=str(folder), overwrite=True,
                      val_freq=args.steps, val_episodes=args.val_episodes, eval_seeds=0,
                      progress_bar=False, threads=args.threads, overrides=dict(settings))
 
@@ -196,7 +210,7 @@ def _write(study, args: SearchArgs, out: Path, command: str) -> dict[str, Any]:
     write_text(out / "trials.csv", buf.getvalue())
     done = [t for t in study.trials if t.value is not None]
     best = min(done, key=lambda t: (t.value, t.number)) if done else None
-    summary = {"settings": asdict(args), "budget_env_steps": args.trials * args.steps,
+    summary = {"settings": asdict(args), "budget_env_steps": args.trials * args.steps * args.seeds_per_trial,
                "trials_done": len(done), "objective": "last validation score (training-side "
                "validation set; held-out cases never built)",
                "best": None if best is None else {
@@ -228,7 +242,7 @@ def main(args: SearchArgs, command: str | None = None) -> dict[str, Any]:
     sampler = optuna.samplers.TPESampler(seed=args.seed, n_startup_trials=args.startup)
     study = optuna.create_study(study_name=f"vfl-{args.algo}", storage=storage, sampler=sampler,
                                 direction="minimize", load_if_exists=True)
-    stored = {k: study.user_attrs.get(k) for k in _STUDY_KEYS}
+    stored = {k: study.user_attrs.get(k, _STUDY_DEFAULTS.get(k)) for k in _STUDY_KEYS}
     wanted = {k: getattr(args, k) for k in _STUDY_KEYS}
     if study.user_attrs and stored != wanted:
         changed = {k: (stored[k], wanted[k]) for k in _STUDY_KEYS if stored[k] != wanted[k]}
@@ -244,10 +258,16 @@ def main(args: SearchArgs, command: str | None = None) -> dict[str, Any]:
         settings = SPACES[args.algo](trial)
         trial.set_user_attr("settings", settings)
         start = time.perf_counter()
-        run = _train_args(args, trial.number, settings, out)
-        train(run)
-        value, score, lost = objective_of(Path(run.save_dir) / "validation.csv")
+        scores, lost = [], 0
+        for seed in range(args.seed, args.seed + args.seeds_per_trial):
+            run = _train_args(args, trial.number, settings, out, seed)
+            train(run)
+            _, one, one_lost = objective_of(Path(run.save_dir) / "validation.csv")
+            scores.append(one)
+            lost += one_lost
+        value = score = float(sum(scores) / len(scores))
         trial.set_user_attr("score", score)
+        trial.set_user_attr("scores", scores)
         trial.set_user_attr("lost", lost)
         trial.set_user_attr("wall_s", round(time.perf_counter() - start, 1))
         if args.progress:
@@ -278,9 +298,14 @@ def report(out: str | Path) -> str:
     rows.sort(key=lambda r: (float(r["objective"]), int(r["number"])))
     s = summary["settings"]
     keys = sorted({k for r in rows for k in json.loads(r["settings"])})
-    lines = [f"{len(rows)} trials of {s['steps']:,} env steps each ({s['algo'].upper()}, training seed and "
-             f"sampler seed {s['seed']}, TPE after {s['startup']} random trials; "
-             f"{len(rows) * s['steps']:,} env steps spent of the {summary['budget_env_steps']:,} planned). "
+    k = int(s.get("seeds_per_trial", 1))
+    seeds = (f"training seed and sampler seed {s['seed']}" if k == 1 else
+             f"{k} training seeds per trial ({s['seed']}..{s['seed'] + k - 1}), the objective their mean; "
+             f"sampler seed {s['seed']}")
+    lines = [f"{len(rows)} trials of {s['steps']:,} env steps {'each' if k == 1 else 'per seed'} "
+             f"({s['algo'].upper()}, {seeds}, TPE after {s['startup']} random trials; "
+             f"{len(rows) * s['steps'] * k:,} env steps spent of the {summary['budget_env_steps']:,} "
+             "planned). "
              "Objective: the training-side validation score "
              f"of the last model ({s['val_episodes']} scenarios, noise-free and 1 px; mean RMS; lost: "
              "validation episodes that ended early); best first:", "",

@@ -123,3 +123,17 @@ def test_report_tables_the_trials_best_first(study, capsys):
     assert vfl(["search", "--report", str(out)]) == 0 and capsys.readouterr().out == text
     with pytest.raises(SystemExit, match="holds no study"):
         vfl(["search", "--report", str(out / "trials")])
+
+
+def test_several_seeds_per_trial_score_their_mean(tmp_path):
+    out = tmp_path / "multi"
+    summary = main(_tiny(out, trials=1, seeds_per_trial=2), command="test")
+    runs = sorted(p.name for p in (out / "trials" / "000").iterdir())
+    assert runs == ["seed-3", "seed-4"] and summary["budget_env_steps"] == 2 * 256
+    scores = [objective_of(out / "trials" / "000" / r / "validation.csv")[1] for r in runs]
+    assert summary["best"]["objective"] == pytest.approx(sum(scores) / 2)
+    from agents.training.search import report
+
+    assert "2 training seeds per trial (3..4)" in report(out)
+    with pytest.raises(ValueError, match="other settings.*seeds_per_trial"):
+        main(_tiny(out, trials=1))
