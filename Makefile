@@ -148,6 +148,10 @@ docs-seeds: $(STAMP)
 		"ppo-lin2m=$(SEED_RUNS)/ppo-lin2m-seed*" "ppo-search=$(SEED_RUNS)/ppo-search-seed*" \
 		"sac=$(SEED_RUNS)/sac-seed*" "td3=$(SEED_RUNS)/td3-seed*" "ppo-dr=$(SEED_RUNS)/ppo-dr-seed*" \
 		| $(BIN)/vfl readme docs/learning/README.md validation
+	$(BIN)/python -m agents.tools.ship --validation "trial-0=$(SEED_RUNS)/ppo-search-seed[0-2]" \
+		"trial-7=docs/learning/search/ppo/rescore/trial7-seed*" "trial-8=docs/learning/search/ppo/rescore/trial8-seed*" \
+		"ppo=$(SEED_RUNS)/ppo-seed[0-2]" \
+		| $(BIN)/vfl readme docs/learning/README.md rescore
 	$(BIN)/python -m agents.tools.freshness stamp docs-seeds
 
 docs-bench: $(STAMP)
