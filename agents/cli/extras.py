@@ -91,14 +91,14 @@ def _readable_without_sb3(spec: str) -> bool:
     from pathlib import Path
 
     from agents.policies.saved import Unrecognised, read_normalizer, read_saved
+    from agents.policies.sb3 import _find_files  # the loader's own file rules (it imports no SB3)
     from agents.policies.shipped import shipped_dir
 
-    folder = shipped_dir(spec) or Path(spec[4:]).expanduser()
-    model = folder / "model.zip" if folder.is_dir() else folder
     try:
+        model, norm = _find_files(shipped_dir(spec) or Path(spec[4:]).expanduser())
         read_saved(model)
-        if model.with_name("vecnormalize.pkl").is_file():
-            read_normalizer(model.with_name("vecnormalize.pkl"))
+        if norm is not None:
+            read_normalizer(norm)
     except (Unrecognised, OSError, ValueError):
         return False
     return True
@@ -119,7 +119,9 @@ def require_for_policies(command: str, specs: Iterable) -> None:
             text, spec = item, parse_spec(item).spec
         else:
             continue
-        if spec.startswith(("pretrained", "sb3:")):
+        from agents.policies.shipped import shipped_dir
+
+        if shipped_dir(spec) is not None or spec.startswith("sb3:"):
             learned.append((text, spec))
     if learned and _missing(("stable_baselines3", "torch")):
         unread = [text for text, spec in learned if not _readable_without_sb3(spec)]

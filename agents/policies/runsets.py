@@ -105,9 +105,11 @@ def _train_args(match: str) -> dict | None:
 
 
 def _check_same_recipe(text: str, matches: list[str]) -> None:
-    """``ValueError`` naming the first member of a set whose algorithm, env kind or observation differs
-    from the first member's (a foreign run in the set); members without ``train_args.json`` are not
-    compared."""
+    """``ValueError`` naming the first member of a set whose stored recipe (:data:`SHARED`, the settings
+    of its ``train_args.json`` as given: algorithm, env kind, observation, budget, hyperparameter file,
+    envs, history, leaders, gap, ``--set`` overrides) differs from the first member's: a foreign run in
+    the set.  The settings are compared as given, so one recipe given in two forms (a file against the
+    same values as ``--set``) counts as two.  Members without ``train_args.json`` are not compared."""
     first = None
     for match in matches:
         args = _train_args(match)
@@ -121,7 +123,7 @@ def _check_same_recipe(text: str, matches: list[str]) -> None:
         if differ:
             raise ValueError(f"policy spec {text!r}: run {match!r} does not belong with {first[0]!r}: "
                              + ", ".join(f"{k} {b!r} (not {a!r})" for k, (a, b) in differ.items())
-                             + "; a set of runs is one recipe over training seeds")
+                             + "; a set of runs is one recipe over training seeds, given by the same flags")
 
 
 def run_folders(policies: Sequence[str | tuple[str, str]]) -> dict[str, str]:

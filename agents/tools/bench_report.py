@@ -177,7 +177,7 @@ def machine_differences(here: dict[str, Any], there: dict[str, Any]) -> list[str
     a, b = here.get("versions") or {}, there.get("versions") or {}
     for name in sorted(set(a) | set(b)):
         if a.get(name) != b.get(name):
-            out.append(f"{name} {a.get(name, 'absent')} (here) vs {b.get(name, 'absent')} (there)")
+            out.append(f"{name} {a.get(name) or 'absent'} (here) vs {b.get(name) or 'absent'} (there)")
     return out
 
 

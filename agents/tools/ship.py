@@ -28,13 +28,14 @@ import glob
 import hashlib
 import io
 import json
+import os
 import shlex
 import shutil
 import sys
 from pathlib import Path
 from typing import Any
 
-from agents.common.paths import atomic_path, write_json
+from agents.common.paths import write_json
 from agents.policies.shipped import PRETRAINED_DIR, SHIPPED_ALGOS
 
 __all__ = ["validation_score", "median_run", "ship_algo", "ship_pretrained", "card", "validation_table",
@@ -74,18 +75,32 @@ def _sha256(path: Path) -> str:
 
 
 def _copy(source: Path, dest: Path, overwrite: bool, record: dict[str, Any]) -> dict[str, Any]:
-    if (dest / "model.zip").is_file() and not overwrite:
-        raise ValueError(f"{dest} already holds a model.zip; pass --overwrite to replace it")
+    """Copy the run's :data:`FILES` into ``dest``: every file is copied to a temporary name beside its
+    target first, and only when all are copied are they renamed into place, one after the other (a
+    failure while copying leaves the shipped set as it was)."""
+    held = [f for f in (*FILES, "SHIPPED.json") if (dest / f).is_file()]
+    if held and not overwrite:
+        raise ValueError(f"{dest} already holds {held}; pass --overwrite to replace them")
     missing = [f for f in FILES[:2] if not (source / f).is_file()]
     if missing:
         raise ValueError(f"run {str(source)!r} lacks {missing}")
     dest.mkdir(parents=True, exist_ok=True)
-    files = {}
-    for name in FILES:
-        if (source / name).is_file():
-            with atomic_path(dest / name) as tmp:
+    staged = {}
+    try:
+        for name in FILES:
+            if (source / name).is_file():
+                tmp = dest / f".{name}.shipping"
                 shutil.copyfile(source / name, tmp)
-            files[name] = _sha256(dest / name)
+                staged[name] = tmp
+        files = {name: _sha256(tmp) for name, tmp in staged.items()}
+        for name, tmp in staged.items():
+            os.replace(tmp, dest / name)
+    finally:
+        for tmp in staged.values():
+            tmp.unlink(missing_ok=True)
+    for name in FILES:  # a file of an earlier shipped run that this run does not have
+        if name not in staged and (dest / name).is_file():
+            (dest / name).unlink()
     record = {**record, "files": files}
     write_json(dest / "SHIPPED.json", record)
     return record
@@ -98,10 +113,16 @@ def ship_algo(algo: str, runs: list[str | Path], dest: Path | None = None, overw
         raise ValueError(f"algo must be one of {SHIPPED_ALGOS}, got {algo!r}")
     chosen, candidates = median_run(runs)
     for c in candidates:
+        try:
+            args = json.loads((Path(c["run"]) / "train_args.json").read_text())["args"]
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise ValueError(f"run {c['run']!r} has no readable train_args.json ({exc}); ship runs of "
+                             "vfl train") from None
+        if args.get("algo") != algo:
+            raise ValueError(f"run {c['run']!r} was trained with --algo {args.get('algo')}, not {algo}")
+    from agents.policies.runsets import _check_same_recipe
 
-        args = json.loads((Path(c["run"]) / "train_args.json").read_text())["args"]
-        if args["algo"] != algo:
-            raise ValueError(f"run {c['run']!r} was trained with --algo {args['algo']}, not {algo}")
+    _check_same_recipe(f"ship {algo}", [c["run"] for c in candidates])  # one recipe over training seeds
     record = {"spec": f"pretrained-{algo}", "rule": RULE_ALGO, "chosen": chosen, "candidates": candidates,
               "command": command}
     return _copy(Path(chosen["run"]), dest or PRETRAINED_DIR / algo, overwrite, record)

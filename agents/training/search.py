@@ -15,8 +15,11 @@ so the **budget** is ``trials x steps x seeds_per_trial`` env steps, stated in `
 ``OUT/trials/NNN/seed-S``) and its objective is the mean of their scores.
 
 The study lives in ``OUT/study.db`` (SQLite): running the same command again resumes it (the finished
-trials are kept, an interrupted one is run again) and refuses other settings.  Each trial's run is in
-``OUT/trials/NNN`` (loadable as ``sb3:OUT/trials/NNN``).  After every trial, atomically:
+trials are kept, an interrupted one is run again with its settings, the sampler is seeded past the draws
+it made) and refuses other settings or another algorithm's study.  Two searches on one folder at once
+are not guarded against (the second marks the first one's running trial failed).  Each trial's run is in
+``OUT/trials/NNN`` (loadable as ``sb3:OUT/trials/NNN``; with several seeds per trial
+``OUT/trials/NNN/seed-S``, ``search.json``'s ``best.runs``).  After every trial, atomically:
 ``OUT/trials.csv`` (one row per trial: number, state, objective, score, lost, wall time, settings),
 ``OUT/best.yml`` (the algorithm's hyperparameter file with the best trial's settings in its
 single-follower entry: ``vfl train --hyperparams OUT/best.yml``, or ``rl_zoo3.train --conf-file``) and
@@ -216,7 +219,9 @@ def _write(study, args: SearchArgs, out: Path, command: str) -> dict[str, Any]:
                "best": None if best is None else {
                    "number": best.number, "objective": best.value, "score": best.user_attrs["score"],
                    "lost": best.user_attrs["lost"], "settings": best.user_attrs["settings"],
-                   "run": str(out / "trials" / f"{best.number:03d}")},
+                   "run": str(out / "trials" / f"{best.number:03d}"),
+                   "runs": [_train_args(args, best.number, {}, out, seed).save_dir
+                            for seed in range(args.seed, args.seed + args.seeds_per_trial)]},
                "command": command, "provenance": collect_provenance()}
     if best is not None:
         header = (f"vfl search: best of {len(done)} trials of {args.steps} env steps ({args.algo}, seed "
@@ -239,9 +244,15 @@ def main(args: SearchArgs, command: str | None = None) -> dict[str, Any]:
     out.mkdir(parents=True, exist_ok=True)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     storage = f"sqlite:///{(out / 'study.db').resolve()}"
-    sampler = optuna.samplers.TPESampler(seed=args.seed, n_startup_trials=args.startup)
-    study = optuna.create_study(study_name=f"vfl-{args.algo}", storage=storage, sampler=sampler,
-                                direction="minimize", load_if_exists=True)
+    others = [n for n in optuna.study.get_all_study_names(storage) if n != f"vfl-{args.algo}"]
+    if others:  # its trial folders would be overwritten by this algorithm's trials
+        raise ValueError(f"--out {str(out)!r} holds a study of another algorithm ({', '.join(others)}); use "
+                         "another --out folder")
+    study = optuna.create_study(study_name=f"vfl-{args.algo}", storage=storage, direction="minimize",
+                                load_if_exists=True)
+    # a resumed study's sampler is seeded past the draws it made, so that it does not repeat them
+    study.sampler = optuna.samplers.TPESampler(seed=args.seed + len(study.trials),
+                                               n_startup_trials=args.startup)
     stored = {k: study.user_attrs.get(k, _STUDY_DEFAULTS.get(k)) for k in _STUDY_KEYS}
     wanted = {k: getattr(args, k) for k in _STUDY_KEYS}
     if study.user_attrs and stored != wanted:
@@ -250,9 +261,11 @@ def main(args: SearchArgs, command: str | None = None) -> dict[str, Any]:
                          "use another --out folder")
     for k, v in wanted.items():
         study.set_user_attr(k, v)
-    for t in study.trials:  # an interrupted trial runs again
+    for t in study.trials:  # an interrupted trial runs again, with its settings
         if t.state == optuna.trial.TrialState.RUNNING:
             study.tell(t.number, state=optuna.trial.TrialState.FAIL)
+            if t.params:
+                study.enqueue_trial(t.params)
 
     def objective(trial) -> float:
         settings = SPACES[args.algo](trial)

@@ -105,7 +105,8 @@ def test_a_command_whose_parser_cannot_be_built_says_so_and_the_others_work(monk
 
 def test_the_scripted_baselines_need_no_extra(monkeypatch):
     _block(monkeypatch, "stable_baselines3", "torch")
-    extras.require_for_policies("evaluate", ["observer", "fl-tuned", "observer-tuned", "mine=./f.py:make"])
+    extras.require_for_policies("evaluate", ["observer", "fl-tuned", "observer-tuned", "mine=./f.py:make",
+                                             "pretrained_mine.py:make", "pretrained/mine.py:make"])
     from agents.policies.registry import make_policy
     from vfl_env.envs import FollowTheLeaderEnv
 

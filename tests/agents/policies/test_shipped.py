@@ -10,6 +10,8 @@ from vfl_env import FollowTheLeaderVectorEnv  # noqa: E402
 
 
 def test_pretrained_ppo_is_its_folder_as_an_sb3_spec():
+    assert shipped.shipped_dir("pretrained-ppo") == shipped.PRETRAINED_DIR / "ppo"
+    assert (shipped.PRETRAINED_DIR / "ppo" / "model.zip").is_file()
     env = FollowTheLeaderVectorEnv(num_envs=3)
     obs, _ = env.reset(seed=2)
     a, _ = make_policy("pretrained-ppo", env).predict(obs, deterministic=True)

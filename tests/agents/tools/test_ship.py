@@ -36,7 +36,7 @@ def test_ship_copies_the_median_and_records_the_rule(tmp_path):
     stored = json.loads((dest / "SHIPPED.json").read_text())
     assert stored["chosen"]["score"] == 0.2 and len(stored["candidates"]) == 3 and "median" in stored["rule"]
     assert set(record["files"]) == {"model.zip", "vecnormalize.pkl", "train_args.json", "validation.csv"}
-    with pytest.raises(ValueError, match="already holds a model.zip; pass --overwrite"):
+    with pytest.raises(ValueError, match=r"already holds \[.model.zip.*\]; pass --overwrite"):
         ship_algo("ppo", runs, dest=dest)
     assert (dest / "model.zip").read_bytes() == b"s2"
 
@@ -94,3 +94,34 @@ def test_the_validation_table_gives_each_sets_median_best_and_worst(tmp_path, mo
         validation_table([f"b={tmp_path}/none*"])
     with pytest.raises(ValueError, match="NAME=GLOB"):
         validation_table(["nolabel"])
+
+
+def test_runs_of_two_recipes_are_not_one_median(tmp_path):
+    a, b = _run(tmp_path, "a", 0.1), _run(tmp_path, "b", 0.2)
+    (b / "train_args.json").write_text(json.dumps({"args": {"algo": "ppo", "overrides": {"gamma": 0.9}}}))
+    with pytest.raises(ValueError, match=r"run '.*b' does not belong with '.*a': overrides"):
+        ship_algo("ppo", [a, b], dest=tmp_path / "d")
+    (b / "train_args.json").write_text("{broken")
+    with pytest.raises(ValueError, match="has no readable train_args.json"):
+        ship_algo("ppo", [a, b], dest=tmp_path / "d")
+    assert not (tmp_path / "d").exists()
+
+
+def test_a_failed_copy_leaves_the_shipped_set_as_it_was(tmp_path, monkeypatch):
+    import agents.tools.ship as ship
+
+    dest = tmp_path / "pretrained" / "ppo"
+    ship_algo("ppo", [_run(tmp_path / "r1", "old", 0.1)], dest=dest)
+    real = ship.shutil.copyfile
+
+    def fail_on_normaliser(src, dst):
+        if str(src).endswith("vecnormalize.pkl"):
+            raise OSError("disk full")
+        return real(src, dst)
+
+    monkeypatch.setattr(ship.shutil, "copyfile", fail_on_normaliser)
+    with pytest.raises(OSError, match="disk full"):
+        ship_algo("ppo", [_run(tmp_path / "r2", "new", 0.1)], dest=dest, overwrite=True)
+    assert (dest / "model.zip").read_bytes() == b"old" and (dest / "vecnormalize.pkl").read_bytes() == b"nold"
+    assert sorted(p.name for p in dest.iterdir()) == ["SHIPPED.json", "model.zip", "train_args.json",
+                                                       "validation.csv", "vecnormalize.pkl"]

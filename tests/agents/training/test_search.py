@@ -75,6 +75,17 @@ def test_the_same_command_resumes_and_other_settings_are_refused(study, tmp_path
     assert again["trials_done"] == 2 and again["best"] == summary["best"]
     with pytest.raises(ValueError, match=r"other settings.*steps"):
         main(SearchArgs(**{**_tiny(out).__dict__, "steps": 512}))
+    with pytest.raises(ValueError, match=r"holds a study of another algorithm \(vfl-ppo\)"):
+        main(SearchArgs(**{**_tiny(out).__dict__, "algo": "sac"}))
+
+
+def test_a_resumed_study_draws_new_settings(tmp_path):
+    out = tmp_path / "resumed"
+    random = {"startup": 4}  # both trials from the random start-up draws, where a re-seeded sampler repeats
+    main(SearchArgs(**{**_tiny(out, trials=1).__dict__, **random}), command="first")
+    after = main(SearchArgs(**{**_tiny(out, trials=2).__dict__, **random}), command="resumed")
+    rows = list(csv.DictReader((out / "trials.csv").open()))
+    assert after["trials_done"] == 2 and rows[0]["settings"] != rows[1]["settings"]
 
 
 @pytest.mark.parametrize("field,value,match", [
@@ -130,6 +141,7 @@ def test_several_seeds_per_trial_score_their_mean(tmp_path):
     summary = main(_tiny(out, trials=1, seeds_per_trial=2), command="test")
     runs = sorted(p.name for p in (out / "trials" / "000").iterdir())
     assert runs == ["seed-3", "seed-4"] and summary["budget_env_steps"] == 2 * 256
+    assert [p.rpartition("/")[2] for p in summary["best"]["runs"]] == runs
     scores = [objective_of(out / "trials" / "000" / r / "validation.csv")[1] for r in runs]
     assert summary["best"]["objective"] == pytest.approx(sum(scores) / 2)
     from agents.training.search import report
