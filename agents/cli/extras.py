@@ -109,6 +109,7 @@ def require_for_policies(command: str, specs: Iterable) -> None:
     and ``sb3:PATH``: the train extra, unless the model is read in full without it, as the shipped
     followers are); the scripted baselines and user files need none.  ``specs``: ``--policies``
     entries, or ``(label, spec)`` pairs of the members of sets of runs."""
+    from agents.common.shipped import shipped_dir
     from agents.policies.specs import parse_spec
 
     learned = []
@@ -119,8 +120,6 @@ def require_for_policies(command: str, specs: Iterable) -> None:
             text, spec = item, parse_spec(item).spec
         else:
             continue
-        from agents.policies.shipped import shipped_dir
-
         if shipped_dir(spec) is not None or spec.startswith("sb3:"):
             learned.append((text, spec))
     if learned and _missing(("stable_baselines3", "torch")):

@@ -38,6 +38,8 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+from agents.common.shipped import PRETRAINED_DIR, shipped_dir
+
 __all__ = ["PACKAGES", "collect", "code_version", "git_commit", "package_versions", "policy_files",
            "sha256_file", "spec_paths", "split_label"]
 
@@ -48,7 +50,6 @@ PACKAGES = ("numpy", "scipy", "numba", "gymnasium", "pettingzoo", "torch", "stab
 #: the repository (or site-packages) folder holding vfl_env, baselines and agents
 _ROOT = Path(__file__).resolve().parents[2]
 #: the shipped files (agents/pretrained)
-_PRETRAINED = Path(__file__).resolve().parents[1] / "pretrained"
 
 
 def sha256_file(path: str | Path) -> str:
@@ -141,12 +142,10 @@ def _module_file(module: str) -> Path | None:
 
 def spec_paths(spec: str) -> list[Path]:
     """The files policy ``spec`` (without a ``NAME=``) reads (see the module docstring)."""
-    if spec == "pretrained":
-        return _sb3_paths(_PRETRAINED)
-    if spec in ("pretrained-ppo", "pretrained-sac", "pretrained-td3"):  # agents.policies.shipped
-        return _sb3_paths(_PRETRAINED / spec[len("pretrained-"):])
+    if shipped_dir(spec) is not None:
+        return _sb3_paths(shipped_dir(spec))
     if spec in ("observer-tuned", "fl-tuned"):
-        return [_PRETRAINED / f"{spec}.json"]
+        return [PRETRAINED_DIR / f"{spec}.json"]
     if spec.startswith("sb3:"):
         return _sb3_paths(Path(spec[4:]).expanduser())
     if spec.startswith("rllib:"):

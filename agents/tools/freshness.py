@@ -63,7 +63,7 @@ def _import_graph(root: Path) -> str:
 
 #: the policies every benchmark scores: how they are built and loaded, and the shipped files
 _POLICIES = ("baselines/*.py", "agents/policies/registry.py", "agents/policies/specs.py",
-             "agents/policies/sb3.py", "agents/policies/shipped.py", "agents/policies/tuned.py",
+             "agents/policies/sb3.py", "agents/common/shipped.py", "agents/policies/tuned.py",
              "agents/policies/features.py", "agents/policies/history.py", "agents/policies/saved.py",
              "agents/policies/inputs.py",
              "agents/pretrained/model.zip", "agents/pretrained/vecnormalize.pkl",

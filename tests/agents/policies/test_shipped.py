@@ -20,7 +20,9 @@ def test_pretrained_ppo_is_its_folder_as_an_sb3_spec():
 
 
 def test_an_algorithm_not_shipped_is_refused_by_name(tmp_path, monkeypatch):
-    monkeypatch.setattr(shipped, "PRETRAINED_DIR", tmp_path)
+    import agents.common.shipped
+
+    monkeypatch.setattr(agents.common.shipped, "PRETRAINED_DIR", tmp_path)
     env = FollowTheLeaderVectorEnv(num_envs=1)
     with pytest.raises(ValueError, match=r"policy 'pretrained-td3' is not shipped with this install"):
         make_policy("pretrained-td3", env)
