@@ -44,3 +44,33 @@ def tiny_run(tmp_path_factory):
     save = tmp_path_factory.mktemp("tiny_ppo")
     summary = main(tiny_args(save))
     return save, summary
+
+
+def interrupt_training(patch, steps: int, after_step: bool = False) -> None:
+    """Make the next ``vfl train`` run raise KeyboardInterrupt (Ctrl-C) in the checkpoint callback at the
+    first step past ``steps`` env steps (``after_step``: once that step's callback work, a checkpoint
+    included, is done); ``patch`` is a ``monkeypatch`` (or its ``context()``)."""
+    import agents.training.build
+
+    original = agents.training.build.checkpoint_callback
+
+    def interrupted(*args):
+        callback = original(*args)
+        on_step = callback._on_step
+
+        def step():
+            result = on_step() if after_step else None
+            if callback.num_timesteps > steps:
+                raise KeyboardInterrupt
+            return result if after_step else on_step()
+
+        callback._on_step = step
+        return callback
+
+    patch.setattr(agents.training.build, "checkpoint_callback", interrupted)
+
+
+@pytest.fixture(name="interrupt_training", scope="session")
+def interrupt_training_fixture():
+    """:func:`interrupt_training`: Ctrl-C a training run past a number of env steps."""
+    return interrupt_training

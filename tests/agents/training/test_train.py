@@ -172,27 +172,10 @@ def test_cli_refuses_bad_output_paths_before_training(tmp_path):
     assert not (tmp_path / "new").exists()  # refused before any work
 
 
-def test_an_interrupted_run_resumes_to_its_total(tmp_path, tiny_args, monkeypatch):
+def test_an_interrupted_run_resumes_to_its_total(tmp_path, tiny_args, monkeypatch, interrupt_training):
     """Ctrl-C after the 256-step checkpoint; --resume continues from it to the run's 512 steps."""
-    import agents.training.build
-
     run = tmp_path / "run"
-    original = agents.training.build.checkpoint_callback
-
-    def interrupted(*args):
-        callback = original(*args)
-        on_step = callback._on_step
-
-        def step():
-            result = on_step()
-            if callback.num_timesteps > 256:  # the first step after the checkpoint
-                raise KeyboardInterrupt
-            return result
-
-        callback._on_step = step
-        return callback
-
-    monkeypatch.setattr(agents.training.build, "checkpoint_callback", interrupted)
+    interrupt_training(monkeypatch, 256, after_step=True)  # the first step after the checkpoint
     with pytest.raises(KeyboardInterrupt):
         main(tiny_args(run, total_timesteps=512, checkpoint_freq=128))
     monkeypatch.undo()

@@ -21,7 +21,8 @@ def _leaders(venv) -> list:
     return [env.config.maneuver for env in venv.envs]
 
 
-def test_the_training_mix_reaches_every_scenario_and_resumes(tmp_path, tiny_args, user_module, monkeypatch):
+def test_the_training_mix_reaches_every_scenario_and_resumes(tmp_path, tiny_args, user_module, monkeypatch,
+                                                             interrupt_training):
     """random, circle and a user's module:function by weight; train_args.json keeps the specs, and a run
     interrupted after a checkpoint resumes to exactly the uninterrupted parameters."""
     import torch
@@ -54,22 +55,8 @@ def test_the_training_mix_reaches_every_scenario_and_resumes(tmp_path, tiny_args
     assert stored["maneuvers"] == ["random", "circle", user_module]
     assert stored["maneuver_weights"] == [1.0, 1.0, 2.0]
 
-    original = agents.training.build.checkpoint_callback
-
-    def interrupted(*args):
-        callback = original(*args)
-        on_step = callback._on_step
-
-        def step():
-            if callback.num_timesteps > 300:
-                raise KeyboardInterrupt
-            return on_step()
-
-        callback._on_step = step
-        return callback
-
     with monkeypatch.context() as patch:
-        patch.setattr(agents.training.build, "checkpoint_callback", interrupted)
+        interrupt_training(patch, 300)
         with pytest.raises(KeyboardInterrupt):
             main(tiny_args(tmp_path / "cut", **mix))
     resumed = main(TrainArgs(resume=str(tmp_path / "cut"), progress_bar=False))

@@ -4,36 +4,18 @@ import numpy as np
 import pytest
 import torch
 
-import agents.training.build
 from agents.policies.sb3 import SB3Policy
 from agents.training.train import TrainArgs, main
 
 OFF_POLICY = {"learning_starts": 100, "batch_size": 32, "buffer_size": 2000, "gradient_steps": 1}
 
 
-def _interrupted_at(monkeypatch, steps: int) -> None:
-    """Make the next run raise KeyboardInterrupt (Ctrl-C) at the first step past ``steps``."""
-    original = agents.training.build.checkpoint_callback
-
-    def interrupted(*args):
-        callback = original(*args)
-        on_step = callback._on_step
-
-        def step():
-            if callback.num_timesteps > steps:
-                raise KeyboardInterrupt
-            return on_step()
-
-        callback._on_step = step
-        return callback
-
-    monkeypatch.setattr(agents.training.build, "checkpoint_callback", interrupted)
 
 
 @pytest.mark.parametrize("env, algo, eval_freq", [("single", "ppo", 256), ("formation", "ppo", 0),
                                                   ("single", "sac", 0)])
 def test_a_resumed_run_is_bit_identical_to_an_uninterrupted_one(tmp_path, tiny_args, monkeypatch,
-                                                                 env, algo, eval_freq):
+                                                                 interrupt_training, env, algo, eval_freq):
     """1024 steps, checkpoints every 256; Ctrl-C at step ~600 (mid-episode, after the scenario re-draw
     at 384), resume from the 512 checkpoint, finish: every tensor equals the uninterrupted run's."""
     changes = dict(total_timesteps=1024, checkpoint_freq=256, eval_freq=eval_freq, env=env, algo=algo,
@@ -42,7 +24,7 @@ def test_a_resumed_run_is_bit_identical_to_an_uninterrupted_one(tmp_path, tiny_a
         changes["overrides"] = OFF_POLICY
     whole = main(tiny_args(tmp_path / "whole", **changes))
     with monkeypatch.context() as patch:
-        _interrupted_at(patch, 600)
+        interrupt_training(patch, 600)
         with pytest.raises(KeyboardInterrupt):
             main(tiny_args(tmp_path / "cut", **changes))
     assert not (tmp_path / "cut" / "checkpoints" / "model_768_steps.zip").exists()
@@ -86,11 +68,12 @@ def test_a_checkpoint_holds_the_state_the_model_zip_does_not(tmp_path, tiny_args
         assert pickle.load(fh).size() == 128 // 2  # 2 envs: one transition per env step
 
 
-def test_a_checkpoint_without_its_state_file_still_resumes(tmp_path, tiny_args, monkeypatch):
+def test_a_checkpoint_without_its_state_file_still_resumes(tmp_path, tiny_args, monkeypatch,
+                                                          interrupt_training):
     """A checkpoint folder of the older format (model and normaliser only): the envs restart their
     episodes, the run goes on from the checkpoint's statistics to its total."""
     with monkeypatch.context() as patch:
-        _interrupted_at(patch, 256)
+        interrupt_training(patch, 256)
         with pytest.raises(KeyboardInterrupt):
             main(tiny_args(tmp_path, total_timesteps=512, checkpoint_freq=256))
     (tmp_path / "checkpoints" / "model_state_256_steps.pkl").unlink()

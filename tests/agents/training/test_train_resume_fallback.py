@@ -34,26 +34,10 @@ def test_checkpoint_damage_finds_cut_files(tmp_path):
 
 
 @pytest.mark.parametrize("cut", ["model", "state"])
-def test_resume_falls_back_to_the_newest_intact_checkpoint(tmp_path, tiny_args, monkeypatch, capsys, cut):
-    import agents.training.build
-
+def test_resume_falls_back_to_the_newest_intact_checkpoint(tmp_path, tiny_args, monkeypatch, capsys, cut,
+                                                           interrupt_training):
     run = tmp_path / "run"
-    original = agents.training.build.checkpoint_callback
-
-    def interrupted(*args):
-        callback = original(*args)
-        on_step = callback._on_step
-
-        def step():
-            result = on_step()
-            if callback.num_timesteps > 384:  # after the third checkpoint
-                raise KeyboardInterrupt
-            return result
-
-        callback._on_step = step
-        return callback
-
-    monkeypatch.setattr(agents.training.build, "checkpoint_callback", interrupted)
+    interrupt_training(monkeypatch, 384, after_step=True)  # after the third checkpoint
     with pytest.raises(KeyboardInterrupt):
         main(tiny_args(run, total_timesteps=512, checkpoint_freq=128))
     monkeypatch.undo()
