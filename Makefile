@@ -127,7 +127,8 @@ docs-robustness: $(STAMP)
 SEEDS := docs/learning/seeds
 SEED_RUNS := docs/learning/runs/seeds
 SEED_SETS := "ppo=sb3:$(SEED_RUNS)/ppo-seed*" "ppo-lin2m=sb3:$(SEED_RUNS)/ppo-lin2m-seed*" \
-	"ppo-search=sb3:$(SEED_RUNS)/ppo-search-seed*" "sac=sb3:$(SEED_RUNS)/sac-seed*" "td3=sb3:$(SEED_RUNS)/td3-seed*"
+	"ppo-search=sb3:$(SEED_RUNS)/ppo-search-seed*" "sac=sb3:$(SEED_RUNS)/sac-seed*" "td3=sb3:$(SEED_RUNS)/td3-seed*" \
+	"ppo-lstm=sb3:$(SEED_RUNS)/ppo_lstm-seed*"
 docs-seeds: $(STAMP)
 	mkdir -p $(SEEDS) $(SEEDS)/in-distribution $(SEEDS)/chain3 $(SEEDS)/chain5
 	$(BIN)/vfl evaluate --policies $(SEED_SETS) "ppo-best=sb3:$(SEED_RUNS)/ppo-seed*/best" \
@@ -146,8 +147,8 @@ docs-seeds: $(STAMP)
 	$(BIN)/python -m agents.tools.ship --card | $(BIN)/vfl readme agents/pretrained/MODEL_CARD.md shipped
 	$(BIN)/python -m agents.tools.ship --validation "ppo=$(SEED_RUNS)/ppo-seed*" \
 		"ppo-lin2m=$(SEED_RUNS)/ppo-lin2m-seed*" "ppo-search=$(SEED_RUNS)/ppo-search-seed*" \
-		"sac=$(SEED_RUNS)/sac-seed*" "td3=$(SEED_RUNS)/td3-seed*" "ppo-dr=$(SEED_RUNS)/ppo-dr-seed*" \
-		| $(BIN)/vfl readme docs/learning/README.md validation
+		"sac=$(SEED_RUNS)/sac-seed*" "td3=$(SEED_RUNS)/td3-seed*" "ppo-lstm=$(SEED_RUNS)/ppo_lstm-seed*" \
+		"ppo-dr=$(SEED_RUNS)/ppo-dr-seed*" | $(BIN)/vfl readme docs/learning/README.md validation
 	$(BIN)/python -m agents.tools.ship --validation "trial-0=$(SEED_RUNS)/ppo-search-seed[0-2]" \
 		"trial-7=docs/learning/search/ppo/rescore/trial7-seed*" "trial-8=docs/learning/search/ppo/rescore/trial8-seed*" \
 		"ppo=$(SEED_RUNS)/ppo-seed[0-2]" \

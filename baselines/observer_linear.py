@@ -3,6 +3,9 @@
 Every formula is in :mod:`vfl_env.sim.linearization`; this module only wires them to the env (the
 observer's per-step prediction is :func:`~vfl_env.sim.linearization.augmented_rk4`, the unchecked
 step behind :func:`~vfl_env.sim.linearization.augmented_step`, on inputs checked once per call).
+
+(Over ~400 lines: one controller: its design, observer, regulator and latency/lag compensation share
+one state layout.)
 """
 
 from __future__ import annotations

@@ -34,6 +34,9 @@ it again, by common random numbers).
 ('start_spread', ((0.4, 0.4, 0.3), (0.2, 0.2, 0.1)), ('0.4:0.4:0.3', '0.2:0.2:0.1'))
 >>> parse_sweep("dt=0.05,0.1").levels
 (0.05, 0.1)
+
+(Over ~400 lines: one result: the levels' checks, the runs with common random numbers, and the
+table, figure, breaking points and sentences drawn from them.)
 """
 
 from __future__ import annotations

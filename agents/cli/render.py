@@ -25,6 +25,9 @@ Env keywords that the policy spec needs (``agents.benchmark.harness.policy_env_k
 ``leader_velocity="known"``) are set unless ``--set`` overrides them.  Every step is recorded into
 the trails; one frame in ``--stride`` is kept (a ``.png`` keeps only the last).  Without ``--out``
 a pygame window needs a display: on a headless machine give ``--out``.
+
+(Over ~400 lines: one command: its arguments, their bounds (checked before any work) and the frames'
+writing.)
 """
 
 from __future__ import annotations

@@ -11,7 +11,8 @@ gives the steps of :class:`agents.policies.sb3.NumpyActor`, the same arrays
 ``normalize_obs`` is VecNormalize's own formula.
 
 Only what is recognised in full is read so: an ``MlpPolicy`` of PPO/A2C (``ActorCriticPolicy``),
-SAC (``SACPolicy``) or TD3/DDPG (``TD3Policy``) over a 1-D Box with a Box action space, no gSDE,
+SAC (``SACPolicy``) or TD3/DDPG (``TD3Policy``), or sb3-contrib's ``MlpLstmPolicy`` of RecurrentPPO
+(``RecurrentActorCriticPolicy``, one LSTM layer) over a 1-D Box with a Box action space, no gSDE,
 the default flatten extractor, Linear layers with biases and Tanh or ReLU between them (the state
 dict's keys must be exactly that layout), float32/float64 storages; a VecNormalize over a Box.
 Anything else raises :class:`Unrecognised` saying what, and the caller loads through SB3 instead
@@ -182,7 +183,8 @@ def read_state_dict(raw: bytes) -> dict[str, np.ndarray]:
 #: policy classes read here -> their default activation (SB3's) and kind
 _POLICIES = {("stable_baselines3.common.policies", "ActorCriticPolicy"): ("tanh", "actor-critic"),
              ("stable_baselines3.sac.policies", "SACPolicy"): ("relu", "sac"),
-             ("stable_baselines3.td3.policies", "TD3Policy"): ("relu", "td3")}
+             ("stable_baselines3.td3.policies", "TD3Policy"): ("relu", "td3"),
+             ("sb3_contrib.common.recurrent.policies", "RecurrentActorCriticPolicy"): ("tanh", "recurrent")}
 
 _ACTIVATIONS = {"<class 'torch.nn.modules.activation.Tanh'>": "tanh",
                 "<class 'torch.nn.modules.activation.ReLU'>": "relu"}
@@ -191,6 +193,8 @@ _ACTIVATIONS = {"<class 'torch.nn.modules.activation.Tanh'>": "tanh",
 _INERT_KWARGS = {"net_arch", "activation_fn", "log_std_init", "ortho_init", "optimizer_class",
                  "optimizer_kwargs", "n_critics", "share_features_extractor", "normalize_images",
                  "use_expln", "clip_mean", "full_std"}
+#: a recurrent policy's further policy_kwargs that keep its actor one LSTM layer then the MLP
+_RECURRENT_KWARGS = {"lstm_hidden_size", "enable_critic_lstm", "shared_lstm", "n_lstm_layers"}
 
 #: state-dict keys besides the actor's, per kind (critics, value head, log std)
 _OTHER_KEYS = {"actor-critic": re.compile(r"log_std|mlp_extractor\.value_net\.\d+\.(weight|bias)|"
@@ -198,7 +202,10 @@ _OTHER_KEYS = {"actor-critic": re.compile(r"log_std|mlp_extractor\.value_net\.\d
                "sac": re.compile(r"actor\.log_std\.(weight|bias)|"
                                  r"critic(_target)?\.qf\d+\.\d+\.(weight|bias)"),
                "td3": re.compile(r"actor_target\.mu\.\d+\.(weight|bias)|"
-                                 r"critic(_target)?\.qf\d+\.\d+\.(weight|bias)")}
+                                 r"critic(_target)?\.qf\d+\.\d+\.(weight|bias)"),
+               "recurrent": re.compile(r"log_std|mlp_extractor\.value_net\.\d+\.(weight|bias)|"
+                                       r"value_net\.(weight|bias)|lstm_critic\.(weight|bias)_(ih|hh)_l0|"
+                                       r"critic\.(weight|bias)")}
 
 
 @dataclass(frozen=True)
@@ -236,7 +243,25 @@ def _linear(state: dict[str, np.ndarray], name: str, what: str) -> tuple[str, An
     return ("linear", (np.ascontiguousarray(weight.astype(np.float64).T), bias.astype(np.float64)))
 
 
+def _lstm(state: dict[str, np.ndarray]) -> tuple[str, Any]:
+    """RecurrentPPO's ``lstm_actor`` (one layer) as :class:`agents.policies.sb3.NumpyActor`'s step."""
+    names = [f"lstm_actor.{w}_{g}_l0" for w in ("weight", "bias") for g in ("ih", "hh")]
+    w_ih, w_hh, b_ih, b_hh = (state.get(n) for n in names)
+    if any(a is None for a in (w_ih, w_hh, b_ih, b_hh)):
+        raise Unrecognised("lstm_actor is not one LSTM layer with biases")
+    if (w_hh.ndim != 2 or w_hh.shape[0] != 4 * w_hh.shape[1] or w_ih.ndim != 2
+            or w_ih.shape[0] != w_hh.shape[0] or not b_ih.shape == b_hh.shape == w_hh.shape[:1]):
+        raise Unrecognised("lstm_actor is not one LSTM layer with biases")
+    # as NumpyActor.of: float64, the weights transposed and contiguous, the two biases summed
+    return ("lstm", (np.ascontiguousarray(w_ih.astype(np.float64).T),
+                     np.ascontiguousarray(w_hh.astype(np.float64).T),
+                     b_ih.astype(np.float64) + b_hh.astype(np.float64)))
+
+
 def _actor(kind: str, state: dict[str, np.ndarray], activation: str) -> tuple[list, set[str]]:
+    if kind == "recurrent":  # RecurrentPPO: lstm_actor, then as PPO
+        steps, used = _actor("actor-critic", state, activation)
+        return [_lstm(state)] + steps, used | {k for k in state if k.startswith("lstm_actor.")}
     if kind == "actor-critic":  # PPO, A2C: policy_net, then action_net (the Gaussian's mean)
         steps, used = _chain(state, "mlp_extractor.policy_net.", activation, "mlp_extractor.policy_net")
         return steps + [_linear(state, "action_net", "action_net")], used | {"action_net.weight",
@@ -277,9 +302,12 @@ def read_saved(path: str | Path) -> Saved:
     kwargs = {k: v for k, v in kwargs.items() if k not in (":type:", ":serialized:")}
     if kwargs.pop("use_sde", False) is not False:  # SAC keeps use_sde in its policy_kwargs too
         raise Unrecognised("the policy uses gSDE")
-    unknown = sorted(set(kwargs) - _INERT_KWARGS)
+    known = _INERT_KWARGS | (_RECURRENT_KWARGS if kind == "recurrent" else set())
+    unknown = sorted(set(kwargs) - known)
     if unknown:
-        raise Unrecognised(f"policy_kwargs has {unknown} (read here: {sorted(_INERT_KWARGS)})")
+        raise Unrecognised(f"policy_kwargs has {unknown} (read here: {sorted(known)})")
+    if int(kwargs.get("n_lstm_layers", 1)) != 1:
+        raise Unrecognised(f"the LSTM has {kwargs['n_lstm_layers']} layers (one read here)")
     activation = default_activation
     if "activation_fn" in kwargs:
         activation = _ACTIVATIONS.get(kwargs["activation_fn"])
@@ -300,7 +328,9 @@ def read_saved(path: str | Path) -> Saved:
     others = sorted(k for k in set(state) - used if not _OTHER_KEYS[kind].fullmatch(k))
     if others:
         raise Unrecognised(f"the state dict has {others[:5]} (not an MlpPolicy's)")
-    sizes = [arg[0].shape for step, arg in steps if step == "linear"]
+    # a Linear's (in, out); an LSTM's w_ih.T (D, 4H) and w_hh.T (H, 4H): in D, out H
+    sizes = [arg[0].shape if step == "linear" else (arg[0].shape[0], arg[1].shape[0])
+             for step, arg in steps if step in ("linear", "lstm")]
     if (sizes[0][0] != observation_space.shape[0] or sizes[-1][1] != action_space.shape[0]
             or any(a[1] != b[0] for a, b in zip(sizes, sizes[1:]))):
         raise Unrecognised(f"the layer shapes {sizes} do not chain from {observation_space.shape} "
@@ -308,7 +338,8 @@ def read_saved(path: str | Path) -> Saved:
     meta = data.get("vfl_meta") or {}
     if not isinstance(meta, dict) or ":serialized:" in meta:
         raise Unrecognised("vfl_meta is not plain JSON")
-    return Saved(dict(meta), observation_space, action_space, steps, kind != "actor-critic", kind)
+    return Saved(dict(meta), observation_space, action_space, steps,
+                 kind not in ("actor-critic", "recurrent"), kind)
 
 
 class _RunningMeanStd:

@@ -21,9 +21,12 @@ as a ``(B, H)`` array, and ``episode_start`` (or ``state=None``) restarts it, as
 does not depend on the batch it came in, torch's thread count or the number of cores (torch's
 batched matmuls differ in the last bits with both, up to 3e-7 here), and it agrees with
 ``model.predict`` to ~1e-6 (float32 against float64 arithmetic).  Across CPU architectures the
-BLAS and numpy kernels may still round differently.  An actor this pass does not cover (another
-features extractor, gSDE, a layer other than Linear / Tanh / ReLU / Identity, a recurrent policy)
-runs through torch, with a warning saying why; sampled actions (``deterministic=False``) always do.
+BLAS and numpy kernels may still round differently.  sb3-contrib's RecurrentPPO (``MlpLstmPolicy``,
+``vfl train --algo ppo_lstm``) is covered too: its one-layer actor LSTM is a numpy step whose
+``(h, c)`` per row rides in ``state`` after the history (zeroed where ``episode_start`` is set, as
+RecurrentPPO does).  An actor this pass does not cover (another features extractor, gSDE, a layer
+other than Linear / Tanh / ReLU / Identity, a deeper LSTM) runs through torch, with a warning saying
+why; sampled actions (``deterministic=False``) always do.
 
 **Loading reads the actor from the files** (:mod:`agents.policies.saved`): an MlpPolicy of PPO/A2C,
 SAC or TD3/DDPG and its VecNormalize statistics come from the zip's ``data`` JSON and ``policy.pth``
@@ -45,6 +48,7 @@ from typing import Any
 
 import numpy as np
 
+from agents.policies.actor import NumpyActor
 from agents.policies.inputs import History, add_features, feature_names
 from agents.policies.saved import Saved, Unrecognised, read_data, read_normalizer, read_saved
 from agents.policies.shipped import PRETRAINED_DIR
@@ -100,6 +104,12 @@ def _load_model(path: Path):
     except Exception:  # noqa: BLE001 - a damaged zip: each class's load below says what is wrong
         algo = None
     classes = {"ppo": PPO, "sac": SAC, "td3": TD3, "a2c": A2C, "ddpg": DDPG}
+    try:  # sb3-contrib's RecurrentPPO (vfl train --algo ppo_lstm), if installed
+        from sb3_contrib import RecurrentPPO
+
+        classes["ppo_lstm"] = RecurrentPPO
+    except ImportError:
+        pass
     order = [classes[algo]] if algo in classes else list(classes.values())
     errors = []
     for cls in order:
@@ -176,101 +186,6 @@ def observation_batch(observation: Any, loaded: Any, what: str) -> tuple[np.ndar
         raise ValueError(f"{what} expects {loaded.expects}, got an observation of shape "
                          f"{np.shape(observation)}")
     return batch, single
-
-
-class _Unsupported(Exception):
-    """An actor the numpy pass does not cover (the message says why)."""
-
-
-def _layers(module: Any, what: str) -> list[tuple[str, Any]]:
-    """``module`` (a Linear, an activation or a Sequential of them) as numpy steps."""
-    from torch import nn
-
-    if isinstance(module, nn.Sequential):
-        return [step for i, m in enumerate(module) for step in _layers(m, f"{what}[{i}]")]
-    if isinstance(module, nn.Linear):
-        weight = module.weight.detach().cpu().numpy().astype(np.float64)
-        bias = (module.bias.detach().cpu().numpy().astype(np.float64) if module.bias is not None
-                else np.zeros(weight.shape[0]))
-        return [("linear", (np.ascontiguousarray(weight.T), bias))]
-    if isinstance(module, nn.Tanh):
-        return [("tanh", None)]
-    if isinstance(module, nn.ReLU):
-        return [("relu", None)]
-    if isinstance(module, (nn.Identity, nn.Flatten)):
-        return []
-    raise _Unsupported(f"{what} is a {type(module).__name__} (the numpy pass knows Linear, Tanh, ReLU, "
-                       "Identity)")
-
-
-def _flat_extractor(extractor: Any, what: str) -> None:
-    from stable_baselines3.common.torch_layers import FlattenExtractor
-
-    if not isinstance(extractor, FlattenExtractor):
-        raise _Unsupported(f"{what} is a {type(extractor).__name__}, not a FlattenExtractor")
-
-
-class NumpyActor:
-    """The deterministic action of an SB3 model's actor as a numpy pass (see the module docstring):
-    ``actor(obs)`` with ``obs (B, D)`` float32 (normalised, as the model sees it) gives SB3's
-    ``model.predict(obs, deterministic=True)[0]``, ``(B, A)`` float32, each row on its own.
-    :meth:`of` builds it, or raises ``ValueError`` saying why the model is not covered."""
-
-    def __init__(self, steps: list[tuple[str, Any]], squash: bool, action_space: Any):
-        self.steps = steps
-        self.squash = squash
-        self.low = np.asarray(action_space.low, dtype=np.float32)
-        self.high = np.asarray(action_space.high, dtype=np.float32)
-        self.shape = tuple(action_space.shape)
-
-    @classmethod
-    def of(cls, model: Any) -> NumpyActor:
-        from gymnasium import spaces
-        from stable_baselines3.common.distributions import DiagGaussianDistribution
-        from stable_baselines3.common.policies import ActorCriticPolicy
-
-        policy = model.policy
-        try:
-            if not isinstance(policy.action_space, spaces.Box):
-                raise _Unsupported(f"the action space is a {type(policy.action_space).__name__}, not a Box")
-            if isinstance(policy, ActorCriticPolicy):  # PPO, A2C
-                if type(policy.action_dist) is not DiagGaussianDistribution:
-                    raise _Unsupported(f"the action distribution is a {type(policy.action_dist).__name__} "
-                                       "(gSDE or not Gaussian)")
-                _flat_extractor(policy.pi_features_extractor, "the policy's features extractor")
-                steps = (_layers(policy.mlp_extractor.policy_net, "mlp_extractor.policy_net")
-                         + _layers(policy.action_net, "action_net"))
-                if type(policy.mlp_extractor).__name__ != "MlpExtractor":
-                    raise _Unsupported(f"the extractor is a {type(policy.mlp_extractor).__name__}")
-                return cls(steps, bool(policy.squash_output), policy.action_space)
-            actor = getattr(policy, "actor", None)
-            if actor is None:
-                raise _Unsupported(f"{type(policy).__name__} has neither an actor-critic MLP nor an actor")
-            _flat_extractor(actor.features_extractor, "the actor's features extractor")
-            if hasattr(actor, "latent_pi"):  # SAC: tanh of the squashed Gaussian's mean
-                if getattr(actor, "use_sde", False):
-                    raise _Unsupported("the SAC actor uses gSDE")
-                steps = _layers(actor.latent_pi, "actor.latent_pi") + _layers(actor.mu, "actor.mu")
-                return cls(steps + [("tanh", None)], bool(policy.squash_output), policy.action_space)
-            return cls(_layers(actor.mu, "actor.mu"), bool(policy.squash_output), policy.action_space)  # TD3
-        except _Unsupported as exc:
-            raise ValueError(f"{type(model).__name__} with {type(policy).__name__}: {exc}") from None
-
-    def __call__(self, obs: np.ndarray) -> np.ndarray:
-        h = np.asarray(obs, dtype=np.float64).reshape(len(obs), 1, -1)
-        for kind, arg in self.steps:
-            if kind == "linear":
-                weight, bias = arg
-                h = np.matmul(h, weight)  # one (1, D) @ (D, E) product per row: no row sees another
-                h += bias
-            elif kind == "tanh":
-                np.tanh(h, out=h)
-            else:
-                np.maximum(h, 0.0, out=h)
-        actions = h.astype(np.float32).reshape((-1, *self.shape))
-        if self.squash:  # SB3's unscale_action, in its float32
-            return self.low + (0.5 * (actions + 1.0) * (self.high - self.low))
-        return np.clip(actions, self.low, self.high)
 
 
 class SB3Policy:
@@ -384,37 +299,72 @@ class SB3Policy:
             return x.astype(np.float32)
         return self.normalizer.normalize_obs(x).astype(np.float32)
 
-    def _act(self, x: np.ndarray, deterministic: bool) -> np.ndarray:
-        """The model's actions for its inputs ``x`` (B, model input), normalised here."""
+    @property
+    def lstm_size(self) -> int:
+        """The per-row size of a recurrent actor's LSTM state ``(h, c)`` over its layers: its policy
+        state holds ``2 * lstm_size`` numbers after the history's (0: not recurrent)."""
+        if self.actor is not None:
+            return self.actor.lstm_size
+        lstm = getattr(self.model.policy, "lstm_actor", None)
+        return 0 if lstm is None else int(lstm.hidden_size * lstm.num_layers)
+
+    def _act(self, x: np.ndarray, deterministic: bool, memory: np.ndarray | None = None):
+        """The model's actions for its inputs ``x`` (B, model input), normalised here; a recurrent
+        actor takes its LSTM state ``memory`` (B, 2 * lstm_size) and gives ``(actions, new memory)``."""
         x = self._normalize(x)
+        if memory is None:
+            if deterministic and self.actor is not None:
+                return self.actor(x)
+            action, _ = self.model.predict(x, deterministic=deterministic)
+            return action
         if deterministic and self.actor is not None:
-            return self.actor(x)
-        action, _ = self.model.predict(x, deterministic=deterministic)
-        return action
+            return self.actor.recurrent(x, memory)
+        lstm = self.model.policy.lstm_actor  # sb3-contrib's (layers, B, H) states, through torch
+        n, layers, size = len(x), lstm.num_layers, lstm.hidden_size
+        h, c = (memory[:, k * layers * size:(k + 1) * layers * size].reshape(n, layers, size)
+                .transpose(1, 0, 2).astype(np.float32) for k in (0, 1))
+        action, (h, c) = self.model.predict(x, state=(h, c), episode_start=np.zeros(n, dtype=bool),
+                                            deterministic=deterministic)
+        flat = [np.asarray(a, dtype=np.float64).transpose(1, 0, 2).reshape(n, layers * size) for a in (h, c)]
+        return action, np.concatenate(flat, axis=1)
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
         obs, single = observation_batch(observation, self, f"model {self.path!r}")
         if self.features is not None:
             obs = add_features(obs, self.observation_names, self.features)
-        if self._history is None:
+        recurrent = self.lstm_size
+        if self._history is None and not recurrent:
             action = self._act(obs, deterministic)
             return (action[0] if single else action), state
         n = obs.shape[0]
         h = self._history
+        width = 0 if h is None else h.dim + h.act_dim
         starts = np.ones(n, dtype=bool) if episode_start is None else \
             np.broadcast_to(np.asarray(episode_start, dtype=bool).reshape(-1), (n,)).copy()
-        if state is None:
-            h.reset(obs)
+        value = None
+        if state is not None:
+            value = np.asarray(state, dtype=np.float64 if recurrent else np.float32)
+            value = value.reshape(n, width + 2 * recurrent)
+        if h is not None:
+            if value is None:
+                h.reset(obs)
+            else:
+                h.value = value[:, : h.dim].astype(np.float32)
+                h.push(obs, value[:, h.dim : width].astype(np.float32))
+                if starts.any():
+                    h.reset(obs, rows=np.flatnonzero(starts))
+        x = obs if h is None else h.value
+        parts = []
+        if recurrent:  # zeros at an episode's start, as RecurrentPPO resets its LSTM
+            memory = np.zeros((n, 2 * recurrent)) if value is None else value[:, width:].copy()
+            memory[starts] = 0.0
+            action, memory = self._act(x, deterministic, memory)
         else:
-            value = np.asarray(state, dtype=np.float32).reshape(n, h.dim + h.act_dim)
-            h.value = value[:, : h.dim].copy()
-            last_action = value[:, h.dim :]
-            h.push(obs, last_action)
-            if starts.any():
-                h.reset(obs, rows=np.flatnonzero(starts))
-        action = self._act(h.value, deterministic)
-        action = np.clip(np.asarray(action, dtype=np.float32).reshape(n, h.act_dim), -1.0, 1.0)
-        new_state = np.concatenate([h.value, action], axis=1)
+            action = self._act(x, deterministic)
+        if h is not None:
+            action = np.clip(np.asarray(action, dtype=np.float32).reshape(n, h.act_dim), -1.0, 1.0)
+            parts = [h.value, action]
+        new_state = np.concatenate(parts + ([memory] if recurrent else []), axis=1)
         return (action[0] if single else action), new_state
 
 

@@ -39,6 +39,9 @@ second.  The thread scaling of the formation kernel (:func:`thread_scaling`): ``
 at the main size with ``VFL_ENV_THREADS`` = 1, 2, ... (read when ``vfl_env`` is imported, so each
 count is timed in a fresh subprocess, the counts interleaved in each repeat), as ratios against the
 fewest threads.
+
+(Over ~400 lines: one benchmark: the timing loop of each peer, kept side by side so that they stay
+alike.)
 """
 
 from __future__ import annotations

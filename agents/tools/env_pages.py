@@ -18,6 +18,9 @@ now, so they cannot drift from the envs.
 What the code cannot say (what an action entry or an observation entry means, and its unit) is in
 :data:`ACTION_ENTRIES`, :data:`OBSERVATION_ENTRIES` and :data:`ARGUMENTS` below; an entry, or a
 constructor argument, that the envs have and these tables lack is an error, not a gap in a page.
+
+(Over ~400 lines: one generator: each section of an env page and the refusal of what a page does not
+document.)
 """
 
 from __future__ import annotations

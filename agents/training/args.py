@@ -19,7 +19,8 @@ from agents.common.paths import check_output_dir
 
 __all__ = ["TrainArgs", "ALGOS", "ENV_IDS", "HELD_OUT", "check_args", "training_mix"]
 
-ALGOS = ("ppo", "sac", "td3")
+#: ``ppo_lstm`` is sb3-contrib's RecurrentPPO (RL Zoo's name for it)
+ALGOS = ("ppo", "sac", "td3", "ppo_lstm")
 #: hyperparameter-file keys of the two env kinds
 ENV_IDS = {"single": "vfl_env/FollowTheLeader-v1", "formation": "vfl_env/formation_v1"}
 #: the named maneuvers kept out of training (evaluation only):

@@ -230,6 +230,13 @@ def setup(args: TrainArgs, checkpoint=None) -> Setup:
 
 
 def _algo_class(algo: str):
+    if algo == "ppo_lstm":
+        try:
+            from sb3_contrib import RecurrentPPO
+        except ImportError as exc:
+            raise ValueError("algo 'ppo_lstm' is sb3-contrib's RecurrentPPO, which is not installed: "
+                             'pip install "vfl-env[train]" (it includes sb3-contrib)') from exc
+        return RecurrentPPO
     from stable_baselines3 import PPO, SAC, TD3
 
     return {"ppo": PPO, "sac": SAC, "td3": TD3}[algo]

@@ -166,7 +166,7 @@ class RolloutCheckpoint(BaseCallback):
         model = self.model
         files = checkpoint_files(self.folder, int(model.num_timesteps))
         state = {"format": 1, "num_timesteps": int(model.num_timesteps), "rng": rng_state(model),
-                 "env": env_state(model.get_env()), **self.extra()}
+                 "env": env_state(model.get_env()), **lstm_state(model), **self.extra()}
         with atomic_path(files["state"]) as tmp, open(tmp, "wb") as fh:
             cloudpickle.dump(state, fh)
         if getattr(model, "replay_buffer", None) is not None:
@@ -179,6 +179,25 @@ class RolloutCheckpoint(BaseCallback):
         with atomic_path(files["model"]) as tmp:
             model.save(tmp)
         return files["model"]
+
+
+def lstm_state(model) -> dict[str, Any]:
+    """RecurrentPPO's LSTM states of the rollout in progress (``_last_lstm_states``, which its load
+    resets to zeros) as numpy arrays: ``{"lstm": ((h, c) of the actor, (h, c) of the critic)}``; ``{}``
+    for a model without them."""
+    states = getattr(model, "_last_lstm_states", None)
+    if states is None:
+        return {}
+    return {"lstm": tuple(tuple(t.detach().cpu().numpy().copy() for t in pair) for pair in states)}
+
+
+def _set_lstm_state(model, saved: Any) -> None:
+    import torch
+    from sb3_contrib.common.recurrent.type_aliases import RNNStates
+
+    device = model.device
+    pi, vf = (tuple(torch.as_tensor(a, device=device) for a in pair) for pair in saved)
+    model._last_lstm_states = RNNStates(pi, vf)
 
 
 def load_state(model_zip: Path) -> dict[str, Any] | None:
@@ -205,3 +224,5 @@ def restore(model, state: dict[str, Any], model_zip: Path) -> None:
         model.load_replay_buffer(files["replay_buffer"])
     set_env_state(model.get_env(), state["env"])
     set_rng_state(model, state["rng"])
+    if state.get("lstm") is not None:
+        _set_lstm_state(model, state["lstm"])

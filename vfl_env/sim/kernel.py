@@ -27,6 +27,9 @@ The reality gap (``docs/model.md``): its constants are ``static[C_LAT:C_FOCAL + 
 latency's frames); its draws use counters from ``D_STEP`` on the noise key (slip, jitter) and from
 ``D_EPISODE`` on the episode key (the true cameras), apart from every counter above.  :func:`step`
 is compiled without any of it (every option off), :func:`step_gap` with it; both inline ``_step``.
+
+(Over ~400 lines: the fused step and reset and the scalar helpers they inline (each naming its numpy
+oracle) are one numba unit and one job.)
 """
 
 from __future__ import annotations

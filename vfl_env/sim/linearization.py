@@ -44,6 +44,9 @@ For a controller run at a sampling period ``dt`` through a zero-order hold (as t
 sampled model (continuous poles ``p`` placed at ``exp(p dt)``), :func:`sampled_closed_loop` is the
 resulting linear loop, and :func:`augmented_step` is the nonlinear model's prediction over ``dt``
 (:func:`augmented_rk4`, one unchecked RK4 step, is its implementation and the baselines' hot path).
+
+(Over ~400 lines: the paper's linearisation and its discretisation, with the equations each function
+implements, are one derivation read top to bottom.)
 """
 
 from __future__ import annotations

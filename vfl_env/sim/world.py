@@ -29,6 +29,9 @@ Randomness (counter-based, no generator state): :meth:`World.seed` gives env ``b
 episode ``e`` (0, 1, ...) from the episode key ``hash64(key, e)``: the start offsets, the
 maneuver's parameters and the noise key are fixed draws of it (see :func:`kernel.reset`).  So
 an env's episodes are the same whether it runs alone or in a batch, and whichever rows reset.
+
+(Over ~400 lines: the World is one job: its buffers, the kernel arguments built once from them, and
+the named reads the env kinds use.)
 """
 
 from __future__ import annotations

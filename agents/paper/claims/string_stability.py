@@ -29,6 +29,8 @@ The env's actuator limits (``v_max``, ``w_max`` = 2 m/s, 2 rad/s) cap what a fol
 what it passes down the chain.  :func:`wide_records` reruns ``wide_controllers`` with ``wide_limits``
 (100 m/s, 100 rad/s: no limit is reached) and records each follower's peak turn rate and its ratio to
 the follower ahead (``amp_max_abs_w``), to show whether the law itself amplifies.
+
+(Over ~400 lines: one claim: its geometries, the rollout over them, and its table and checks.)
 """
 
 from __future__ import annotations

@@ -13,14 +13,14 @@ OFF_POLICY = {"learning_starts": 100, "batch_size": 32, "buffer_size": 2000, "gr
 
 
 @pytest.mark.parametrize("env, algo, eval_freq", [("single", "ppo", 256), ("formation", "ppo", 0),
-                                                  ("single", "sac", 0)])
+                                                  ("single", "sac", 0), ("single", "ppo_lstm", 0)])
 def test_a_resumed_run_is_bit_identical_to_an_uninterrupted_one(tmp_path, tiny_args, monkeypatch,
                                                                  interrupt_training, env, algo, eval_freq):
     """1024 steps, checkpoints every 256; Ctrl-C at step ~600 (mid-episode, after the scenario re-draw
     at 384), resume from the 512 checkpoint, finish: every tensor equals the uninterrupted run's."""
     changes = dict(total_timesteps=1024, checkpoint_freq=256, eval_freq=eval_freq, env=env, algo=algo,
                    hyperparams=None, n_followers=2)
-    if algo != "ppo":
+    if algo in ("sac", "td3"):
         changes["overrides"] = OFF_POLICY
     whole = main(tiny_args(tmp_path / "whole", **changes))
     with monkeypatch.context() as patch:
