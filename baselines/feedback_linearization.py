@@ -110,6 +110,8 @@ class FeedbackLinearizationPolicy:
         actuator_tau: float | tuple[float, float] = (0.0, 0.0),
         accel_max: float | tuple[float, float] = (0.0, 0.0),
     ):
+        """(Over ~60 lines: one check per keyword, then every configured slot checked against the
+        annulus, so that a bad setting fails here and not at the first step.)"""
         self.params = EnvParameters(delta=delta, zeta=zeta, r_min=r_min, r_max=r_max, v_max=v_max,
                                     w_max=w_max, dt=dt, s=s, sensing=sensing, leader_velocity=leader_velocity)
         p = self.params

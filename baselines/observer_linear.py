@@ -339,6 +339,8 @@ class ObserverLinearPolicy:
         actuator_tau: float | tuple[float, float] = (0.0, 0.0),
         accel_max: float | tuple[float, float] = (0.0, 0.0),
     ):
+        """(Over ~60 lines: one check per keyword, then the design of every configured slot, so that
+        a bad setting fails here and not at the first step.)"""
         self.params = EnvParameters(delta=delta, zeta=zeta, r_min=r_min, r_max=r_max, v_max=v_max,
                                     w_max=w_max, dt=dt, s=s, sensing=sensing,
                                     leader_velocity=leader_velocity, slots=slots)

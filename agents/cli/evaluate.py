@@ -193,7 +193,11 @@ def _training_seeds(bench, items, groups, args) -> str:
 def _check(args):
     """Refuse bad flags and outputs before the (long) run: ``SystemExit`` naming the flag; returns the
     parsed ``--sweep`` levels (None without it), the policies to score with sets of runs expanded,
-    and ``{label: group}`` (:mod:`agents.policies.runsets`)."""
+    and ``{label: group}`` (:mod:`agents.policies.runsets`).
+
+    (Over ~60 lines: one check per flag, in the order of the help, all before any work; a list, not
+    branching logic.)
+    """
     from agents.benchmark.distribution import expand_test_maneuvers, expand_test_slots
     from agents.policies.runsets import expand_runsets
     from agents.policies.specs import check_names, parse_spec

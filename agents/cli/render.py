@@ -363,6 +363,8 @@ def _prepare(args) -> tuple[dict[str, Any], str, Any, int]:
 
 
 def run(args: argparse.Namespace) -> int:
+    """(Over ~60 lines: the command's steps in order (check, build, roll out, draw, write), each a
+    call.)"""
     settings, maneuver_name, maneuver, agent = _prepare(args)
     from tqdm.auto import tqdm
 

@@ -109,7 +109,10 @@ def markdown(results: dict[str, dict[str, Any]], args: argparse.Namespace, plots
 
 def sec5_claims(results: dict[str, dict[str, Any]]) -> list[str]:
     """Bullets checking the paper's Sec. IV-V claims against the measured numbers (one per claim; long
-    for their text)."""
+    for their text).
+
+    (Over ~60 lines: one entry per claim of Sec. V, each a few lines.)
+    """
     out = []
     done = [s for s, m in results.items() if m["final_error"] < 0.01]
     not_done = [s for s in results if s not in done]

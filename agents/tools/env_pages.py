@@ -240,7 +240,10 @@ def _observation_tables(multi_agent: bool) -> tuple[str, str]:
 
 
 def page(kind: EnvKind) -> str:
-    """The Markdown page of one env kind (built and stepped once with its example line)."""
+    """The Markdown page of one env kind (built and stepped once with its example line).
+
+    (Over ~60 lines: the page's sections in the order a reader sees them; a template, not logic.)
+    """
     from vfl_env import FollowTheLeaderEnv
     from vfl_env.sim.config import WorldConfig, make_config
     from vfl_env.sim.end_reason import TERMINATING, EndReason

@@ -192,6 +192,7 @@ def run_soak(steps: int, out: str | Path, num_envs: int = 32, chunk: int = 250, 
 
 
 def _write_figure(path: Path, summary: dict) -> None:
+    """(Over ~60 lines: one figure, panel by panel.)"""
     import matplotlib
 
     matplotlib.use("Agg")

@@ -26,7 +26,7 @@ single-follower entry: ``vfl train --hyperparams OUT/best.yml``, or ``rl_zoo3.tr
 ``OUT/search.json`` (the settings, the budget, the best trial, provenance).
 
 >>> sorted(SPACES)
-['ppo', 'sac', 'td3']
+['ppo', 'ppo_lstm', 'sac', 'td3']
 """
 
 from __future__ import annotations
@@ -79,6 +79,7 @@ def _off_policy(trial, algo: str) -> dict[str, Any]:
 #: algorithm -> sampler of a trial's settings (``vfl train --set`` keys; "lin_x": linear decay from x)
 SPACES: dict[str, Callable[[Any], dict[str, Any]]] = {
     "ppo": _ppo,
+    "ppo_lstm": _ppo,  # RecurrentPPO: PPO's settings (its LSTM's size stays the file's)
     "sac": lambda trial: _off_policy(trial, "sac"),
     "td3": lambda trial: _off_policy(trial, "td3"),
 }
@@ -234,7 +235,11 @@ def _write(study, args: SearchArgs, out: Path, command: str) -> dict[str, Any]:
 
 
 def main(args: SearchArgs, command: str | None = None) -> dict[str, Any]:
-    """Run (or resume) the study; returns the content of ``search.json``."""
+    """Run (or resume) the study; returns the content of ``search.json``.
+
+    (Over ~60 lines: the study's loop (check, resume, run a trial, write the files after each) in
+    one place, so that an interrupted study resumes where this says.)
+    """
     out = check_search_args(args)
     import optuna
 

@@ -110,6 +110,8 @@ class WorldConfig:
     _slots: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
+        """(Over ~60 lines: one check per field, each naming the field, its value and what is allowed,
+        before any work.)"""
         check_agents(self.n_followers)  # before the formation's tuples are built
         def number(name: str, lo: float = -math.inf, hi: float = math.inf, lo_open=False,
                    hi_open=False, allowed: str = "") -> None:

@@ -542,7 +542,11 @@ def _step(poses, heading, velocity, steps, params, keys, raw, seen, alive, cmd, 
           topo, slots, static, kind, sensing, known, action, horizon, do_obs, gap_on):
     """The body of :func:`step` and :func:`step_gap` (and of their ``_threads`` variants): inlined into
     each with ``gap_on`` a constant, so that the compiler drops every reality-gap branch from the
-    nominal ``step`` (measured: with the branches in, the nominal step took ~10 % longer at 1024 x 5)."""
+    nominal ``step`` (measured: with the branches in, the nominal step took ~10 % longer at 1024 x 5).
+
+    (Over ~60 lines: the fused step of one follower (leader, gap, motion, camera, noise, reward,
+    end), inlined by numba; each part is a helper with a numpy oracle.)
+    """
     nb, n = alive.shape[0], alive.shape[1]
     for b in range(nb):
         for i in range(n):

@@ -127,6 +127,8 @@ class World:
     """
 
     def __init__(self, config: WorldConfig, batch: int = 1):
+        """(Over ~60 lines: the config's constants laid out for the kernel and the state buffers
+        allocated, once, in the order the kernel's arguments name them.)"""
         if isinstance(batch, bool) or not isinstance(batch, (int, np.integer)) or batch < 1:
             raise ValueError(f"batch must be an integer >= 1, got {batch!r}")
         check_agents(config.n_followers, batch)  # before any allocation

@@ -279,6 +279,7 @@ def feasibility(settings: StringSettings) -> list[str]:
 
 def markdown(settings: StringSettings, records: list[dict], summary: list[dict],
              figures: dict[str, str], wide: list[dict] | None = None) -> str:
+    """(Over ~60 lines: the claim's page, section by section, as it reads.)"""
     from agents.paper.claims.report import HEADER_NOTE, apply, fmt
 
     lines = [
