@@ -29,6 +29,11 @@ def add_parser(sub) -> None:
     p.add_argument("--scenarios", type=int, default=d.scenarios, help="training scenarios per generation")
     p.add_argument("--validation", type=int, default=d.validation, help="scenarios for the final score")
     p.add_argument("--max-steps", type=int, default=None, help="episode length override (tests)")
+    p.add_argument("--compensate", action="store_true",
+                   help="tune the baseline told the env's nominal latency and actuator lag (the observer-comp / "
+                        "fl-comp specs; default out agents/pretrained/{policy}-comp-tuned.json)")
+    p.add_argument("--gap", nargs="+", metavar="NAME=LOW:HIGH", default=None,
+                   help="reality-gap env keywords drawn uniformly per scenario, as vfl train --gap")
     p.add_argument("--json", metavar="PATH", help="also write the result to PATH")
     p.add_argument("--no-progress", "--no-progress-bar", dest="no_progress", action="store_true",
                    help="no progress bar")
@@ -40,15 +45,18 @@ def run(args) -> int:
     from agents.common.paths import write_json
     from agents.tuning.tune import TuneArgs, main
 
-    targs = TuneArgs(policy=args.policy, seed=args.seed, budget=args.budget, out=args.out or "",
-                     population=args.population, elite=args.elite, scenarios=args.scenarios,
-                     validation=args.validation, max_steps=args.max_steps, progress=not args.no_progress)
+    from agents.cli.train import parse_gap
+
     try:
+        targs = TuneArgs(policy=args.policy, seed=args.seed, budget=args.budget, out=args.out or "",
+                         population=args.population, elite=args.elite, scenarios=args.scenarios,
+                         validation=args.validation, max_steps=args.max_steps, compensate=args.compensate,
+                         gap=parse_gap(args.gap), progress=not args.no_progress)
         result = main(targs)
     except ValueError as exc:
         raise SystemExit(f"vfl tune: {exc}") from exc
     if args.json:
         write_json(Path(args.json), result, sort_keys=True)
-    print(f"{args.policy}: score {result['score']:.4f} (default design {result['default_score']:.4f}) "
+    print(f"{targs.name}: score {result['score']:.4f} (default design {result['default_score']:.4f}) "
           f"after {result['env_steps']} env steps, {result['generations']} generations")
     return 0

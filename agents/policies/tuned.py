@@ -74,12 +74,18 @@ def policy_options(policy: str, settings: dict[str, Any]) -> dict[str, Any]:
 
 
 def load_tuned(policy: str, path: str | Path | None = None) -> dict[str, Any]:
-    """Constructor keywords of the shipped tuned ``policy`` (``observer`` or ``fl``) from its JSON."""
+    """Constructor keywords of the shipped tuned ``policy`` from its JSON: ``observer`` or ``fl``
+    (``{policy}-tuned.json``), or ``observer-comp`` / ``fl-comp``, tuned with ``compensate=True``
+    (``vfl tune --compensate``, ``{policy}-comp-tuned.json``)."""
+    base, _, suffix = policy.partition("-")
+    compensate = suffix == "comp"
     path = Path(path) if path is not None else PRETRAINED_DIR / f"{policy}-tuned.json"
     try:
         payload = json.loads(path.read_text())
     except FileNotFoundError as exc:
-        raise ValueError(f"no tuned settings at {path}: run `vfl tune --policy {policy}` first") from exc
-    if payload.get("policy") != policy:
-        raise ValueError(f"{path} holds tuned settings for {payload.get('policy')!r}, not {policy!r}")
-    return policy_options(policy, payload["settings"])
+        flag = " --compensate" if compensate else ""
+        raise ValueError(f"no tuned settings at {path}: run `vfl tune --policy {base}{flag}` first") from exc
+    if payload.get("policy") != base or bool(payload.get("compensate", False)) != compensate:
+        held = payload.get("policy") + ("-comp" if payload.get("compensate") else "")
+        raise ValueError(f"{path} holds tuned settings for {held!r}, not {policy!r}")
+    return policy_options(base, payload["settings"])

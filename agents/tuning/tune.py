@@ -34,7 +34,7 @@ from __future__ import annotations
 import math
 import shlex
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -81,6 +81,11 @@ class TuneArgs:
     """training scenarios for the final score of the result and of the default design"""
     max_steps: int | None = None
     """episode length override (None: the env's 30 s); tiny values are for tests"""
+    compensate: bool = False
+    """tune the baseline told the env's nominal latency and actuator lag (``compensate=True``, the
+    ``observer-comp`` / ``fl-comp`` specs); the default out is then ``{policy}-comp-tuned.json``"""
+    gap: dict[str, tuple[float, float]] = field(default_factory=dict)
+    """reality-gap keywords drawn per scenario (``vfl train --gap``'s ranges; {}: the nominal model)"""
     progress: bool = True
     """show a progress bar"""
 
@@ -95,15 +100,23 @@ class TuneArgs:
             raise ValueError(f"elite = {self.elite} must be <= population = {self.population}")
         if self.max_steps is not None and (not isinstance(self.max_steps, int) or self.max_steps < 2):
             raise ValueError(f"max_steps must be None or an integer >= 2, got {self.max_steps!r}")
+        if not isinstance(self.compensate, (bool, np.bool_)):
+            raise ValueError(f"compensate must be True or False, got {self.compensate!r}")
+        self.gap = distribution.check_gap(self.gap)
+
+    @property
+    def name(self) -> str:
+        """The tuned settings' name: ``observer``, ``fl``, or with ``compensate`` ``observer-comp``, ..."""
+        return f"{self.policy}-comp" if self.compensate else self.policy
 
 
 # ----------------------------------------------------------------------------- settings -> policy
-def _builder(policy: str, settings: dict[str, Any] | None):
+def _builder(policy: str, settings: dict[str, Any] | None, compensate: bool = False):
     from baselines import FeedbackLinearizationPolicy, ObserverLinearPolicy
 
     cls = ObserverLinearPolicy if policy == "observer" else FeedbackLinearizationPolicy
     options = {} if settings is None else policy_options(policy, settings)
-    return lambda env: cls.from_env(env, **options)
+    return lambda env: cls.from_env(env, compensate=compensate, **options)
 
 
 # ----------------------------------------------------------------------------- rollouts
@@ -155,7 +168,8 @@ def _episode_scores(ep) -> np.ndarray:
 
 
 def score_settings(policy: str, candidates: list[dict[str, Any] | None], scenarios: list,
-                   seeds: list[int], max_steps: int | None = None) -> tuple[np.ndarray, int]:
+                   seeds: list[int], max_steps: int | None = None,
+                   compensate: bool = False) -> tuple[np.ndarray, int]:
     """Mean score of each candidate (None: the default design) over ``scenarios`` x ``seeds``, and
     the env steps used.  Scenarios must come from :func:`agents.benchmark.distribution.sample_scenarios`.
 
@@ -165,7 +179,7 @@ def score_settings(policy: str, candidates: list[dict[str, Any] | None], scenari
     """
     from agents.common.rollout import Group, rollout
 
-    factories = [_Clipped(_builder(policy, c)) for c in candidates]
+    factories = [_Clipped(_builder(policy, c, compensate)) for c in candidates]
     n_c, n_s = len(candidates), len(seeds)
     groups = [Group(_scenario_config(sc, policy, max_steps), [int(s) for _ in range(n_c) for s in seeds],
                     policy=[f for f in factories for _ in range(n_s)]) for sc in scenarios]
@@ -207,8 +221,9 @@ def main(args: TuneArgs) -> dict[str, Any]:
     reserve = 2 * args.validation * horizon_guess
     while generation == 0 or used + args.population * args.scenarios * horizon_guess + reserve <= args.budget:
         cands = _sample(space, mean, sigma, probs, rng, args.population)
-        scen = distribution.sample_scenarios(args.scenarios, seed=int(args.seed) * 100_003 + generation + 1)
-        scores, n = score_settings(args.policy, cands, scen, seeds, args.max_steps)
+        scen = distribution.sample_scenarios(args.scenarios, seed=int(args.seed) * 100_003 + generation + 1,
+                                             gap=args.gap)
+        scores, n = score_settings(args.policy, cands, scen, seeds, args.max_steps, args.compensate)
         used += n
         bar.update(n)
         order = np.argsort(scores, kind="stable")[: args.elite]
@@ -224,8 +239,8 @@ def main(args: TuneArgs) -> dict[str, Any]:
                         "mean_candidate": round(float(scores[0]), 6)})
         generation += 1
     settings = _sample(space, mean, sigma, probs, rng, 1)[0]
-    val = distribution.sample_scenarios(args.validation, seed=int(args.seed) * 100_003 + 99_991)
-    val_scores, n = score_settings(args.policy, [settings, None], val, seeds, args.max_steps)
+    val = distribution.sample_scenarios(args.validation, seed=int(args.seed) * 100_003 + 99_991, gap=args.gap)
+    val_scores, n = score_settings(args.policy, [settings, None], val, seeds, args.max_steps, args.compensate)
     used += n
     bar.update(n)
     bar.close()
@@ -237,12 +252,13 @@ def main(args: TuneArgs) -> dict[str, Any]:
         "score_definition": (f"mean over {args.validation} validation training scenarios of RMS |p - p*| + "
                              f"{ACTION_RATE_WEIGHT} x action rate (1/s) + {FAILURE_PENALTY} if the episode "
                              "ends early"),
+        "compensate": bool(args.compensate),
         "args": {k: v for k, v in asdict(args).items() if k not in ("out", "progress")},
         "command": _command(args), "history": history,
         "timing": {"seconds": round(time.time() - started, 1)},
     }
     if args.out is not None:
-        write_json(Path(args.out) if args.out else PRETRAINED_DIR / f"{args.policy}-tuned.json", result,
+        write_json(Path(args.out) if args.out else PRETRAINED_DIR / f"{args.name}-tuned.json", result,
                    sort_keys=True)
     return result
 
@@ -253,4 +269,8 @@ def _command(args: TuneArgs) -> str:
     for name in ("population", "elite", "scenarios", "validation", "max_steps"):
         if getattr(args, name) != getattr(defaults, name):
             parts += [f"--{name.replace('_', '-')}", str(getattr(args, name))]
+    if args.compensate:
+        parts.append("--compensate")
+    if args.gap:
+        parts += ["--gap"] + [f"{k}={lo:g}:{hi:g}" for k, (lo, hi) in args.gap.items()]
     return shlex.join(parts)

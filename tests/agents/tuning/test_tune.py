@@ -64,7 +64,7 @@ def test_search_never_builds_a_held_out_env(monkeypatch):
 def test_guard_refuses_a_held_out_scenario(monkeypatch):
     held = distribution.Scenario(maneuver=RandomManeuver(), desired=distribution.PAPER_SLOT, dt=0.05,
                                  noise_std=0.0, dropout=0.0)
-    monkeypatch.setattr(distribution, "sample_scenarios", lambda n, seed=0: [held] * n)
+    monkeypatch.setattr(distribution, "sample_scenarios", lambda n, seed=0, **draw: [held] * n)
     with pytest.raises(ValueError, match="held-out"):
         tune.main(tune.TuneArgs(policy="fl", budget=200, population=2, elite=1, scenarios=1, validation=1,
                                 max_steps=20, out=None, progress=False))
@@ -83,7 +83,45 @@ def test_shipped_tuned_settings_load_and_were_made_by_vfl_tune(spec):
     assert action.shape == (2, 2) and np.all(np.abs(action) <= 1.0)
 
 
+def test_compensated_tuning_draws_the_gap_and_builds_compensating_baselines(monkeypatch, tmp_path):
+    """``--compensate --gap``: every scenario env carries a drawn gap inside the ranges, every candidate
+    is built with ``compensate=True``, and the result says how to repeat it."""
+    from baselines import ObserverLinearPolicy
+
+    built, told = [], []
+    real_env, real_from_env = vfl_env.FollowTheLeaderVectorEnv, ObserverLinearPolicy.from_env.__func__
+
+    def recording_env(num_envs, **config):
+        built.append(config)
+        return real_env(num_envs=num_envs, **config)
+
+    def recording_from_env(cls, env, compensate=False, **options):
+        told.append(compensate)
+        return real_from_env(cls, env, compensate=compensate, **options)
+
+    monkeypatch.setattr(vfl_env, "FollowTheLeaderVectorEnv", recording_env)
+    monkeypatch.setattr(ObserverLinearPolicy, "from_env", classmethod(recording_from_env))
+    gap = {"latency_steps": (1, 3), "actuator_tau": (0.05, 0.2)}
+    out = tmp_path / "observer-comp-tuned.json"
+    result = tune.main(tune.TuneArgs(policy="observer", seed=0, budget=500, population=2, elite=1, scenarios=2,
+                                     validation=1, max_steps=30, out=str(out), compensate=True, gap=gap,
+                                     progress=False))
+    assert built and told and all(told)
+    for config in built:
+        assert 1 <= config["latency_steps"] <= 3 and np.all((np.ravel(config["actuator_tau"]) >= 0.05) &
+                                                          (np.ravel(config["actuator_tau"]) <= 0.2))
+    assert result["compensate"] is True and "--compensate --gap latency_steps=1:3 actuator_tau=0.05:0.2" in \
+        result["command"]
+    assert tune.load_tuned("observer-comp", out) == tune.load_tuned("observer-comp", out)
+    with pytest.raises(ValueError, match="'observer-comp', not 'observer'"):
+        tune.load_tuned("observer", out)  # a compensated result is not the nominal baseline's
+
+
 def test_bad_arguments_are_refused():
+    with pytest.raises(ValueError, match="compensate"):
+        tune.TuneArgs(compensate="yes").validate()
+    with pytest.raises(ValueError, match="gap keyword 'wind'"):
+        tune.TuneArgs(gap={"wind": (0, 1)}).validate()
     with pytest.raises(ValueError, match="policy"):
         tune.TuneArgs(policy="pretrained").validate()
     with pytest.raises(ValueError, match="elite"):
