@@ -30,8 +30,9 @@ def add_parser(sub) -> None:
     p.add_argument("--validation", type=int, default=d.validation, help="scenarios for the final score")
     p.add_argument("--max-steps", type=int, default=None, help="episode length override (tests)")
     p.add_argument("--compensate", action="store_true",
-                   help="tune the baseline told the env's nominal latency and actuator lag (the observer-comp / "
-                        "fl-comp specs; default out agents/pretrained/{policy}-comp-tuned.json)")
+                   help="tune the baseline told the env's nominal latency and actuator lag (the "
+                        "observer-comp / fl-comp specs; default out "
+                        "agents/pretrained/{policy}-comp-tuned.json)")
     p.add_argument("--gap", nargs="+", metavar="NAME=LOW:HIGH", default=None,
                    help="reality-gap env keywords drawn uniformly per scenario, as vfl train --gap")
     p.add_argument("--json", metavar="PATH", help="also write the result to PATH")
@@ -42,10 +43,9 @@ def add_parser(sub) -> None:
 def run(args) -> int:
     from pathlib import Path
 
+    from agents.cli.train import parse_gap
     from agents.common.paths import write_json
     from agents.tuning.tune import TuneArgs, main
-
-    from agents.cli.train import parse_gap
 
     try:
         targs = TuneArgs(policy=args.policy, seed=args.seed, budget=args.budget, out=args.out or "",

@@ -103,9 +103,9 @@ def test_compensated_tuning_draws_the_gap_and_builds_compensating_baselines(monk
     monkeypatch.setattr(ObserverLinearPolicy, "from_env", classmethod(recording_from_env))
     gap = {"latency_steps": (1, 3), "actuator_tau": (0.05, 0.2)}
     out = tmp_path / "observer-comp-tuned.json"
-    result = tune.main(tune.TuneArgs(policy="observer", seed=0, budget=500, population=2, elite=1, scenarios=2,
-                                     validation=1, max_steps=30, out=str(out), compensate=True, gap=gap,
-                                     progress=False))
+    result = tune.main(tune.TuneArgs(policy="observer", seed=0, budget=500, population=2, elite=1,
+                                     scenarios=2, validation=1, max_steps=30, out=str(out), compensate=True,
+                                     gap=gap, progress=False))
     assert built and told and all(told)
     for config in built:
         assert 1 <= config["latency_steps"] <= 3 and np.all((np.ravel(config["actuator_tau"]) >= 0.05) &
