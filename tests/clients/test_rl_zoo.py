@@ -17,6 +17,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 #: small settings for the test (every other key comes from the file as it is)
 SMALL = {"ppo": ["n_envs:2", "n_steps:32", "batch_size:32", "n_epochs:1"],
+         "ppo_lstm": ["n_envs:2", "n_steps:32", "batch_size:32", "n_epochs:1"],
          "sac": ["n_envs:2", "learning_starts:64", "batch_size:32", "buffer_size:1000", "gradient_steps:1"],
          "td3": ["n_envs:2", "learning_starts:64", "batch_size:32", "buffer_size:1000", "gradient_steps:1"]}
 
