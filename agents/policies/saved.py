@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 
 __all__ = ["Unrecognised", "Saved", "SavedNormalizer", "read_saved", "read_data", "read_normalizer",
-           "read_state_dict"]
+           "read_state_dict", "policy_class"]
 
 
 class Unrecognised(Exception):
@@ -261,7 +261,8 @@ def _lstm(state: dict[str, np.ndarray]) -> tuple[str, Any]:
 def _actor(kind: str, state: dict[str, np.ndarray], activation: str) -> tuple[list, set[str]]:
     if kind == "recurrent":  # RecurrentPPO: lstm_actor, then as PPO
         steps, used = _actor("actor-critic", state, activation)
-        return [_lstm(state)] + steps, used | {k for k in state if k.startswith("lstm_actor.")}
+        return [_lstm(state)] + steps, used | {f"lstm_actor.{w}_{g}_l0" for w in ("weight", "bias")
+                                                for g in ("ih", "hh")}
     if kind == "actor-critic":  # PPO, A2C: policy_net, then action_net (the Gaussian's mean)
         steps, used = _chain(state, "mlp_extractor.policy_net.", activation, "mlp_extractor.policy_net")
         return steps + [_linear(state, "action_net", "action_net")], used | {"action_net.weight",
@@ -283,6 +284,12 @@ def _space(entry: Any, what: str) -> Any:
     if type(space) is not spaces.Box:
         raise Unrecognised(f"{what} is a {type(space).__name__}, not a Box")
     return space
+
+
+def policy_class(path: str | Path) -> Any:
+    """``(module, name)`` of the policy class the model zip at ``path`` records (not imported);
+    :class:`Unrecognised` if it does not read."""
+    return _unpickle(_serialized(read_data(path).get("policy_class"), "policy_class"), _GlobalRef)
 
 
 def read_saved(path: str | Path) -> Saved:

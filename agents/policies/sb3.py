@@ -12,7 +12,8 @@ both.  A model trained elsewhere (no ``vfl_meta``) must have exactly the env's o
 ``predict(obs, state, episode_start, deterministic)`` takes the env's raw observation ``(D,)`` or
 ``(B, D)``; ``state`` carries the observation-and-action history (:class:`agents.policies.history.History`)
 as a ``(B, H)`` array, and ``episode_start`` (or ``state=None``) restarts it, as SB3's
-``evaluate_policy`` does for recurrent policies.
+``evaluate_policy`` does for recurrent policies (with a state and ``episode_start=None`` no row
+restarts, as in sb3-contrib).
 
 **Deterministic actions are a numpy pass** (:class:`NumpyActor`): the model's actor network
 (PPO/A2C: ``mlp_extractor.policy_net`` and ``action_net``, the Gaussian's mean; SAC: ``latent_pi``,
@@ -50,7 +51,7 @@ import numpy as np
 
 from agents.policies.actor import NumpyActor
 from agents.policies.inputs import History, add_features, feature_names
-from agents.policies.saved import Saved, Unrecognised, read_data, read_normalizer, read_saved
+from agents.policies.saved import Saved, Unrecognised, policy_class, read_data, read_normalizer, read_saved
 from agents.policies.shipped import PRETRAINED_DIR
 
 __all__ = ["SB3Policy", "NumpyActor", "load_policy", "read_meta", "follower_observation",
@@ -110,6 +111,8 @@ def _load_model(path: Path):
         classes["ppo_lstm"] = RecurrentPPO
     except ImportError:
         pass
+    if algo is None and "ppo_lstm" in classes and _policy_class_name(path) == "RecurrentActorCriticPolicy":
+        algo = "ppo_lstm"  # a RecurrentPPO zip from elsewhere (RL Zoo): PPO.load would take it too
     order = [classes[algo]] if algo in classes else list(classes.values())
     errors = []
     for cls in order:
@@ -118,6 +121,15 @@ def _load_model(path: Path):
         except Exception as exc:  # noqa: BLE001 - try the next algorithm class
             errors.append(f"{cls.__name__}: {exc}")
     raise ValueError(f"could not load {str(path)!r} as an SB3 model: {'; '.join(errors)}")
+
+
+def _policy_class_name(path: Path) -> str | None:
+    """The name of the policy class a model zip records, or None if it does not read."""
+    try:
+        ref = policy_class(path)
+    except Exception:  # noqa: BLE001 - a damaged zip: the loaders say what is wrong
+        return None
+    return ref[1] if isinstance(ref, tuple) and len(ref) == 2 else None
 
 
 def _read_normalizer(path: Path) -> Any:
@@ -339,12 +351,18 @@ class SB3Policy:
         n = obs.shape[0]
         h = self._history
         width = 0 if h is None else h.dim + h.act_dim
-        starts = np.ones(n, dtype=bool) if episode_start is None else \
+        # as sb3-contrib: with a state, episode_start None means no row starts; state None, all do
+        starts = np.full(n, state is None) if episode_start is None else \
             np.broadcast_to(np.asarray(episode_start, dtype=bool).reshape(-1), (n,)).copy()
         value = None
         if state is not None:
             value = np.asarray(state, dtype=np.float64 if recurrent else np.float32)
-            value = value.reshape(n, width + 2 * recurrent)
+            wanted = width + 2 * recurrent
+            if value.shape not in ((n, wanted),) + (((wanted,),) if single else ()):
+                raise ValueError(
+                    f"model {self.path!r}: state must have shape ({n}, {wanted}) (history {width} + LSTM "
+                    f"2 x {recurrent}), the state its predict returned, got {np.shape(state)}")
+            value = value.reshape(n, wanted)
         if h is not None:
             if value is None:
                 h.reset(obs)

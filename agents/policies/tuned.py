@@ -77,6 +77,9 @@ def load_tuned(policy: str, path: str | Path | None = None) -> dict[str, Any]:
     """Constructor keywords of the shipped tuned ``policy`` from its JSON: ``observer`` or ``fl``
     (``{policy}-tuned.json``), or ``observer-comp`` / ``fl-comp``, tuned with ``compensate=True``
     (``vfl tune --compensate``, ``{policy}-comp-tuned.json``)."""
+    names = ("observer", "fl", "observer-comp", "fl-comp")
+    if policy not in names:
+        raise ValueError(f"policy must be one of {names}, got {policy!r}")
     base, _, suffix = policy.partition("-")
     compensate = suffix == "comp"
     path = Path(path) if path is not None else PRETRAINED_DIR / f"{policy}-tuned.json"
@@ -86,6 +89,6 @@ def load_tuned(policy: str, path: str | Path | None = None) -> dict[str, Any]:
         flag = " --compensate" if compensate else ""
         raise ValueError(f"no tuned settings at {path}: run `vfl tune --policy {base}{flag}` first") from exc
     if payload.get("policy") != base or bool(payload.get("compensate", False)) != compensate:
-        held = payload.get("policy") + ("-comp" if payload.get("compensate") else "")
+        held = f"{payload.get('policy')}{'-comp' if payload.get('compensate') else ''}"
         raise ValueError(f"{path} holds tuned settings for {held!r}, not {policy!r}")
     return policy_options(base, payload["settings"])

@@ -272,5 +272,5 @@ def _command(args: TuneArgs) -> str:
     if args.compensate:
         parts.append("--compensate")
     if args.gap:
-        parts += ["--gap"] + [f"{k}={lo:g}:{hi:g}" for k, (lo, hi) in args.gap.items()]
+        parts += ["--gap"] + [f"{k}={lo!r}:{hi!r}" for k, (lo, hi) in args.gap.items()]  # exact
     return shlex.join(parts)

@@ -85,3 +85,49 @@ def test_without_sb3_contrib_the_algorithm_is_refused_by_name(tmp_path, tiny_arg
     monkeypatch.setitem(sys.modules, "sb3_contrib", None)
     with pytest.raises(ValueError, match=r"ppo_lstm.*sb3-contrib.*vfl-env\[train\]"):
         main(tiny_args(tmp_path, algo="ppo_lstm", overrides=dict(TINY_LSTM)))
+
+
+@pytest.mark.parametrize("kwargs, by", [({"shared_lstm": True, "enable_critic_lstm": False}, "files"),
+                                        ({"enable_critic_lstm": False}, "files"),
+                                        ({"n_lstm_layers": 2}, "sb3")])
+def test_recurrent_ppo_from_elsewhere_acts_as_its_own_predict(tmp_path, kwargs, by):
+    """A RecurrentPPO saved outside vfl train (no vfl_meta): the critic variants are read from the
+    files, a two-layer LSTM runs through torch (with a warning); either way the actions are the
+    model's own, and the model loads as RecurrentPPO (not as PPO, whose load would take it too)."""
+    import warnings
+
+    import gymnasium as gym
+    from sb3_contrib import RecurrentPPO
+
+    import vfl_env  # noqa: F401 - registers the env ids
+
+    env = gym.make("vfl_env/FollowTheLeader-v1")
+    RecurrentPPO("MlpLstmPolicy", env, seed=0, n_steps=16, batch_size=16, device="cpu",
+                 policy_kwargs={"lstm_hidden_size": 8, **kwargs}).save(tmp_path / "m.zip")
+    with warnings.catch_warnings(record=True):
+        warnings.simplefilter("always")
+        policy = SB3Policy.load(tmp_path / "m.zip")
+    assert policy.loaded_by == by and type(policy.model).__name__ == "RecurrentPPO"
+    assert (policy.actor is None) == (by == "sb3")
+    rng = np.random.default_rng(2)
+    state, lstm, start = None, None, np.ones(3, dtype=bool)
+    for _ in range(12):
+        obs = rng.normal(size=(3, 5)).astype(np.float32)
+        action, state = policy.predict(obs, state, start)
+        expected, lstm = policy.model.predict(obs, state=lstm, episode_start=start, deterministic=True)
+        np.testing.assert_allclose(action, expected, rtol=0, atol=2e-6)
+        start = rng.random(3) < 0.2
+    sampled, _ = policy.predict(obs, state, start, deterministic=False)
+    assert sampled.shape == (3, 2) and np.all(np.isfinite(sampled))
+
+
+def test_a_state_without_episode_start_keeps_the_memory_and_a_wrong_state_is_refused(lstm_run):
+    policy = SB3Policy.load(lstm_run[0])
+    obs = np.random.default_rng(3).normal(size=(2, policy.obs_dim)).astype(np.float32)
+    first, state = policy.predict(obs, None)
+    kept, _ = policy.predict(obs, state)  # as sb3-contrib: no episode_start, no restart
+    restarted, _ = policy.predict(obs, state, np.ones(2, dtype=bool))
+    np.testing.assert_array_equal(restarted, first)
+    assert not np.array_equal(kept, first)
+    with pytest.raises(ValueError, match=r"state must have shape \(2, 141\).*got \(2, 12\)"):
+        policy.predict(obs, state[:, :12])

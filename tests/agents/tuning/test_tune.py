@@ -112,7 +112,13 @@ def test_compensated_tuning_draws_the_gap_and_builds_compensating_baselines(monk
                                                           (np.ravel(config["actuator_tau"]) <= 0.2))
     assert result["compensate"] is True and "--compensate --gap latency_steps=1:3 actuator_tau=0.05:0.2" in \
         result["command"]
-    assert tune.load_tuned("observer-comp", out) == tune.load_tuned("observer-comp", out)
+    again = build_parser().parse_args(result["command"].split()[1:])  # the command repeats the run
+    from agents.cli.train import parse_gap
+
+    assert again.compensate and parse_gap(again.gap) == gap
+    loaded = tune.load_tuned("observer-comp", out)
+    assert loaded.keys() == tune.policy_options("observer", result["settings"]).keys()
+    np.testing.assert_equal(loaded, tune.policy_options("observer", result["settings"]))
     with pytest.raises(ValueError, match="'observer-comp', not 'observer'"):
         tune.load_tuned("observer", out)  # a compensated result is not the nominal baseline's
 
@@ -122,6 +128,8 @@ def test_bad_arguments_are_refused():
         tune.TuneArgs(compensate="yes").validate()
     with pytest.raises(ValueError, match="gap keyword 'wind'"):
         tune.TuneArgs(gap={"wind": (0, 1)}).validate()
+    with pytest.raises(ValueError, match="policy must be one of .*got 'fl-bogus'"):
+        tune.load_tuned("fl-bogus")
     with pytest.raises(ValueError, match="policy"):
         tune.TuneArgs(policy="pretrained").validate()
     with pytest.raises(ValueError, match="elite"):
