@@ -146,6 +146,8 @@ def spec_paths(spec: str) -> list[Path]:
         return _sb3_paths(shipped_dir(spec))
     if spec in ("observer-tuned", "fl-tuned"):
         return [PRETRAINED_DIR / f"{spec}.json"]
+    if spec in ("observer-comp", "fl-comp"):
+        return [PRETRAINED_DIR / f"{spec}-tuned.json"]
     if spec.startswith("sb3:"):
         return _sb3_paths(Path(spec[4:]).expanduser())
     if spec.startswith("rllib:"):

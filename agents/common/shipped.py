@@ -14,7 +14,7 @@ PRETRAINED_DIR = Path(__file__).resolve().parents[1] / "pretrained"
 #: the algorithms with a shipped follower of their own: ``pretrained-ppo`` in ``agents/pretrained/ppo``, ...
 #: (the median training seed of each one's recipe; ``pretrained`` is the best of them by the rule of
 #: :mod:`agents.tools.ship`)
-SHIPPED_ALGOS = ("ppo", "sac", "td3")
+SHIPPED_ALGOS = ("ppo", "sac", "td3", "ppo_lstm")
 
 
 def shipped_dir(spec: str) -> Path | None:

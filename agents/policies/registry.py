@@ -69,10 +69,14 @@ POLICY_SPECS: dict[str, str] = {
                       "(agents/pretrained/observer-tuned.json)",
     "fl-tuned": "controller 1 with the settings vfl tune chose on the training distribution "
                 "(agents/pretrained/fl-tuned.json; no leader velocity)",
-    "observer-comp": "observer-tuned told the env's nominal latency_steps, actuator_tau and accel_max "
-                     "(compensate=True: forward prediction over the delay, the lag in the LQR design)",
-    "fl-comp": "fl-tuned told the env's nominal latency_steps, actuator_tau and accel_max (compensate=True: "
-               "forward prediction over the delay, the lag inverted)",
+    "observer-comp": "controller 2 told the env's nominal latency_steps, actuator_tau and accel_max "
+                     "(compensate=True: forward prediction over the delay, the lag in the LQR design), with "
+                     "the settings vfl tune --compensate chose on the training distribution with the reality "
+                     "gap drawn (agents/pretrained/observer-comp-tuned.json)",
+    "fl-comp": "controller 1 told the env's nominal latency_steps, actuator_tau and accel_max (compensate=True: "
+               "forward prediction over the delay, the lag inverted), with the settings vfl tune --compensate "
+               "chose on the training distribution with the reality gap drawn "
+               "(agents/pretrained/fl-comp-tuned.json)",
     "pretrained": "the shipped learned follower (agents/pretrained, vision only; the best of the "
                   "pretrained-ALGO followers on the training-side validation set)",
     "pretrained-ppo": "the shipped PPO follower (agents/pretrained/ppo: the median training seed of its "
@@ -81,6 +85,8 @@ POLICY_SPECS: dict[str, str] = {
                       "recipe)",
     "pretrained-td3": "the shipped TD3 follower (agents/pretrained/td3: the median training seed of its "
                       "recipe)",
+    "pretrained-ppo_lstm": "the shipped RecurrentPPO follower (agents/pretrained/ppo_lstm: the median "
+                           "training seed of its recipe)",
 }
 
 _BUILDERS: dict[str, Callable[[Any], Any]] = {
@@ -91,12 +97,13 @@ _BUILDERS: dict[str, Callable[[Any], Any]] = {
     "observer": lambda env: ObserverLinearPolicy.from_env(env),
     "observer-tuned": lambda env: ObserverLinearPolicy.from_env(env, **_tuned("observer")),
     "fl-tuned": lambda env: FeedbackLinearizationPolicy.from_env(env, **_tuned("fl")),
-    "observer-comp": lambda env: ObserverLinearPolicy.from_env(env, compensate=True, **_tuned("observer")),
-    "fl-comp": lambda env: FeedbackLinearizationPolicy.from_env(env, compensate=True, **_tuned("fl")),
+    "observer-comp": lambda env: ObserverLinearPolicy.from_env(env, compensate=True, **_tuned("observer-comp")),
+    "fl-comp": lambda env: FeedbackLinearizationPolicy.from_env(env, compensate=True, **_tuned("fl-comp")),
     "pretrained": lambda env: _sb3_policy(None, env),
     "pretrained-ppo": lambda env: _shipped_policy("pretrained-ppo", env),
     "pretrained-sac": lambda env: _shipped_policy("pretrained-sac", env),
     "pretrained-td3": lambda env: _shipped_policy("pretrained-td3", env),
+    "pretrained-ppo_lstm": lambda env: _shipped_policy("pretrained-ppo_lstm", env),
 }
 
 #: specs of the form ``prefix:ARGUMENT`` -> builder ``(argument, env) -> policy``

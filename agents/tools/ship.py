@@ -168,7 +168,8 @@ def card(root: Path = PRETRAINED_DIR) -> str:
         if "spec" in c:  # pretrained: the run behind the chosen pretrained-ALGO
             inner = json.loads((root / c["spec"][len("pretrained-"):] / "SHIPPED.json").read_text())
             run = f"{c['spec']} ({Path(inner['chosen']['run']).name})"
-        lines.append(f"| `{spec}` | {args['algo'].upper()} | {run} | {c['env_steps']:,} | {c['score']:.4f} "
+        algo = {"ppo_lstm": "RecurrentPPO"}.get(args["algo"], args["algo"].upper())
+        lines.append(f"| `{spec}` | {algo} | {run} | {c['env_steps']:,} | {c['score']:.4f} "
                      f"| {c['lost']} | {len(rec['candidates'])} | `{_retrain(args)}` "
                      f"| {summary.get('wall_time_s', '—')} |")
     return "\n".join(lines) + "\n"

@@ -200,13 +200,20 @@ def test_a_tiny_sweep_through_the_cli_writes_table_plot_and_json(tmp_path, monke
 
 
 # ----------------------------------------------------------------------------- compensating specs
-@pytest.mark.parametrize("comp, tuned", [("observer-comp", "observer-tuned"), ("fl-comp", "fl-tuned")])
-def test_compensating_specs_are_the_tuned_ones_without_a_gap(comp, tuned):
+@pytest.mark.parametrize("comp, base", [("observer-comp", "observer"), ("fl-comp", "fl")])
+def test_compensating_specs_without_a_gap_are_their_tuned_settings_uncompensated(comp, base):
+    """With every gap option 0, compensate=True changes nothing: the spec is the nominal design with
+    the settings of its own tuned file (``vfl tune --compensate``)."""
     from agents.policies import POLICY_SPECS
+    from agents.policies.tuned import load_tuned
+    from baselines import FeedbackLinearizationPolicy, ObserverLinearPolicy
 
     assert comp in POLICY_SPECS
-    bench = run([comp, tuned], **{**SMALL, "noise_levels": [1.0], "max_steps": 60})
-    a, b = (bench.series[(p, "paper", "(1.5, 1)", 1.0)]["error"] for p in (comp, tuned))
+    cls = ObserverLinearPolicy if base == "observer" else FeedbackLinearizationPolicy
+    options = load_tuned(comp)
+    bench = run({comp: comp, "nominal": lambda env: cls.from_env(env, **options)},
+                **{**SMALL, "noise_levels": [1.0], "max_steps": 60})
+    a, b = (bench.series[(p, "paper", "(1.5, 1)", 1.0)]["error"] for p in (comp, "nominal"))
     np.testing.assert_array_equal(a, b)
 
 
@@ -236,5 +243,4 @@ def test_a_latency_sweep_keeps_common_random_numbers_and_compensation_helps():
     assert [r for r in result.records if r["level"] == 0] == [
         {"sweep": "latency_steps", "level": 0, **r} for r in nominal.records]
     rms = {(r["policy"], r["label"]): r["rms"] for r in result.table("latency_steps")}
-    assert rms[("observer-tuned", "0")] == rms[("observer-comp", "0")]
     assert rms[("observer-comp", "3")] < rms[("observer-tuned", "3")]

@@ -70,13 +70,16 @@ def test_guard_refuses_a_held_out_scenario(monkeypatch):
                                 max_steps=20, out=None, progress=False))
 
 
-@pytest.mark.parametrize("spec", ["observer-tuned", "fl-tuned"])
-def test_shipped_tuned_settings_load_and_were_made_by_vfl_tune(spec):
-    policy = spec.removesuffix("-tuned")
-    payload = json.loads((tune.PRETRAINED_DIR / f"{policy}-tuned.json").read_text())
+@pytest.mark.parametrize("spec, name", [("observer-tuned", "observer"), ("fl-tuned", "fl"),
+                                        ("observer-comp", "observer-comp"), ("fl-comp", "fl-comp")])
+def test_shipped_tuned_settings_load_and_were_made_by_vfl_tune(spec, name):
+    policy, compensate = name.removesuffix("-comp"), name.endswith("-comp")
+    payload = json.loads((tune.PRETRAINED_DIR / f"{name}-tuned.json").read_text())
     assert payload["policy"] == policy and payload["budget"] >= 500_000
+    assert bool(payload.get("compensate")) == compensate
     args = build_parser().parse_args(payload["command"].split()[1:])
     assert (args.policy, args.seed, args.budget) == (policy, payload["seed"], payload["budget"])
+    assert args.compensate == compensate and bool(args.gap) == compensate  # tuned on the gap
     env = vfl_env.FollowTheLeaderVectorEnv(num_envs=2, sensing="pose")
     obs, _ = env.reset(seed=0)
     action, _ = make_policy(spec, env).predict(obs)
