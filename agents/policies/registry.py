@@ -73,9 +73,9 @@ POLICY_SPECS: dict[str, str] = {
                      "(compensate=True: forward prediction over the delay, the lag in the LQR design), with "
                      "the settings vfl tune --compensate chose on the training distribution with the reality "
                      "gap drawn (agents/pretrained/observer-comp-tuned.json)",
-    "fl-comp": "controller 1 told the env's nominal latency_steps, actuator_tau and accel_max (compensate=True: "
-               "forward prediction over the delay, the lag inverted), with the settings vfl tune --compensate "
-               "chose on the training distribution with the reality gap drawn "
+    "fl-comp": "controller 1 told the env's nominal latency_steps, actuator_tau and accel_max "
+               "(compensate=True: forward prediction over the delay, the lag inverted), with the settings "
+               "vfl tune --compensate chose on the training distribution with the reality gap drawn "
                "(agents/pretrained/fl-comp-tuned.json)",
     "pretrained": "the shipped learned follower (agents/pretrained, vision only; the best of the "
                   "pretrained-ALGO followers on the training-side validation set)",
@@ -97,7 +97,8 @@ _BUILDERS: dict[str, Callable[[Any], Any]] = {
     "observer": lambda env: ObserverLinearPolicy.from_env(env),
     "observer-tuned": lambda env: ObserverLinearPolicy.from_env(env, **_tuned("observer")),
     "fl-tuned": lambda env: FeedbackLinearizationPolicy.from_env(env, **_tuned("fl")),
-    "observer-comp": lambda env: ObserverLinearPolicy.from_env(env, compensate=True, **_tuned("observer-comp")),
+    "observer-comp": lambda env: ObserverLinearPolicy.from_env(env, compensate=True,
+                                                               **_tuned("observer-comp")),
     "fl-comp": lambda env: FeedbackLinearizationPolicy.from_env(env, compensate=True, **_tuned("fl-comp")),
     "pretrained": lambda env: _sb3_policy(None, env),
     "pretrained-ppo": lambda env: _shipped_policy("pretrained-ppo", env),
