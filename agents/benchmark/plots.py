@@ -92,7 +92,7 @@ def error_figure(bench, noise: float, slot: str):
                  f"{plural(len(bench.settings.get('seeds', [])), 'seed')}, band min-max; "
                  "a line stops when every seed's episode has ended)")
     handles, labels = axes.flat[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside lower center", ncol=min(len(pols), 8), frameon=False)
+    fig.legend(handles, labels, loc="outside lower center", ncol=legend_columns(fig, labels), frameon=False)
     return fig
 
 
@@ -199,6 +199,14 @@ def _maneuver_panels(ax, axi, bench, man: str, slot: str, noise: float, seed_ind
     return slots
 
 
+def legend_columns(fig, labels: list[str], most: int = 8) -> int:
+    """How many legend columns fit ``fig``'s width for ``labels`` (about 7 characters of legend text
+    per inch at these sizes, a line sample included), at most ``most``: a figure's legend is never
+    wider than the figure."""
+    widest = max((len(label) for label in labels), default=1) + 6
+    return max(1, min(len(labels), most, int(fig.get_figwidth() * 7 // widest)))
+
+
 def _trajectory_legend(fig, colors: dict[str, Any], pols: list[str], drawn: list[str]) -> None:
     """One legend under every panel (leader, the policies drawn, slot p*), and the layout above it."""
     from matplotlib.lines import Line2D
@@ -207,7 +215,7 @@ def _trajectory_legend(fig, colors: dict[str, Any], pols: list[str], drawn: list
     handles += [Line2D([], [], color=colors[p], ls=_STYLES[pols.index(p) % len(_STYLES)], lw=1.3, label=p)
                 for p in drawn]
     handles.append(Line2D([], [], color="black", marker="+", ms=12, mew=2.5, ls="none", label="slot p*"))
-    per_row = 9
+    per_row = legend_columns(fig, [h.get_label() for h in handles], most=9)
     fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), per_row), frameon=False)
     legend_inches = 0.32 * math.ceil(len(handles) / per_row) + 0.1  # a legend row is about 0.3 inch
     fig.tight_layout(rect=(0, legend_inches / fig.get_figheight(), 1, 1 - 0.4 / fig.get_figheight()))

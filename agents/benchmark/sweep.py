@@ -473,7 +473,7 @@ def sweep_figure(result: SweepResult, name: str):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from agents.benchmark.plots import _colors
+    from agents.benchmark.plots import _colors, legend_columns
 
     s = result.sweep(name)
     policies, noises, cell = result._grid(name)
@@ -518,8 +518,5 @@ def sweep_figure(result: SweepResult, name: str):
     fig.suptitle(f"Robustness to {name}: mean RMS over {plural(n_scen, 'scenario')}, "
                  f"{plural(len(bench.seeds), 'seed')} (band: 95 % CI; ring: episodes lost, lost/episodes)")
     handles, labels = axes[0, 0].get_legend_handles_labels()
-    # as many columns as fit the figure's width (about 7 legend characters per inch at this size)
-    widest = max((len(label) for label in labels), default=1) + 6
-    fit = max(1, int(fig.get_figwidth() * 7 // widest))
-    fig.legend(handles, labels, loc="outside lower center", ncol=min(len(policies), 8, fit), frameon=False)
+    fig.legend(handles, labels, loc="outside lower center", ncol=legend_columns(fig, labels), frameon=False)
     return fig
