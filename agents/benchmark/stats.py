@@ -92,12 +92,21 @@ def probability_of_improvement(x: np.ndarray, y: np.ndarray) -> float:
 
 
 def _interval(library, scores: dict[str, np.ndarray], func, seed: int) -> tuple[dict, dict]:
+    """rliable's ``get_interval_estimates``, reproducible: its bootstraps draw their indices from
+    numpy's global RNG (``np.random.choice`` in ``StratifiedBootstrap.update_indices``), not from the
+    ``random_state`` they are given, so that RNG is seeded here for the call and restored after
+    (without it every run gave other CIs)."""
     import warnings
 
-    with warnings.catch_warnings():  # arch 7 deprecates the random_state rliable passes it
-        warnings.filterwarnings("ignore", "random_state is deprecated", FutureWarning)
-        return library.get_interval_estimates(scores, func, reps=REPS,
-                                              random_state=np.random.RandomState(seed))
+    saved = np.random.get_state()
+    np.random.seed(seed)
+    try:
+        with warnings.catch_warnings():  # arch 7 deprecates the random_state rliable passes it
+            warnings.filterwarnings("ignore", "random_state is deprecated", FutureWarning)
+            return library.get_interval_estimates(scores, func, reps=REPS,
+                                                  random_state=np.random.RandomState(seed))
+    finally:
+        np.random.set_state(saved)
 
 
 def group_stats(records: list[dict[str, Any]], groups: Mapping[str, str], noise_levels, *,

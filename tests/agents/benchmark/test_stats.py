@@ -91,6 +91,22 @@ def test_group_statistics_have_known_answers():
     assert text.index("| ppo |") < text.index("| observer |")  # best IQM first
 
 
+def test_the_bootstrap_intervals_are_the_same_on_every_run_and_leave_numpys_rng_alone():
+    """rliable's bootstraps draw from numpy's global RNG, not from the random_state they are given:
+    the same records and seed give the same intervals whatever that RNG's state, and it is restored."""
+    rng = np.random.default_rng(2)
+    records = _records({f"ppo/s{i}": 0.05 + 0.02 * rng.random((6, 3)) for i in range(5)}
+                       | {"observer": 0.04 + 0.02 * rng.random((6, 3))})
+    groups = {f"ppo/s{i}": "ppo" for i in range(5)} | {"observer": "observer"}
+    rows = []
+    for state in (1, 2):
+        np.random.seed(state)
+        rows.append(stats.group_stats(records, groups, [0.0]))
+        assert np.random.randint(1 << 30) == np.random.RandomState(state).randint(1 << 30)
+    assert rows[0] == rows[1]
+    assert stats.group_stats(records, groups, [0.0], seed=1) != rows[0]  # the seed is what sets them
+
+
 def test_marl_eval_json_has_its_raw_data_form():
     records = _records({"ppo/a": np.full((2, 3), 0.1), "ppo/b": np.full((2, 3), 0.2),
                         "observer": np.full((2, 3), 0.3)})
