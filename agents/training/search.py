@@ -16,9 +16,9 @@ so the **budget** is ``trials x steps x seeds_per_trial`` env steps, stated in `
 
 The study lives in ``OUT/study.db`` (SQLite): running the same command again resumes it (the finished
 trials are kept, an interrupted one is run again with its settings, the sampler is seeded past the draws
-it made) and refuses other settings or another algorithm's study.  Two searches on one folder at once
-are not guarded against (the second marks the first one's running trial failed).  Each trial's run is in
-``OUT/trials/NNN`` (loadable as ``sb3:OUT/trials/NNN``; with several seeds per trial
+it made) and refuses other settings or another algorithm's study.  A second search on one folder while
+the first runs is refused, naming the first one's PID (``OUT/.vfl.lock``, :mod:`agents.common.lock`).
+Each trial's run is in ``OUT/trials/NNN`` (loadable as ``sb3:OUT/trials/NNN``; with several seeds per trial
 ``OUT/trials/NNN/seed-S``, ``search.json``'s ``best.runs``).  After every trial, atomically:
 ``OUT/trials.csv`` (one row per trial: number, state, objective, score, lost, wall time, settings),
 ``OUT/best.yml`` (the algorithm's hyperparameter file with the best trial's settings in its
@@ -42,6 +42,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
+from agents.common.lock import LOCK_NAME, folder_lock
 from agents.common.paths import write_json, write_text
 
 __all__ = ["SearchArgs", "SPACES", "main", "check_search_args", "objective_of", "best_file_text", "report"]
@@ -141,7 +142,7 @@ def check_search_args(args: SearchArgs) -> Path:
     if args.n_envs is not None:
         _count("n_envs", args.n_envs, 1)
     out = Path(args.out)
-    if out.is_dir() and not (out / "study.db").is_file() and any(out.iterdir()):
+    if out.is_dir() and not (out / "study.db").is_file() and any(p.name != LOCK_NAME for p in out.iterdir()):
         raise ValueError(f"--out {str(out)!r} exists, is not empty and holds no study (study.db); choose a "
                          "new folder (the same folder resumes a study)")
     return check_output_dir("--out", out, overwrite=True)
@@ -235,18 +236,26 @@ def _write(study, args: SearchArgs, out: Path, command: str) -> dict[str, Any]:
 
 
 def main(args: SearchArgs, command: str | None = None) -> dict[str, Any]:
-    """Run (or resume) the study; returns the content of ``search.json``.
+    """Run (or resume) the study; returns the content of ``search.json``.  A second search on the
+    same folder while one runs is refused (:func:`agents.common.lock.folder_lock`).
+    """
+    out = check_search_args(args)
+    command = command or f"agents.training.search.main({args!r})"
+    out.mkdir(parents=True, exist_ok=True)
+    with folder_lock("--out", out, "another vfl search"):
+        return _study(args, out, command)
+
+
+def _study(args: SearchArgs, out: Path, command: str) -> dict[str, Any]:
+    """:func:`main`'s study, in the locked folder ``out``.
 
     (Over ~60 lines: the study's loop (check, resume, run a trial, write the files after each) in
     one place, so that an interrupted study resumes where this says.)
     """
-    out = check_search_args(args)
     import optuna
 
     from agents.training.train import main as train
 
-    command = command or f"agents.training.search.main({args!r})"
-    out.mkdir(parents=True, exist_ok=True)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     storage = f"sqlite:///{(out / 'study.db').resolve()}"
     others = [n for n in optuna.study.get_all_study_names(storage) if n != f"vfl-{args.algo}"]

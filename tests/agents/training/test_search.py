@@ -149,3 +149,26 @@ def test_several_seeds_per_trial_score_their_mean(tmp_path):
     assert "2 training seeds per trial (3..4)" in report(out)
     with pytest.raises(ValueError, match="other settings.*seeds_per_trial"):
         main(_tiny(out, trials=1))
+
+
+def test_a_second_search_on_a_folder_in_use_is_refused_before_any_work(tmp_path):
+    from agents.common.lock import folder_lock
+
+    out = tmp_path / "study"
+    out.mkdir()
+    with folder_lock("--out", out), pytest.raises(ValueError, match=r"--out .*study.* is in use by another "
+                                                                     r"vfl search \(PID \d+\)"):
+        main(_tiny(out))
+    assert not (out / "study.db").exists() and not (out / "trials").exists()
+
+
+def test_a_folder_left_with_only_its_lock_is_not_refused_as_foreign(tmp_path):
+    from agents.common.lock import folder_lock
+
+    out = tmp_path / "study"
+    out.mkdir()
+    with folder_lock("--out", out):  # a search killed before it made study.db
+        pass
+    assert [p.name for p in out.iterdir()] == [".vfl.lock"]
+    summary = main(_tiny(out, trials=1))
+    assert summary["trials_done"] == 1
