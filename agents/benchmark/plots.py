@@ -72,9 +72,9 @@ def error_figure(bench, noise: float, slot: str):
             s = bench.series.get((pol, man, slot, noise))
             if s is None:
                 continue
-            err = np.nanmax(s["error"], axis=2) if s["error"].shape[2] > 1 else s["error"][:, :, 0]
-            with warnings.catch_warnings():  # all-NaN columns after every seed's episode ended
+            with warnings.catch_warnings():  # all-NaN columns after every follower's or seed's end
                 warnings.simplefilter("ignore", RuntimeWarning)
+                err = np.nanmax(s["error"], axis=2) if s["error"].shape[2] > 1 else s["error"][:, :, 0]
                 med, lo, hi = np.nanmedian(err, 0), np.nanmin(err, 0), np.nanmax(err, 0)
             ax.plot(s["t"], med, color=colors[pol], lw=1.4, label=pol)
             ax.fill_between(s["t"], lo, hi, color=colors[pol], alpha=0.15, lw=0)

@@ -12,6 +12,9 @@ vfl_train:
   vfl_env/FollowTheLeader-v1:
     # 16 groups of 4 envs, each group one scenario of agents.benchmark.distribution, re-drawn every 3 rollouts
     scenarios: {envs_per_group: 4, redraw_every: 3}
+  vfl_env/formation_v1:
+    # 16 scenarios of agents.benchmark.distribution (every link of a copy at its slot), drawn once per run
+    scenarios: {envs_per_group: 1}
 
 vfl_env/FollowTheLeader-v1:
   # 2e6 with the learning rate decayed linearly to 0 (lin_3e-4), chosen on the training-side validation set:
@@ -39,19 +42,24 @@ vfl_env/FollowTheLeader-v1:
   policy_kwargs: "dict(net_arch=[128, 128], activation_fn=nn.Tanh, log_std_init=-1.0)"
 
 vfl_env/formation_v1:
-  n_timesteps: !!float 1e6
+  # the single follower's recipe (features, shaping, the linear decay) with parameter sharing over the
+  # links of chains of 3 (vfl train --env formation); 2e6 steps of followers, 16 copies x 3 = 48 slots
+  n_timesteps: !!float 2e6
   policy: MlpPolicy
-  n_envs: 8            # copies; each holds n_followers slots
+  n_envs: 16            # copies; each holds n_followers slots
   env_wrapper:
+    - agents.policies.wrappers.FeatureObservation: {features: slot_error}
     - agents.policies.wrappers.HistoryObservation: {length: 4}
+  vec_env_wrapper:
+    - agents.training.shaping.VecRewardShaping: {action_rate_weight: 0.005, failure_penalty: 25.0}
   normalize: "dict(norm_obs=True, norm_reward=True)"
-  n_steps: 256
-  batch_size: 512
+  n_steps: 128
+  batch_size: 1024
   n_epochs: 10
   gamma: 0.98
   gae_lambda: 0.95
-  learning_rate: !!float 3e-4
+  learning_rate: lin_3e-4
   clip_range: 0.2
   ent_coef: 0.0
   max_grad_norm: 0.5
-  policy_kwargs: "dict(net_arch=[64, 64], activation_fn=nn.Tanh, log_std_init=-1.0)"
+  policy_kwargs: "dict(net_arch=[128, 128], activation_fn=nn.Tanh, log_std_init=-1.0)"

@@ -10,7 +10,8 @@
   held-out evaluation.
 
 The envs: :func:`make_train_env` (the training distribution: scenario groups for one follower,
-:data:`agents.benchmark.distribution.TRAIN_GROUPS` for formations) and :func:`make_eval_env` (the
+:func:`formation_scenarios` for formations, or :data:`~agents.benchmark.distribution.TRAIN_GROUPS`
+without a ``scenarios`` block) and :func:`make_eval_env` (the
 held-out maneuvers), both raw SB3 VecEnvs.
 """
 
@@ -27,7 +28,8 @@ from agents.training.args import HELD_OUT, TrainArgs, training_mix
 from agents.training.zoo import load_hyperparams
 
 __all__ = ["Setup", "Callbacks", "setup", "new_model", "load_model", "attach_logger", "make_callbacks",
-           "checkpoint_callback", "algo_kwargs", "obs_config", "scenario_layout", "make_train_env",
+           "checkpoint_callback", "algo_kwargs", "obs_config", "scenario_layout", "formation_scenarios",
+           "make_train_env",
            "make_eval_env", "observation_names", "wrap"]
 
 #: hyperparameter-file keys that are not keyword arguments of the algorithm
@@ -104,6 +106,8 @@ def make_train_env(args: TrainArgs, n_envs: int, hp: dict[str, Any] | None = Non
         groups, per, _ = scenario_layout(hp or {}, n_envs)
         return ScenarioVecEnv(groups, per, seed=args.seed, obs_config=obs_config(args), maneuvers=maneuvers,
                               weights=weights, gap=args.gap)
+    if hp and hp.get("scenarios") is not None:
+        return _formation_env(args, formation_scenarios(args, n_envs, hp))
     counts = _deal(n_envs, len(TRAIN_GROUPS))
     leaders = [m for m, _slot, _noise in TRAIN_GROUPS]
     if mix is not None:  # group g's leader drawn from the mix; "random" keeps the group's own
@@ -114,6 +118,30 @@ def make_train_env(args: TrainArgs, n_envs: int, hp: dict[str, Any] | None = Non
         leaders = [own if isinstance(p, str) and p == RANDOM_LEADER else p for own, p in zip(leaders, picks)]
     return _formation_env(args, [(k, {"maneuver": m, "noise_std": noise})
                                  for m, (_, _slot, noise), k in zip(leaders, TRAIN_GROUPS, counts) if k > 0])
+
+
+def formation_scenarios(args: TrainArgs, n_envs: int, hp: dict[str, Any]) -> list[tuple[int, dict[str, Any]]]:
+    """``env="formation"`` with a ``scenarios`` block: ``(copies, config)`` groups of the training
+    distribution, as the single follower's (:func:`~agents.benchmark.distribution.sample_scenarios`,
+    draw 0 of the run's seed: ``seed * 1_000_000``, the leader mix and ``gap`` included), each link of a
+    group's copies at the group's slot; drawn once for the run (``redraw_every`` must be 0) and each
+    config checked by :func:`~agents.benchmark.distribution.check_training`.  Without the block the
+    groups are :data:`~agents.benchmark.distribution.TRAIN_GROUPS` (the paper's slot, as before)."""
+    from agents.benchmark.distribution import check_training, sample_scenarios
+
+    groups, per, redraw = scenario_layout(hp, n_envs)
+    if redraw:
+        raise ValueError(f"scenarios.redraw_every must be 0 with env='formation' (its scenarios are drawn "
+                         f"once per run), got {redraw}")
+    mix = training_mix(args)
+    maneuvers, weights = (None, None) if mix is None else mix
+    out = []
+    for scenario in sample_scenarios(groups, seed=int(args.seed) * 1_000_000, maneuvers=maneuvers,
+                                     weights=weights, gap=args.gap):
+        config = scenario.config()
+        check_training(config)
+        out.append((per, config))
+    return out
 
 
 def _formation_env(args: TrainArgs, groups: list[tuple[int, dict[str, Any]]]):

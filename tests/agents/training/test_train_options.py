@@ -181,3 +181,25 @@ def test_no_held_out_score_with_zero_seeds(tmp_path, tiny_args):
         main(tiny_args(tmp_path / "b", eval_noise=()))
     with pytest.raises(ValueError, match="eval_max_steps must be None or an integer >= 1"):
         main(tiny_args(tmp_path / "b", eval_max_steps=0))
+
+
+def test_formation_training_with_a_scenarios_block_draws_the_training_distribution(tmp_path, tiny_args):
+    """ppo.yml's formation entry: one copy per scenario of the single follower's distribution (draw 0 of
+    the seed), every link at its scenario's slot, none of them held out."""
+    import numpy as np
+
+    from agents.benchmark.distribution import is_held_out_slot, sample_scenarios
+    from agents.training.train import load_hyperparams
+
+    hp = load_hyperparams("ppo", "formation")
+    assert hp["scenarios"] == {"envs_per_group": 1} and hp["features"] == "slot_error"
+    venv = make_train_env(tiny_args(tmp_path, env="formation", n_followers=3, seed=2), 4, hp)
+    drawn = sample_scenarios(4, seed=2_000_000)
+    assert [env.num_envs for env in venv.envs] == [1, 1, 1, 1]
+    for env, scenario in zip(venv.envs, drawn):
+        assert np.allclose(env.config.slots, np.broadcast_to(scenario.desired, (3, 2)))
+        assert env.config.dt == scenario.dt and env.config.noise_std == scenario.noise_std
+        assert not is_held_out_slot(env.config.slots)
+    venv.close()
+    with pytest.raises(ValueError, match="scenarios.redraw_every must be 0 with env='formation'"):
+        make_train_env(tiny_args(tmp_path, env="formation"), 4, {**hp, "scenarios": {"redraw_every": 2}})
