@@ -39,6 +39,7 @@ from pathlib import Path
 from typing import Any
 
 from agents.common.jsonable import jsonable
+from agents.common.lock import LOCK_NAME
 
 __all__ = ["check_output_file", "check_output_dir", "check_distinct", "atomic_path", "write_text",
            "write_json", "save_figure", "output_target", "TEMP_TAG"]
@@ -168,8 +169,8 @@ def check_output_file(flag: str, path: str | Path | None) -> Path | None:
 def check_output_dir(flag: str, path: str | Path, overwrite: bool = True,
                      overwrite_flag: str = "--overwrite") -> Path:
     """``path`` as a ``Path`` if it can be a run folder (tried by writing a temporary file in it); with
-    ``overwrite=False`` it must not exist or be empty (the error names ``flag``, the path and
-    ``overwrite_flag``)."""
+    ``overwrite=False`` it must not exist or be empty (a folder holding only the lock of
+    :mod:`agents.common.lock` is empty; the error names ``flag``, the path and ``overwrite_flag``)."""
     path = Path(path)
     if str(path) == "":
         raise ValueError(f"{flag} must be a folder path, got ''")
@@ -178,7 +179,7 @@ def check_output_dir(flag: str, path: str | Path, overwrite: bool = True,
     if path.is_dir():
         if not os.access(path, os.W_OK | os.X_OK):
             raise ValueError(f"{flag} {str(path)!r} is not writable")
-        if not overwrite and any(path.iterdir()):
+        if not overwrite and any(p.name != LOCK_NAME for p in path.iterdir()):  # a lock alone is empty
             raise ValueError(f"{flag} {str(path)!r} exists and is not empty; pass {overwrite_flag} to "
                              f"write over it, or choose another {flag}")
         _probe(flag, path, path)

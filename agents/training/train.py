@@ -56,6 +56,7 @@ and the resume checks); :func:`main` here runs them in order.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import sys
 import time
@@ -63,6 +64,7 @@ from pathlib import Path
 from typing import Any
 
 from agents.benchmark.distribution import TRAIN_GROUPS
+from agents.common.lock import folder_lock
 from agents.common.paths import atomic_path, write_json
 from agents.common.provenance import collect as collect_provenance
 from agents.training import build
@@ -89,6 +91,17 @@ def main(args: TrainArgs) -> dict[str, Any]:
     """Train, save to ``args.save_dir``; returns a summary (paths, steps, wall time).  With
     ``args.resume``, continue that run from its latest checkpoint to its total."""
     check_args(args)
+    folder = Path(args.resume or args.save_dir)
+    with contextlib.ExitStack() as held:
+        if folder.is_dir():  # a run folder another vfl train may be writing: locked before any work
+            held.enter_context(folder_lock("--resume" if args.resume else "--save-dir", folder,
+                                           "another vfl train"))
+        return _train(args, held, locked=folder.is_dir())
+
+
+def _train(args: TrainArgs, held: contextlib.ExitStack, locked: bool) -> dict[str, Any]:
+    """:func:`main` with ``save_dir``'s lock held when it existed; a new ``save_dir`` is locked as it is
+    created."""
     checkpoint = None
     if args.resume is not None:
         args, checkpoint = resumed(args)
@@ -103,6 +116,9 @@ def main(args: TrainArgs) -> dict[str, Any]:
         model, state = build.load_model(args, s, checkpoint)
     save = Path(args.save_dir)  # created only once every setting has been accepted
     if checkpoint is None:  # the settings before any step, so that an interrupted run can be resumed
+        if not locked:  # a new folder: locked as it is made, before anything is written in it
+            save.mkdir(parents=True, exist_ok=True)
+            held.enter_context(folder_lock("--save-dir", save, "another vfl train"))
         if args.overwrite:
             remove_previous_run(save)
         _write_args(save, args, None)

@@ -24,8 +24,8 @@ def test_the_lock_is_free_again_after_the_block_and_after_an_error(tmp_path):
     with pytest.raises(RuntimeError), folder_lock("--out", tmp_path):
         raise RuntimeError("boom")
     with folder_lock("--out", tmp_path):
-        pass
-    assert (tmp_path / LOCK_NAME).read_text() == ""
+        assert (tmp_path / LOCK_NAME).is_file()
+    assert not (tmp_path / LOCK_NAME).exists()  # the folder as it was
 
 
 def test_a_killed_holder_leaves_no_stale_lock(tmp_path):

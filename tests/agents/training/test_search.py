@@ -163,12 +163,8 @@ def test_a_second_search_on_a_folder_in_use_is_refused_before_any_work(tmp_path)
 
 
 def test_a_folder_left_with_only_its_lock_is_not_refused_as_foreign(tmp_path):
-    from agents.common.lock import folder_lock
-
     out = tmp_path / "study"
     out.mkdir()
-    with folder_lock("--out", out):  # a search killed before it made study.db
-        pass
-    assert [p.name for p in out.iterdir()] == [".vfl.lock"]
+    (out / ".vfl.lock").write_text("12345\n")  # a search killed before it made study.db
     summary = main(_tiny(out, trials=1))
     assert summary["trials_done"] == 1

@@ -203,3 +203,43 @@ def test_formation_training_with_a_scenarios_block_draws_the_training_distributi
     venv.close()
     with pytest.raises(ValueError, match="scenarios.redraw_every must be 0 with env='formation'"):
         make_train_env(tiny_args(tmp_path, env="formation"), 4, {**hp, "scenarios": {"redraw_every": 2}})
+
+
+@pytest.mark.parametrize("how", ["overwrite", "resume"])
+def test_a_run_folder_in_use_by_another_vfl_train_is_refused_before_any_work(tmp_path, tiny_args, how):
+    from agents.common.lock import folder_lock
+
+    run = tmp_path / "run"
+    main(tiny_args(run))
+    before = (run / "model.zip").read_bytes()
+    args = tiny_args(run, overwrite=True) if how == "overwrite" else TrainArgs(resume=str(run))
+    flag = "--save-dir" if how == "overwrite" else "--resume"
+    with folder_lock(flag, run), pytest.raises(ValueError, match=rf"{flag} .*run.* is in use by another "
+                                                                  r"vfl train \(PID \d+\)"):
+        main(args)
+    assert (run / "model.zip").read_bytes() == before
+
+
+def test_a_new_run_folder_is_locked_while_it_trains_and_free_after(tmp_path, tiny_args, monkeypatch):
+    from agents.common import lock
+
+    run, seen = tmp_path / "new" / "run", []
+    original = agents.training.train.remove_previous_run
+
+    def probe(save):  # inside the run: a second writer is refused
+        with pytest.raises(ValueError, match=r"--x .* is in use by another command \(PID"):
+            with lock.folder_lock("--x", save):
+                pass
+        seen.append(save)
+        return original(save)
+
+    monkeypatch.setattr(agents.training.train, "remove_previous_run", probe)
+    main(tiny_args(run, overwrite=True))
+    assert seen == [run]
+    with lock.folder_lock("--save-dir", run):  # free once the run is over
+        pass
+    assert not (run / lock.LOCK_NAME).exists()
+    left = tmp_path / "left"  # a folder holding only the lock file of a killed run is empty
+    left.mkdir()
+    (left / lock.LOCK_NAME).write_text("12345\n")
+    assert main(tiny_args(left))["model"].endswith("model.zip")
