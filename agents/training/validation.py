@@ -28,8 +28,9 @@ SB3's logger, and keeps the best model so far in ``best/`` (``model.zip``, ``vec
 noise mean RMS), the earlier step on a tie. Scoring uses no global random generator, so a run with
 validation trains exactly as one without.
 
-``python -m agents.training.validation RUN`` scores the checkpoints of a finished run the same way (a run
-trained without ``--val-freq``) and writes ``RUN/validation.csv``.
+``python -m agents.training.validation RUN`` scores the checkpoints and the last model of a finished run
+the same way (a run trained without ``--val-freq``, such as a ``--env formation`` run: its follower is
+scored alone on the single follower's validation set) and writes ``RUN/validation.csv``.
 """
 
 from __future__ import annotations
@@ -280,8 +281,10 @@ class ValidationCallback(BaseCallback):
 def score_checkpoints(run: str | Path, episodes: int = 16, seed: int = VALIDATION_SEED,
                       out: str = "validation.csv") -> list[dict[str, Any]]:
     """Score every checkpoint of the ``vfl train`` run in ``run`` on the validation set (the run's mix and
-    observation settings from its train_args.json); writes ``run/out`` (``best`` marks a
-    new best, as the callback's; no ``best/`` folder) and returns the rows."""
+    observation settings from its train_args.json), and last the run's own model (``model.zip``, at its
+    ``total_timesteps``) when the run has finished, so that the last row is the model the run ships, as
+    the callback's; writes ``run/out`` (``best`` marks a new best; no ``best/`` folder) and returns the
+    rows."""
     import re
 
     from agents.policies.sb3 import SB3Policy, _load_model, _load_normalizer
@@ -295,9 +298,13 @@ def score_checkpoints(run: str | Path, episodes: int = 16, seed: int = VALIDATIO
     obs_config = {"sensing": args["sensing"], "leader_velocity": args["leader_velocity"]}
     steps = sorted(int(m.group(1)) for p in (run / "checkpoints").glob("model_*_steps.zip")
                    if (m := re.fullmatch(r"model_(\d+)_steps\.zip", p.name)))
+    saved = json.loads((run / "train_args.json").read_text()).get("summary") or {}
+    final = int(saved.get("total_timesteps") or 0)  # the last model (model.zip) of a finished run
+    models = [(n, checkpoint_files(run / "checkpoints", n)) for n in steps if n != final]
+    if final and (run / "model.zip").is_file():
+        models.append((final, {"model": run / "model.zip", "vecnormalize": run / "vecnormalize.pkl"}))
     rows, best = [], None
-    for n in steps:
-        files = checkpoint_files(run / "checkpoints", n)
+    for n, files in models:
         model = _load_model(files["model"])
         norm = _load_normalizer(files["vecnormalize"]) if files["vecnormalize"].is_file() else None
         start = time.perf_counter()

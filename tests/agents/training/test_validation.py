@@ -115,3 +115,20 @@ def test_a_resumed_run_keeps_the_rows_and_the_best_up_to_its_checkpoint(tmp_path
     callback.restore(300)  # the checkpoint at 300: the row at 400 is redone
     assert [r["env_steps"] for r in callback.rows] == [100, 200, 300]
     assert callback.best["env_steps"] == 300  # fewest lost first, then the lowest score
+
+
+def test_scoring_a_finished_formation_run_after_the_fact_ends_with_its_own_model(tmp_path, tiny_args):
+    """python -m agents.training.validation RUN: the checkpoints, then model.zip, the model the run ships
+    (a --env formation run has no --val-freq: its follower is scored alone)."""
+    from agents.training.validation import score_checkpoints, score_policy, validation_scenarios
+
+    run = tmp_path / "run"
+    summary = main(tiny_args(run, env="formation", n_followers=2, total_timesteps=512, checkpoint_freq=256))
+    rows = score_checkpoints(run, episodes=2)
+    assert [r["env_steps"] for r in rows] == [256, summary["total_timesteps"]]
+    assert summary["total_timesteps"] > 256
+    own = score_policy(SB3Policy.load(run / "model.zip"), validation_scenarios(2), obs_config={
+        "sensing": "pose", "leader_velocity": "hidden"})
+    assert rows[-1]["score"] == own["score"]
+    assert [int(r["env_steps"]) for r in csv.DictReader((run / "validation.csv").open())] == [256, rows[-1][
+        "env_steps"]]
