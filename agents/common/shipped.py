@@ -6,7 +6,7 @@ A module of its own, in ``common`` so that every layer reads the one answer (the
 
 from pathlib import Path
 
-__all__ = ["PRETRAINED_DIR", "SHIPPED_ALGOS", "shipped_dir"]
+__all__ = ["PRETRAINED_DIR", "SHIPPED_ALGOS", "SHIPPED_RECIPES", "SHIPPED_NAMES", "shipped_dir"]
 
 #: the shipped follower (``model.zip``, ``vecnormalize.pkl``, its model card) and the tuned settings
 PRETRAINED_DIR = Path(__file__).resolve().parents[1] / "pretrained"
@@ -15,6 +15,13 @@ PRETRAINED_DIR = Path(__file__).resolve().parents[1] / "pretrained"
 #: (the median training seed of each one's recipe; ``pretrained`` is the best of them by the rule of
 #: :mod:`agents.tools.ship`)
 SHIPPED_ALGOS = ("ppo", "sac", "td3", "ppo_lstm")
+#: shipped followers of a recipe other than an algorithm's single-follower one: name -> (algorithm, env
+#: kind).  ``pretrained-formation`` (``agents/pretrained/formation``) is PPO trained with ``--env
+#: formation`` (chains of 3, parameter sharing), for chains; not a candidate of ``pretrained``, whose
+#: rule (fixed before any held-out evaluation) picks among the :data:`SHIPPED_ALGOS` followers
+SHIPPED_RECIPES = {"formation": ("ppo", "formation")}
+#: every ``pretrained-NAME``
+SHIPPED_NAMES = SHIPPED_ALGOS + tuple(SHIPPED_RECIPES)
 
 
 def shipped_dir(spec: str) -> Path | None:
@@ -22,4 +29,4 @@ def shipped_dir(spec: str) -> Path | None:
     if spec == "pretrained":
         return PRETRAINED_DIR
     algo = spec[len("pretrained-"):] if spec.startswith("pretrained-") else None
-    return PRETRAINED_DIR / algo if algo in SHIPPED_ALGOS else None
+    return PRETRAINED_DIR / algo if algo in SHIPPED_NAMES else None

@@ -87,6 +87,9 @@ POLICY_SPECS: dict[str, str] = {
                       "recipe)",
     "pretrained-ppo_lstm": "the shipped RecurrentPPO follower (agents/pretrained/ppo_lstm: the median "
                            "training seed of its recipe)",
+    "pretrained-formation": "the shipped PPO follower trained in chains of 3 (vfl train --env formation; "
+                            "agents/pretrained/formation: the median training seed of its recipe), for "
+                            "chains",
 }
 
 _BUILDERS: dict[str, Callable[[Any], Any]] = {
@@ -105,6 +108,7 @@ _BUILDERS: dict[str, Callable[[Any], Any]] = {
     "pretrained-sac": lambda env: _shipped_policy("pretrained-sac", env),
     "pretrained-td3": lambda env: _shipped_policy("pretrained-td3", env),
     "pretrained-ppo_lstm": lambda env: _shipped_policy("pretrained-ppo_lstm", env),
+    "pretrained-formation": lambda env: _shipped_policy("pretrained-formation", env),
 }
 
 #: specs of the form ``prefix:ARGUMENT`` -> builder ``(argument, env) -> policy``

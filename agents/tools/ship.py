@@ -8,12 +8,16 @@ maneuver or slot:
 - ``pretrained-ALGO`` (``agents/pretrained/ALGO/``) is the **median** training seed of that algorithm's
   recipe: the runs sorted by validation score, the one in the middle (for an even count the worse of
   the two middle ones: no favourable draw);
-- ``pretrained`` (``agents/pretrained/``) is the ``pretrained-ALGO`` with the **lowest** validation score.
+- ``pretrained`` (``agents/pretrained/``) is the ``pretrained-ALGO`` with the **lowest** validation score;
+- ``pretrained-formation`` (``agents/pretrained/formation/``) is the median training seed of the PPO
+  runs trained with ``--env formation`` (their follower scored alone on the same validation set, by
+  ``python -m agents.training.validation RUN``); it is not a candidate of ``pretrained``.
 
 ::
 
     python -m agents.tools.ship ppo "docs/learning/runs/seeds/ppo-lin2m-seed*" --overwrite
     python -m agents.tools.ship --pretrained --overwrite
+    python -m agents.tools.ship formation "docs/learning/runs/seeds/ppo-form-seed*" --overwrite
 
 Each copy writes ``SHIPPED.json`` beside the model (the rule, every candidate's score, the choice, the
 sha256 of the files copied, the command); files are copied atomically, and a folder that holds a model
@@ -36,7 +40,7 @@ from pathlib import Path
 from typing import Any
 
 from agents.common.paths import write_json
-from agents.policies.shipped import PRETRAINED_DIR, SHIPPED_ALGOS
+from agents.policies.shipped import PRETRAINED_DIR, SHIPPED_ALGOS, SHIPPED_NAMES, SHIPPED_RECIPES
 
 __all__ = ["validation_score", "median_run", "ship_algo", "ship_pretrained", "card", "validation_table",
            "FILES", "main"]
@@ -108,9 +112,11 @@ def _copy(source: Path, dest: Path, overwrite: bool, record: dict[str, Any]) -> 
 
 def ship_algo(algo: str, runs: list[str | Path], dest: Path | None = None, overwrite: bool = False,
               command: str = "") -> dict[str, Any]:
-    """Copy the median run of ``runs`` to ``agents/pretrained/ALGO`` (or ``dest``)."""
-    if algo not in SHIPPED_ALGOS:
-        raise ValueError(f"algo must be one of {SHIPPED_ALGOS}, got {algo!r}")
+    """Copy the median run of ``runs`` to ``agents/pretrained/ALGO`` (or ``dest``); ``algo`` is one of
+    :data:`SHIPPED_NAMES` (a recipe of :data:`SHIPPED_RECIPES` names its algorithm and env kind)."""
+    if algo not in SHIPPED_NAMES:
+        raise ValueError(f"algo must be one of {SHIPPED_NAMES}, got {algo!r}")
+    want_algo, want_env = SHIPPED_RECIPES.get(algo, (algo, "single"))
     chosen, candidates = median_run(runs)
     for c in candidates:
         try:
@@ -118,8 +124,11 @@ def ship_algo(algo: str, runs: list[str | Path], dest: Path | None = None, overw
         except (OSError, ValueError, KeyError, TypeError) as exc:
             raise ValueError(f"run {c['run']!r} has no readable train_args.json ({exc}); ship runs of "
                              "vfl train") from None
-        if args.get("algo") != algo:
-            raise ValueError(f"run {c['run']!r} was trained with --algo {args.get('algo')}, not {algo}")
+        if args.get("algo") != want_algo:
+            raise ValueError(f"run {c['run']!r} was trained with --algo {args.get('algo')}, not {want_algo}")
+        if args.get("env", "single") != want_env:
+            raise ValueError(f"run {c['run']!r} was trained with --env {args.get('env', 'single')}, not "
+                             f"{want_env} (pretrained-{algo})")
     from agents.policies.runsets import _check_same_recipe
 
     _check_same_recipe(f"ship {algo}", [c["run"] for c in candidates])  # one recipe over training seeds
@@ -143,6 +152,8 @@ def ship_pretrained(root: Path = PRETRAINED_DIR, overwrite: bool = False,
 
 def _retrain(args: dict[str, Any]) -> str:
     flags = [f"--algo {args['algo']}", f"--seed {args['seed']}"]
+    if args.get("env", "single") != "single":
+        flags.append(f"--env {args['env']}")
     if args.get("total_timesteps"):
         flags.append(f"--total-timesteps {args['total_timesteps']}")
     flags += [f"--set {k}={v}" for k, v in sorted((args.get("overrides") or {}).items())]
@@ -157,7 +168,7 @@ def card(root: Path = PRETRAINED_DIR) -> str:
     lines = ["| spec | algorithm | the run shipped | env steps | validation score | lost | candidates | "
              "re-train (one command) | its wall time here (s) |",
              "|---|---|---|---:|---:|---:|---:|---|---:|"]
-    for spec, folder in [("pretrained", root)] + [(f"pretrained-{a}", root / a) for a in SHIPPED_ALGOS]:
+    for spec, folder in [("pretrained", root)] + [(f"pretrained-{a}", root / a) for a in SHIPPED_NAMES]:
         if not (folder / "SHIPPED.json").is_file():
             continue
         rec = json.loads((folder / "SHIPPED.json").read_text())
@@ -169,6 +180,8 @@ def card(root: Path = PRETRAINED_DIR) -> str:
             inner = json.loads((root / c["spec"][len("pretrained-"):] / "SHIPPED.json").read_text())
             run = f"{c['spec']} ({Path(inner['chosen']['run']).name})"
         algo = {"ppo_lstm": "RecurrentPPO"}.get(args["algo"], args["algo"].upper())
+        if args.get("env", "single") != "single":
+            algo += f" ({args['env']}, {args.get('n_followers', 3)} followers)"
         lines.append(f"| `{spec}` | {algo} | {run} | {c['env_steps']:,} | {c['score']:.4f} "
                      f"| {c['lost']} | {len(rec['candidates'])} | `{_retrain(args)}` "
                      f"| {summary.get('wall_time_s', '—')} |")
@@ -198,7 +211,8 @@ def validation_table(sets: list[str]) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m agents.tools.ship", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("algo", nargs="?", choices=SHIPPED_ALGOS, help="the algorithm of the runs")
+    parser.add_argument("algo", nargs="?", choices=SHIPPED_NAMES,
+                        help="the algorithm of the runs (formation: PPO runs of --env formation)")
     parser.add_argument("runs", nargs="*", help="run folders or glob patterns (quoted)")
     parser.add_argument("--pretrained", action="store_true",
                         help="choose pretrained among the shipped pretrained-ALGO followers")

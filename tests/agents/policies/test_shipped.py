@@ -9,13 +9,14 @@ from agents.policies import make_policy, shipped  # noqa: E402
 from vfl_env import FollowTheLeaderVectorEnv  # noqa: E402
 
 
-def test_pretrained_ppo_is_its_folder_as_an_sb3_spec():
-    assert shipped.shipped_dir("pretrained-ppo") == shipped.PRETRAINED_DIR / "ppo"
-    assert (shipped.PRETRAINED_DIR / "ppo" / "model.zip").is_file()
+@pytest.mark.parametrize("name", shipped.SHIPPED_NAMES)
+def test_every_shipped_follower_is_its_folder_as_an_sb3_spec(name):
+    assert shipped.shipped_dir(f"pretrained-{name}") == shipped.PRETRAINED_DIR / name
+    assert (shipped.PRETRAINED_DIR / name / "model.zip").is_file()
     env = FollowTheLeaderVectorEnv(num_envs=3)
     obs, _ = env.reset(seed=2)
-    a, _ = make_policy("pretrained-ppo", env).predict(obs, deterministic=True)
-    b, _ = make_policy(f"sb3:{shipped.PRETRAINED_DIR / 'ppo'}", env).predict(obs, deterministic=True)
+    a, _ = make_policy(f"pretrained-{name}", env).predict(obs, deterministic=True)
+    b, _ = make_policy(f"sb3:{shipped.PRETRAINED_DIR / name}", env).predict(obs, deterministic=True)
     np.testing.assert_array_equal(a, b)
 
 

@@ -125,3 +125,27 @@ def test_a_failed_copy_leaves_the_shipped_set_as_it_was(tmp_path, monkeypatch):
     assert (dest / "model.zip").read_bytes() == b"old" and (dest / "vecnormalize.pkl").read_bytes() == b"nold"
     assert sorted(p.name for p in dest.iterdir()) == ["SHIPPED.json", "model.zip", "train_args.json",
                                                        "validation.csv", "vecnormalize.pkl"]
+
+
+def test_the_formation_follower_ships_from_formation_runs_only_and_is_no_candidate_of_pretrained(tmp_path):
+    from agents.tools.ship import card
+
+    root = tmp_path / "pretrained"
+    runs = []
+    for i, score in enumerate([0.05, 0.04, 0.06]):
+        run = _run(tmp_path / "runs", f"form-s{i}", score)
+        (run / "train_args.json").write_text(json.dumps({"args": {"algo": "ppo", "env": "formation",
+                                                                  "seed": i, "n_followers": 3}}))
+        runs.append(run)
+    with pytest.raises(ValueError, match=r"--env single, not formation \(pretrained-formation\)"):
+        ship_algo("formation", runs + [_run(tmp_path / "runs", "single", 0.01)], dest=root / "formation")
+    with pytest.raises(ValueError, match=r"trained with --env formation, not single \(pretrained-ppo\)"):
+        ship_algo("ppo", runs, dest=root / "ppo")
+    record = ship_algo("formation", runs, dest=root / "formation")
+    assert record["spec"] == "pretrained-formation" and record["chosen"]["score"] == 0.05
+    single = _run(tmp_path / "runs", "ppo", 0.07)
+    (single / "train_args.json").write_text(json.dumps({"args": {"algo": "ppo", "seed": 0}}))
+    ship_algo("ppo", [single], dest=root / "ppo")
+    assert ship_pretrained(root)["chosen"]["spec"] == "pretrained-ppo"  # 0.05 < 0.07, but not a candidate
+    row = [line for line in card(root).splitlines() if line.startswith("| `pretrained-formation`")]
+    assert row and "PPO (formation, 3 followers)" in row[0] and "--env formation" in row[0]
