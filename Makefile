@@ -98,10 +98,12 @@ docs-evaluate: $(STAMP)
 		--json docs/benchmark/results.json --summary-csv docs/benchmark/summary.csv \
 		--csv docs/benchmark/episodes.csv --out docs/benchmark --no-progress \
 		--readme docs/benchmark/README.md agents/pretrained/MODEL_CARD.md > docs/benchmark/table.md
-	$(BIN)/vfl evaluate --n-followers 3 --slots 1.5,1 1,-1 --policies pretrained observer-tuned observer fl-speed \
+	$(BIN)/vfl evaluate --n-followers 3 --slots 1.5,1 1,-1 \
+		--policies pretrained pretrained-formation observer-tuned observer fl-speed \
 		--seeds 3 --json docs/benchmark/chain3/results.json --readme docs/benchmark/README.md \
 		--readme-section chain3 --no-progress > docs/benchmark/chain3/table.md
-	$(BIN)/vfl evaluate --n-followers 5 --slots 1.5,1 1,-1 --policies pretrained observer-tuned observer fl-speed \
+	$(BIN)/vfl evaluate --n-followers 5 --slots 1.5,1 1,-1 \
+		--policies pretrained pretrained-formation observer-tuned observer fl-speed \
 		--seeds 3 --json docs/benchmark/chain5/results.json --readme docs/benchmark/README.md \
 		--readme-section chain5 --no-progress > docs/benchmark/chain5/table.md
 	mkdir -p docs/benchmark/offdist

@@ -89,7 +89,7 @@ TARGETS: dict[str, Target] = {
     "docs-evaluate": Target(
         docs=("docs/benchmark/ (results, tables, figures, chain3, chain5, offdist)",
               "agents/pretrained/MODEL_CARD.md (its generated section)"),
-        inputs=_EVALUATE,
+        inputs=_EVALUATE + ("agents/pretrained/formation/*",),  # its chains score pretrained-formation
         then=_README),
     "docs-robustness": Target(
         docs=("docs/benchmark/robustness/",),
@@ -99,7 +99,8 @@ TARGETS: dict[str, Target] = {
         docs=("docs/learning/seeds/", "docs/learning/README.md (its generated sections)",
               "agents/pretrained/MODEL_CARD.md (its shipped table)"),
         inputs=_EVALUATE + _RUNSETS + ("docs/learning/runs/seeds/**/*", "docs/learning/search/**/*",
-                                       "agents/training/search.py", "agents/tools/ship.py")),
+                                       "agents/training/search.py", "agents/tools/ship.py",
+                                       "agents/pretrained/*/SHIPPED.json")),
     "docs-bench": Target(
         docs=("docs/bench/ (results, tables, the cost plot)",),
         inputs=("agents/cli/bench.py", "agents/tools/bench.py", "agents/tools/bench_cases.py",
