@@ -104,18 +104,35 @@ def _train_args(match: str) -> dict | None:
         return None
 
 
+def _budget(match: str, args: dict) -> int | None:
+    """The env steps a finished run trained (its summary's ``total_timesteps``: the flag's or the
+    hyperparameter file's budget, rounded up to whole rollouts), else ``total_timesteps`` as given."""
+    import json
+
+    folder = Path(match) if Path(match).is_dir() else Path(match).parent
+    folder = folder.parent if folder.name == "best" else folder
+    try:
+        summary = json.loads((folder / "train_args.json").read_text()).get("summary") or {}
+    except (OSError, ValueError, AttributeError):
+        summary = {}
+    return summary.get("total_timesteps") or args.get("total_timesteps")
+
+
 def _check_same_recipe(text: str, matches: list[str]) -> None:
     """``ValueError`` naming the first member of a set whose stored recipe (:data:`SHARED`, the settings
     of its ``train_args.json`` as given: algorithm, env kind, observation, budget, hyperparameter file,
     envs, history, leaders, gap, ``--set`` overrides) differs from the first member's: a foreign run in
     the set.  The settings are compared as given, so one recipe given in two forms (a file against the
-    same values as ``--set``) counts as two.  Members without ``train_args.json`` are not compared."""
+    same values as ``--set``) counts as two; only the budget is compared as trained (the env steps of a
+    finished run, so ``--total-timesteps N`` and a file's N are one budget).  Members without
+    ``train_args.json`` are not compared."""
     first = None
     for match in matches:
         args = _train_args(match)
         if args is None:
             continue
         key = {k: args.get(k) for k in SHARED}
+        key["total_timesteps"] = _budget(match, args)
         if first is None:
             first = (match, key)
             continue

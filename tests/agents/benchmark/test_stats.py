@@ -157,3 +157,23 @@ def test_a_foreign_run_in_a_set_is_refused_by_name(tmp_path, monkeypatch):
     with pytest.raises(ValueError, match=r"run 'runs/sac-seed0' does not belong with 'runs/ppo-seed0': "
                                          r"algo 'sac' \(not 'ppo'\)"):
         expand_runsets(["mixed=sb3:runs/*"])
+
+
+def test_a_budget_given_by_flag_or_by_the_file_is_one_budget_once_trained(tmp_path, monkeypatch):
+    import json
+
+    monkeypatch.chdir(tmp_path)
+    base = {"algo": "sac", "env": "single", "sensing": "pose", "leader_velocity": "hidden"}
+    runs = {"sac-seed0": ({"total_timesteps": 606208}, {"total_timesteps": 606208}),
+            "sac-seed1": ({"total_timesteps": None}, {"total_timesteps": 606208}),  # the file's 606208
+            "sac-seed2": ({"total_timesteps": None}, None),  # still training: compared as given
+            "long-seed0": ({"total_timesteps": None}, {"total_timesteps": 1001472})}
+    for name, (args, summary) in runs.items():
+        run = _run(tmp_path / "runs" / name)
+        (run / "train_args.json").write_text(json.dumps({"args": {**base, **args}, "summary": summary}))
+    items, _ = expand_runsets(["sac=sb3:runs/sac-seed[01]"])
+    assert len(items) == 2
+    with pytest.raises(ValueError, match=r"total_timesteps None \(not 606208\)"):
+        expand_runsets(["sac=sb3:runs/sac-seed*"])
+    with pytest.raises(ValueError, match=r"total_timesteps 606208 \(not 1001472\)"):
+        expand_runsets(["mixed=sb3:runs/*-seed0"])
