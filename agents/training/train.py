@@ -92,11 +92,12 @@ def main(args: TrainArgs) -> dict[str, Any]:
     ``args.resume``, continue that run from its latest checkpoint to its total."""
     check_args(args)
     folder = Path(args.resume or args.save_dir)
+    exists = folder.is_dir()  # a run folder another vfl train may be writing: locked before any work
     with contextlib.ExitStack() as held:
-        if folder.is_dir():  # a run folder another vfl train may be writing: locked before any work
+        if exists:
             held.enter_context(folder_lock("--resume" if args.resume else "--save-dir", folder,
                                            "another vfl train"))
-        return _train(args, held, locked=folder.is_dir())
+        return _train(args, held, locked=exists)
 
 
 def _train(args: TrainArgs, held: contextlib.ExitStack, locked: bool) -> dict[str, Any]:
