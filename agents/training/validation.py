@@ -258,11 +258,9 @@ class ValidationCallback(BaseCallback):
     def _append_episodes(self, steps: int, result: dict[str, Any]) -> None:
         """One line per episode in ``validation_episodes.csv`` (for robust statistics: median, IQM)."""
         path = self.save_dir / "validation_episodes.csv"
-        old = path.read_text() if path.is_file() else "env_steps,noise_std,episode,rms,lost\n"
+        old = path.read_text() if path.is_file() else EPISODES_HEADER + "\n"
         keep = [line for line in old.splitlines()[1:] if int(line.split(",")[0]) < steps]  # a resumed run
-        n = len(self.scenarios)
-        new = [f"{steps},{self.noise_levels[j // n]:g},{j % n},{r:.6g},{int(lost)}"
-               for j, (r, lost) in enumerate(zip(result["episodes"], result["episode_lost"]))]
+        new = episode_lines(steps, result, len(self.scenarios), self.noise_levels)
         write_text(path, "\n".join([old.splitlines()[0], *keep, *new]) + "\n")
 
     def _save_best(self, row: dict[str, Any]) -> None:
@@ -278,13 +276,25 @@ class ValidationCallback(BaseCallback):
 
 
 # ---------------------------------------------------------------------- a finished run's checkpoints
+#: the header of ``validation_episodes.csv``
+EPISODES_HEADER = "env_steps,noise_std,episode,rms,lost"
+
+
+def episode_lines(steps: int, result: dict[str, Any], n: int, noise_levels) -> list[str]:
+    """The ``validation_episodes.csv`` lines of one scoring (``result`` of :func:`score_policy` over ``n``
+    scenarios at each of ``noise_levels``)."""
+    return [f"{steps},{noise_levels[j // n]:g},{j % n},{r:.6g},{int(lost)}"
+            for j, (r, lost) in enumerate(zip(result["episodes"], result["episode_lost"]))]
+
+
 def score_checkpoints(run: str | Path, episodes: int = 16, seed: int = VALIDATION_SEED,
                       out: str = "validation.csv") -> list[dict[str, Any]]:
     """Score every checkpoint of the ``vfl train`` run in ``run`` on the validation set (the run's mix and
     observation settings from its train_args.json), and last the run's own model (``model.zip``, at its
     ``total_timesteps``) when the run has finished, so that the last row is the model the run ships, as
-    the callback's; writes ``run/out`` (``best`` marks a new best; no ``best/`` folder) and returns the
-    rows."""
+    the callback's; writes ``run/out`` (``best`` marks a new best; no ``best/`` folder) and, one line per
+    episode as the callback does, ``run/validation_episodes.csv`` (``OUT_episodes.csv`` for another
+    ``out``), and returns the rows."""
     import re
 
     from agents.policies.sb3 import SB3Policy, _load_model, _load_normalizer
@@ -303,7 +313,7 @@ def score_checkpoints(run: str | Path, episodes: int = 16, seed: int = VALIDATIO
     models = [(n, checkpoint_files(run / "checkpoints", n)) for n in steps if n != final]
     if final and (run / "model.zip").is_file():
         models.append((final, {"model": run / "model.zip", "vecnormalize": run / "vecnormalize.pkl"}))
-    rows, best = [], None
+    rows, best, lines = [], None, []
     for n, files in models:
         model = _load_model(files["model"])
         norm = _load_normalizer(files["vecnormalize"]) if files["vecnormalize"].is_file() else None
@@ -317,9 +327,12 @@ def score_checkpoints(run: str | Path, episodes: int = 16, seed: int = VALIDATIO
         if _better(row, best):
             row["best"], best = 1, row
         rows.append(row)
+        lines += episode_lines(n, result, len(scenarios), NOISE_LEVELS)
         print(f"{n:>9d}  noise-free {row['rms_noise0']:.4f}  1 px {row['rms_noise1']:.4f}  "
               f"lost {row['lost']}", flush=True)
     write_text(run / out, _csv_text(rows))
+    episodes = "validation_episodes.csv" if out == "validation.csv" else f"{Path(out).stem}_episodes.csv"
+    write_text(run / episodes, "\n".join([EPISODES_HEADER, *lines]) + "\n")
     return rows
 
 

@@ -132,3 +132,7 @@ def test_scoring_a_finished_formation_run_after_the_fact_ends_with_its_own_model
     assert rows[-1]["score"] == own["score"]
     assert [int(r["env_steps"]) for r in csv.DictReader((run / "validation.csv").open())] == [256, rows[-1][
         "env_steps"]]
+    episodes = list(csv.DictReader((run / "validation_episodes.csv").open()))  # the learning curves' file
+    assert len(episodes) == 2 * 2 * 2  # 2 models x 2 scenarios x 2 noise levels
+    last = [float(r["rms"]) for r in episodes if int(r["env_steps"]) == rows[-1]["env_steps"]]
+    assert np.allclose(last, own["episodes"], rtol=1e-5)
