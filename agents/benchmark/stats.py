@@ -34,7 +34,7 @@ import numpy as np
 
 __all__ = ["score_matrices", "group_stats", "probability_of_improvement", "stats_markdown", "marl_eval_json",
            "plot_profiles",
-           "read_curves", "plot_learning_curves", "require_rliable"]
+           "read_curves", "plot_learning_curves", "require_rliable", "group_colors"]
 
 #: bootstrap replications (rliable's default is 50,000; 2,000 keeps a CLI run in seconds)
 REPS = 2000
@@ -222,6 +222,15 @@ def marl_eval_json(records: list[dict[str, Any]], groups: Mapping[str, str],
     return {env_name: out}
 
 
+def group_colors(names: list[str]) -> dict[str, Any]:
+    """One colour per name, none repeated: matplotlib's ``tab10`` up to 10 names, ``tab20`` up to 20
+    (beyond, the cycle repeats)."""
+    import matplotlib
+
+    cmap = matplotlib.colormaps["tab10" if len(names) <= 10 else "tab20"]
+    return {name: cmap(i % cmap.N) for i, name in enumerate(names)}
+
+
 def plot_profiles(records: list[dict[str, Any]], groups: Mapping[str, str], noise: float,
                   path: str | Path, seed: int = 0) -> Path:
     """Performance profiles at ``noise``: the fraction of (run, task) scores with RMS <= tau, with
@@ -237,11 +246,14 @@ def plot_profiles(records: list[dict[str, Any]], groups: Mapping[str, str], nois
     taus = np.geomspace(max(values.min(), 1e-6) * 0.8, values.max() * 1.05, 121)
     profiles, bands = library.create_performance_profile(scores, -taus[::-1], reps=REPS)
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    colors = group_colors(list(scores))
     for g in scores:
         curve = profiles[g][::-1]  # fraction with -rms > -tau == rms < tau
-        ax.plot(taus, curve, label=f"{g} ({scores[g].shape[0]} run{'s' if scores[g].shape[0] > 1 else ''})")
+        runs = scores[g].shape[0]  # one run: a scripted baseline or a single model, dashed
+        ax.plot(taus, curve, color=colors[g], ls="-" if runs > 1 else "--",
+                label=f"{g} ({runs} run{'s' if runs > 1 else ''})")
         lo, hi = bands[g][0][::-1], bands[g][1][::-1]
-        ax.fill_between(taus, lo, hi, alpha=0.2)
+        ax.fill_between(taus, lo, hi, color=colors[g], alpha=0.2)
     ax.set_xscale("log")
     ax.set_xlabel("RMS image error threshold tau")
     ax.set_ylabel("fraction of runs x scenarios with RMS < tau")
@@ -283,8 +295,9 @@ def plot_learning_curves(curves: Mapping[str, list[dict[str, Any]]], groups: Map
     by_group: dict[str, list[str]] = {}
     for label in curves:
         by_group.setdefault(groups.get(label, label), []).append(label)
-    for k, (group, labels) in enumerate(by_group.items()):
-        color = f"C{k}"
+    colors = group_colors(list(by_group))
+    for group, labels in by_group.items():
+        color = colors[group]
         steps = sorted({row["env_steps"] for label in labels for row in curves[label]})
         table = np.full((len(labels), len(steps)), np.nan)
         for i, label in enumerate(labels):

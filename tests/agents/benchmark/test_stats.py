@@ -177,3 +177,11 @@ def test_a_budget_given_by_flag_or_by_the_file_is_one_budget_once_trained(tmp_pa
         expand_runsets(["sac=sb3:runs/sac-seed*"])
     with pytest.raises(ValueError, match=r"total_timesteps 606208 \(not 1001472\)"):
         expand_runsets(["mixed=sb3:runs/*-seed0"])
+
+
+def test_group_colours_never_repeat_up_to_twenty_groups():
+    from agents.benchmark.stats import group_colors
+
+    for n in (3, 10, 14, 20):
+        colors = group_colors([f"g{i}" for i in range(n)])
+        assert len(set(colors.values())) == n
