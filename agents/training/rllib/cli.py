@@ -35,7 +35,7 @@ def add_arguments(parser) -> None:
                    help="PPO iterations (default: until --total-timesteps)")
     g.add_argument("--train-batch", type=int, default=None,
                    help="env steps per iteration; one env step of --rllib-env vector moves COPIES "
-                        "formations (default: n_steps * n_envs of ppo.yml formation steps)")
+                        "formations (default: n_steps * n_envs of rllib_ppo.yml formation steps)")
     g.add_argument("--checkpoint-iterations", type=int, default=d.checkpoint_freq,
                    help="also keep SAVE_DIR/checkpoints/iter_K every K iterations, 0: only the final "
                         "checkpoint (default %(default)s)")

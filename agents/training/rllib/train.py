@@ -3,7 +3,7 @@
 One PPO policy (RLModule ``"shared"``) drives every follower of the formation env (parameter sharing, as
 the SB3 backend's ``--env formation``), on the SB3 backend's training distribution
 (:data:`agents.benchmark.distribution.TRAIN_GROUPS`, dealt over the envs as
-:mod:`agents.training.rllib.env` says) and its PPO hyperparameters (``agents/hyperparams/ppo.yml``,
+:mod:`agents.training.rllib.env` says) and its PPO hyperparameters (``agents/hyperparams/rllib_ppo.yml``,
 entry ``vfl_env/formation_v1``: gamma, GAE lambda, learning rate, clip range, epochs, minibatch,
 [64, 64] tanh network); ``overrides`` replaces any ``PPOConfig.training`` keyword.  Differences from
 the SB3 backend: the policy sees the current observation only (no history frames) and observations and
@@ -145,9 +145,11 @@ def resolve_env(args: RLlibTrainArgs) -> RLlibTrainArgs:
 
 
 def _hyperparams() -> dict[str, Any]:
-    from agents.training.zoo import load_hyperparams
+    """The backend's PPO settings: ``agents/hyperparams/rllib_ppo.yml`` (ppo.yml's formation entry
+    before it took the single follower's recipe, which this backend does not build)."""
+    from agents.training.zoo import default_hyperparams_path, load_hyperparams
 
-    return load_hyperparams("ppo", "formation")
+    return load_hyperparams("ppo", "formation", default_hyperparams_path("ppo").with_name("rllib_ppo.yml"))
 
 
 def build_config(args: RLlibTrainArgs):
