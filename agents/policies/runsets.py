@@ -86,8 +86,8 @@ SHARED = ("algo", "env", "sensing", "leader_velocity", "n_followers", "formation
           "hyperparams", "n_envs", "history", "maneuvers", "maneuver_weights", "gap", "overrides")
 
 
-def _train_args(match: str) -> dict | None:
-    """A match's ``train_args.json`` settings (a run folder, its ``best/`` or its model file), or None."""
+def _stored(match: str) -> dict | None:
+    """A match's ``train_args.json`` (a run folder, its ``best/`` or its model file), or None."""
     import json
 
     folder = Path(match)
@@ -99,23 +99,17 @@ def _train_args(match: str) -> dict | None:
     if not path.is_file():
         return None
     try:
-        return json.loads(path.read_text())["args"]
-    except (ValueError, KeyError, TypeError):
+        stored = json.loads(path.read_text())
+        return stored if isinstance(stored.get("args"), dict) else None
+    except (ValueError, AttributeError):
         return None
 
 
-def _budget(match: str, args: dict) -> int | None:
+def _budget(stored: dict) -> int | None:
     """The env steps a finished run trained (its summary's ``total_timesteps``: the flag's or the
     hyperparameter file's budget, rounded up to whole rollouts), else ``total_timesteps`` as given."""
-    import json
-
-    folder = Path(match) if Path(match).is_dir() else Path(match).parent
-    folder = folder.parent if folder.name == "best" else folder
-    try:
-        summary = json.loads((folder / "train_args.json").read_text()).get("summary") or {}
-    except (OSError, ValueError, AttributeError):
-        summary = {}
-    return summary.get("total_timesteps") or args.get("total_timesteps")
+    summary = stored.get("summary") if isinstance(stored.get("summary"), dict) else {}
+    return summary.get("total_timesteps") or stored["args"].get("total_timesteps")
 
 
 def _check_same_recipe(text: str, matches: list[str]) -> None:
@@ -128,11 +122,11 @@ def _check_same_recipe(text: str, matches: list[str]) -> None:
     ``train_args.json`` are not compared."""
     first = None
     for match in matches:
-        args = _train_args(match)
-        if args is None:
+        stored = _stored(match)
+        if stored is None:
             continue
-        key = {k: args.get(k) for k in SHARED}
-        key["total_timesteps"] = _budget(match, args)
+        key = {k: stored["args"].get(k) for k in SHARED}
+        key["total_timesteps"] = _budget(stored)
         if first is None:
             first = (match, key)
             continue

@@ -107,7 +107,7 @@ def make_train_env(args: TrainArgs, n_envs: int, hp: dict[str, Any] | None = Non
         return ScenarioVecEnv(groups, per, seed=args.seed, obs_config=obs_config(args), maneuvers=maneuvers,
                               weights=weights, gap=args.gap)
     if hp and hp.get("scenarios") is not None:
-        return _formation_env(args, formation_scenarios(args, n_envs, hp))
+        return _formation_env(args, formation_scenarios(args, n_envs, hp, mix))
     counts = _deal(n_envs, len(TRAIN_GROUPS))
     leaders = [m for m, _slot, _noise in TRAIN_GROUPS]
     if mix is not None:  # group g's leader drawn from the mix; "random" keeps the group's own
@@ -120,23 +120,26 @@ def make_train_env(args: TrainArgs, n_envs: int, hp: dict[str, Any] | None = Non
                                  for m, (_, _slot, noise), k in zip(leaders, TRAIN_GROUPS, counts) if k > 0])
 
 
-def formation_scenarios(args: TrainArgs, n_envs: int, hp: dict[str, Any]) -> list[tuple[int, dict[str, Any]]]:
+def formation_scenarios(args: TrainArgs, n_envs: int, hp: dict[str, Any],
+                        mix: Any = None) -> list[tuple[int, dict[str, Any]]]:
     """``env="formation"`` with a ``scenarios`` block: ``(copies, config)`` groups of the training
     distribution, as the single follower's (:func:`~agents.benchmark.distribution.sample_scenarios`,
     draw 0 of the run's seed: ``seed * 1_000_000``, the leader mix and ``gap`` included), each link of a
     group's copies at the group's slot; drawn once for the run (``redraw_every`` must be 0) and each
-    config checked by :func:`~agents.benchmark.distribution.check_training`.  Without the block the
-    groups are :data:`~agents.benchmark.distribution.TRAIN_GROUPS` (the paper's slot, as before)."""
+    config checked by :func:`~agents.benchmark.distribution.check_training`; ``mix``: the leaders'
+    mix as :func:`~agents.training.args.training_mix` gives it (None: the random leader).  Without the
+    block the groups are :data:`~agents.benchmark.distribution.TRAIN_GROUPS` (the paper's slot, as
+    before)."""
     from agents.benchmark.distribution import check_training, sample_scenarios
+    from agents.training.scenario_env import draw_seed
 
     groups, per, redraw = scenario_layout(hp, n_envs)
     if redraw:
         raise ValueError(f"scenarios.redraw_every must be 0 with env='formation' (its scenarios are drawn "
                          f"once per run), got {redraw}")
-    mix = training_mix(args)
     maneuvers, weights = (None, None) if mix is None else mix
     out = []
-    for scenario in sample_scenarios(groups, seed=int(args.seed) * 1_000_000, maneuvers=maneuvers,
+    for scenario in sample_scenarios(groups, seed=draw_seed(args.seed, 0), maneuvers=maneuvers,
                                      weights=weights, gap=args.gap):
         config = scenario.config()
         check_training(config)

@@ -31,7 +31,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from agents.benchmark.distribution import check_training, sample_scenarios
 from agents.training.vec import VectorEnvAdapter
 
-__all__ = ["ScenarioVecEnv", "RedrawCallback"]
+__all__ = ["draw_seed", "ScenarioVecEnv", "RedrawCallback"]
 
 
 def _count(name: str, value: Any) -> int:
@@ -39,6 +39,10 @@ def _count(name: str, value: Any) -> int:
         raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
     return int(value)
 
+
+def draw_seed(run_seed: int, draw: int) -> int:
+    """The ``sample_scenarios`` seed of training draw ``draw`` of a run seeded ``run_seed``."""
+    return int(run_seed) * 1_000_000 + int(draw)
 
 class ScenarioVecEnv(VectorEnvAdapter):
     """``groups x envs_per_group`` training envs; ``obs_config``: the observation keywords
@@ -62,7 +66,7 @@ class ScenarioVecEnv(VectorEnvAdapter):
     def _build(self) -> list:
         from vfl_env import FollowTheLeaderVectorEnv
 
-        self.scenarios = sample_scenarios(self.groups, seed=self.scenario_seed * 1_000_000 + self.draw,
+        self.scenarios = sample_scenarios(self.groups, seed=draw_seed(self.scenario_seed, self.draw),
                                           maneuvers=self.maneuvers, weights=self.weights, gap=self.gap)
         envs = []
         for s in self.scenarios:

@@ -72,7 +72,9 @@ def _count(name: str, value: Any, low: int = 1) -> int:
 def check_disjoint(seed: int, run_seed: int, draws: int) -> None:
     """``ValueError`` if validation seed ``seed`` is one of the run's training draws
     ``run_seed * 1_000_000 + d``, ``d = 0 .. draws``."""
-    d = int(seed) - int(run_seed) * 1_000_000
+    from agents.training.scenario_env import draw_seed
+
+    d = int(seed) - draw_seed(run_seed, 0)
     if 0 <= d <= int(draws):
         raise ValueError(f"validation seed {seed} is training draw {d} of run seed {run_seed} (draws 0.."
                          f"{draws}); pick a validation seed no training draw uses")
@@ -301,15 +303,15 @@ def score_checkpoints(run: str | Path, episodes: int = 16, seed: int = VALIDATIO
     from agents.training.checkpoints import checkpoint_files
 
     run = Path(run)
-    args = json.loads((run / "train_args.json").read_text())["args"]
+    stored = json.loads((run / "train_args.json").read_text())
+    args = stored["args"]
     maneuvers = args.get("maneuvers")
     mix = None if maneuvers in (None, ["random"]) else maneuvers
     scenarios = validation_scenarios(episodes, seed, mix, args.get("maneuver_weights") if mix else None)
     obs_config = {"sensing": args["sensing"], "leader_velocity": args["leader_velocity"]}
     steps = sorted(int(m.group(1)) for p in (run / "checkpoints").glob("model_*_steps.zip")
                    if (m := re.fullmatch(r"model_(\d+)_steps\.zip", p.name)))
-    saved = json.loads((run / "train_args.json").read_text()).get("summary") or {}
-    final = int(saved.get("total_timesteps") or 0)  # the last model (model.zip) of a finished run
+    final = int((stored.get("summary") or {}).get("total_timesteps") or 0)  # model.zip of a finished run
     models = [(n, checkpoint_files(run / "checkpoints", n)) for n in steps if n != final]
     if final and (run / "model.zip").is_file():
         models.append((final, {"model": run / "model.zip", "vecnormalize": run / "vecnormalize.pkl"}))
