@@ -72,10 +72,11 @@ _INTEGER_GAP = ("latency_steps", "latency_jitter")
 GAP_RANGES = {"latency_steps": (0, 4), "actuator_tau": (0.0, 0.3), "slip_std": (0.0, 0.1),
               "calibration_error": (0.0, 0.1)}
 
-#: The formation trainers' groups (``vfl train --env formation`` with SB3, and the RLlib backend):
-#: ``(leader maneuver, slot, pixel noise std)`` per group (the single follower draws from
-#: :func:`sample_scenarios` instead).  Envs are dealt to the groups in turn (env j joins group j mod 8),
-#: so ``n_envs >= 8`` uses all of them.  Speeds 0.2-1.6 m/s, turn rates up to 0.8 rad/s, noise 0-2 px.
+#: The groups of ``vfl train --env formation`` (SB3) from a hyperparameter file without a ``scenarios``
+#: block: ``(leader maneuver, slot, pixel noise std)`` per group (``ppo.yml``'s formation entry has the
+#: block, and the single follower and the RLlib backend draw from :func:`sample_scenarios` instead).
+#: Envs are dealt to the groups in turn (env j joins group j mod 8), so ``n_envs >= 8`` uses all of them.
+#: Speeds 0.2-1.6 m/s, turn rates up to 0.8 rad/s, noise 0-2 px.
 #: The trainers apply the maneuver and the noise only: every formation keeps its default slots
 #: (:func:`vfl_env.sim.formation.default_slots`: :data:`PAPER_SLOT` behind each parent, an echelon for a
 #: chain, a V for a wedge), so the slot column is a record, not a setting.

@@ -43,10 +43,11 @@ Metrics of one follower in one episode (:mod:`agents.benchmark.metrics`; image-p
                     a formation no lost parent)
 ==================  =============================================================================
 
-For chains the summary adds per-follower late peaks ``peak_f<i>`` (``peak_late``: the response to
-the maneuver, not to each follower's own random start), per-link amplification ``amp_f<i>``
-(``peak_f<i> / peak_f<i-1>``) and ``amplification`` (last over first); a ratio is NaN where its
-denominator is below 1e-3 (a ratio of noise).
+For formations the summary adds per-follower late peaks ``peak_f<i>`` (``peak_late``: the response to
+the maneuver, not to each follower's own random start), per link from a follower to its parent
+follower the amplification ``amp_f<i>`` (``peak_f<i> / peak_f<parent>``: ``peak_f<i-1>`` in a chain;
+a wedge, where every follower follows the leader, has none) and, for a chain, ``amplification`` (last
+over first); a ratio is NaN where its denominator is below 1e-3 (a ratio of noise).
 
 >>> bench = run(["fl-speed"], ["paper"], slots=[(1.5, 1.0)], seeds=[0], noise_levels=[0.0],
 ...             max_steps=40, progress=False)
@@ -72,7 +73,8 @@ from agents.policies import policy_env_keywords
 from agents.policies.specs import check_names, checked_policy, is_user_spec, parse_spec, resolve_maneuver
 
 __all__ = ["run", "Benchmark", "DEFAULT_POLICIES", "DEFAULT_MANEUVERS", "DEFAULT_SLOTS", "DEFAULT_SEEDS",
-           "DEFAULT_NOISE", "METRICS", "resolve_maneuver", "policy_env_keywords", "end_reason_name"]
+           "DEFAULT_NOISE", "METRICS", "resolve_maneuver", "policy_env_keywords", "end_reason_name",
+           "scenario_slots"]
 
 #: the shipped learned follower, the tuned baselines (``vfl tune``), and the baselines at their
 #: defaults (fl-full runs with leader_velocity="known": a reference row)
@@ -249,8 +251,9 @@ def run(
     first, so that a protocol error comes before the run.  ``maneuvers``: names, ``module:fn``,
     ``file.py:fn`` (each optionally ``NAME=...``), Maneuver objects, callables ``t -> (v, w)`` or
     ``(name, maneuver)`` pairs (:func:`agents.policies.specs.resolve_maneuver`).  ``slots``: the
-    desired image-plane slots (one scenario column each; for a formation every follower keeps that
-    slot behind its parent); None: :data:`DEFAULT_SLOTS`, or ``[desired]`` when the env keyword
+    desired image-plane slots (one scenario column each; in a chain every follower keeps that slot
+    behind its parent, in another formation the slot scales its default pattern,
+    :func:`scenario_slots`); None: :data:`DEFAULT_SLOTS`, or ``[desired]`` when the env keyword
     ``desired`` is given (one slot; giving both is an error).  ``start``: ``"random"`` (the env's
     seeded start) or ``"slot"`` (exactly at the desired slot, heading aligned).  ``config`` (a dict)
     and the other keywords are env config applied to every scenario (``dt``, ``max_steps``,
@@ -275,7 +278,8 @@ def run(
     check_names([m[0] for m in scen], what="maneuver")
     group = {"n_followers": n_followers, "formation": formation} if n_followers > 1 else {}
     seeds = [int(s) for s in seeds]
-    first = {**config, "maneuver": scen[0][1], "desired": slot_list[0], "noise_std": float(noise_levels[0])}
+    first = {**config, "maneuver": scen[0][1], "desired": scenario_slots({**config, **group}, slot_list[0]),
+             "noise_std": float(noise_levels[0])}
     for _, build, keywords, user in entries:  # a user's policy meets the protocol check before the run
         if user:
             check = {**first, **keywords, **group, "max_steps": 1}
@@ -329,11 +333,29 @@ def _jobs(entries: list[Entry], cells: list, config: dict[str, Any], seeds: list
     for pname, build, keywords, _ in entries:
         groups = []
         for (_, maneuver), slot, noise in cells:
-            kwargs = {**config, "maneuver": maneuver, "desired": slot, "noise_std": noise, **keywords}
+            kwargs = {**config, "maneuver": maneuver, "desired": scenario_slots(config, slot),
+                      "noise_std": noise, **keywords}
             groups.append(Group(kwargs, seeds, _start_options(kwargs, start)))
         jobs.append(Job(build, groups, {"record": _RECORD}))
         labels.append([f"{pname} / {m[0]} / {slot_label(slot)} / {noise:g} px" for m, slot, noise in cells])
     return jobs, labels
+
+
+def scenario_slots(config: Mapping[str, Any], slot: tuple[float, float]) -> Any:
+    """The env's ``desired`` for a scenario's slot: the slot itself for one follower and for a chain
+    (every link at that slot behind its parent: an echelon); for another formation the default pattern
+    scaled to it (:func:`vfl_env.sim.formation.default_slots` with ``base=slot``: a V for a wedge), not
+    every follower on one spot behind the leader."""
+    from vfl_env.sim.config import WorldConfig
+    from vfl_env.sim.formation import default_slots, resolve_parents
+
+    n = int(config.get("n_followers", 1))
+    parents = resolve_parents(config.get("formation", "chain"), n) if n > 1 else (-1,)
+    if parents == tuple(range(-1, n - 1)):
+        return slot
+    r_min, r_max = (float(config.get(k, getattr(WorldConfig, k))) for k in ("r_min", "r_max"))
+    return tuple(tuple(float(v) for v in row)
+                 for row in default_slots(parents, base=slot, r_min=r_min, r_max=r_max))
 
 
 def _run_jobs(jobs: list, labels: list[list[str]], workers: int | None, progress: bool,

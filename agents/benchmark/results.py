@@ -100,7 +100,9 @@ class Benchmark:
 
     def summary(self) -> list[dict[str, Any]]:
         """One row per (policy, maneuver, slot, noise): metric means over seeds (and followers),
-        rates for the booleans; chains add ``peak_f<i>``, ``amp_f<i>`` and ``amplification``."""
+        rates for the booleans; formations add ``peak_f<i>``, per link from a follower to its parent
+        follower ``amp_f<i>`` (``peak_f<i> / peak_f<parent>``) and, for a chain, ``amplification`` (last
+        over first); a wedge (every follower behind the leader) has no link, so no ratio."""
         rows = []
         for noise in self.noise_levels:
             for slot in self.slots:
@@ -121,10 +123,23 @@ class Benchmark:
                      for i in range(self.n_followers)]
             for i, p in enumerate(peaks):
                 row[f"peak_f{i}"] = p
-            for i in range(1, self.n_followers):
-                row[f"amp_f{i}"] = _ratio(peaks[i], peaks[i - 1])
-            row["amplification"] = _ratio(peaks[-1], peaks[0])
+            for i, parent in self._links():
+                row[f"amp_f{i}"] = _ratio(peaks[i], peaks[parent])
+            if self._is_chain():
+                row["amplification"] = _ratio(peaks[-1], peaks[0])
         return row
+
+    def _parents(self) -> tuple[int, ...]:
+        from vfl_env.sim.formation import resolve_parents
+
+        return resolve_parents(self.formation, self.n_followers)
+
+    def _links(self) -> list[tuple[int, int]]:
+        """``(follower, parent follower)`` per follower that follows a follower (not the leader)."""
+        return [(i, p) for i, p in enumerate(self._parents()) if p >= 0]
+
+    def _is_chain(self) -> bool:
+        return self._parents() == tuple(range(-1, self.n_followers - 1))
 
     def _per_seed(self, pol: str, noise: float, metric: str) -> list[float]:
         """Per seed, the mean of ``metric`` over every scenario (and follower)."""
@@ -255,8 +270,18 @@ class Benchmark:
             lines += _md_table(self.pivot(by), ["policy", "noise_std", *self.columns(by), "mean"])
         if self.n_followers > 1:
             late = self.settings.get("late", 5.0)
-            lines += ["", f"Chain of {self.n_followers}: late peaks (from {late:g} s) per follower and "
-                      "per-link amplification (mean over the scenarios):", ""]
+            if self._is_chain():
+                head = (f"Chain of {self.n_followers}: late peaks (from {late:g} s) per follower and "
+                        "per-link amplification (mean over the scenarios):")
+            elif not self._links():
+                head = (f"Wedge of {self.n_followers}: late peaks (from {late:g} s) per follower, every one "
+                        "behind the leader (no follower follows a follower: no amplification; mean over "
+                        "the scenarios):")
+            else:
+                head = (f"Formation of {self.n_followers} (parents {list(self._parents())}, -1: the leader): "
+                        f"late peaks (from {late:g} s) per follower and amplification per link from a "
+                        "follower to its parent follower (mean over the scenarios):")
+            lines += ["", head, ""]
             lines += _md_table(self.chain_table(), self._chain_cols())
         if full:
             lines += ["", f"All metrics (means over {seeds}; collision, lost_sight and success are "
@@ -270,7 +295,7 @@ class Benchmark:
     def _chain_cols(self) -> list[str]:
         n = self.n_followers
         return (["policy", "noise_std"] + [f"peak_f{i}" for i in range(n)]
-                + [f"amp_f{i}" for i in range(1, n)] + ["amplification"])
+                + [f"amp_f{i}" for i, _ in self._links()] + (["amplification"] if self._is_chain() else []))
 
     def chain_table(self) -> list[dict[str, Any]]:
         """Per (policy, noise), the chain columns averaged over the scenarios."""

@@ -28,17 +28,44 @@ def _config(**extra):
     return env_config(n_followers=3, formation="chain", sensing="pose", leader_velocity="hidden", **extra)
 
 
-def test_the_creator_plays_every_training_group_in_turn():
-    from agents.training.train import TRAIN_GROUPS
+def test_the_creator_plays_every_training_scenario_in_turn():
+    from agents.training.rllib.env import SCENARIOS, training_groups
 
-    env = make_pettingzoo_env(_config())
+    env = make_pettingzoo_env(_config(seed=3))
+    groups = training_groups(_config(seed=3)["scenario_seed"])
+    assert len(groups) == SCENARIOS
     seen = []
-    for e in range(len(TRAIN_GROUPS) + 1):
+    for e in range(SCENARIOS + 1):
         obs, _ = env.reset(seed=0 if e == 0 else None)
         assert sorted(obs) == ["follower_0", "follower_1", "follower_2"]
-        seen.append((env.par_env.config.maneuver, env.par_env.config.noise_std))
-    assert seen[:-1] == [(m, noise) for m, _slot, noise in TRAIN_GROUPS]
+        c = env.par_env.config
+        seen.append((c.maneuver, c.noise_std, c.dt))
+    assert seen[:-1] == [(g["maneuver"], g["noise_std"], g["dt"]) for g in groups]
     assert seen[-1] == seen[0]
+
+
+def test_the_training_scenarios_are_the_sb3_formation_runs_and_hold_no_held_out_slot():
+    """Before, every link sat at the formation's default slot: the paper's, which is held out."""
+    from agents.benchmark.distribution import check_training, is_held_out_slot
+    from agents.training.args import TrainArgs
+    from agents.training.build import formation_scenarios
+    from agents.training.rllib.env import training_groups
+    from agents.training.zoo import load_hyperparams
+
+    args = TrainArgs(env="formation", seed=3)
+    hp = load_hyperparams("ppo", "formation")
+    sb3 = [config for _copies, config in formation_scenarios(args, int(hp["n_envs"]), hp)]
+    groups = training_groups(_config(seed=3)["scenario_seed"])
+    assert groups == sb3
+    assert training_groups(_config(seed=4)["scenario_seed"]) != groups  # the seed picks them
+    for g in groups:
+        check_training(g)
+        assert not is_held_out_slot(g["desired"])
+    env = make_pettingzoo_env(_config(seed=3))
+    for e in range(len(groups)):
+        env.reset(seed=0 if e == 0 else None)
+        slots = env.par_env.config.desired  # every link's slot
+        assert not is_held_out_slot(slots), slots
 
 
 def test_the_creator_is_reproducible_from_the_seed():
@@ -56,3 +83,15 @@ def test_the_creator_is_reproducible_from_the_seed():
 def test_evaluation_config_has_one_group():
     env = make_pettingzoo_env(_config(train=False, config={"maneuver": "paper"}))
     assert len(env.envs) == 1 and env.par_env.config.maneuver is not None
+
+
+def test_the_single_env_trains_at_the_first_training_scenario_not_the_held_out_default_slot():
+    from agents.benchmark.distribution import check_training, is_held_out_slot
+    from agents.training.rllib.env import training_groups
+    from agents.training.rllib.train import RLlibTrainArgs, single_env_config
+
+    config = single_env_config(RLlibTrainArgs(env="single", seed=2))
+    first = training_groups(_config(seed=2)["scenario_seed"])[0]
+    assert config["desired"] == first["desired"] and config["dt"] == first["dt"]
+    assert config["maneuver"] == "random" and not is_held_out_slot(config["desired"])
+    check_training({k: v for k, v in config.items() if k not in ("sensing", "leader_velocity")})

@@ -14,12 +14,17 @@ remote runner on another machine) builds the env from the registered name alone.
 needs no registration: ``"vfl_env:vfl_env/FollowTheLeader-v1"`` makes Gymnasium import ``vfl_env``
 first (a bare ``"vfl_env/FollowTheLeader-v1"`` fails there with ``NamespaceNotFound``).
 
-The training distribution is that of the SB3 backend (:data:`agents.benchmark.distribution.TRAIN_GROUPS`,
-eight groups of leader maneuver ranges and pixel noise).  Every env holds one formation env per group and
-plays them in turn, one episode each: episode e of env j (runner ``w``, its k-th env,
-``j = (w - 1) * K + k`` for K envs per runner; ``w = 0``, the driver's own runner, counts as 1)
-uses group ``(j + e) mod 8``, so any number of runners and envs sees every group.  A seeded
-``reset(seed=s)`` seeds group g's env with ``s + 100003 g``.  The held-out maneuvers never appear.
+The training distribution is that of the SB3 backend's formation recipe (``vfl train --env formation``,
+:func:`agents.training.build.formation_scenarios`): :data:`SCENARIOS` scenarios of
+:func:`agents.benchmark.distribution.sample_scenarios`, draw 0 of the run's seed (``env_config``'s
+``scenario_seed``, :func:`agents.training.scenario_env.draw_seed`), each with its leader, a slot for
+every link, ``dt``, pixel noise and dropout, and each checked by
+:func:`~agents.benchmark.distribution.check_training` (so no held-out maneuver or slot is trained on;
+before, every link sat at the formation's default slot, the paper's, which is held out).  Every env holds
+one formation env per scenario and plays them in turn, one episode each: episode e of env j (runner ``w``,
+its k-th env, ``j = (w - 1) * K + k`` for K envs per runner; ``w = 0``, the driver's own runner, counts
+as 1) uses scenario ``(j + e) mod SCENARIOS``, so any number of runners and envs sees every one.  A
+seeded ``reset(seed=s)`` seeds scenario g's env with ``s + 100003 g``.
 """
 
 from __future__ import annotations
@@ -27,7 +32,8 @@ from __future__ import annotations
 import itertools
 from typing import Any
 
-__all__ = ["PETTINGZOO_ENV", "VECTOR_ENV", "SINGLE_ENV", "ENV_KINDS", "register", "env_config",
+__all__ = ["PETTINGZOO_ENV", "VECTOR_ENV", "SINGLE_ENV", "ENV_KINDS", "SCENARIOS", "register", "env_config",
+           "training_groups",
            "make_pettingzoo_env", "make_vector_env", "vector_env_available", "FormationPettingZooEnv"]
 
 PETTINGZOO_ENV = "vfl_formation"
@@ -36,17 +42,24 @@ VECTOR_ENV = "vfl_formation_vector"
 SINGLE_ENV = "vfl_env:vfl_env/FollowTheLeader-v1"
 #: ``--rllib-env`` choices -> registered name
 ENV_KINDS = {"pettingzoo": PETTINGZOO_ENV, "vector": VECTOR_ENV}
+#: training scenarios per env: as many as ``ppo.yml``'s formation entry trains on (16 copies, one
+#: scenario each), so that a seed gives the SB3 formation run's scenarios
+SCENARIOS = 16
 
 #: envs made so far in this process (the k of the module docstring)
 _made = itertools.count()
 
 
 def env_config(*, n_followers: int, formation: str, sensing: str, leader_velocity: str,
-               envs_per_runner: int = 1, copies: int = 1, train: bool = True, **extra: Any) -> dict:
-    """The ``env_config`` dict the creators read (plain values only: it travels to remote runners)."""
+               envs_per_runner: int = 1, copies: int = 1, train: bool = True, seed: int = 0,
+               **extra: Any) -> dict:
+    """The ``env_config`` dict the creators read (plain values only: it travels to remote runners);
+    ``seed``: the run's training seed, whose draw 0 picks the training scenarios."""
+    from agents.training.scenario_env import draw_seed
+
     return {"n_followers": int(n_followers), "formation": formation, "sensing": sensing,
             "leader_velocity": leader_velocity, "envs_per_runner": int(envs_per_runner),
-            "copies": int(copies), "train": bool(train), **extra}
+            "copies": int(copies), "train": bool(train), "scenario_seed": draw_seed(int(seed), 0), **extra}
 
 
 def _env_index(env_ctx: Any) -> int:
@@ -63,13 +76,26 @@ def _base_kwargs(env_ctx: Any) -> dict[str, Any]:
     return kwargs
 
 
+def training_groups(scenario_seed: int) -> list[dict[str, Any]]:
+    """The env keywords of the :data:`SCENARIOS` training scenarios drawn with ``scenario_seed``
+    (the module docstring), each checked by :func:`~agents.benchmark.distribution.check_training`."""
+    from agents.benchmark.distribution import check_training, sample_scenarios
+
+    groups = []
+    for scenario in sample_scenarios(SCENARIOS, seed=int(scenario_seed)):
+        config = scenario.config()
+        check_training(config)
+        groups.append(config)
+    return groups
+
+
 def _groups(env_ctx: Any) -> list[dict[str, Any]]:
-    """Per training group, the env keywords it changes (one empty dict when ``train`` is off)."""
-    from agents.benchmark.distribution import TRAIN_GROUPS
+    """Per training scenario, the env keywords it sets (one empty dict when ``train`` is off)."""
+    from agents.training.scenario_env import draw_seed
 
     if not env_ctx.get("train", True):
         return [{}]
-    return [{"maneuver": maneuver, "noise_std": noise} for maneuver, _slot, noise in TRAIN_GROUPS]
+    return training_groups(env_ctx.get("scenario_seed", draw_seed(0, 0)))
 
 
 def _seed_groups(envs: list, seed: int | None) -> None:

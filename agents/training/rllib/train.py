@@ -2,14 +2,15 @@
 
 One PPO policy (RLModule ``"shared"``) drives every follower of the formation env (parameter sharing, as
 the SB3 backend's ``--env formation``), on the SB3 backend's training distribution
-(:data:`agents.benchmark.distribution.TRAIN_GROUPS`, dealt over the envs as
-:mod:`agents.training.rllib.env` says) and its PPO hyperparameters (``agents/hyperparams/rllib_ppo.yml``,
-entry ``vfl_env/formation_v1``: gamma, GAE lambda, learning rate, clip range, epochs, minibatch,
-[64, 64] tanh network); ``overrides`` replaces any ``PPOConfig.training`` keyword.  Differences from
-the SB3 backend: the policy sees the current observation only (no history frames) and observations and
-rewards are not normalised.
+(the scenarios :func:`agents.training.build.formation_scenarios` draws for the seed, dealt over the
+envs as :mod:`agents.training.rllib.env` says) and its PPO hyperparameters
+(``agents/hyperparams/rllib_ppo.yml``, entry ``vfl_env/formation_v1``: gamma, GAE lambda, learning rate,
+clip range, epochs, minibatch, [64, 64] tanh network); ``overrides`` replaces any ``PPOConfig.training``
+keyword. Differences from the SB3 backend: the policy sees the current observation only (no history
+frames) and observations and rewards are not normalised.
 ``env="single"`` trains one follower on ``"vfl_env:vfl_env/FollowTheLeader-v1"`` with the
-``random`` maneuver (the id form cannot deal the eight groups), module ``"default_policy"``.
+``random`` maneuver at the slot, ``dt``, noise and dropout of the seed's first training scenario (the id
+form cannot deal several; :func:`single_env_config`), module ``"default_policy"``.
 
 Ray: ``address=None`` starts a private one-machine instance (CPUs: the machine's, at least one per
 env runner and learner); ``address="HOST:PORT"`` joins a cluster started with ``ray start --head``.
@@ -42,7 +43,7 @@ from typing import Any
 from agents.common.jsonable import jsonable
 from agents.common.paths import write_json, write_text
 
-__all__ = ["RLlibTrainArgs", "main", "build_config", "RLLIB_ENVS"]
+__all__ = ["RLlibTrainArgs", "main", "build_config", "single_env_config", "RLLIB_ENVS"]
 
 #: ``rllib_env`` choices: RLlib's PettingZoo wrapper, B formations of FormationVectorEnv per env, or
 #: ``auto``: ``vector`` where vfl_env has FormationVectorEnv (2-3x the follower steps/s of
@@ -152,6 +153,19 @@ def _hyperparams() -> dict[str, Any]:
     return load_hyperparams("ppo", "formation", default_hyperparams_path("ppo").with_name("rllib_ppo.yml"))
 
 
+def single_env_config(args: RLlibTrainArgs) -> dict[str, Any]:
+    """``env="single"``'s ``env_config``: the ``random`` leader at the slot, ``dt``, pixel noise and dropout
+    of the first of the seed's training scenarios (:func:`agents.training.rllib.env.training_groups`;
+    plain values, for remote runners), so that no held-out slot is trained on."""
+    from agents.training.rllib.env import training_groups
+    from agents.training.scenario_env import draw_seed
+
+    first = training_groups(draw_seed(args.seed, 0))[0]
+    return {"sensing": args.sensing, "leader_velocity": args.leader_velocity, "maneuver": "random",
+            **{k: (tuple(float(x) for x in v) if k == "desired" else float(v))
+               for k, v in first.items() if k in ("desired", "dt", "noise_std", "dropout")}}
+
+
 def build_config(args: RLlibTrainArgs):
     """The ``PPOConfig`` of a run (envs registered first)."""
     from ray.rllib.algorithms.ppo import PPOConfig
@@ -182,14 +196,13 @@ def build_config(args: RLlibTrainArgs):
                                fcnet_activation=(act if isinstance(act, str) else act.__name__).lower())
     config = PPOConfig()
     if args.env == "single":
-        config = config.environment(renv.SINGLE_ENV, env_config={
-            "sensing": args.sensing, "leader_velocity": args.leader_velocity, "maneuver": "random"})
+        config = config.environment(renv.SINGLE_ENV, env_config=single_env_config(args))
     else:
         name = renv.ENV_KINDS[args.rllib_env]
         config = config.environment(name, env_config=renv.env_config(
             n_followers=args.n_followers, formation=args.formation, sensing=args.sensing,
             leader_velocity=args.leader_velocity, envs_per_runner=args.envs_per_runner,
-            copies=args.copies))
+            copies=args.copies, seed=args.seed))
         config = config.multi_agent(policies={"shared"}, policy_mapping_fn=_to_shared)
     return (config
             .env_runners(num_env_runners=args.env_runners, num_envs_per_env_runner=args.envs_per_runner)

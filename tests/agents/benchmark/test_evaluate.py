@@ -91,6 +91,39 @@ def test_chain_reports_per_follower_late_peaks_and_per_link_amplification():
     assert np.isnan(bench.summary()[0]["amplification"])
 
 
+def test_amplification_follows_the_formation_links_not_the_follower_order():
+    """A wedge's followers all follow the leader: no link, so no amplification and no "Chain" heading;
+    a parent list gets a ratio per follower-to-follower link, over that follower's own parent."""
+    bench = run(["fl-speed"], ["paper"], seeds=[0], noise_levels=[0.0], slots=[(1.5, 1.0)], n_followers=3,
+                formation="wedge", max_steps=120, late=1.0, progress=False)
+    row = bench.summary()[0]
+    assert {"peak_f0", "peak_f1", "peak_f2"} <= set(row)
+    assert not any(k.startswith("amp") for k in row) and "amplification" not in row
+    text = bench.markdown()
+    assert "Wedge of 3" in text and "Chain of" not in text and "amp_f" not in text
+    bench = run(["fl-speed"], ["paper"], seeds=[0], noise_levels=[0.0], slots=[(1.5, 1.0)], n_followers=3,
+                formation=[-1, 0, 0], max_steps=120, late=1.0, progress=False)
+    row = bench.summary()[0]
+    assert row["amp_f1"] == pytest.approx(row["peak_f1"] / row["peak_f0"])
+    assert row["amp_f2"] == pytest.approx(row["peak_f2"] / row["peak_f0"])  # its parent, not follower 1
+    assert "amplification" not in row
+    assert "Formation of 3 (parents [-1, 0, 0]" in bench.markdown()
+
+
+def test_a_wedge_scenario_is_a_v_scaled_to_its_slot_not_every_follower_on_one_spot():
+    from agents.benchmark.harness import scenario_slots
+    from vfl_env.sim.formation import default_slots
+
+    assert scenario_slots({}, (1.5, 1.0)) == (1.5, 1.0)
+    assert scenario_slots({"n_followers": 5, "formation": "chain"}, (1.5, 1.0)) == (1.5, 1.0)
+    v = scenario_slots({"n_followers": 3, "formation": "wedge"}, (1.0, -1.0))
+    np.testing.assert_allclose(v, default_slots((-1, -1, -1), base=(1.0, -1.0), r_min=0.5, r_max=4.0))
+    assert v[0] == (1.0, -1.0) and v[1] == (1.0, 1.0) and len(set(v)) == 3
+    # a narrower r_max shrinks the V to fit, as the env's own default slots do
+    small = scenario_slots({"n_followers": 3, "formation": "wedge", "r_max": 2.5}, (1.0, -1.0))
+    assert max(np.hypot(*row) for row in small) < 2.5
+
+
 def test_slots_are_separate_scenarios_with_both_errors():
     slots = [(1.5, 1.0), (1.0, -1.0)]
     bench = run(["fl-speed", "observer"], ["paper"], seeds=[0], noise_levels=[0.0], slots=slots,
