@@ -72,14 +72,11 @@ _INTEGER_GAP = ("latency_steps", "latency_jitter")
 GAP_RANGES = {"latency_steps": (0, 4), "actuator_tau": (0.0, 0.3), "slip_std": (0.0, 0.1),
               "calibration_error": (0.0, 0.1)}
 
-#: The groups of ``vfl train --env formation`` (SB3) from a hyperparameter file without a ``scenarios``
-#: block: ``(leader maneuver, slot, pixel noise std)`` per group (``ppo.yml``'s formation entry has the
-#: block, and the single follower and the RLlib backend draw from :func:`sample_scenarios` instead).
-#: Envs are dealt to the groups in turn (env j joins group j mod 8), so ``n_envs >= 8`` uses all of them.
-#: Speeds 0.2-1.6 m/s, turn rates up to 0.8 rad/s, noise 0-2 px.
-#: The trainers apply the maneuver and the noise only: every formation keeps its default slots
-#: (:func:`vfl_env.sim.formation.default_slots`: :data:`PAPER_SLOT` behind each parent, an echelon for a
-#: chain, a V for a wedge), so the slot column is a record, not a setting.
+#: The formation trainers' groups before 0.3.0 (``vfl train --env formation`` and the RLlib backend):
+#: ``(leader maneuver, slot, pixel noise std)`` per group, applied as the maneuver and the noise only, so
+#: that every link sat at the formation's default slot, the paper's (:data:`PAPER_SLOT`), which is held
+#: out.  No trainer uses them now: both draw from :func:`sample_scenarios`, as the single follower does
+#: (:func:`agents.training.build.formation_scenarios`); kept so that code naming them still imports.
 TRAIN_GROUPS: tuple[tuple[RandomManeuver, tuple[float, float], float], ...] = (
     (RandomManeuver(speed_range=(0.6, 1.4), max_turn_rate=0.5), PAPER_SLOT, 0.0),
     (RandomManeuver(speed_range=(0.6, 1.4), max_turn_rate=0.5), PAPER_SLOT, 1.0),

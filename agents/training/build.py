@@ -10,8 +10,7 @@
   held-out evaluation.
 
 The envs: :func:`make_train_env` (the training distribution: scenario groups for one follower,
-:func:`formation_scenarios` for formations, or :data:`~agents.benchmark.distribution.TRAIN_GROUPS`
-without a ``scenarios`` block) and :func:`make_eval_env` (the
+:func:`formation_scenarios` for formations) and :func:`make_eval_env` (the
 held-out maneuvers), both raw SB3 VecEnvs.
 """
 
@@ -23,7 +22,6 @@ from typing import Any
 
 import numpy as np
 
-from agents.benchmark.distribution import TRAIN_GROUPS
 from agents.training.args import HELD_OUT, TrainArgs, training_mix
 from agents.training.zoo import load_hyperparams
 
@@ -78,10 +76,6 @@ def obs_config(args: TrainArgs) -> dict[str, Any]:
     return {"sensing": args.sensing, "leader_velocity": args.leader_velocity}
 
 
-def _deal(n_envs: int, n_groups: int) -> list[int]:
-    return [n_envs // n_groups + (g < n_envs % n_groups) for g in range(n_groups)]
-
-
 def scenario_layout(hp: dict[str, Any], n_envs: int) -> tuple[int, int, int]:
     """``(groups, envs_per_group, redraw_every)`` of the single-follower training env: ``n_envs`` envs
     in groups of the hyperparameter block ``scenarios.envs_per_group`` (fewer if ``n_envs`` is smaller)."""
@@ -106,30 +100,20 @@ def make_train_env(args: TrainArgs, n_envs: int, hp: dict[str, Any] | None = Non
         groups, per, _ = scenario_layout(hp or {}, n_envs)
         return ScenarioVecEnv(groups, per, seed=args.seed, obs_config=obs_config(args), maneuvers=maneuvers,
                               weights=weights, gap=args.gap)
-    if hp and hp.get("scenarios") is not None:
-        return _formation_env(args, formation_scenarios(args, n_envs, hp, mix))
-    counts = _deal(n_envs, len(TRAIN_GROUPS))
-    leaders = [m for m, _slot, _noise in TRAIN_GROUPS]
-    if mix is not None:  # group g's leader drawn from the mix; "random" keeps the group's own
-        from agents.benchmark.distribution import RANDOM_LEADER
-
-        rng = np.random.default_rng([int(args.seed), 0x7D15, 2])
-        picks = [maneuvers[int(rng.choice(len(maneuvers), p=weights))] for _ in TRAIN_GROUPS]
-        leaders = [own if isinstance(p, str) and p == RANDOM_LEADER else p for own, p in zip(leaders, picks)]
-    return _formation_env(args, [(k, {"maneuver": m, "noise_std": noise})
-                                 for m, (_, _slot, noise), k in zip(leaders, TRAIN_GROUPS, counts) if k > 0])
+    return _formation_env(args, formation_scenarios(args, n_envs, hp or {}, mix))
 
 
 def formation_scenarios(args: TrainArgs, n_envs: int, hp: dict[str, Any],
                         mix: Any = None) -> list[tuple[int, dict[str, Any]]]:
-    """``env="formation"`` with a ``scenarios`` block: ``(copies, config)`` groups of the training
-    distribution, as the single follower's (:func:`~agents.benchmark.distribution.sample_scenarios`,
+    """``env="formation"``: ``(copies, config)`` groups of the training distribution, as the single
+    follower's (:func:`~agents.benchmark.distribution.sample_scenarios`,
     draw 0 of the run's seed: ``seed * 1_000_000``, the leader mix and ``gap`` included), each link of a
     group's copies at the group's slot; drawn once for the run (``redraw_every`` must be 0) and each
     config checked by :func:`~agents.benchmark.distribution.check_training`; ``mix``: the leaders'
-    mix as :func:`~agents.training.args.training_mix` gives it (None: the random leader).  Without the
-    block the groups are :data:`~agents.benchmark.distribution.TRAIN_GROUPS` (the paper's slot, as
-    before)."""
+    mix as :func:`~agents.training.args.training_mix` gives it (None: the random leader).  The
+    hyperparameters' ``scenarios`` block sets the copies per scenario (without it: one).  Before 0.3.0 a
+    file without the block trained on :data:`~agents.benchmark.distribution.TRAIN_GROUPS`, every link at
+    the formation's default slot, which is the paper's and held out."""
     from agents.benchmark.distribution import check_training, sample_scenarios
     from agents.training.scenario_env import draw_seed
 

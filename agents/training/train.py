@@ -20,8 +20,8 @@ RL-Zoo-style files ``agents/hyperparams/{algo}.yml`` keyed by env id.
 
 By default the training distribution uses only :class:`~vfl_env.sim.maneuvers.RandomManeuver`
 leaders; ``maneuvers`` (with ``maneuver_weights``) sets a mix of leaders instead, ``random`` being
-that random leader, drawn by weight per scenario (per training group with ``env="formation"``, the
-groups of :data:`agents.benchmark.distribution.TRAIN_GROUPS`; :func:`~agents.training.args.training_mix`).
+that random leader, drawn by weight per scenario (with ``env="formation"`` too: one scenario per group
+of copies, :func:`agents.training.build.formation_scenarios`; :func:`~agents.training.args.training_mix`).
 The named maneuvers :data:`HELD_OUT` (``paper``, ``weave``, ``figure_eight``, ``stop_and_go``) and the
 held-out slots (:data:`agents.benchmark.distribution.HELD_OUT_SLOTS`) are never seen in training
 (:func:`agents.benchmark.distribution.check_training` guards every training config).  The eval

@@ -76,18 +76,20 @@ def test_the_default_distribution_is_the_random_leader_alone(tmp_path, tiny_args
 
 
 def test_formation_training_groups_take_their_leaders_from_the_mix(tmp_path, tiny_args, user_module):
-    from agents.training.train import TRAIN_GROUPS
+    """Without a scenarios block a formation trains on one scenario per copy (before 0.3.0: the eight
+    TRAIN_GROUPS, every link at the paper's slot, which is held out)."""
+    from agents.benchmark.distribution import is_held_out_slot, sample_scenarios
+    from agents.training.scenario_env import draw_seed
 
     default = make_train_env(tiny_args(tmp_path, env="formation", n_followers=2), 8)
-    assert _leaders(default) == [m for m, _, _ in TRAIN_GROUPS]
+    assert _leaders(default) == [s.maneuver for s in sample_scenarios(8, seed=draw_seed(0, 0))]
+    assert not any(is_held_out_slot(env.config.desired) for env in default.envs)
     circle = make_train_env(tiny_args(tmp_path, env="formation", n_followers=2, maneuvers=("circle",)), 8)
     assert {type(m).__name__ for m in _leaders(circle)} == {"Circle"}
     mixed = make_train_env(tiny_args(tmp_path, env="formation", n_followers=2,
                                      maneuvers=("random", user_module), maneuver_weights=(1.0, 3.0)), 8)
-    leaders = _leaders(mixed)
-    kept = [m for m, (own, _, _) in zip(leaders, TRAIN_GROUPS) if m == own]
-    assert 0 < len(kept) < len(TRAIN_GROUPS)  # some groups keep their random leader, the rest zigzag
-    assert all(type(m).__name__ == "FunctionManeuver" for m in leaders if m not in kept)
+    kinds = [type(m).__name__ for m in _leaders(mixed)]
+    assert set(kinds) == {"RandomManeuver", "FunctionManeuver"}  # some random leaders, the rest zigzag
     summary = main(tiny_args(tmp_path / "run", env="formation", n_followers=2, total_timesteps=256,
                              maneuvers=("random", user_module)))
     assert summary["env"] == "formation"
