@@ -87,7 +87,7 @@ test-clients: $(CLIENTS_STAMP)
 # Every generated number in README.md and docs/ (about half an hour on 2 cores; run it on a quiet
 # machine). Its inputs are made by their own commands: the tuned baselines' settings by
 # `vfl tune --policy observer|fl --seed 0 --budget 1000000`, the shipped follower as its model card says.
-docs: docs-reproduce docs-evaluate docs-robustness docs-seeds docs-bench docs-readme docs-architecture
+docs: docs-reproduce docs-evaluate docs-robustness docs-seeds docs-search docs-bench docs-readme docs-architecture
 
 docs-reproduce: $(STAMP)
 	$(BIN)/vfl reproduce --out docs/reproduce --json docs/reproduce/results.json --no-progress
@@ -146,8 +146,6 @@ docs-seeds: $(STAMP)
 		--policies $(SEED_SETS) pretrained observer observer-tuned fl-speed \
 		--readme docs/learning/README.md --readme-section chain$$n \
 		--no-progress > $(SEEDS)/chain$$n/table.md || exit 1; done
-	$(BIN)/vfl search --report docs/learning/search/ppo | $(BIN)/vfl readme docs/learning/README.md search_ppo
-	$(BIN)/vfl search --report docs/learning/search/ppo3 | $(BIN)/vfl readme docs/learning/README.md search_ppo3
 	$(BIN)/python -m agents.tools.ship --card | $(BIN)/vfl readme agents/pretrained/MODEL_CARD.md shipped
 	$(BIN)/python -m agents.tools.ship --validation "ppo=$(SEED_RUNS)/ppo-seed*" \
 		"ppo-lin2m=$(SEED_RUNS)/ppo-lin2m-seed*" "ppo-search=$(SEED_RUNS)/ppo-search-seed*" \
@@ -160,6 +158,15 @@ docs-seeds: $(STAMP)
 		"ppo=$(SEED_RUNS)/ppo-seed[0-2]" \
 		| $(BIN)/vfl readme docs/learning/README.md rescore
 	$(BIN)/python -m agents.tools.freshness stamp docs-seeds
+
+# the hyperparameter studies (vfl search): each committed study folder's report (its trials, best first)
+# into docs/learning/README.md's section search_<folder>; no training, seconds, so a study that gains
+# trials is re-reported at once (a failed report prints nothing, and vfl readme refuses an empty body)
+SEARCHES := ppo ppo3
+docs-search: $(STAMP)
+	for s in $(SEARCHES); do $(BIN)/vfl search --report docs/learning/search/$$s \
+		| $(BIN)/vfl readme docs/learning/README.md search_$$s || exit 1; done
+	$(BIN)/python -m agents.tools.freshness stamp docs-search
 
 docs-bench: $(STAMP)
 	$(BIN)/python -m pip install -q -e ".[bench]"  # the peers: mpe2, VMAS

@@ -98,9 +98,13 @@ TARGETS: dict[str, Target] = {
     "docs-seeds": Target(
         docs=("docs/learning/seeds/", "docs/learning/README.md (its generated sections)",
               "agents/pretrained/MODEL_CARD.md (its shipped table)"),
-        inputs=_EVALUATE + _RUNSETS + ("docs/learning/runs/seeds/**/*", "docs/learning/search/**/*",
-                                       "agents/training/search.py", "agents/tools/ship.py",
-                                       "agents/pretrained/*/SHIPPED.json")),
+        inputs=_EVALUATE + _RUNSETS + (
+            "docs/learning/runs/seeds/**/*", "docs/learning/search/ppo/rescore/**/*",  # the rescore table
+            "agents/training/search.py", "agents/tools/ship.py", "agents/pretrained/*/SHIPPED.json")),
+    "docs-search": Target(
+        docs=("docs/learning/README.md (its search_* sections)",),
+        inputs=("docs/learning/search/*/trials.csv", "docs/learning/search/*/search.json",
+                "agents/training/search.py", "agents/tools/readme.py")),
     "docs-bench": Target(
         docs=("docs/bench/ (results, tables, the cost plot)",),
         inputs=("agents/cli/bench.py", "agents/tools/bench.py", "agents/tools/bench_cases.py",

@@ -45,8 +45,12 @@ def replace_section(text: str, name: str, body: str) -> str:
 
 
 def write_section(path: str | Path, name: str, body: str) -> None:
-    """Replace section ``name`` of the file ``path`` by ``body`` (written atomically)."""
+    """Replace section ``name`` of the file ``path`` by ``body`` (written atomically); an empty body
+    (a command that failed before printing, piped in) is refused, the section left as it was."""
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"no file {str(path)!r} to write section {name!r} into")
+    if not body.strip():
+        raise ValueError(f"the body for section {name!r} of {str(path)!r} is empty (did the command "
+                         "piped in fail?); the section is left as it was")
     write_text(path, replace_section(path.read_text(), name, body))

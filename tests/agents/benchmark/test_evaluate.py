@@ -246,6 +246,11 @@ def test_readme_sections_are_replaced_between_markers(tmp_path):
         replace_section("no markers", "bench", "x")
     with pytest.raises(ValueError, match="section name"):
         replace_section("", "bad name", "x")
+    # an empty body (the command piped in failed before printing) leaves the section as it was
+    (tmp_path / "empty.md").write_text("\n")
+    with pytest.raises(SystemExit, match="empty.*left as it was"):
+        vfl(["readme", str(path), "bench", "--from", str(tmp_path / "empty.md")])
+    assert "| a |" in path.read_text()
 
 
 def test_cli_writes_table_csv_json_and_plots(tmp_path, capsys, monkeypatch, tiny_run):
