@@ -345,7 +345,8 @@ def scenario_slots(config: Mapping[str, Any], slot: tuple[float, float]) -> Any:
     """The env's ``desired`` for a scenario's slot: the slot itself for one follower and for a chain
     (every link at that slot behind its parent: an echelon); for another formation the default pattern
     scaled to it (:func:`vfl_env.sim.formation.default_slots` with ``base=slot``: a V for a wedge), not
-    every follower on one spot behind the leader."""
+    every follower on one spot behind the leader.  The scenario keeps the slot as its label; in a V that
+    had to shrink to fit ``r_max`` no follower sits exactly at it."""
     from vfl_env.sim.config import WorldConfig
     from vfl_env.sim.formation import default_slots, resolve_parents
 

@@ -168,6 +168,7 @@ def check_sweeps(sweeps: Sequence[Sweep], config: dict[str, Any] | None = None,
     keywords, and each of ``slots``) before any work: ``ValueError`` with the env's own message for a
     bad level, for a level given twice (as the env reads it: ``0`` and ``0:0`` of a ``(v, w)``
     keyword are one level) and for a keyword the run already sets."""
+    from agents.benchmark.harness import scenario_slots
     from vfl_env import make_config
 
     config = dict(config or {})
@@ -179,7 +180,8 @@ def check_sweeps(sweeps: Sequence[Sweep], config: dict[str, Any] | None = None,
         for value, label in zip(s.levels, s.labels):
             for slot in slots:
                 try:
-                    cfg = make_config(**{**config, "desired": tuple(slot), s.name: value})
+                    level = {**config, s.name: value}  # a wedge's V scaled to the slot, as the run's
+                    cfg = make_config(**{**level, "desired": scenario_slots(level, tuple(slot))})
                 except (TypeError, ValueError) as exc:
                     raise ValueError(f"{flag} {s.text!r}: level {label!r}: {exc}") from None
             key = jsonable(getattr(cfg, s.name))
@@ -206,7 +208,7 @@ def run_sweeps(policies: Any, maneuvers: Sequence[Any], seeds: Sequence[int], no
     sweep (strings are parsed by :func:`parse_sweep`); every level is checked first
     (:func:`check_sweeps`).  ``share_nominal``: a level equal to the env default is run once for all
     sweeps.  Returns a :class:`SweepResult`."""
-    from agents.benchmark.harness import DEFAULT_SLOTS, run
+    from agents.benchmark.harness import DEFAULT_SLOTS, run, scenario_slots
 
     sweeps = [parse_sweep(s) if isinstance(s, str) else s for s in sweeps]
     if not sweeps:
@@ -221,7 +223,7 @@ def run_sweeps(policies: Any, maneuvers: Sequence[Any], seeds: Sequence[int], no
     group = {"n_followers": n, "formation": kwargs.get("formation", "chain")} if n > 1 else {}
     base = {k: v for k, v in {**config, **group}.items() if k != "desired"}
     check_sweeps(sweeps, base, slots)
-    base["desired"] = tuple(slots[0])
+    base["desired"] = scenario_slots(base, tuple(slots[0]))
     result = SweepResult(sweeps=list(sweeps))
     nominal: Benchmark | None = None
     total = sum(len(s.levels) for s in sweeps)

@@ -9,7 +9,8 @@ maneuvers (paper, weave, figure_eight, stop_and_go) at each held-out slot ((1.5,
 
 Reports a ranking (mean RMS image error over all scenarios, 95 % t-interval over seeds), the
 separation and bearing errors in the leader's frame, action rate and effort, RMS by slot and by
-maneuver; with --n-followers 3 or 5, per-follower late peaks and per-link amplification.
+maneuver; with --n-followers 3 or 5, per-follower late peaks and the amplification per link from a
+follower to its parent follower (none in a wedge, whose followers all follow the leader).
 
 Policies: pretrained, observer-tuned, fl-tuned, observer, fl-full, fl-speed, fl-none, random,
 observer-comp and fl-comp (the tuned ones told the env's nominal latency and actuator lag),

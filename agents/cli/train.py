@@ -181,8 +181,10 @@ def _add_eval_flags(p, d) -> None:
 
 def _record_given(parser) -> None:
     """Make every option of ``parser`` add its ``dest`` to ``namespace.given_flags`` when it is on the
-    command line (so that ``--seed 0`` counts as given even though 0 is the default)."""
-    parser.set_defaults(given_flags=frozenset())
+    command line (so that ``--seed 0`` counts as given even though 0 is the default); ``option_names``
+    maps each dest to its flag, for messages."""
+    parser.set_defaults(given_flags=frozenset(), option_names={
+        a.dest: a.option_strings[-1] for a in parser._actions if a.option_strings})
     for action in parser._actions:
         if isinstance(action, argparse._HelpAction):
             continue
@@ -205,8 +207,13 @@ def run(args) -> int:
                          f"distribution: it needs --backend sb3 --env single, got --backend {args.backend} "
                          f"--env {args.env}")
     if args.backend == "rllib":  # Ray RLlib backend (agents/training/rllib)
+        from agents.training.rllib.cli import check_flags
         from agents.training.rllib.cli import run as run_rllib
 
+        try:  # an SB3-only flag would be ignored: refuse it, before Ray starts
+            check_flags(args.given_flags, args.option_names)
+        except ValueError as exc:
+            raise SystemExit(f"vfl train: {exc}") from exc
         return run_rllib(args, _overrides(args.set))
     from agents.cli.extras import require
 

@@ -104,7 +104,8 @@ TARGETS: dict[str, Target] = {
     "docs-search": Target(
         docs=("docs/learning/README.md (its search_* sections)",),
         inputs=("docs/learning/search/*/trials.csv", "docs/learning/search/*/search.json",
-                "agents/training/search.py", "agents/tools/readme.py")),
+                "agents/training/search.py", "agents/cli/search.py", "agents/tools/readme.py",
+                "agents/cli/readme.py")),
     "docs-bench": Target(
         docs=("docs/bench/ (results, tables, the cost plot)",),
         inputs=("agents/cli/bench.py", "agents/tools/bench.py", "agents/tools/bench_cases.py",

@@ -27,6 +27,7 @@ from agents.training.zoo import load_hyperparams
 
 __all__ = ["Setup", "Callbacks", "setup", "new_model", "load_model", "attach_logger", "make_callbacks",
            "checkpoint_callback", "algo_kwargs", "obs_config", "scenario_layout", "formation_scenarios",
+           "formation_configs",
            "make_train_env",
            "make_eval_env", "observation_names", "wrap"]
 
@@ -114,7 +115,6 @@ def formation_scenarios(args: TrainArgs, n_envs: int, hp: dict[str, Any],
     hyperparameters' ``scenarios`` block sets the copies per scenario (without it: one).  Before 0.3.0 a
     file without the block trained on :data:`~agents.benchmark.distribution.TRAIN_GROUPS`, every link at
     the formation's default slot, which is the paper's and held out."""
-    from agents.benchmark.distribution import check_training, sample_scenarios
     from agents.training.scenario_env import draw_seed
 
     groups, per, redraw = scenario_layout(hp, n_envs)
@@ -122,13 +122,40 @@ def formation_scenarios(args: TrainArgs, n_envs: int, hp: dict[str, Any],
         raise ValueError(f"scenarios.redraw_every must be 0 with env='formation' (its scenarios are drawn "
                          f"once per run), got {redraw}")
     maneuvers, weights = (None, None) if mix is None else mix
-    out = []
-    for scenario in sample_scenarios(groups, seed=draw_seed(args.seed, 0), maneuvers=maneuvers,
-                                     weights=weights, gap=args.gap):
+    configs = formation_configs(groups, draw_seed(args.seed, 0), n_followers=args.n_followers,
+                                formation=args.formation, maneuvers=maneuvers, weights=weights, gap=args.gap)
+    return [(per, config) for config in configs]
+
+
+def formation_configs(count: int, seed: int, *, n_followers: int, formation: Any, maneuvers: Any = None,
+                      weights: Any = None, gap: Any = None) -> list[dict[str, Any]]:
+    """The env keywords of ``count`` formation training scenarios: draws of
+    :func:`~agents.benchmark.distribution.sample_scenarios` with ``seed``, each scenario's slot spread
+    over the formation as the benchmark spreads it (:func:`agents.benchmark.harness.scenario_slots`: every
+    link at the slot in a chain, a V scaled to it in a wedge), each checked whole by
+    :func:`~agents.benchmark.distribution.check_training`.  A draw whose spread touches a held-out slot
+    (a wedge's mirrored arm can) is skipped, so a chain takes the first ``count`` draws and another
+    formation the first ``count`` that pass.  Used by ``vfl train --env formation`` and the RLlib backend."""
+    from agents.benchmark.distribution import check_training, sample_scenarios
+    from agents.benchmark.harness import scenario_slots
+
+    group = {"n_followers": int(n_followers), "formation": formation}
+    out: list[dict[str, Any]] = []
+    draws = sample_scenarios(4 * count + 16, seed=seed, maneuvers=maneuvers, weights=weights, gap=gap)
+    for scenario in draws:  # a prefix of more draws is the same draws: sample_scenarios is prefix-stable
         config = scenario.config()
-        check_training(config)
-        out.append((per, config))
-    return out
+        config["desired"] = scenario_slots({**group, **config}, config["desired"])
+        try:
+            check_training(config)
+        except ValueError:
+            if config["desired"] == scenario.desired:  # one slot, and the draw itself refused: a bug
+                raise
+            continue
+        out.append(config)
+        if len(out) == count:
+            return out
+    raise ValueError(f"only {len(out)} of {len(draws)} draws spread over formation={formation!r} with "
+                     f"n_followers={n_followers} keep clear of the held-out slots; {count} are needed")
 
 
 def _formation_env(args: TrainArgs, groups: list[tuple[int, dict[str, Any]]]):

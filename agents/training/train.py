@@ -5,9 +5,9 @@ Single follower (``env="single"``): :class:`agents.training.scenario_env.Scenari
 (:func:`agents.benchmark.distribution.sample_scenarios`: random leaders, slots over the annulus, ``dt``,
 noise, dropout), re-drawn every ``redraw_every`` rollouts (hyperparameter block ``scenarios``).
 N followers (``env="formation"``): one :class:`vfl_env.FormationVectorEnv` per training group (B copies
-x N followers in one batch; with a ``scenarios`` block, as ``ppo.yml``'s, one group per scenario of the
-same distribution, drawn once per run, every link at the scenario's slot:
-:func:`agents.training.build.formation_scenarios`), with parameter sharing through
+x N followers in one batch), one group per scenario of the same distribution (copies per group: the
+``scenarios`` block's ``envs_per_group``, else 1), drawn once per run, the scenario's slot spread over
+the formation as the benchmark spreads it (:func:`agents.training.build.formation_scenarios`), with parameter sharing through
 :class:`agents.training.vec.FormationVectorAdapter` (a slot per copy and follower).
 
 Wrappers, bottom to top: adapter -> ``VecMonitor`` (raw episode returns) ->

@@ -76,17 +76,13 @@ def _base_kwargs(env_ctx: Any) -> dict[str, Any]:
     return kwargs
 
 
-def training_groups(scenario_seed: int) -> list[dict[str, Any]]:
-    """The env keywords of the :data:`SCENARIOS` training scenarios drawn with ``scenario_seed``
-    (the module docstring), each checked by :func:`~agents.benchmark.distribution.check_training`."""
-    from agents.benchmark.distribution import check_training, sample_scenarios
+def training_groups(scenario_seed: int, n_followers: int = 3, formation: Any = "chain") -> list[dict[str, Any]]:
+    """The env keywords of the :data:`SCENARIOS` training scenarios drawn with ``scenario_seed`` for that
+    formation (the module docstring; :func:`agents.training.build.formation_configs`: the slot spread
+    over the formation, each config checked by :func:`~agents.benchmark.distribution.check_training`)."""
+    from agents.training.build import formation_configs
 
-    groups = []
-    for scenario in sample_scenarios(SCENARIOS, seed=int(scenario_seed)):
-        config = scenario.config()
-        check_training(config)
-        groups.append(config)
-    return groups
+    return formation_configs(SCENARIOS, int(scenario_seed), n_followers=n_followers, formation=formation)
 
 
 def _groups(env_ctx: Any) -> list[dict[str, Any]]:
@@ -95,7 +91,8 @@ def _groups(env_ctx: Any) -> list[dict[str, Any]]:
 
     if not env_ctx.get("train", True):
         return [{}]
-    return training_groups(env_ctx.get("scenario_seed", draw_seed(0, 0)))
+    return training_groups(env_ctx.get("scenario_seed", draw_seed(0, 0)), env_ctx["n_followers"],
+                           env_ctx["formation"])
 
 
 def _seed_groups(envs: list, seed: int | None) -> None:

@@ -160,7 +160,7 @@ def single_env_config(args: RLlibTrainArgs) -> dict[str, Any]:
     from agents.training.rllib.env import training_groups
     from agents.training.scenario_env import draw_seed
 
-    first = training_groups(draw_seed(args.seed, 0))[0]
+    first = training_groups(draw_seed(args.seed, 0), n_followers=1)[0]
     return {"sensing": args.sensing, "leader_velocity": args.leader_velocity, "maneuver": "random",
             **{k: (tuple(float(x) for x in v) if k == "desired" else float(v))
                for k, v in first.items() if k in ("desired", "dt", "noise_std", "dropout")}}

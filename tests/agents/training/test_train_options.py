@@ -146,6 +146,24 @@ def test_cli_set_takes_repeated_key_value_and_the_old_json_object(monkeypatch, t
     assert got["rllib"] == {"lr": 1e-4, "num_epochs": 2}
 
 
+def test_an_sb3_only_flag_with_the_rllib_backend_is_refused_before_ray_starts(monkeypatch):
+    """--maneuvers, --algo, --hyperparams, --env, ... are read by the SB3 backend only: with --backend
+    rllib they used to be ignored without a word."""
+    from agents.cli import main as cli
+    from agents.training.rllib import cli as rllib_cli
+
+    monkeypatch.setattr(rllib_cli, "run", lambda args, overrides: pytest.fail("the run started"))
+    with pytest.raises(SystemExit, match=r"--maneuvers is a flag of the SB3 backend: --backend rllib does "
+                                         r"not read it \(it reads --address, "):
+        cli(["train", "--backend", "rllib", "--maneuvers", "circle", "--iterations", "1"])
+    with pytest.raises(SystemExit, match="--algo, --env, --hyperparams are flags of the SB3 backend"):
+        cli(["train", "--backend", "rllib", "--algo", "sac", "--env", "formation", "--hyperparams", "x.yml"])
+    # the flags it reads pass (here to a stand-in for the run)
+    monkeypatch.setattr(rllib_cli, "run", lambda args, overrides: 0)
+    assert cli(["train", "--backend", "rllib", "--seed", "3", "--n-followers", "2", "--iterations", "1",
+                "--copies", "2", "--eval-seeds", "0", "--no-progress-bar"]) == 0
+
+
 def test_the_held_out_score_is_printed_and_in_the_summary(tmp_path, capsys):
     """Model and observer-tuned on the held-out maneuvers x slots, as vfl evaluate scores them."""
     from agents.benchmark.distribution import HELD_OUT_MANEUVERS, HELD_OUT_SLOTS
@@ -183,6 +201,33 @@ def test_no_held_out_score_with_zero_seeds(tmp_path, tiny_args):
         main(tiny_args(tmp_path / "b", eval_noise=()))
     with pytest.raises(ValueError, match="eval_max_steps must be None or an integer >= 1"):
         main(tiny_args(tmp_path / "b", eval_max_steps=0))
+
+
+def test_a_wedge_trains_on_a_v_of_training_slots_not_on_one_spot(tmp_path, tiny_args):
+    """Every follower of a wedge follows the leader: one slot for all of them would put them on one spot
+    (the env repeats a single pair); the slot is spread as the benchmark spreads it, and a draw whose
+    mirrored arm comes near a held-out slot is skipped."""
+    import numpy as np
+
+    from agents.benchmark.distribution import is_held_out_slot, sample_scenarios
+    from agents.benchmark.harness import scenario_slots
+    from agents.training.build import formation_configs
+    from agents.training.scenario_env import draw_seed
+
+    venv = make_train_env(tiny_args(tmp_path, env="formation", n_followers=3, formation="wedge"), 8)
+    for env in venv.envs:
+        slots = np.asarray(env.config.slots)
+        assert len({tuple(row) for row in slots}) == 3 and not is_held_out_slot(slots)
+    venv.close()
+    configs = formation_configs(64, 5, n_followers=3, formation="wedge")
+    draws = sample_scenarios(4 * 64 + 16, seed=5)
+    kept = [d for d in draws if not is_held_out_slot(scenario_slots({"n_followers": 3, "formation": "wedge"},
+                                                                    d.desired))][:64]
+    assert [c["maneuver"] for c in configs] == [d.maneuver for d in kept]
+    assert kept != draws[:64]  # with this seed some draws' mirrored arms are skipped
+    # a chain takes the first draws, as before
+    chain = formation_configs(8, draw_seed(0, 0), n_followers=3, formation="chain")
+    assert [c["desired"] for c in chain] == [d.desired for d in sample_scenarios(8, seed=draw_seed(0, 0))]
 
 
 def test_formation_training_with_a_scenarios_block_draws_the_training_distribution(tmp_path, tiny_args):
