@@ -7,8 +7,9 @@ noise, dropout), re-drawn every ``redraw_every`` rollouts (hyperparameter block 
 N followers (``env="formation"``): one :class:`vfl_env.FormationVectorEnv` per training group (B copies
 x N followers in one batch), one group per scenario of the same distribution (copies per group: the
 ``scenarios`` block's ``envs_per_group``, else 1), drawn once per run, the scenario's slot spread over
-the formation as the benchmark spreads it (:func:`agents.training.build.formation_scenarios`), with parameter sharing through
-:class:`agents.training.vec.FormationVectorAdapter` (a slot per copy and follower).
+the formation as the benchmark spreads it (:func:`agents.training.build.formation_scenarios`), with
+parameter sharing through :class:`agents.training.vec.FormationVectorAdapter` (a slot per copy and
+follower).
 
 Wrappers, bottom to top: adapter -> ``VecMonitor`` (raw episode returns) ->
 :class:`agents.training.shaping.VecRewardShaping` (hyperparameters ``action_rate_weight`` and

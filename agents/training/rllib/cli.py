@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 
-
 #: the shared ``vfl train`` flags (by argparse dest) the RLlib backend reads; its own group's are added
 #: by :func:`add_arguments`; any other flag given with ``--backend rllib`` is refused (:func:`check_flags`)
 SHARED = frozenset({"backend", "total_timesteps", "seed", "save_dir", "sensing", "leader_velocity",

@@ -76,7 +76,8 @@ def _base_kwargs(env_ctx: Any) -> dict[str, Any]:
     return kwargs
 
 
-def training_groups(scenario_seed: int, n_followers: int = 3, formation: Any = "chain") -> list[dict[str, Any]]:
+def training_groups(scenario_seed: int, n_followers: int = 3,
+                    formation: Any = "chain") -> list[dict[str, Any]]:
     """The env keywords of the :data:`SCENARIOS` training scenarios drawn with ``scenario_seed`` for that
     formation (the module docstring; :func:`agents.training.build.formation_configs`: the slot spread
     over the formation, each config checked by :func:`~agents.benchmark.distribution.check_training`)."""
