@@ -1,8 +1,10 @@
-# vfl search: best of 6 trials of 606208 env steps (ppo, seed 0): trial 3, validation score 0.0882, lost 4
+# vfl search: best of 12 trials of 606208 env steps (ppo, seed 0): trial 9, validation score 0.0850, lost 6
 # vfl search --algo ppo --trials 12 --steps 606208 --seeds-per-trial 3 --startup 5 --seed 0 --out /work/runs/search/ppo3
 vfl_train:
   vfl_env/FollowTheLeader-v1:
     scenarios: {envs_per_group: 4, redraw_every: 3}
+  vfl_env/formation_v1:
+    scenarios: {envs_per_group: 1}
 vfl_env/FollowTheLeader-v1:
   n_timesteps: 606208
   policy: MlpPolicy
@@ -18,26 +20,29 @@ vfl_env/FollowTheLeader-v1:
   n_epochs: 20
   gamma: 0.98
   gae_lambda: 0.9
-  learning_rate: lin_0.000198
+  learning_rate: 0.000104
   clip_range: 0.3
-  ent_coef: 0.0001
+  ent_coef: 0.0
   max_grad_norm: 0.5
   policy_kwargs: dict(net_arch=[128, 128], activation_fn=nn.Tanh, log_std_init=-1.0)
   precision_weight: 1.0
 vfl_env/formation_v1:
-  n_timesteps: 1000000.0
+  n_timesteps: 2000000.0
   policy: MlpPolicy
-  n_envs: 8
+  n_envs: 16
   env_wrapper:
+  - agents.policies.wrappers.FeatureObservation: {features: slot_error}
   - agents.policies.wrappers.HistoryObservation: {length: 4}
+  vec_env_wrapper:
+  - agents.training.shaping.VecRewardShaping: {action_rate_weight: 0.005, failure_penalty: 25.0}
   normalize: dict(norm_obs=True, norm_reward=True)
-  n_steps: 256
-  batch_size: 512
+  n_steps: 128
+  batch_size: 1024
   n_epochs: 10
   gamma: 0.98
   gae_lambda: 0.95
-  learning_rate: 0.0003
+  learning_rate: lin_3e-4
   clip_range: 0.2
   ent_coef: 0.0
   max_grad_norm: 0.5
-  policy_kwargs: dict(net_arch=[64, 64], activation_fn=nn.Tanh, log_std_init=-1.0)
+  policy_kwargs: dict(net_arch=[128, 128], activation_fn=nn.Tanh, log_std_init=-1.0)
