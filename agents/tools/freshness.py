@@ -100,7 +100,7 @@ TARGETS: dict[str, Target] = {
               "agents/pretrained/MODEL_CARD.md (its shipped table)"),
         inputs=_EVALUATE + _RUNSETS + (
             "docs/learning/runs/seeds/**/*", "docs/learning/search/ppo/rescore/**/*",  # the rescore table
-            "agents/training/search.py", "agents/tools/ship.py", "agents/pretrained/*/SHIPPED.json")),
+            "agents/tools/ship.py", "agents/pretrained/*/SHIPPED.json")),
     "docs-search": Target(
         docs=("docs/learning/README.md (its search_* sections)",),
         inputs=("docs/learning/search/*/trials.csv", "docs/learning/search/*/search.json",

@@ -44,6 +44,7 @@ from typing import Any
 
 from agents.common.lock import LOCK_NAME, folder_lock
 from agents.common.paths import write_json, write_text
+from agents.common.text import plural
 
 __all__ = ["SearchArgs", "SPACES", "main", "check_search_args", "objective_of", "best_file_text", "report"]
 
@@ -329,7 +330,7 @@ def report(out: str | Path) -> str:
     seeds = (f"training seed and sampler seed {s['seed']}" if k == 1 else
              f"{k} training seeds per trial ({s['seed']}..{s['seed'] + k - 1}), the objective their mean; "
              f"sampler seed {s['seed']}")
-    lines = [f"{len(rows)} trials of {s['steps']:,} env steps {'each' if k == 1 else 'per seed'} "
+    lines = [f"{plural(len(rows), 'trial')} of {s['steps']:,} env steps {'each' if k == 1 else 'per seed'} "
              f"({s['algo'].upper()}, {seeds}, TPE after {s['startup']} random trials; "
              f"{len(rows) * s['steps'] * k:,} env steps spent of the {summary['budget_env_steps']:,} "
              "planned). "
