@@ -1,4 +1,4 @@
-# vfl search: best of 1 trials of 303104 env steps (ppo_lstm, seed 0): trial 0, validation score 0.0929, lost 3
+# vfl search: best of 2 trials of 303104 env steps (ppo_lstm, seed 0): trial 0, validation score 0.0929, lost 3
 # vfl search --algo ppo_lstm --trials 12 --steps 303104 --seeds-per-trial 3 --startup 5 --seed 0 --out /work/runs/search/ppo_lstm3
 vfl_train:
   vfl_env/FollowTheLeader-v1:

@@ -1,4 +1,4 @@
-# vfl search: best of 1 trials of 303104 env steps (sac, seed 0): trial 0, validation score 0.1063, lost 0
+# vfl search: best of 2 trials of 303104 env steps (sac, seed 0): trial 1, validation score 0.1011, lost 0
 # vfl search --algo sac --trials 12 --steps 303104 --seeds-per-trial 3 --startup 5 --seed 0 --out /work/runs/search/sac3
 vfl_env/FollowTheLeader-v1:
   n_timesteps: 303104
@@ -7,7 +7,7 @@ vfl_env/FollowTheLeader-v1:
   env_wrapper:
   - agents.policies.wrappers.HistoryObservation: {length: 4}
   normalize: dict(norm_obs=True, norm_reward=False)
-  learning_rate: 0.000518
+  learning_rate: 0.000548
   buffer_size: 300000
   batch_size: 256
   learning_starts: 2000
@@ -17,7 +17,7 @@ vfl_env/FollowTheLeader-v1:
   gradient_steps: 2
   ent_coef: auto
   policy_kwargs: dict(net_arch=[128, 128])
-  precision_weight: 0.0
+  precision_weight: 1.0
 vfl_env/formation_v1:
   n_timesteps: 200000.0
   policy: MlpPolicy
