@@ -162,7 +162,7 @@ docs-seeds: $(STAMP)
 # the hyperparameter studies (vfl search): each committed study folder's report (its trials, best first)
 # into docs/learning/README.md's section search_<folder>; no training, seconds, so a study that gains
 # trials is re-reported at once (a failed report prints nothing, and vfl readme refuses an empty body)
-SEARCHES := ppo ppo3 sac3 ppo_lstm3
+SEARCHES := ppo ppo3 sac3 td3_3 ppo_lstm3
 docs-search: $(STAMP)
 	for s in $(SEARCHES); do $(BIN)/vfl search --report docs/learning/search/$$s \
 		| $(BIN)/vfl readme docs/learning/README.md search_$$s || exit 1; done
