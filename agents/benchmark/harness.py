@@ -351,8 +351,8 @@ def scenario_slots(config: Mapping[str, Any], slot: tuple[float, float]) -> Any:
     from vfl_env.sim.formation import default_slots, resolve_parents
 
     n = int(config.get("n_followers", 1))
-    parents = resolve_parents(config.get("formation", "chain"), n) if n > 1 else (-1,)
-    if parents == tuple(range(-1, n - 1)):
+    parents = resolve_parents(config.get("formation", "chain"), n)
+    if parents == resolve_parents("chain", n):
         return slot
     r_min, r_max = (float(config.get(k, getattr(WorldConfig, k))) for k in ("r_min", "r_max"))
     return tuple(tuple(float(v) for v in row)

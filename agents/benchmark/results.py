@@ -139,7 +139,9 @@ class Benchmark:
         return [(i, p) for i, p in enumerate(self._parents()) if p >= 0]
 
     def _is_chain(self) -> bool:
-        return self._parents() == tuple(range(-1, self.n_followers - 1))
+        from vfl_env.sim.formation import resolve_parents
+
+        return self._parents() == resolve_parents("chain", self.n_followers)
 
     def _per_seed(self, pol: str, noise: float, metric: str) -> list[float]:
         """Per seed, the mean of ``metric`` over every scenario (and follower)."""

@@ -211,7 +211,7 @@ def run(args) -> int:
         from agents.training.rllib.cli import run as run_rllib
 
         try:  # an SB3-only flag would be ignored: refuse it, before Ray starts
-            check_flags(args.given_flags, args.option_names)
+            check_flags(args.given_flags, args.option_names, args.rllib_flags)
         except ValueError as exc:
             raise SystemExit(f"vfl train: {exc}") from exc
         return run_rllib(args, _overrides(args.set))

@@ -4,26 +4,26 @@ from __future__ import annotations
 
 import json
 
-#: the shared ``vfl train`` flags (by argparse dest) the RLlib backend reads; its own group's are added
-#: by :func:`add_arguments`; any other flag given with ``--backend rllib`` is refused (:func:`check_flags`)
+#: the shared ``vfl train`` flags (by argparse dest) the RLlib backend reads; its own group's dests
+#: :func:`add_arguments` records as ``rllib_flags``; any other flag given with ``--backend rllib`` is
+#: refused (:func:`check_flags`)
 SHARED = frozenset({"backend", "total_timesteps", "seed", "save_dir", "sensing", "leader_velocity",
                     "n_followers", "formation", "threads", "set", "resume", "eval_seeds", "eval_noise",
                     "eval_max_steps", "no_progress_bar", "json"})
-_OWN = ("rllib_env", "copies", "env_runners", "envs_per_runner", "learners", "address", "iterations",
-        "train_batch", "checkpoint_iterations")
 
 
-def check_flags(given: frozenset[str] | set[str], options: dict[str, str]) -> None:
-    """``ValueError`` naming the first flag of ``given`` (argparse dests) that only the SB3 backend reads
+def check_flags(given: frozenset[str] | set[str], options: dict[str, str], own: frozenset[str]) -> None:
+    """``ValueError`` naming the flags of ``given`` (argparse dests) that only the SB3 backend reads
     (``--algo``, ``--maneuvers``, ``--hyperparams``, ...), which ``--backend rllib`` would ignore;
-    ``options``: dest -> the flag as typed on the command line."""
-    unused = sorted(set(given) - SHARED - set(_OWN))
+    ``options``: dest -> the flag as typed on the command line; ``own``: the RLlib group's dests."""
+    reads = SHARED | set(own)
+    unused = sorted(set(given) - reads)
     if unused:
         flags = ", ".join(options.get(d, d) for d in unused)
         raise ValueError(f"{flags} {'is a flag' if len(unused) == 1 else 'are flags'} of the SB3 backend: "
                          "--backend rllib does not read "
                          f"{'it' if len(unused) == 1 else 'them'} (it reads "
-                         + ", ".join(options.get(d, d) for d in sorted(SHARED | set(_OWN)) if d != "backend")
+                         + ", ".join(options.get(d, d) for d in sorted(reads) if d != "backend")
                          + ")")
 
 
@@ -61,6 +61,7 @@ def add_arguments(parser) -> None:
     g.add_argument("--checkpoint-iterations", type=int, default=d.checkpoint_freq,
                    help="also keep SAVE_DIR/checkpoints/iter_K every K iterations, 0: only the final "
                         "checkpoint (default %(default)s)")
+    parser.set_defaults(rllib_flags=frozenset(a.dest for a in g._group_actions))
 
 
 def run(args, overrides: dict) -> int:
