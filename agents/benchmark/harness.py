@@ -355,8 +355,14 @@ def scenario_slots(config: Mapping[str, Any], slot: tuple[float, float]) -> Any:
     if parents == resolve_parents("chain", n):
         return slot
     r_min, r_max = (float(config.get(k, getattr(WorldConfig, k))) for k in ("r_min", "r_max"))
-    return tuple(tuple(float(v) for v in row)
-                 for row in default_slots(parents, base=slot, r_min=r_min, r_max=r_max))
+    try:
+        rows = default_slots(parents, base=slot, r_min=r_min, r_max=r_max)
+    except ValueError as err:  # vfl_env's advice (pass desired=[...]) is not open to a scenario: say what is
+        reason = str(err).split("; pass desired")[0]
+        raise ValueError(f"{reason}; a scenario spreads its slot into the default pattern of formation="
+                         f"{config.get('formation', 'chain')!r}, so use fewer followers, formation 'chain' "
+                         "(every link at the slot), or widen r_min..r_max") from None
+    return tuple(tuple(float(v) for v in row) for row in rows)
 
 
 def _run_jobs(jobs: list, labels: list[list[str]], workers: int | None, progress: bool,

@@ -124,6 +124,16 @@ def test_a_wedge_scenario_is_a_v_scaled_to_its_slot_not_every_follower_on_one_sp
     assert max(np.hypot(*row) for row in small) < 2.5
 
 
+def test_a_wedge_too_large_to_spread_is_refused_with_advice_a_scenario_can_take():
+    from agents.benchmark.harness import scenario_slots
+
+    with pytest.raises(ValueError, match="fit at most 14 followers") as err:
+        scenario_slots({"n_followers": 15, "formation": "wedge"}, (1.5, 1.0))
+    message = str(err.value)
+    assert "desired=" not in message  # the env keyword no scenario (nor vfl evaluate) can pass
+    assert "formation='wedge'" in message and "formation 'chain'" in message
+
+
 def test_slots_are_separate_scenarios_with_both_errors():
     slots = [(1.5, 1.0), (1.0, -1.0)]
     bench = run(["fl-speed", "observer"], ["paper"], seeds=[0], noise_levels=[0.0], slots=slots,
