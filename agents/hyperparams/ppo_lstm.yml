@@ -2,9 +2,13 @@
 # env id; RL Zoo's name for the algorithm is ppo_lstm:
 #   python -m rl_zoo3.train --algo ppo_lstm --env vfl_env/FollowTheLeader-v1 --gym-packages vfl_env \
 #       --conf-file agents/hyperparams/ppo_lstm.yml
-# Not searched: the shipped PPO recipe (features, shaping, normalisation, gamma, the decayed learning rate)
-# with an LSTM of 64 in place of the 4-step history (the input is the current observation and the last
-# action) and half the envs and epochs, so that the algorithm-comparison budget trains in about 20 min.
+# The single-follower entry: the shipped PPO recipe (features, shaping, normalisation) with an LSTM of 64 in
+# place of the 4-step history (the input is the current observation and the last action), and the eight
+# settings of the best trial (trial 2) of vfl search's RecurrentPPO study (docs/learning/search/ppo_lstm3:
+# three training seeds per trial at 303,104 steps, the training distribution only); adopted because its
+# five training seeds at the comparison budget (the ppo-lstm-search3 set of docs/learning) have a median
+# validation score below the unsearched entry's (the ppo-lstm set: n_steps 128, batch 1024, 5 epochs,
+# gamma 0.98, lin_3e-4, clip 0.2, no entropy bonus). The formation entry is not searched.
 
 vfl_train:
   vfl_env/FollowTheLeader-v1:
@@ -24,13 +28,13 @@ vfl_env/FollowTheLeader-v1:
     - agents.training.shaping.VecRewardShaping: {action_rate_weight: 0.005, failure_penalty: 25.0}
   normalize: "dict(norm_obs=True, norm_reward=True)"
   n_steps: 128
-  batch_size: 1024
-  n_epochs: 5
-  gamma: 0.98
+  batch_size: 512
+  n_epochs: 10
+  gamma: 0.99
   gae_lambda: 0.95
-  learning_rate: lin_3e-4
-  clip_range: 0.2
-  ent_coef: 0.0
+  learning_rate: lin_0.000974
+  clip_range: 0.3
+  ent_coef: 0.0001
   max_grad_norm: 0.5
   policy_kwargs: "dict(net_arch=[128, 128], activation_fn=nn.Tanh, log_std_init=-1.0, lstm_hidden_size=64, enable_critic_lstm=True)"
 
