@@ -1,4 +1,4 @@
-# vfl search: best of 1 trials of 303104 env steps (td3, seed 0): trial 0, validation score 0.1048, lost 4
+# vfl search: best of 2 trials of 303104 env steps (td3, seed 0): trial 0, validation score 0.1048, lost 4
 # vfl search --algo td3 --trials 12 --steps 303104 --seeds-per-trial 3 --startup 5 --seed 0 --out /work/runs/search/td3_3
 vfl_env/FollowTheLeader-v1:
   n_timesteps: 303104
