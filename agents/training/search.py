@@ -162,19 +162,33 @@ def objective_of(validation_csv: str | Path) -> tuple[float, float, int]:
 def best_file_text(algo: str, settings: dict[str, Any], header: str, steps: int | None = None) -> str:
     """The algorithm's hyperparameter file with ``settings`` in its single-follower entry (RL Zoo's form;
     the ``vfl_train`` block and the other entries as they are), ``n_timesteps`` the trials' ``steps``
-    (when given), ``header`` as a leading comment."""
+    (when given), ``header`` as a leading comment.
+
+    Each setting goes where the file keeps it: TD3's ``action_noise_std`` as the zoo's ``noise_type:
+    normal`` and ``noise_std``, the precision reward's keys (which only ``vfl train`` builds) in the
+    ``vfl_train`` block, the rest in the entry, so that ``rl_zoo3.train --conf-file`` reads the entry."""
     import yaml
 
     from agents.training.args import ENV_IDS
+    from agents.training.precision import KEYS as PRECISION_KEYS
     from agents.training.zoo import default_hyperparams_path
 
     table = yaml.safe_load(default_hyperparams_path(algo).read_text())
     key = ENV_IDS["single"]
     entry = dict(table[key])
-    entry.update(settings)
+    rest = dict(settings)
+    if "action_noise_std" in rest:
+        entry["noise_type"] = "normal"
+        entry["noise_std"] = float(rest.pop("action_noise_std"))
+    ours = {k: rest.pop(k) for k in list(rest) if k in PRECISION_KEYS}
+    entry.update(rest)
     if steps is not None:
         entry["n_timesteps"] = int(steps)
     table[key] = entry
+    if ours:
+        block = dict(table.get("vfl_train") or {})
+        block[key] = {**(block.get(key) or {}), **ours}
+        table = {"vfl_train": block, **{k: v for k, v in table.items() if k != "vfl_train"}}
     comment = "".join(f"# {line}\n" for line in header.splitlines())
     return comment + yaml.safe_dump(table, sort_keys=False, default_flow_style=None)
 

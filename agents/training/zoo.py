@@ -94,10 +94,17 @@ def read_entry(entry: dict[str, Any], extra: dict[str, Any] | None = None) -> di
         hp.update(_wrappers("env_wrapper", entry["env_wrapper"], ENV_WRAPPERS))
     if "vec_env_wrapper" in entry:
         hp.update(_wrappers("vec_env_wrapper", entry["vec_env_wrapper"], VEC_ENV_WRAPPERS))
-    if "noise_type" in entry:
-        if entry["noise_type"] != "normal":
-            raise ValueError(f"hyperparameter noise_type: vfl train knows 'normal', "
-                             f"got {entry['noise_type']!r}")
+    if "noise_type" in entry or "noise_std" in entry:
+        if "action_noise_std" in entry:  # two values of one setting: which one trains is not for us to guess
+            raise ValueError(f"hyperparameters noise_std ({entry.get('noise_std')!r}) and action_noise_std "
+                             f"({entry['action_noise_std']!r}) are one setting, TD3's exploration noise: "
+                             "give one of them (the zoo's form: noise_type: normal, noise_std: VALUE)")
+        if entry.get("noise_type") != "normal":
+            raise ValueError(f"hyperparameter noise_type: vfl train knows 'normal' (with noise_std), "
+                             f"got {entry.get('noise_type')!r}")
+        if "noise_std" not in entry:
+            raise ValueError("hyperparameter noise_type: normal needs noise_std (the Gaussian's std on the "
+                             "normalised action), which the entry does not give")
         hp["action_noise_std"] = float(entry["noise_std"])
     hp.update(extra or {})
     return hp

@@ -122,6 +122,44 @@ def test_every_space_gives_settings_the_trainer_accepts(algo):
     assert kwargs["gamma"] == 0.98
 
 
+@pytest.mark.parametrize("algo", sorted(SPACES))
+def test_a_best_file_trains_the_trial_settings_and_its_entry_is_the_zoos(algo, tmp_path):
+    """vfl train --hyperparams best.yml trains what the trial trained (TD3's noise too: it once kept the
+    file's noise_std beside the trial's action_noise_std, and the file's won); the entry holds only the
+    zoo's keys and the algorithm's (what only vfl train builds is in the vfl_train block)."""
+    import optuna
+    import yaml
+
+    settings = SPACES[algo](optuna.trial.FixedTrial({
+        "learning_rate": 3e-4, "lr_schedule": "linear", "n_steps": 128, "batch_size": 512, "n_epochs": 10,
+        "gamma": 0.98, "gae_lambda": 0.95, "clip_range": 0.2, "ent_coef": 0.0, "precision_weight": 1.0,
+        "tau": 0.01, "action_noise_std": 0.05}))
+    path = tmp_path / "best.yml"
+    path.write_text(best_file_text(algo, settings, "test", 256))
+    hp = load_hyperparams(algo, "single", path)
+    for key, value in settings.items():
+        assert hp[key] == value, key
+    import inspect
+
+    from agents.training.build import _algo_class
+
+    entry = yaml.safe_load(path.read_text())["vfl_env/FollowTheLeader-v1"]
+    zoo_keys = {"n_timesteps", "policy", "n_envs", "normalize", "env_wrapper", "vec_env_wrapper",
+                "policy_kwargs", "noise_type", "noise_std"}  # what RL Zoo takes itself; the rest it passes on
+    assert set(entry) - zoo_keys <= set(inspect.signature(_algo_class(algo).__init__).parameters)
+    if algo == "td3":
+        assert (entry["noise_type"], entry["noise_std"]) == ("normal", 0.05)
+
+
+def test_an_entry_with_two_values_of_the_exploration_noise_is_refused():
+    from agents.training.zoo import read_entry
+
+    with pytest.raises(ValueError, match=r"noise_std \(0.1\) and action_noise_std \(0.05\) are one setting"):
+        read_entry({"noise_type": "normal", "noise_std": 0.1, "action_noise_std": 0.05})
+    with pytest.raises(ValueError, match="noise_type: normal needs noise_std"):
+        read_entry({"noise_type": "normal"})
+
+
 def test_report_tables_the_trials_best_first(study, capsys):
     from agents.cli import main as vfl
     from agents.training.search import report

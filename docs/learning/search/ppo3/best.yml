@@ -3,6 +3,7 @@
 vfl_train:
   vfl_env/FollowTheLeader-v1:
     scenarios: {envs_per_group: 4, redraw_every: 3}
+    precision_weight: 1.0
   vfl_env/formation_v1:
     scenarios: {envs_per_group: 1}
 vfl_env/FollowTheLeader-v1:
@@ -25,7 +26,6 @@ vfl_env/FollowTheLeader-v1:
   ent_coef: 0.0
   max_grad_norm: 0.5
   policy_kwargs: dict(net_arch=[128, 128], activation_fn=nn.Tanh, log_std_init=-1.0)
-  precision_weight: 1.0
 vfl_env/formation_v1:
   n_timesteps: 2000000.0
   policy: MlpPolicy

@@ -3,6 +3,7 @@
 vfl_train:
   vfl_env/FollowTheLeader-v1:
     scenarios: {envs_per_group: 2, redraw_every: 3}
+    precision_weight: 0.0
 vfl_env/FollowTheLeader-v1:
   n_timesteps: 303104
   policy: MlpLstmPolicy
@@ -24,7 +25,6 @@ vfl_env/FollowTheLeader-v1:
   max_grad_norm: 0.5
   policy_kwargs: dict(net_arch=[128, 128], activation_fn=nn.Tanh, log_std_init=-1.0,
     lstm_hidden_size=64, enable_critic_lstm=True)
-  precision_weight: 0.0
 vfl_env/formation_v1:
   n_timesteps: 1000000.0
   policy: MlpLstmPolicy
