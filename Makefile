@@ -115,7 +115,8 @@ docs-evaluate: $(STAMP)
 ROBUSTNESS := docs/benchmark/robustness
 docs-robustness: $(STAMP)
 	$(BIN)/vfl evaluate --policies pretrained observer-tuned fl-tuned observer fl-speed observer-comp fl-comp \
-		"ppo-dr=sb3:docs/learning/runs/seeds/ppo-dr-seed*" \
+		"ppo-dr=sb3:docs/learning/runs/seeds/ppo-dr-seed*" pretrained-ppo_lstm \
+		"ppo-lstm-dr=sb3:docs/learning/runs/seeds/ppo_lstm-dr-seed*" \
 		--slots 1.5,1 1,-1 --seeds 5 --noise 0 1 --dt 0.05 \
 		--sweep latency_steps=0,1,2,3,4 --sweep actuator_tau=0,0.05,0.1,0.2,0.3 \
 		--sweep slip_std=0,0.025,0.05,0.1 --sweep calibration_error=0,0.025,0.05,0.1 \

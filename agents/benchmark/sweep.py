@@ -475,15 +475,22 @@ def sweep_figure(result: SweepResult, name: str):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from agents.benchmark.plots import _colors, legend_columns
+    from agents.benchmark.plots import legend_columns
+    from agents.benchmark.stats import group_colors
 
     s = result.sweep(name)
     policies, noises, cell = result._grid(name)
     x = [float(v) for v in s.levels] if s.numeric else list(range(len(s.levels)))
     fig, axes = plt.subplots(1, len(noises), figsize=(5.6 * len(noises), 4.4), squeeze=False,
                              layout="constrained")
-    colors = _colors(policies)
+    # one colour per policy or run set (a set's runs are labelled SET/RUN), none repeated; a set's runs
+    # apart by line style and marker
+    group = {p: p.split("/", 1)[0] for p in policies}
+    group_color = group_colors(list(dict.fromkeys(group.values())))
+    colors = {p: group_color[group[p]] for p in policies}
+    member = {p: [q for q in policies if group[q] == group[p]].index(p) for p in policies}
     styles = ["-", "--", "-.", ":"]
+    markers = ["o", "s", "^", "D", "v"]
     for ax, noise in zip(axes[0], noises):
         values = [cell[(p, noise, lab)]["rms"] for p in policies for lab in s.labels
                   if (p, noise, lab) in cell]
@@ -498,8 +505,8 @@ def sweep_figure(result: SweepResult, name: str):
             mean[~np.isfinite(mean)] = np.nan
             if log:
                 lo = np.maximum(lo, floor)
-            ax.plot(x, mean, marker="o", ls=styles[j % len(styles)], color=colors[pol], lw=1.5, ms=4,
-                    label=pol)
+            ax.plot(x, mean, marker=markers[member[pol] % len(markers)], ls=styles[member[pol] % len(styles)],
+                    color=colors[pol], lw=1.5, ms=4, label=pol)
             ax.fill_between(x, lo, hi, color=colors[pol], alpha=0.08, lw=0)
             for xi, r, m in zip(x, rows, mean):
                 if r and r["lost"] and np.isfinite(m):

@@ -93,8 +93,10 @@ TARGETS: dict[str, Target] = {
         then=_README),
     "docs-robustness": Target(
         docs=("docs/benchmark/robustness/",),
-        inputs=_EVALUATE + _RUNSETS + ("agents/benchmark/sweep.py",
-                                       "docs/learning/runs/seeds/ppo-dr-seed*/**/*")),
+        inputs=_EVALUATE + _RUNSETS + ("agents/benchmark/sweep.py", "agents/pretrained/*-comp-tuned.json",
+                                       "agents/pretrained/ppo_lstm/*",
+                                       "docs/learning/runs/seeds/ppo-dr-seed*/**/*",
+                                       "docs/learning/runs/seeds/ppo_lstm-dr-seed*/**/*")),
     "docs-seeds": Target(
         docs=("docs/learning/seeds/", "docs/learning/README.md (its generated sections)",
               "agents/pretrained/MODEL_CARD.md (its shipped table)"),
