@@ -76,6 +76,11 @@ _EVALUATE = ("agents/cli/evaluate.py", "agents/benchmark/harness.py", "agents/be
 #: sets of training runs (NAME=sb3:GLOB): expanded, and scored with rliable
 _RUNSETS = ("agents/policies/runsets.py", "agents/benchmark/stats.py")
 
+#: the run sets of docs/learning/runs/seeds that make docs-seeds scores (the Makefile's SEED_SETS, and
+#: ppo-dr; a test keeps this and the Makefile in step): a run added for another doc does not stale it
+_SEED_SETS = ("ppo", "ppo-lin2m", "ppo-search", "ppo-search3", "sac", "td3", "ppo_lstm", "ppo_lstm-search3",
+              "ppo-form", "ppo-dr")
+
 _README = ("then `make docs-readme` (the README's headline table and docs/bench/README.md's tables are "
            "copied from it)",)
 
@@ -100,9 +105,9 @@ TARGETS: dict[str, Target] = {
     "docs-seeds": Target(
         docs=("docs/learning/seeds/", "docs/learning/README.md (its generated sections)",
               "agents/pretrained/MODEL_CARD.md (its shipped table)"),
-        inputs=_EVALUATE + _RUNSETS + (
-            "docs/learning/runs/seeds/**/*", "docs/learning/search/ppo/rescore/**/*",  # the rescore table
-            "agents/tools/ship.py", "agents/pretrained/*/SHIPPED.json")),
+        inputs=_EVALUATE + _RUNSETS + tuple(f"docs/learning/runs/seeds/{name}-seed*/**/*" for name in _SEED_SETS)
+        + ("docs/learning/search/ppo/rescore/**/*",  # the rescore table
+           "agents/tools/ship.py", "agents/pretrained/*/SHIPPED.json")),
     "docs-search": Target(
         docs=("docs/learning/README.md (its search_* sections)",),
         inputs=("docs/learning/search/*/trials.csv", "docs/learning/search/*/search.json",

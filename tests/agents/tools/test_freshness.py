@@ -40,6 +40,26 @@ def test_every_target_of_make_docs_is_listed_and_stamps_its_inputs_last():
         assert recipes[name][-1] == f"$(BIN)/python -m agents.tools.freshness stamp {name}", name
 
 
+def test_every_run_a_docs_target_reads_is_among_its_inputs():
+    """The run folders a target's recipe names ($(SEED_SETS) expanded) are inputs of that target, so a
+    re-trained run stales the docs that score it (and a run no target names stales none)."""
+    makefile = (ROOT / "Makefile").read_text()
+    variables = {m.group(1): m.group(2).replace("\\\n", " ")
+                 for m in re.finditer(r"^([A-Z_]+) := ((?:.*\\\n)*.*)$", makefile, re.M)}
+    recipes = _recipes(makefile)
+    for name in freshness.TARGETS:
+        text = " ".join(recipes[name])
+        for _ in range(3):
+            text = re.sub(r"\$\(([A-Z_]+)\)", lambda m: variables.get(m.group(1), m.group(0)), text)
+        runs = set(re.findall(r"docs/learning/runs/seeds/[^\s\"]+", text))
+        inputs = {str(p.relative_to(ROOT)) for pattern in freshness.TARGETS[name].inputs
+                  for p in ROOT.glob(pattern) if p.is_file()}
+        for run in runs:
+            files = {str(p.relative_to(ROOT)) for p in ROOT.glob(run + "/**/*") if p.is_file()}
+            assert files, f"{name}: {run} matches no committed run"
+            assert files <= inputs, f"{name} reads {run}, which its freshness inputs do not list"
+
+
 @pytest.fixture(name="tree")
 def tree_fixture(tmp_path, monkeypatch):
     (tmp_path / "pkg").mkdir()
