@@ -269,6 +269,9 @@ class SweepResult:
     settings: dict[str, Any] = field(default_factory=dict)
     #: what produced it (see :attr:`agents.benchmark.results.Benchmark.provenance`)
     provenance: dict[str, Any] = field(default_factory=dict)
+    #: policy label -> the run set it belongs to (``vfl evaluate``'s ``NAME=sb3:GLOB``); a policy not
+    #: in it is a group of its own (the figures give each group one colour)
+    groups: dict[str, str] = field(default_factory=dict)
 
     def sweep(self, name: str) -> Sweep:
         for s in self.sweeps:
@@ -465,6 +468,21 @@ class SweepResult:
         return "\n".join(lines)
 
 
+def line_looks(policies: Sequence[str], groups: dict[str, str] | None = None) -> dict[str, tuple]:
+    """``{policy: (colour, line style, marker)}``: one colour per group (``groups``: policy -> its run
+    set; a policy not in it is a group of its own), none repeated up to 20 groups
+    (:func:`agents.benchmark.stats.group_colors`); a set's runs apart by line style and marker."""
+    from agents.benchmark.stats import group_colors
+
+    groups = groups or {}
+    group = {p: groups.get(p, p) for p in policies}
+    color = group_colors(list(dict.fromkeys(group.values())))
+    styles, markers = ["-", "--", "-.", ":"], ["o", "s", "^", "D", "v"]
+    member = {p: [q for q in policies if group[q] == group[p]].index(p) for p in policies}
+    return {p: (color[group[p]], styles[member[p] % len(styles)], markers[member[p] % len(markers)])
+            for p in policies}
+
+
 def sweep_figure(result: SweepResult, name: str):
     """Mean RMS image error (line) with its 95 % CI band against the level of sweep ``name``, one line
     per policy, one panel per noise level; a level with an episode lost is marked by a large hollow
@@ -476,21 +494,13 @@ def sweep_figure(result: SweepResult, name: str):
     import matplotlib.pyplot as plt
 
     from agents.benchmark.plots import legend_columns
-    from agents.benchmark.stats import group_colors
 
     s = result.sweep(name)
     policies, noises, cell = result._grid(name)
     x = [float(v) for v in s.levels] if s.numeric else list(range(len(s.levels)))
     fig, axes = plt.subplots(1, len(noises), figsize=(5.6 * len(noises), 4.4), squeeze=False,
                              layout="constrained")
-    # one colour per policy or run set (a set's runs are labelled SET/RUN), none repeated; a set's runs
-    # apart by line style and marker
-    group = {p: p.split("/", 1)[0] for p in policies}
-    group_color = group_colors(list(dict.fromkeys(group.values())))
-    colors = {p: group_color[group[p]] for p in policies}
-    member = {p: [q for q in policies if group[q] == group[p]].index(p) for p in policies}
-    styles = ["-", "--", "-.", ":"]
-    markers = ["o", "s", "^", "D", "v"]
+    look = line_looks(policies, result.groups)
     for ax, noise in zip(axes[0], noises):
         values = [cell[(p, noise, lab)]["rms"] for p in policies for lab in s.labels
                   if (p, noise, lab) in cell]
@@ -505,14 +515,14 @@ def sweep_figure(result: SweepResult, name: str):
             mean[~np.isfinite(mean)] = np.nan
             if log:
                 lo = np.maximum(lo, floor)
-            ax.plot(x, mean, marker=markers[member[pol] % len(markers)], ls=styles[member[pol] % len(styles)],
-                    color=colors[pol], lw=1.5, ms=4, label=pol)
-            ax.fill_between(x, lo, hi, color=colors[pol], alpha=0.08, lw=0)
+            color, ls, marker = look[pol]
+            ax.plot(x, mean, marker=marker, ls=ls, color=color, lw=1.5, ms=4, label=pol)
+            ax.fill_between(x, lo, hi, color=color, alpha=0.08, lw=0)
             for xi, r, m in zip(x, rows, mean):
                 if r and r["lost"] and np.isfinite(m):
-                    ax.plot(xi, m, "o", ms=11, mfc="none", mec=colors[pol], mew=1.8)
+                    ax.plot(xi, m, "o", ms=11, mfc="none", mec=color, mew=1.8)
                     ax.annotate(f"{r['lost']}/{r['episodes']}", (xi, m), textcoords="offset points",
-                                xytext=(7, 6 - 9 * (j % 4)), fontsize=7, color=colors[pol])
+                                xytext=(7, 6 - 9 * (j % 4)), fontsize=7, color=color)
         if log:
             ax.set_yscale("log")
         ax.margins(x=0.08)

@@ -137,7 +137,7 @@ def run(args) -> int:
     config = {k: v for k, v in (("dt", args.dt), ("max_steps", args.max_steps), ("dropout", args.dropout))
               if v is not None}
     if sweeps is not None:
-        return _run_sweeps(args, sweeps, config, items)
+        return _run_sweeps(args, sweeps, config, items, groups)
     try:
         seeds = range(args.seed_offset, args.seed_offset + args.seeds)
         bench = run_eval(items, args.maneuvers, seeds, args.noise, slots=args.slots,
@@ -366,9 +366,9 @@ def _write(bench, args, extra: str = "", items=()) -> None:
             raise SystemExit(f"vfl evaluate: {exc}") from exc
 
 
-def _run_sweeps(args, sweeps, config: dict, items) -> int:
+def _run_sweeps(args, sweeps, config: dict, items, groups: dict[str, str]) -> int:
     """``--sweep``: every level checked against the env first, then the benchmark per level (a set of
-    runs as its members, one row each)."""
+    runs as its members, one row each; ``groups``: member label -> set, for the figures' colours)."""
     from agents.benchmark.sweep import check_sweeps, run_sweeps
 
     group = {"n_followers": args.n_followers, "formation": args.formation} if args.n_followers > 1 else {}
@@ -380,6 +380,7 @@ def _run_sweeps(args, sweeps, config: dict, items) -> int:
                             progress=not args.no_progress_bar, workers=args.workers, **config)
     except ValueError as exc:
         raise SystemExit(f"vfl evaluate: {exc}") from exc
+    result.groups = dict(groups)
     sys.stdout.write(result.markdown() + "\n" + result.breaking_markdown())
     from agents.common.provenance import collect
 

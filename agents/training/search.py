@@ -180,7 +180,8 @@ def best_file_text(algo: str, settings: dict[str, Any], header: str, steps: int 
     if "action_noise_std" in rest:
         entry["noise_type"] = "normal"
         entry["noise_std"] = float(rest.pop("action_noise_std"))
-    ours = {k: rest.pop(k) for k in list(rest) if k in PRECISION_KEYS}
+    ours = {**{k: entry.pop(k) for k in list(entry) if k in PRECISION_KEYS},
+            **{k: rest.pop(k) for k in list(rest) if k in PRECISION_KEYS}}
     entry.update(rest)
     if steps is not None:
         entry["n_timesteps"] = int(steps)

@@ -106,6 +106,11 @@ def read_entry(entry: dict[str, Any], extra: dict[str, Any] | None = None) -> di
             raise ValueError("hyperparameter noise_type: normal needs noise_std (the Gaussian's std on the "
                              "normalised action), which the entry does not give")
         hp["action_noise_std"] = float(entry["noise_std"])
+    both = sorted(set(hp) & set(extra or {}))
+    if both:  # two values of one setting, as above
+        raise ValueError(f"hyperparameters {both} are given both in the entry and in its vfl_train block: "
+                         "give each in one place (what the zoo passes to the algorithm in the entry, what "
+                         "only vfl train builds in the vfl_train block)")
     hp.update(extra or {})
     return hp
 

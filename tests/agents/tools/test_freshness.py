@@ -40,24 +40,32 @@ def test_every_target_of_make_docs_is_listed_and_stamps_its_inputs_last():
         assert recipes[name][-1] == f"$(BIN)/python -m agents.tools.freshness stamp {name}", name
 
 
-def test_every_run_a_docs_target_reads_is_among_its_inputs():
+def test_the_runs_a_docs_target_reads_are_its_inputs_and_no_other_runs_are():
     """The run folders a target's recipe names ($(SEED_SETS) expanded) are inputs of that target, so a
-    re-trained run stales the docs that score it (and a run no target names stales none)."""
+    re-trained run stales the docs that score it, and no other committed run is, so a run added for
+    one doc does not stale another (docs-seeds once listed every run)."""
     makefile = (ROOT / "Makefile").read_text()
     variables = {m.group(1): m.group(2).replace("\\\n", " ")
-                 for m in re.finditer(r"^([A-Z_]+) := ((?:.*\\\n)*.*)$", makefile, re.M)}
+                 for m in re.finditer(r"^([A-Za-z0-9_]+) *[:?+]?= *((?:.*\\\n)*.*)$", makefile, re.M)}
     recipes = _recipes(makefile)
-    for name in freshness.TARGETS:
+    runs_root = "docs/learning/runs/seeds/"
+
+    def files(pattern):
+        return {str(p.relative_to(ROOT)) for p in ROOT.glob(pattern) if p.is_file()}
+
+    for name, target in freshness.TARGETS.items():
         text = " ".join(recipes[name])
         for _ in range(3):
-            text = re.sub(r"\$\(([A-Z_]+)\)", lambda m: variables.get(m.group(1), m.group(0)), text)
-        runs = set(re.findall(r"docs/learning/runs/seeds/[^\s\"]+", text))
-        inputs = {str(p.relative_to(ROOT)) for pattern in freshness.TARGETS[name].inputs
-                  for p in ROOT.glob(pattern) if p.is_file()}
+            text = re.sub(r"\$[({]([A-Za-z0-9_]+)[)}]", lambda m: variables.get(m.group(1), m.group(0)), text)
+        assert "$(" not in text and "${" not in text, f"{name}: a Makefile variable the test cannot expand"
+        runs = set(re.findall(runs_root.replace("/", r"/") + r"[^\s\"]+", text))
+        read = set().union(*(files(run + "/**/*") for run in runs)) if runs else set()
+        listed = set().union(*(files(p) for p in target.inputs if p.startswith(runs_root)))
         for run in runs:
-            files = {str(p.relative_to(ROOT)) for p in ROOT.glob(run + "/**/*") if p.is_file()}
-            assert files, f"{name}: {run} matches no committed run"
-            assert files <= inputs, f"{name} reads {run}, which its freshness inputs do not list"
+            assert files(run + "/**/*"), f"{name}: {run} matches no committed run"
+        assert read <= listed, f"{name} reads {sorted(read - listed)[:3]}..., not among its freshness inputs"
+        assert listed <= read, f"{name} lists runs it never reads as inputs: {sorted(listed - read)[:3]}..."
+    assert any(p.startswith(runs_root) for p in freshness.TARGETS["docs-seeds"].inputs)
 
 
 @pytest.fixture(name="tree")

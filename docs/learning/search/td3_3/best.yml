@@ -1,4 +1,4 @@
-# vfl search: best of 2 trials of 303104 env steps (td3, seed 0): trial 0, validation score 0.1048, lost 4
+# vfl search: best of 4 trials of 303104 env steps (td3, seed 0): trial 4, validation score 0.0989, lost 6
 # vfl search --algo td3 --trials 12 --steps 303104 --seeds-per-trial 3 --startup 5 --seed 0 --out /work/runs/search/td3_3
 vfl_train:
   vfl_env/FollowTheLeader-v1: {precision_weight: 0.0}
