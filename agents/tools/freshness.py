@@ -106,7 +106,8 @@ TARGETS: dict[str, Target] = {
     "docs-seeds": Target(
         docs=("docs/learning/seeds/", "docs/learning/README.md (its generated sections)",
               "agents/pretrained/MODEL_CARD.md (its shipped table)"),
-        inputs=_EVALUATE + _RUNSETS + tuple(f"docs/learning/runs/seeds/{name}-seed*/**/*" for name in _SEED_SETS)
+        inputs=_EVALUATE + _RUNSETS
+        + tuple(f"docs/learning/runs/seeds/{name}-seed*/**/*" for name in _SEED_SETS)
         + ("docs/learning/search/ppo/rescore/**/*",  # the rescore table
            "agents/tools/ship.py", "agents/pretrained/*/SHIPPED.json")),
     "docs-search": Target(

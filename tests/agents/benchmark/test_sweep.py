@@ -252,7 +252,7 @@ def test_a_figure_gives_each_policy_or_run_set_one_colour_and_a_sets_runs_their_
     policies = ["observer", "sb3:runs/a", "sb3:runs/b", "dr/dr-seed0", "dr/dr-seed1", "dr/dr-seed2"]
     look = line_looks(policies, {"dr/dr-seed0": "dr", "dr/dr-seed1": "dr", "dr/dr-seed2": "dr"})
     colours = [look[p][0] for p in policies]
-    assert len(set(colours[:4])) == 4, "policies that are not one set never share a colour (a '/' in a spec too)"
+    assert len(set(colours[:4])) == 4, "policies not of one set never share a colour (a '/' in a spec too)"
     assert colours[3] == colours[4] == colours[5]
     assert len({look[p][1:] for p in policies[3:]}) == 3, "a set's runs differ by line style and marker"
     assert len(set(line_looks([f"p{i}" for i in range(13)]).values())) == 13

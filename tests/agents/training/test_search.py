@@ -160,7 +160,7 @@ def test_an_entry_with_two_values_of_the_exploration_noise_is_refused():
         read_entry({"noise_type": "normal"})
     with pytest.raises(ValueError, match=r"knows 'normal' \(with noise_std\), got None"):
         read_entry({"noise_std": 0.1})
-    with pytest.raises(ValueError, match=r"\['action_noise_std'\] are given both in the entry and in its vfl_train"):
+    with pytest.raises(ValueError, match=r"\['action_noise_std'\] are given both in the entry and in its"):
         read_entry({"noise_type": "normal", "noise_std": 0.1}, {"action_noise_std": 0.05})
 
 
