@@ -141,11 +141,11 @@ docs-seeds: $(STAMP)
 		--no-progress > $(SEEDS)/table.md
 	$(BIN)/vfl evaluate --policies $(SEED_SETS) pretrained observer observer-tuned fl-tuned \
 		--maneuvers train:4 --slots train:4 --summary-csv $(SEEDS)/in-distribution/summary.csv \
-		--out $(SEEDS)/in-distribution --readme docs/learning/README.md --readme-section in_distribution \
+		--out $(SEEDS)/in-distribution --readme docs/learning/in-distribution.md --readme-section in_distribution \
 		--no-progress > $(SEEDS)/in-distribution/table.md
 	for n in 3 5; do $(BIN)/vfl evaluate --n-followers $$n --slots 1.5,1 1,-1 --seeds 3 \
 		--policies $(SEED_SETS) pretrained observer observer-tuned fl-speed \
-		--readme docs/learning/README.md --readme-section chain$$n \
+		--readme docs/learning/chains.md --readme-section chain$$n \
 		--no-progress > $(SEEDS)/chain$$n/table.md || exit 1; done
 	$(BIN)/python -m agents.tools.ship --card | $(BIN)/vfl readme agents/pretrained/MODEL_CARD.md shipped
 	$(BIN)/python -m agents.tools.ship --validation "ppo=$(SEED_RUNS)/ppo-seed*" \
@@ -157,16 +157,16 @@ docs-seeds: $(STAMP)
 	$(BIN)/python -m agents.tools.ship --validation "trial-0=$(SEED_RUNS)/ppo-search-seed[0-2]" \
 		"trial-7=docs/learning/search/ppo/rescore/trial7-seed*" "trial-8=docs/learning/search/ppo/rescore/trial8-seed*" \
 		"ppo=$(SEED_RUNS)/ppo-seed[0-2]" \
-		| $(BIN)/vfl readme docs/learning/README.md rescore
+		| $(BIN)/vfl readme docs/learning/search.md rescore
 	$(BIN)/python -m agents.tools.freshness stamp docs-seeds
 
 # the hyperparameter studies (vfl search): each committed study folder's report (its trials, best first)
-# into docs/learning/README.md's section search_<folder>; no training, seconds, so a study that gains
+# into docs/learning/search.md's section search_<folder>; no training, seconds, so a study that gains
 # trials is re-reported at once (a failed report prints nothing, and vfl readme refuses an empty body)
 SEARCHES := ppo ppo3 sac3 td3_3 ppo_lstm3
 docs-search: $(STAMP)
 	for s in $(SEARCHES); do $(BIN)/vfl search --report docs/learning/search/$$s \
-		| $(BIN)/vfl readme docs/learning/README.md search_$$s || exit 1; done
+		| $(BIN)/vfl readme docs/learning/search.md search_$$s || exit 1; done
 	$(BIN)/python -m agents.tools.freshness stamp docs-search
 
 docs-bench: $(STAMP)

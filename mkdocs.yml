@@ -64,6 +64,9 @@ nav:
       - Benchmark: benchmark/README.md
       - Under the reality gap: benchmark/robustness/README.md
       - Over training seeds: learning/README.md
+      - On the training distribution: learning/in-distribution.md
+      - In chains of 3 and 5: learning/chains.md
+      - The hyperparameter search: learning/search.md
       - The paper's Sec. V: reproduce/README.md
       - The paper's claims: reproduce/claims/README.md
       - Throughput: bench/README.md

@@ -104,14 +104,16 @@ TARGETS: dict[str, Target] = {
                                        "docs/learning/runs/seeds/ppo-dr-seed*/**/*",
                                        "docs/learning/runs/seeds/ppo_lstm-dr-seed*/**/*")),
     "docs-seeds": Target(
-        docs=("docs/learning/seeds/", "docs/learning/README.md (its generated sections)",
+        docs=("docs/learning/seeds/",
+              "docs/learning/README.md, in-distribution.md and chains.md (their generated sections)",
+              "docs/learning/search.md (its rescore section)",
               "agents/pretrained/MODEL_CARD.md (its shipped table)"),
         inputs=_EVALUATE + _RUNSETS
         + tuple(f"docs/learning/runs/seeds/{name}-seed*/**/*" for name in _SEED_SETS)
         + ("docs/learning/search/ppo/rescore/**/*",  # the rescore table
            "agents/tools/ship.py", "agents/pretrained/*/SHIPPED.json")),
     "docs-search": Target(
-        docs=("docs/learning/README.md (its search_* sections)",),
+        docs=("docs/learning/search.md (its search_* sections)",),
         inputs=("docs/learning/search/*/trials.csv", "docs/learning/search/*/search.json",
                 "agents/training/search.py", "agents/cli/search.py", "agents/tools/readme.py",
                 "agents/cli/readme.py")),
