@@ -131,7 +131,8 @@ SEEDS := docs/learning/seeds
 SEED_RUNS := docs/learning/runs/seeds
 SEED_SETS := "ppo=sb3:$(SEED_RUNS)/ppo-seed*" "ppo-lin2m=sb3:$(SEED_RUNS)/ppo-lin2m-seed*" \
 	"ppo-search=sb3:$(SEED_RUNS)/ppo-search-seed*" "ppo-search3=sb3:$(SEED_RUNS)/ppo-search3-seed*" \
-	"sac=sb3:$(SEED_RUNS)/sac-seed*" "td3=sb3:$(SEED_RUNS)/td3-seed*" "ppo-lstm=sb3:$(SEED_RUNS)/ppo_lstm-seed*" \
+	"sac=sb3:$(SEED_RUNS)/sac-seed*" "td3=sb3:$(SEED_RUNS)/td3-seed*" \
+	"td3-search3=sb3:$(SEED_RUNS)/td3-search3-seed*" "ppo-lstm=sb3:$(SEED_RUNS)/ppo_lstm-seed*" \
 	"ppo-lstm-search3=sb3:$(SEED_RUNS)/ppo_lstm-search3-seed*" "ppo-form=sb3:$(SEED_RUNS)/ppo-form-seed*"
 docs-seeds: $(STAMP)
 	mkdir -p $(SEEDS) $(SEEDS)/in-distribution $(SEEDS)/chain3 $(SEEDS)/chain5
@@ -151,7 +152,8 @@ docs-seeds: $(STAMP)
 	$(BIN)/python -m agents.tools.ship --validation "ppo=$(SEED_RUNS)/ppo-seed*" \
 		"ppo-lin2m=$(SEED_RUNS)/ppo-lin2m-seed*" "ppo-search=$(SEED_RUNS)/ppo-search-seed*" \
 		"ppo-search3=$(SEED_RUNS)/ppo-search3-seed*" \
-		"sac=$(SEED_RUNS)/sac-seed*" "td3=$(SEED_RUNS)/td3-seed*" "ppo-lstm=$(SEED_RUNS)/ppo_lstm-seed*" \
+		"sac=$(SEED_RUNS)/sac-seed*" "td3=$(SEED_RUNS)/td3-seed*" "td3-search3=$(SEED_RUNS)/td3-search3-seed*" \
+		"ppo-lstm=$(SEED_RUNS)/ppo_lstm-seed*" \
 		"ppo-lstm-search3=$(SEED_RUNS)/ppo_lstm-search3-seed*" "ppo-form=$(SEED_RUNS)/ppo-form-seed*" \
 		"ppo-dr=$(SEED_RUNS)/ppo-dr-seed*" | $(BIN)/vfl readme docs/learning/README.md validation
 	$(BIN)/python -m agents.tools.ship --validation "trial-0=$(SEED_RUNS)/ppo-search-seed[0-2]" \

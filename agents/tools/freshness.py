@@ -79,8 +79,8 @@ _RUNSETS = ("agents/policies/runsets.py", "agents/benchmark/stats.py")
 #: the run sets of docs/learning/runs/seeds that make docs-seeds scores (the Makefile's SEED_SETS, and
 #: ppo-dr; a test checks that these are exactly the runs its recipe names): a run added for another doc
 #: does not stale it
-_SEED_SETS = ("ppo", "ppo-lin2m", "ppo-search", "ppo-search3", "sac", "td3", "ppo_lstm", "ppo_lstm-search3",
-              "ppo-form", "ppo-dr")
+_SEED_SETS = ("ppo", "ppo-lin2m", "ppo-search", "ppo-search3", "sac", "td3", "td3-search3", "ppo_lstm",
+              "ppo_lstm-search3", "ppo-form", "ppo-dr")
 
 _README = ("then `make docs-readme` (the README's headline table and docs/bench/README.md's tables are "
            "copied from it)",)
