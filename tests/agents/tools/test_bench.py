@@ -67,7 +67,11 @@ def test_the_main_job_and_the_thread_scaling_are_reported():
     assert (one["threads"], two["threads"]) == (1, 2) and one["ratio"] == 1.0
     assert one["threads_used"] == [1] and two["threads_used"] == [2] and not scaling["warnings"]
     assert two["ratio"] == pytest.approx(two["agent_steps_per_s"] / one["agent_steps_per_s"])
-    assert all(r["runs"][0]["agent_steps"] > 0 and r["too_short"] for r in (one, two))
+    # flagged exactly when its shortest run is under the trusted time (a tiny budget usually is; on a
+    # loaded machine it may not be, so the flag is checked against the run's own time, not assumed)
+    for r in (one, two):
+        assert r["runs"][0]["agent_steps"] > 0
+        assert r["too_short"] == (min(run["seconds"] for run in r["runs"]) < bench.MIN_TRUSTED_S)
     assert "| 2x3 * | 2 |" in table and "VFL_ENV_THREADS" in table
     json.loads(json.dumps(data))
 
