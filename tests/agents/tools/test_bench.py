@@ -72,7 +72,8 @@ def test_the_main_job_and_the_thread_scaling_are_reported():
     for r in (one, two):
         assert r["runs"][0]["agent_steps"] > 0
         assert r["too_short"] == (min(run["seconds"] for run in r["runs"]) < bench.MIN_TRUSTED_S)
-    assert "| 2x3 * | 2 |" in table and "VFL_ENV_THREADS" in table
+    flag = " *" if two["too_short"] else ""  # the table marks the row its flag marks
+    assert f"| 2x3{flag} | 2 |" in table and "VFL_ENV_THREADS" in table
     json.loads(json.dumps(data))
 
 
